@@ -1,0 +1,226 @@
+"""The built-in models of the problem format, and ``build_model``.
+
+Every library model except ``n_link_planar`` is written as energies and goes through
+:func:`from_energies` (the Euler-Lagrange route); ``n_link_planar`` goes through the
+serial-chain route (spatial RNEA/CRBA), and the tests check the two routes agree.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from .lagrangian import from_energies, from_lagrangian_spec
+from .model import Model
+
+
+def _rot2(a):
+    return ca.vertcat(ca.horzcat(ca.cos(a), -ca.sin(a)), ca.horzcat(ca.sin(a), ca.cos(a)))
+
+
+def planar_chain_energies(q, dq, masses, lengths, lcs, inertias, g):
+    """T, V and the tip of a planar chain, angles relative, the first from the +x axis,
+    gravity along −y:  p_ci = Σ_{j<i} l_j e(φ_j) + lc_i e(φ_i),  φ_i = q_1 + … + q_i,
+    T = Σ ½ m_i |ṗ_ci|² + ½ I_i φ̇_i²,   V = Σ m_i g y_ci."""
+    n = q.shape[0]
+    T = 0
+    V = 0
+    base = ca.SX.zeros(2, 1)
+    phi = 0
+    for i in range(n):
+        phi = phi + q[i]
+        e = ca.vertcat(ca.cos(phi), ca.sin(phi))
+        pc = base + lcs[i] * e
+        vc = ca.mtimes(ca.jacobian(pc, q), dq)
+        dphi = ca.sum1(dq[: i + 1])
+        T = T + 0.5 * masses[i] * ca.dot(vc, vc) + 0.5 * inertias[i] * dphi ** 2
+        V = V + masses[i] * g * pc[1]
+        base = base + lengths[i] * e
+    return T, V, base, _rot2(phi)
+
+
+def _params(defaults: dict, given: Mapping[str, Any] | None, model: str) -> dict:
+    given = dict(given or {})
+    unknown = sorted(set(given) - set(defaults))
+    if unknown:
+        raise ConfigError(f"unknown parameter(s) {unknown} for builtin '{model}'; known: "
+                          f"{sorted(defaults)}", "model.params")
+    out = dict(defaults)
+    for k, v in given.items():
+        if isinstance(defaults[k], list):
+            if not isinstance(v, (list, tuple)):
+                raise ConfigError(f"expected a list, got {v!r}", f"model.params.{k}")
+            out[k] = [float(x) for x in v]
+        else:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(f"expected a number, got {v!r}", f"model.params.{k}")
+            out[k] = float(v)
+    return out
+
+
+def mass_spring_damper(params=None, mass_scale=1.0) -> Model:
+    """m ẍ + c ẋ + k x = u   (T = ½ m ẋ², V = ½ k x², F = ½ c ẋ²)."""
+    p = _params({"m": 1.0, "k": 40.0, "c": 0.8}, params, "mass_spring_damper")
+    q, dq = ca.SX.sym("q", 1), ca.SX.sym("dq", 1)
+    m = p["m"] * mass_scale
+    T = 0.5 * m * dq[0] ** 2
+    V = 0.5 * p["k"] * q[0] ** 2
+    F = 0.5 * p["c"] * dq[0] ** 2
+    return from_energies("mass_spring_damper", q, dq, T, V, F, tip=ca.vertcat(q[0], 0),
+                         joint_names=["x"], params=p, joint_types=["prismatic"],
+                         gravity=[0.0, 0.0], tip_R=ca.SX.eye(2))
+
+
+def pendulum(params=None, mass_scale=1.0) -> Model:
+    """θ = 0 hanging down: (I + m lc²) θ̈ + b θ̇ + m g lc sin θ = τ."""
+    p = _params({"m": 1.0, "l": 1.0, "lc": 1.0, "I": 0.0, "b": 0.0, "g": 9.81}, params,
+                "pendulum")
+    q, dq = ca.SX.sym("q", 1), ca.SX.sym("dq", 1)
+    m, inertia = p["m"] * mass_scale, p["I"] * mass_scale
+    th = q[0]
+    T = 0.5 * (inertia + m * p["lc"] ** 2) * dq[0] ** 2
+    V = -m * p["g"] * p["lc"] * ca.cos(th)
+    F = 0.5 * p["b"] * dq[0] ** 2
+    tip = ca.vertcat(p["l"] * ca.sin(th), -p["l"] * ca.cos(th))
+    R = _rot2(th - math.pi / 2)
+    return from_energies("pendulum", q, dq, T, V, F, tip=tip, joint_names=["theta"],
+                         params=p, gravity=[0.0, -p["g"]], tip_R=R)
+
+
+_TWO_LINK = {"m1": 1.0, "m2": 1.0, "l1": 1.0, "l2": 1.0, "lc1": 0.5, "lc2": 0.5,
+             "I1": None, "I2": None, "b1": 0.0, "b2": 0.0, "g": 9.81}
+
+
+def _two_link(name, params, mass_scale, B):
+    defaults = {k: (0.0 if v is None else v) for k, v in _TWO_LINK.items()}
+    given = dict(params or {})
+    p = _params(defaults, given, name)
+    # rod inertias about the centre of mass unless given
+    if "I1" not in given:
+        p["I1"] = p["m1"] * p["l1"] ** 2 / 12.0
+    if "I2" not in given:
+        p["I2"] = p["m2"] * p["l2"] ** 2 / 12.0
+    s = mass_scale
+    q, dq = ca.SX.sym("q", 2), ca.SX.sym("dq", 2)
+    T, V, tip, R = planar_chain_energies(q, dq, [s * p["m1"], s * p["m2"]], [p["l1"], p["l2"]],
+                                         [p["lc1"], p["lc2"]], [s * p["I1"], s * p["I2"]], p["g"])
+    F = 0.5 * (p["b1"] * dq[0] ** 2 + p["b2"] * dq[1] ** 2)
+    return from_energies(name, q, dq, T, V, F, B=B, tip=tip, joint_names=["theta1", "theta2"],
+                         params=p, gravity=[0.0, -p["g"]], tip_R=R)
+
+
+def two_link_planar(params=None, mass_scale=1.0) -> Model:
+    """Seed Lagrange example 2; angles from the +x axis (θ2 relative), gravity along −y."""
+    return _two_link("two_link_planar", params, mass_scale, np.eye(2))
+
+
+def acrobot(params=None, mass_scale=1.0) -> Model:
+    """The two-link arm with only the elbow (θ2) driven."""
+    return _two_link("acrobot", params, mass_scale, np.array([[0.0], [1.0]]))
+
+
+def cart_pole(params=None, mass_scale=1.0) -> Model:
+    """Kelly (2017): cart x, pole angle θ (0 = hanging down), point mass mp at distance l.
+
+    T = ½ (mc + mp) ẋ² + mp l ẋ θ̇ cos θ + ½ mp l² θ̇²,   V = −mp g l cos θ;  only x driven.
+    """
+    p = _params({"mc": 1.0, "mp": 0.3, "l": 0.5, "g": 9.81}, params, "cart_pole")
+    q, dq = ca.SX.sym("q", 2), ca.SX.sym("dq", 2)
+    mc, mp = p["mc"] * mass_scale, p["mp"] * mass_scale
+    x, th = q[0], q[1]
+    pole = ca.vertcat(x + p["l"] * ca.sin(th), -p["l"] * ca.cos(th))
+    vp = ca.mtimes(ca.jacobian(pole, q), dq)
+    T = 0.5 * mc * dq[0] ** 2 + 0.5 * mp * ca.dot(vp, vp)
+    V = mp * p["g"] * pole[1]
+    return from_energies("cart_pole", q, dq, T, V, None, B=np.array([[1.0], [0.0]]), tip=pole,
+                         joint_names=["x", "theta"], params=p, gravity=[0.0, -p["g"]],
+                         tip_R=_rot2(th - math.pi / 2), joint_types=["prismatic", "continuous"])
+
+
+def n_link_planar(params=None, mass_scale=1.0) -> Model:
+    """A planar chain of n links, built with the spatial chain algorithms (RNEA/CRBA)."""
+    given = dict(params or {})
+    n = int(given.get("n", len(given.get("masses", [])) or 3))
+    if n < 1:
+        raise ConfigError(f"n must be >= 1, got {n}", "model.params.n")
+    defaults = {"n": float(n), "masses": [1.0] * n, "lengths": [1.0] * n, "lcs": [],
+                "inertias": [], "damping": [], "g": 9.81}
+    p = _params(defaults, given, "n_link_planar")
+    for key in ("masses", "lengths", "lcs", "inertias", "damping"):
+        if p[key] and len(p[key]) != n:
+            raise ConfigError(f"expected {n} values (n = {n}), got {len(p[key])}",
+                              f"model.params.{key}")
+    from .chain import n_link_planar as chain_n_link
+    masses = [m * mass_scale for m in p["masses"]]
+    inertias = [i * mass_scale for i in p["inertias"]] or None
+    return chain_n_link(n, masses, p["lengths"], lcs=p["lcs"] or None, inertias=inertias,
+                        g=p["g"], damping=p["damping"] or None)
+
+
+LIBRARY: dict[str, Callable[..., Model]] = {
+    "mass_spring_damper": mass_spring_damper,
+    "pendulum": pendulum,
+    "two_link_planar": two_link_planar,
+    "cart_pole": cart_pole,
+    "acrobot": acrobot,
+    "n_link_planar": n_link_planar,
+}
+
+
+def _get(spec, key, default=None):
+    if isinstance(spec, Mapping):
+        return spec.get(key, default)
+    return getattr(spec, key, default)
+
+
+def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float = 1.0) -> Model:
+    """Build a model from a ``model:`` section (a dict, or the validated ``ModelSpec``).
+
+    ``base_dir`` resolves a relative URDF path (the problem file's folder; a validated spec
+    already holds an absolute path). ``mass_scale`` multiplies every mass and inertia (used
+    for a tracking plant with model error).
+    """
+    if hasattr(spec, "model_dump"):
+        spec = spec.model_dump(exclude_none=True)
+    if not isinstance(spec, Mapping):
+        raise ConfigError(f"expected a mapping with one of builtin/urdf/lagrangian, got {spec!r}",
+                          "model")
+    forms = [k for k in ("builtin", "urdf", "lagrangian") if spec.get(k) is not None]
+    if len(forms) != 1:
+        raise ConfigError(f"exactly one of builtin, urdf, lagrangian is needed, got {forms or 'none'}",
+                          "model")
+    form = forms[0]
+    if form == "builtin":
+        name = spec["builtin"]
+        if name not in LIBRARY:
+            raise ConfigError(f"unknown builtin {name!r}; known: {', '.join(LIBRARY)}",
+                              "model.builtin")
+        model = LIBRARY[name](spec.get("params"), mass_scale=mass_scale)
+        model.source = {"builtin": name, "params": dict(spec.get("params") or {})}
+        return model
+    if form == "urdf":
+        from .urdf import load_urdf
+        path = Path(spec["urdf"])
+        if not path.is_absolute() and base_dir is not None:
+            path = Path(base_dir) / path
+        if spec.get("tip") is None:
+            raise ConfigError("a URDF model needs 'tip' (the end-effector link or frame)",
+                              "model.tip")
+        return load_urdf(str(path), tip=spec["tip"], base=spec.get("base"),
+                         lock=spec.get("lock"), gravity=spec.get("gravity", (0.0, 0.0, -9.81)),
+                         mass_scale=mass_scale)
+    lag = spec["lagrangian"]
+    if hasattr(lag, "model_dump"):
+        lag = lag.model_dump()
+    if not isinstance(lag, Mapping):
+        raise ConfigError("expected a mapping", "model.lagrangian")
+    for key in ("coordinates", "kinetic", "potential"):
+        if lag.get(key) is None:
+            raise ConfigError(f"missing required key '{key}'", "model.lagrangian")
+    return from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag["potential"],
+                                lag.get("dissipation"), lag.get("params"), lag.get("inputs"),
+                                lag.get("tip"), mass_scale=mass_scale)

@@ -1,0 +1,220 @@
+"""The standard form every model is put in.
+
+    M(q) q̈ + C(q, q̇) q̇ + g(q) + ∂F/∂q̇ = B u + J(q)ᵀ f_env
+
+A :class:`Model` holds CasADi ``Function`` objects (SX inside) for each term. They are
+callable with numbers (returning ``DM``) and with CasADi symbols (returning expressions),
+so the planner, retimer and trackers all share one graph.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+
+
+def christoffel_C(M: ca.SX, q: ca.SX, dq: ca.SX) -> ca.SX:
+    """Coriolis matrix from the Christoffel symbols of the first kind.
+
+    c_ijk = ½(∂m_kj/∂q_i + ∂m_ki/∂q_j − ∂m_ij/∂q_k),   C_kj = Σ_i c_ijk q̇_i.
+
+    With this choice Ṁ − 2C is skew-symmetric.
+    """
+    n = q.shape[0]
+    # dM[i] = ∂M/∂q_i, (n, n)
+    dM = [ca.jacobian(ca.vec(M), q[i]).reshape((n, n)) for i in range(n)]
+    C = ca.SX.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            acc = 0
+            for i in range(n):
+                c_ijk = 0.5 * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])
+                acc = acc + c_ijk * dq[i]
+            C[k, j] = acc
+    return ca.simplify(C) if n <= 3 else C
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-joint limits. Arrays have length nq except ``tau_max`` (nu). inf = unlimited."""
+
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    dq_max: np.ndarray
+    ddq_max: np.ndarray
+    dddq_max: np.ndarray
+    tau_max: np.ndarray
+    ee_force_max: float = np.inf
+
+    @staticmethod
+    def unlimited(nq: int, nu: int) -> "Limits":
+        inf = np.full(nq, np.inf)
+        return Limits(-inf.copy(), inf.copy(), inf.copy(), inf.copy(), inf.copy(),
+                      np.full(nu, np.inf))
+
+    def updated(self, **kw) -> "Limits":
+        kw = {k: (np.asarray(v, dtype=float) if k != "ee_force_max" else float(v))
+              for k, v in kw.items()}
+        return replace(self, **kw)
+
+
+@dataclass
+class Model:
+    """A mechanical system in standard form, as named CasADi Functions.
+
+    Build one with :func:`workbench.build_model`, :func:`from_energies` or the URDF reader;
+    the constructor takes the SX expressions in the symbols ``q`` and ``dq`` (each (nq, 1)).
+
+    Functions (all SX, named inputs and outputs):
+      M(q) (nq, nq); C(q, dq) (nq, nq); g(q) (nq,); damping(dq) = ∂F/∂q̇ (nq,);
+      bias(q, dq) = C q̇ + g + ∂F/∂q̇; fk(q) (dim,); J(q) (dim, nq);
+      inverse_dynamics(q, dq, ddq) = M q̈ + C q̇ + g + ∂F/∂q̇   (generalized force, nq);
+      inverse_dynamics_ext(q, dq, ddq, f_env) = inverse_dynamics − Jᵀ f_env;
+      forward_dynamics(q, dq, u) = M⁻¹(B u − bias);
+      forward_dynamics_ext(q, dq, u, f_env) = M⁻¹(B u + Jᵀ f_env − bias);
+      energy(q, dq) -> (T, V)   when the kinetic and potential energies are known.
+    """
+
+    name: str
+    q: ca.SX
+    dq: ca.SX
+    M_expr: ca.SX
+    g_expr: ca.SX
+    damping_expr: ca.SX | None = None
+    C_expr: ca.SX | None = None
+    B: np.ndarray | None = None
+    tip_expr: ca.SX | None = None
+    joint_names: list[str] | None = None
+    limits: Limits | None = None
+    T_expr: ca.SX | None = None
+    V_expr: ca.SX | None = None
+    id_expr: ca.SX | None = None          # optional O(n) inverse dynamics (RNEA) in q, dq, ddq_sym
+    ddq_sym: ca.SX | None = None
+    gravity: np.ndarray | None = None      # in the tool (fk) coordinates, for payloads
+    tip_R_expr: ca.SX | None = None        # tool orientation (dim, dim), for payload offsets
+    params: dict = field(default_factory=dict)
+    latex: str | None = None               # equations of motion, for energy models
+    joint_types: list[str] | None = None   # revolute | continuous | prismatic
+    source: dict = field(default_factory=dict)  # how it was built, for reports
+
+    def __post_init__(self):
+        q, dq = self.q, self.dq
+        self.nq = int(q.shape[0])
+        if self.B is None:
+            self.B = np.eye(self.nq)
+        self.B = np.asarray(self.B, dtype=float).reshape(self.nq, -1)
+        self.nu = int(self.B.shape[1])
+        if self.joint_names is None:
+            self.joint_names = [f"q{i + 1}" for i in range(self.nq)]
+        if len(self.joint_names) != self.nq:
+            raise ConfigError(f"{len(self.joint_names)} joint names for nq = {self.nq}")
+        if self.joint_types is None:
+            self.joint_types = ["revolute"] * self.nq
+        if self.limits is None:
+            self.limits = Limits.unlimited(self.nq, self.nu)
+        if self.damping_expr is None:
+            self.damping_expr = ca.SX.zeros(self.nq, 1)
+        if self.C_expr is None:
+            self.C_expr = christoffel_C(self.M_expr, q, dq)
+        self.tip_dim = 0 if self.tip_expr is None else int(self.tip_expr.shape[0])
+
+        M, C, g, D = self.M_expr, self.C_expr, self.g_expr, self.damping_expr
+        ddq = self.ddq_sym if self.ddq_sym is not None else ca.SX.sym("ddq", self.nq)
+        u = ca.SX.sym("u", self.nu)
+        self.M = ca.Function("M", [q], [M], ["q"], ["M"])
+        self.C = ca.Function("C", [q, dq], [C], ["q", "dq"], ["C"])
+        self.g = ca.Function("g", [q], [g], ["q"], ["g"])
+        self.damping = ca.Function("damping", [dq], [D], ["dq"], ["dFddq"])
+        bias = ca.mtimes(C, dq) + g + D
+        self.bias = ca.Function("bias", [q, dq], [bias], ["q", "dq"], ["h"])
+        tau_id = self.id_expr if self.id_expr is not None else ca.mtimes(M, ddq) + bias
+        self.inverse_dynamics = ca.Function("inverse_dynamics", [q, dq, ddq], [tau_id],
+                                            ["q", "dq", "ddq"], ["tau"])
+        rhs_u = ca.mtimes(ca.DM(self.B), u) - bias
+        self.forward_dynamics = ca.Function("forward_dynamics", [q, dq, u],
+                                            [ca.solve(M, rhs_u)], ["q", "dq", "u"], ["ddq"])
+        if self.tip_expr is not None:
+            tip = self.tip_expr
+            Jt = ca.jacobian(tip, q)
+            f = ca.SX.sym("f_env", self.tip_dim)
+            self.fk = ca.Function("fk", [q], [tip], ["q"], ["p"])
+            self.J = ca.Function("J", [q], [Jt], ["q"], ["J"])
+            self.inverse_dynamics_ext = ca.Function(
+                "inverse_dynamics_ext", [q, dq, ddq, f], [tau_id - ca.mtimes(Jt.T, f)],
+                ["q", "dq", "ddq", "f_env"], ["tau"])
+            self.forward_dynamics_ext = ca.Function(
+                "forward_dynamics_ext", [q, dq, u, f],
+                [ca.solve(M, rhs_u + ca.mtimes(Jt.T, f))], ["q", "dq", "u", "f_env"], ["ddq"])
+        else:
+            self.fk = self.J = self.inverse_dynamics_ext = self.forward_dynamics_ext = None
+        if self.T_expr is not None and self.V_expr is not None:
+            self.energy = ca.Function("energy", [q, dq], [self.T_expr, self.V_expr],
+                                      ["q", "dq"], ["T", "V"])
+        else:
+            self.energy = None
+
+    # -- conveniences -----------------------------------------------------------------
+    @property
+    def nx(self) -> int:
+        return 2 * self.nq
+
+    @property
+    def has_tip(self) -> bool:
+        return self.tip_expr is not None
+
+    @property
+    def actuated(self) -> np.ndarray:
+        """Indices of the joints an actuator drives directly (B is a selection matrix)."""
+        return np.flatnonzero(np.abs(self.B).sum(axis=1) > 0)
+
+    def require_tip(self, what: str) -> None:
+        if self.tip_expr is None:
+            raise ConfigError(f"{what} needs an end-effector: model '{self.name}' has no tip "
+                              "(set model.tip, or model.lagrangian.tip)")
+
+    def with_limits(self, limits: Limits) -> "Model":
+        """The same model with other limits (Functions are shared, not rebuilt)."""
+        new = object.__new__(Model)
+        new.__dict__.update(self.__dict__)
+        new.limits = limits
+        return new
+
+    def with_payload(self, mass: float, com=None) -> "Model":
+        """This model plus a point mass at the tool (``com`` in the tool frame, m).
+
+        M' = M + m Jpᵀ Jp,  g' = g − m Jpᵀ g_vec, C' from the Christoffel symbols of M',
+        where p(q) = fk(q) + R_tool(q) com is the payload's position.
+        """
+        self.require_tip("model_error.payload")
+        if self.gravity is None:
+            raise ConfigError(f"model '{self.name}' has no gravity vector for a payload")
+        p = self.tip_expr
+        if com is not None and np.any(np.asarray(com, float) != 0):
+            com = np.asarray(com, float).reshape(-1)
+            if self.tip_R_expr is None or com.size != self.tip_dim:
+                raise ConfigError(f"payload com needs {self.tip_dim} entries and a tool frame",
+                                  "track.model_error.payload.com")
+            p = p + ca.mtimes(self.tip_R_expr, ca.DM(com))
+        Jp = ca.jacobian(p, self.q)
+        M2 = self.M_expr + mass * ca.mtimes(Jp.T, Jp)
+        g2 = self.g_expr - mass * ca.mtimes(Jp.T, ca.DM(self.gravity))
+        T2 = V2 = None
+        if self.T_expr is not None and self.V_expr is not None:
+            v = ca.mtimes(Jp, self.dq)
+            T2 = self.T_expr + 0.5 * mass * ca.dot(v, v)
+            V2 = self.V_expr - mass * ca.dot(ca.DM(self.gravity), p)
+        return Model(name=self.name + "+payload", q=self.q, dq=self.dq, M_expr=M2, g_expr=g2,
+                     damping_expr=self.damping_expr, B=self.B, tip_expr=self.tip_expr,
+                     joint_names=self.joint_names, limits=self.limits, T_expr=T2, V_expr=V2,
+                     gravity=self.gravity, tip_R_expr=self.tip_R_expr, params=self.params,
+                     joint_types=self.joint_types, source=self.source)
+
+    def describe(self) -> str:
+        return (f"Model '{self.name}': nq={self.nq}, nu={self.nu}, "
+                f"joints={self.joint_names}, tip_dim={self.tip_dim}")
+
+    def __repr__(self) -> str:
+        return f"<{self.describe()}>"
