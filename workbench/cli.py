@@ -1,0 +1,383 @@
+"""The ``workbench`` command: a thin face over the library (the only module that prints).
+
+    workbench validate FILE [--set key=value ...]
+    workbench model FILE [--q ...] [--dq ...] [--latex]
+    workbench run FILE [--set key=value ...] [--out DIR] [--quiet] [--json]
+    workbench runs [--problem NAME] [--out DIR]
+    workbench compare RUN RUN [--out DIR]
+    workbench report RUN [--out DIR]
+    workbench bench SUITE.yaml [--jobs N] [--dask ADDRESS] [--resume]
+    workbench sweep FILE --grid key=v1,v2 [--grid ...] [--jobs N] [--dask ADDRESS]
+
+Exit codes: 0 every check passed, 1 a check failed, 2 an invalid file or a solver failure.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError, WorkbenchError
+
+DEFAULT_RESULTS = Path("results")
+
+
+def _err(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if v != v:
+            return "nan"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _table(rows: list[list], header: list[str]) -> str:
+    cells = [header] + [[_fmt(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths))  # noqa: E731
+    return "\n".join([line(cells[0]), line(["-" * w for w in widths])] + [line(r) for r in cells[1:]])
+
+
+def _load(args):
+    from .problem import load_problem, parse_set_args
+    return load_problem(args.file, overrides=parse_set_args(getattr(args, "set", None)))
+
+
+# -- commands ------------------------------------------------------------------------------
+def cmd_validate(args) -> int:
+    prob = _load(args)
+    model = prob.build_model()
+    stages = ["plan"] + [s for s in ("retime", "track", "checks", "report")
+                         if getattr(prob, s) is not None]
+    print(f"ok: {args.file}: model '{model.name}' (nq={model.nq}, nu={model.nu}), "
+          f"stages: {' -> '.join(stages)}")
+    return 0
+
+
+def _parse_vec(text, n, name):
+    if text is None:
+        return None
+    vals = [float(x) for x in text.replace(",", " ").split()]
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise ConfigError(f"expected {n} numbers, got {len(vals)}", f"--{name}")
+    return np.array(vals)
+
+
+def cmd_model(args) -> int:
+    prob = _load(args)
+    m = prob.build_model()
+    q = _parse_vec(args.q, m.nq, "q")
+    if q is None:
+        q = np.array(prob.task.start.q) if prob.task.start.q is not None else np.zeros(m.nq)
+    dq = _parse_vec(args.dq, m.nq, "dq")
+    if dq is None:
+        dq = np.array(prob.task.start.dq) if prob.task.start.dq is not None else np.zeros(m.nq)
+    np.set_printoptions(precision=5, suppress=True, linewidth=120)
+    print(f"model   {m.name}")
+    print(f"nq      {m.nq}")
+    print(f"nu      {m.nu}")
+    print(f"joints  {', '.join(m.joint_names)}")
+    print(f"types   {', '.join(m.joint_types)}")
+    print(f"B       {np.array2string(m.B, prefix='        ')}")
+    lim = m.limits
+    print(_table([[n, lim.q_lower[i], lim.q_upper[i], lim.dq_max[i], lim.ddq_max[i]]
+                  for i, n in enumerate(m.joint_names)],
+                 ["joint", "q lower", "q upper", "dq max", "ddq max"]))
+    print(f"tau max {lim.tau_max}")
+    print(f"\nat q = {q}, dq = {dq}:")
+    print("M(q) =\n" + str(np.array(m.M(q))))
+    print("C(q, dq) =\n" + str(np.array(m.C(q, dq))))
+    print("g(q) = " + str(np.array(m.g(q)).ravel()))
+    print("dF/ddq = " + str(np.array(m.damping(dq)).ravel()))
+    if m.has_tip:
+        print("fk(q) = " + str(np.array(m.fk(q)).ravel()))
+        print("J(q) =\n" + str(np.array(m.J(q))))
+    if args.latex:
+        if m.latex:
+            print("\nequations of motion (LaTeX):")
+            print(m.latex)
+        else:
+            print("\n--latex: this model was not built from energies; no LaTeX form",
+                  file=sys.stderr)
+    return 0
+
+
+class _Progress:
+    """Stage lines, Ipopt's iterations as they go, and a bar over the simulation."""
+
+    def __init__(self, stream=sys.stderr, enabled=True):
+        self.s = stream
+        self.on = enabled
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.open_line = False
+        self.last_bar = -1
+
+    def _end_line(self):
+        if self.open_line:
+            self.s.write("\n")
+            self.open_line = False
+
+    def __call__(self, event, **info):
+        if not self.on:
+            return
+        if event == "stage":
+            self._end_line()
+            self.s.write(f"[{info['name']}]\n")
+        elif event == "plan_iter":
+            it, obj, inf = info.get("iteration"), info.get("objective"), info.get("inf_pr")
+            text = f"  ipopt iter {it:4d}  objective {obj: .6e}" + (
+                f"  inf_pr {inf:.1e}" if inf is not None else "")
+            if self.tty:
+                self.s.write("\r" + text)
+                self.open_line = True
+            elif it % 10 == 0:
+                self.s.write(text + "\n")
+        elif event == "track":
+            pct = int(100 * info.get("fraction", 0))
+            if pct == self.last_bar or (not self.tty and pct % 25):
+                return
+            self.last_bar = pct
+            bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+            if self.tty:
+                self.s.write(f"\r  simulate [{bar}] {pct:3d}%")
+                self.open_line = True
+            else:
+                self.s.write(f"  simulate [{bar}] {pct:3d}%\n")
+        elif event == "done":
+            self._end_line()
+        self.s.flush()
+
+
+def _checks_table(checks: dict) -> str:
+    rows = [[k, c.get("value"), c.get("limit"), "PASS" if c.get("passed") else "FAIL",
+             c.get("where", ""), c.get("when")] for k, c in checks.items()]
+    return _table(rows, ["check", "value", "limit", "verdict", "where", "t [s]"])
+
+
+def cmd_run(args) -> int:
+    from .pipeline import run
+    prob = _load(args)
+    out = None if args.no_save else Path(args.out)
+    prog = _Progress(enabled=not (args.quiet or args.json))
+    try:
+        res = run(prob, out=out, progress=prog)
+    except KeyboardInterrupt:
+        print("\ninterrupted: the run folder is kept and marked failed", file=sys.stderr)
+        return 130
+    if args.json:
+        from .results import _jsonable
+        print(json.dumps(_jsonable(res.metrics), indent=2))
+        return res.exit_code
+    p = res.plan
+    if not args.quiet:
+        if p is not None:
+            print(f"plan     {p.method}: {p.status}, objective {_fmt(p.objective)}, "
+                  f"{p.iterations} iterations, T = {_fmt(p.T)} s, build {p.build_s:.3f} s, "
+                  f"solve {p.solve_s:.3f} s, max defect {_fmt(p.max_defect)}")
+        if res.retime_result is not None:
+            r = res.retime_result
+            print(f"retime   {r.method}: duration {_fmt(r.duration)} s "
+                  f"(solve {r.solve_s * 1e3:.1f} ms, stage {r.total_s * 1e3:.1f} ms)")
+        if res.track_result is not None:
+            st = res.track_result.stats
+            print(f"track    {prob.track.controller} at {prob.track.rate:g} Hz: "
+                  f"{_fmt(st.get('wall_s'))} s wall")
+        if res.checks:
+            print()
+            print(_checks_table(res.checks))
+    if res.status == "error":
+        print(f"error: {res.error}", file=sys.stderr)
+    elif res.status == "failed":
+        worst = ", ".join(f"{k} = {_fmt(c.get('value'))} > {_fmt(c.get('limit'))}"
+                          for k, c in res.failed_checks.items())
+        print(f"FAILED checks: {worst}", file=sys.stderr)
+    if res.run_dir is not None and not args.quiet:
+        print(f"\nwrote {res.run_dir}")
+        if (res.run_dir / "report.html").exists():
+            print(f"report {res.run_dir / 'report.html'}")
+        if res.metrics.get("report_error"):
+            print(f"report error: {res.metrics['report_error']}", file=sys.stderr)
+    return res.exit_code
+
+
+def cmd_runs(args) -> int:
+    from .results import list_runs
+    runs = list_runs(Path(args.out), problem=args.problem, limit=args.limit)
+    if not runs:
+        print(f"no runs in {args.out}")
+        return 0
+    rows = []
+    for r in runs:
+        checks = r["checks"]
+        verdict = "-" if not checks else f"{sum(bool(c.get('passed')) for c in checks.values())}" \
+                                         f"/{len(checks)}"
+        rows.append([r["run_id"], r["problem"], r["created"], r["status"], r["objective"],
+                     r["duration"], verdict])
+    print(_table(rows, ["run", "problem", "when", "status", "objective", "duration [s]",
+                        "checks"]))
+    return 0
+
+
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in (d or {}).items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, key + "."))
+        elif not isinstance(v, (list, tuple)):
+            out[key] = v
+    return out
+
+
+def cmd_compare(args) -> int:
+    from .results import find_run, load_metrics
+    root = Path(args.out)
+    dirs = [find_run(root, r) for r in args.runs]
+    mets = [load_metrics(d) for d in dirs]
+    keys = ["status", "plan.method", "plan.status", "plan.objective", "plan.iterations",
+            "plan.T", "plan.solve_s", "plan.max_defect", "retime.duration", "track.controller",
+            "times.plan", "times.retime", "times.track"]
+    checks = sorted(set().union(*[set((m.get("checks") or {})) for m in mets]))
+    flats = [_flat(m) for m in mets]
+    rows = [[k] + [f.get(k) for f in flats] for k in keys if any(k in f for f in flats)]
+    for c in checks:
+        rows.append([f"check {c}"] + [
+            f"{_fmt(f.get(f'checks.{c}.value'))} ({'pass' if f.get(f'checks.{c}.passed') else 'FAIL'})"
+            for f in flats])
+    print(_table(rows, ["metric"] + [d.name for d in dirs]))
+    from .report import compare_plot
+    from .trajectory import Trajectory
+    trajs = {}
+    for d in dirs:
+        for name in ("tracked", "retimed", "plan"):
+            if (d / f"{name}.npz").exists():
+                trajs[f"{d.name} ({name})"] = Trajectory.load(d / f"{name}.npz")
+                break
+    out = root / "compare" / ("_vs_".join(d.name for d in dirs) + ".png")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    compare_plot(trajs, out)
+    print(f"\nwrote {out}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .pipeline import rebuild_report
+    from .results import find_run
+    d = find_run(Path(args.out), args.run)
+    paths = rebuild_report(d)
+    print(f"wrote {paths.get('report.html', d / 'report.html')}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_suite
+    out = run_suite(args.suite, jobs=args.jobs, dask=args.dask, resume=args.resume,
+                    results_root=Path(args.out), log=lambda m: print(m, file=sys.stderr),
+                    timeout_s=args.timeout)
+    summary = Path(out) / "summary.md"
+    if summary.exists():
+        print(summary.read_text())
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .bench import run_sweep
+    from .problem import parse_set_args
+    out = run_sweep(args.file, args.grid, jobs=args.jobs, dask=args.dask,
+                    results_root=Path(args.out), log=lambda m: print(m, file=sys.stderr),
+                    overrides=parse_set_args(args.set))
+    table = Path(out) / "sweep.md"
+    if table.exists():
+        print(table.read_text())
+    print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="workbench", description=__doc__.split("\n")[0])
+    ap.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    def with_file(p):
+        p.add_argument("file", help="problem file (YAML)")
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a key, e.g. plan.intervals=200 (repeatable)")
+        return p
+
+    p = with_file(sub.add_parser("validate", help="check a problem file"))
+    p.set_defaults(func=cmd_validate)
+    p = with_file(sub.add_parser("model", help="print the model: nq, nu, joints, M, C, g"))
+    p.add_argument("--q", help="joint positions (default: task.start.q)")
+    p.add_argument("--dq", help="joint rates (default: task.start.dq)")
+    p.add_argument("--latex", action="store_true", help="print the derived equations (energies)")
+    p.set_defaults(func=cmd_model)
+    p = with_file(sub.add_parser("run", help="plan, retime, track, check and report"))
+    p.add_argument("--out", default=str(DEFAULT_RESULTS), help="results root (default results/)")
+    p.add_argument("--no-save", action="store_true", help="write nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress, only the verdict")
+    p.add_argument("--json", action="store_true", help="print metrics.json on stdout")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("runs", help="list past runs")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS))
+    p.add_argument("--problem")
+    p.add_argument("--limit", type=int, default=50)
+    p.set_defaults(func=cmd_runs)
+    p = sub.add_parser("compare", help="two runs' metrics side by side, and an overlay plot")
+    p.add_argument("runs", nargs=2, metavar="RUN")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS))
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("report", help="rebuild a run's report from its saved data")
+    p.add_argument("run")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS))
+    p.set_defaults(func=cmd_report)
+    p = sub.add_parser("bench", help="run a benchmark suite")
+    p.add_argument("suite")
+    p.add_argument("--jobs", type=int, default=None)
+    p.add_argument("--dask", default=None, metavar="ADDRESS")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--timeout", type=float, default=None, help="seconds per case")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS))
+    p.set_defaults(func=cmd_bench)
+    p = with_file(sub.add_parser("sweep", help="run the pipeline over a grid of overrides"))
+    p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2|A:B:N")
+    p.add_argument("--jobs", type=int, default=None)
+    p.add_argument("--dask", default=None, metavar="ADDRESS")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS))
+    p.set_defaults(func=cmd_sweep)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        return _err(str(exc))
+    except FileNotFoundError as exc:
+        return _err(str(exc))
+    except WorkbenchError as exc:
+        return _err(f"{type(exc).__name__}: {exc}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""The URDF reader: pinocchio parses the file, :mod:`.chain` builds the CasADi dynamics.
+
+``pin.buildModelFromUrdf`` (no geometry — meshes are not shipped) gives the kinematic tree
+with fixed joints already merged: per moving joint its placement in the parent joint frame
+(``jointPlacements``), the body's spatial inertia in the joint frame (``inertias``), the joint
+type, and the limits.  Each joint becomes a :class:`~.chain.Joint`; the motion subspace
+(axis) is read from pinocchio's local joint Jacobian, so aligned (RX/RY/RZ, PX/PY/PZ,
+RUBX/…) and unaligned joints are handled alike.  Continuous joints (pinocchio's
+``RevoluteUnbounded*``, nq = 2 as (cos θ, sin θ)) become one angle θ.
+"""
+from __future__ import annotations
+
+import os
+from typing import Mapping
+
+import numpy as np
+
+from ..errors import ConfigError
+from .chain import Chain, Inertia, Joint, chain_model
+from .model import Model
+
+# pinocchio joint model short names → (our type)
+_PIN_TYPES = {
+    "JointModelRX": "revolute", "JointModelRY": "revolute", "JointModelRZ": "revolute",
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelRUBX": "continuous", "JointModelRUBY": "continuous",
+    "JointModelRUBZ": "continuous", "JointModelRevoluteUnboundedUnaligned": "continuous",
+    "JointModelPX": "prismatic", "JointModelPY": "prismatic", "JointModelPZ": "prismatic",
+    "JointModelPrismaticUnaligned": "prismatic",
+}
+_PIN_NAMES = {
+    "JointModelFreeFlyer": "floating", "JointModelPlanar": "planar",
+    "JointModelSpherical": "spherical", "JointModelSphericalZYX": "spherical",
+    "JointModelTranslation": "translation", "JointModelHelical": "helical",
+    "JointModelHelicalUnaligned": "helical", "JointModelUniversal": "universal",
+}
+
+
+def _finite_or_inf(x: float, sign: float) -> float:
+    x = float(x)
+    return sign * np.inf if (not np.isfinite(x) or abs(x) >= 1e300) else x
+
+
+def _rate_limit(x: float) -> float:
+    # URDF velocity/effort 0 (or missing) means "not given": unlimited
+    x = float(x)
+    return np.inf if (not np.isfinite(x) or x <= 0 or x >= 1e300) else x
+
+
+def _joint_kind(pm, i: int) -> str:
+    short = pm.joints[i].shortname()
+    if short in _PIN_TYPES:
+        return _PIN_TYPES[short]
+    kind = _PIN_NAMES.get(short, short)
+    raise ConfigError(f"joint '{pm.names[i]}' has unsupported type '{kind}' ({short}); "
+                      "supported: revolute, continuous, prismatic, fixed")
+
+
+def pin_model(path) -> "object":
+    """pinocchio's model of the URDF at ``path`` (ConfigError if missing or unreadable)."""
+    import pinocchio as pin
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ConfigError(f"URDF file not found: {path}")
+    try:
+        return pin.buildModelFromUrdf(path)
+    except Exception as exc:  # pinocchio raises ValueError/RuntimeError on bad XML
+        raise ConfigError(f"cannot read URDF {path}: {exc}") from exc
+
+
+def _lock(pm, lock: Mapping[str, float]):
+    import pinocchio as pin
+
+    if not lock:
+        return pm
+    qref = pin.neutral(pm)
+    ids = []
+    for jname, val in lock.items():
+        if not pm.existJointName(jname):
+            movers = [pm.names[i] for i in range(1, pm.njoints)]
+            raise ConfigError(f"lock: unknown joint '{jname}' (joints: {', '.join(movers)})",
+                              "lock")
+        jid = pm.getJointId(jname)
+        kind = _joint_kind(pm, jid)
+        iq = pm.joints[jid].idx_q
+        v = float(val)
+        if kind == "continuous":
+            qref[iq], qref[iq + 1] = np.cos(v), np.sin(v)
+        else:
+            qref[iq] = v
+        ids.append(jid)
+    return pin.buildReducedModel(pm, sorted(ids), qref)
+
+
+def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0) -> Chain:
+    """Convert a (reduced) pinocchio model into a :class:`Chain`.
+
+    Frames of the chain: every pinocchio frame, as (body, R, p) in its parent joint's frame.
+    With ``base`` (a link fixed to the URDF root), all placements on the root are expressed
+    relative to that link instead.
+    """
+    import pinocchio as pin
+
+    for i in range(1, pm.njoints):
+        _joint_kind(pm, i)      # raise on the first unsupported joint
+    base_M = pin.SE3.Identity()
+    base_name = pm.names[0]
+    if base is not None:
+        if not pm.existFrame(base):
+            raise ConfigError(f"unknown base link '{base}' ({_few_frames(pm)})", "base")
+        fb = pm.frames[pm.getFrameId(base)]
+        if fb.parentJoint != 0:
+            raise ConfigError(f"base link '{base}' moves with joint "
+                              f"'{pm.names[fb.parentJoint]}'; the base must be the URDF root "
+                              "or a link fixed to it", "base")
+        base_M = fb.placement
+        base_name = base
+    bMo = base_M.inverse()
+    data = pm.createData()
+    q0 = pin.neutral(pm)
+    pin.computeJointJacobians(pm, data, q0)
+    joints = []
+    for i in range(1, pm.njoints):
+        kind = _joint_kind(pm, i)
+        jm = pm.joints[i]
+        Jloc = pin.getJointJacobian(pm, data, i, pin.ReferenceFrame.LOCAL)
+        S = np.asarray(Jloc[:, jm.idx_v]).reshape(6)    # (v; ω) in pinocchio's order
+        axis = S[:3] if kind == "prismatic" else S[3:]
+        X = pm.jointPlacements[i]
+        if pm.parents[i] == 0:
+            X = bMo * X
+        I = pm.inertias[i]
+        inert = Inertia(I.mass, np.asarray(I.lever), np.asarray(I.inertia)).scaled(mass_scale)
+        iq, iv = jm.idx_q, jm.idx_v
+        if kind == "continuous":
+            lo, hi = -np.inf, np.inf
+        else:
+            lo = _finite_or_inf(pm.lowerPositionLimit[iq], -1.0)
+            hi = _finite_or_inf(pm.upperPositionLimit[iq], 1.0)
+        joints.append(Joint(pm.names[i], kind, axis, np.asarray(X.rotation),
+                            np.asarray(X.translation), inert, parent=pm.parents[i] - 1,
+                            lower=lo, upper=hi, velocity=_rate_limit(pm.velocityLimit[iv]),
+                            effort=_rate_limit(pm.effortLimit[iv])))
+    chain = Chain(joints, base_name=base_name)
+    for f in pm.frames:
+        Xf = f.placement if f.parentJoint != 0 else bMo * f.placement
+        chain.frames.setdefault(f.name, (int(f.parentJoint) - 1, np.asarray(Xf.rotation),
+                                         np.asarray(Xf.translation)))
+    return chain
+
+
+def _few_frames(pm, k: int = 12) -> str:
+    import pinocchio as pin
+
+    links = [f.name for f in pm.frames if f.type == pin.FrameType.BODY]
+    rest = [f.name for f in pm.frames if f.type != pin.FrameType.BODY and f.name != "universe"]
+    names = links + rest
+    more = f", ... ({len(names)} in all)" if len(names) > k else ""
+    return "available frames: " + ", ".join(names[:k]) + more
+
+
+def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float] | None = None,
+              gravity=(0.0, 0.0, -9.81), mass_scale: float = 1.0,
+              name: str | None = None) -> Model:
+    """Read a URDF into a :class:`Model` (CasADi SX dynamics of the moving joints).
+
+    ``tip``: link or frame name of the tool (its origin is the model's fk, its rotation
+    ``tip_R``).  ``base``: the URDF root link (default) or a link fixed to it; positions and
+    ``gravity`` (3,) are in its frame.  ``lock``: ``{joint: value}`` joints held fixed
+    (pinocchio's ``buildReducedModel``; their bodies merge into the parents).  ``mass_scale``
+    multiplies every mass and rotational inertia (for model-error studies).
+
+    Limits: URDF lower/upper (continuous: ±inf) → q bounds, velocity → dq_max, effort →
+    tau_max (0 or missing → inf); ddq, dddq unlimited.  Joint types: revolute, continuous,
+    prismatic (any axis); any other raises ConfigError naming the joint.
+    """
+    path = os.fspath(path)
+    pm = pin_model(path)
+    if mass_scale <= 0 or not np.isfinite(mass_scale):
+        raise ConfigError(f"mass_scale must be positive, got {mass_scale}", "mass_scale")
+    pm = _lock(pm, dict(lock or {}))
+    if not isinstance(tip, str) or not pm.existFrame(tip):
+        raise ConfigError(f"unknown tip frame '{tip}' in {path} ({_few_frames(pm)})", "tip")
+    chain = urdf_chain(pm, base=base, mass_scale=mass_scale)
+    robot = name or os.path.splitext(os.path.basename(path))[0]
+    src = {"urdf": path, "tip": tip}
+    if base is not None:
+        src["base"] = base
+    if lock:
+        src["lock"] = {k: float(v) for k, v in lock.items()}
+    if mass_scale != 1.0:
+        src["mass_scale"] = float(mass_scale)
+    return chain_model(chain, robot, joint_names=chain.joint_names, tip=tip,
+                       gravity=gravity, source=src,
+                       params={"mass_scale": float(mass_scale)})

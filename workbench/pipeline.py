@@ -1,0 +1,291 @@
+"""``run(problem)``: every stage a problem file names, in order.
+
+    model -> plan -> retime -> track -> checks -> report
+
+Each stage takes what the stage before produced. Outcomes are values: a failed solve or an
+infeasible path ends the run with ``status == "error"`` and its diagnostics in
+``metrics``; nothing already written is lost. With ``out`` set, a run folder is written
+through :mod:`workbench.results` (the only module that writes run folders).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import yaml
+
+from .errors import ConfigError, WorkbenchError
+from .problem import Problem, load_problem
+from .trajectory import Trajectory
+
+Progress = Callable[..., None]
+
+
+@dataclass
+class RunResult:
+    problem: Problem
+    model: Any = None
+    plan: Any = None                      # workbench.plan.Plan
+    retime_result: Any = None             # workbench.retime.Retimed
+    track_result: Any = None              # workbench.track.Tracked
+    checks: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    status: str = "error"                 # passed | failed | error | interrupted
+    error: str | None = None
+    run_dir: Path | None = None
+
+    @property
+    def retimed(self) -> Trajectory | None:
+        return None if self.retime_result is None else self.retime_result.trajectory
+
+    @property
+    def tracked(self) -> Trajectory | None:
+        return None if self.track_result is None else self.track_result.trajectory
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "passed"
+
+    @property
+    def exit_code(self) -> int:
+        """0: every check passed; 1: a check failed; 2: an error (solver failure, ...)."""
+        return {"passed": 0, "failed": 1}.get(self.status, 2)
+
+    @property
+    def failed_checks(self) -> dict:
+        return {k: v for k, v in self.checks.items() if not v.get("passed")}
+
+
+def environment() -> dict:
+    """Package versions and the machine, for metrics.json and benchmark records."""
+    import casadi
+    versions = {"python": platform.python_version(), "casadi": casadi.__version__,
+                "numpy": np.__version__}
+    for mod in ("toppra", "osqp", "scipy", "pinocchio", "pydantic", "matplotlib"):
+        try:
+            from importlib.metadata import version
+            dist = {"pinocchio": "pin"}.get(mod, mod)
+            versions[mod] = version(dist)
+        except Exception:  # noqa: BLE001 - a version we cannot read is reported as unknown
+            versions[mod] = "unknown"
+    try:
+        libdir = Path(casadi.__file__).parent
+        ipopt = sorted(p.name for p in libdir.glob("libipopt.so.*.*.*"))
+        versions["ipopt"] = ipopt[-1].split(".so.")[-1] if ipopt else "bundled"
+    except Exception:  # noqa: BLE001
+        versions["ipopt"] = "unknown"
+    threads = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                               "MKL_NUM_THREADS", "OPENBLAS_CORETYPE")}
+    return {"versions": versions,
+            "machine": {"platform": platform.platform(), "processor": platform.processor()
+                        or platform.machine(), "cpus": os.cpu_count(),
+                        "threads": {k: v for k, v in threads.items() if v is not None}}}
+
+
+def _plan_info(p) -> dict:
+    keys = ("method", "status", "success", "objective", "iterations", "build_s", "solve_s",
+            "max_defect", "max_residual", "max_bound_violation", "T", "violations",
+            "refine_passes")
+    info = {k: getattr(p, k, None) for k in keys}
+    info["intervals"] = None if getattr(p, "mesh", None) is None else int(len(p.mesh) - 1)
+    info["solver"] = (getattr(p, "stats", None) or {}).get("solver")
+    info["stats"] = getattr(p, "stats", None)
+    return info
+
+
+def _resolved_yaml(problem: Problem) -> str:
+    raw = problem.raw
+    m = raw.get("model")
+    if isinstance(m, dict) and problem.model.urdf is not None:
+        m["urdf"] = problem.model.urdf          # absolute, so the saved file loads anywhere
+    return yaml.safe_dump(raw, sort_keys=False, default_flow_style=None)
+
+
+def run(problem: Problem | str | Path, *, out: str | Path | None = None,
+        progress: Progress | None = None, overrides: dict | None = None,
+        run_id: str | None = None) -> RunResult:
+    """Run every stage the problem names and return a :class:`RunResult`.
+
+    ``out``: a results root (``results/``); the run then gets a folder
+    ``<out>/<problem>/<run-id>/`` and a row in ``<out>/index.sqlite``. ``progress`` is
+    called as ``progress(event, **info)`` with events ``stage`` (name), ``plan_iter``
+    (iteration, objective, inf_pr), ``track`` (fraction) and ``done``.
+    """
+    from .results import RunFolder
+    if not isinstance(problem, Problem):
+        problem = load_problem(problem, overrides=overrides)
+    emit = progress or (lambda *a, **k: None)
+    folder = RunFolder.create(out, problem.name, run_id) if out is not None else None
+    res = RunResult(problem=problem)
+    created = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    metrics: dict = {"problem": problem.name, "created": created,
+                     "run_id": folder.run_id if folder else None,
+                     "source": str(problem.path) if problem.path else None,
+                     "stages": [], "times": {}}
+    metrics.update(environment())
+    res.metrics = metrics
+    phase = None
+
+    def stage(name):
+        metrics["stages"].append(name)
+        emit("stage", name=name)
+        return time.perf_counter()
+
+    def done(name, t0):
+        metrics["times"][name] = time.perf_counter() - t0
+
+    try:
+        if folder:
+            folder.write_text("problem.yaml", _resolved_yaml(problem))
+        t0 = stage("model")
+        model = problem.build_model()
+        res.model = model
+        metrics["model"] = {"name": model.name, "nq": model.nq, "nu": model.nu,
+                            "joint_names": model.joint_names, "source": model.source}
+        done("model", t0)
+
+        # -- plan ---------------------------------------------------------------------
+        from .plan import plan as make_plan
+        t0 = stage("plan")
+
+        def on_iter(it, obj, inf_pr=None, **_):
+            emit("plan_iter", iteration=it, objective=obj, inf_pr=inf_pr)
+
+        p = make_plan(problem, model=model, progress=on_iter)
+        res.plan = p
+        metrics["plan"] = _plan_info(p)
+        done("plan", t0)
+        if folder:
+            folder.save_trajectory("plan", p.trajectory, model.joint_names)
+            try:
+                p.save(folder.path("plan_solution.npz"))
+            except Exception:  # noqa: BLE001 - the csv/npz trajectory is already saved
+                pass
+        if not p.success:
+            why = "; ".join(getattr(p, "violations", []) or [])
+            raise _StageFailed(f"plan failed: {p.status}" + (f" ({why})" if why else ""))
+
+        # -- retime -------------------------------------------------------------------
+        if problem.retime is not None:
+            from .retime import retime
+            t0 = stage("retime")
+            r = retime(problem, model=model, path=p.trajectory)
+            res.retime_result = r
+            phase = getattr(r, "phase", None)
+            metrics["retime"] = {"method": r.method, "duration": r.duration, "solve_s": r.solve_s,
+                                 "total_s": r.total_s, "max_violation": r.max_violation,
+                                 "stats": getattr(r, "stats", {})}
+            done("retime", t0)
+            if folder:
+                folder.save_trajectory("retimed", r.trajectory, model.joint_names)
+                if phase:
+                    folder.save_arrays("phase", phase)
+
+        # -- track --------------------------------------------------------------------
+        if problem.track is not None:
+            from .track import track
+            t0 = stage("track")
+            ref = res.retimed if problem.track.trajectory == "retimed" else p.trajectory
+            tr = track(problem, ref, model=model,
+                       progress=lambda f: emit("track", fraction=f))
+            res.track_result = tr
+            metrics["track"] = {"controller": problem.track.controller,
+                                "reference": problem.track.trajectory, "stats": tr.stats}
+            done("track", t0)
+            if folder:
+                folder.save_trajectory("tracked", tr.trajectory, model.joint_names)
+
+        # -- checks -------------------------------------------------------------------
+        if problem.checks is not None:
+            from .checks import evaluate_checks
+            t0 = stage("checks")
+            res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model)
+            metrics["checks"] = res.checks
+            done("checks", t0)
+        res.status = "passed" if all(c.get("passed") for c in res.checks.values()) else "failed"
+    except KeyboardInterrupt:
+        res.status, res.error = "interrupted", "interrupted by the user (KeyboardInterrupt)"
+        metrics["status"], metrics["error"] = res.status, res.error
+        if folder:
+            res.run_dir = folder.close(res.status, metrics, reason=res.error)
+        raise
+    except _StageFailed as exc:
+        res.status, res.error = "error", str(exc)
+    except (WorkbenchError, ValueError, RuntimeError, ArithmeticError, OSError) as exc:
+        res.status = "error"
+        res.error = f"{metrics['stages'][-1] if metrics['stages'] else 'setup'} stage: " \
+                    f"{type(exc).__name__}: {exc}"
+        metrics["traceback"] = traceback.format_exc()
+
+    metrics["status"] = res.status
+    metrics["error"] = res.error
+    # -- report (also after a failure: a review wants to see what went wrong) --------------
+    if folder and problem.report is not None and res.model is not None and res.plan is not None:
+        t0 = stage("report")
+        try:
+            _write_report(folder.dir, problem, res, phase)
+        except Exception as exc:  # noqa: BLE001 - the run's data is saved; note and go on
+            metrics["report_error"] = f"{type(exc).__name__}: {exc}"
+            metrics["report_traceback"] = traceback.format_exc()
+        done("report", t0)
+    if folder:
+        reason = res.error if res.status == "error" else None
+        res.run_dir = folder.close(res.status, metrics, reason=reason)
+    emit("done", status=res.status)
+    return res
+
+
+class _StageFailed(WorkbenchError):
+    pass
+
+
+def _write_report(out_dir: Path, problem: Problem, res: RunResult, phase) -> dict:
+    from .report import make_report
+    trajs = {"plan": res.plan.trajectory}
+    if res.retimed is not None:
+        trajs["retimed"] = res.retimed
+    if res.tracked is not None:
+        trajs["tracked"] = res.tracked
+    rep = problem.report
+    return make_report(Path(out_dir), problem=problem, model=res.model, trajs=trajs,
+                       plan_info=res.metrics.get("plan", {}), checks=res.checks, phase=phase,
+                       metrics=res.metrics, plots=list(rep.plots), formats=list(rep.formats),
+                       animation=bool(rep.animation))
+
+
+def rebuild_report(run_dir: str | Path) -> dict:
+    """Rebuild ``report.html`` and the plots of a saved run without re-solving."""
+    from .problem import problem_from_dict, yaml_load
+    from .report import make_report
+    from .results import load_metrics
+    run_dir = Path(run_dir)
+    metrics = load_metrics(run_dir)
+    raw = yaml_load((run_dir / "problem.yaml").read_text())
+    src = metrics.get("source")
+    problem = problem_from_dict(raw, name=metrics.get("problem", run_dir.parent.name),
+                                path=src if src and Path(src).exists() else run_dir / "problem.yaml")
+    model = problem.build_model()
+    trajs = {}
+    for name in ("plan", "retimed", "tracked"):
+        f = run_dir / f"{name}.npz"
+        if f.exists():
+            trajs[name] = Trajectory.load(f)
+    if "plan" not in trajs:
+        raise ConfigError(f"{run_dir} has no saved plan to report on")
+    phase = None
+    if (run_dir / "phase.npz").exists():
+        with np.load(run_dir / "phase.npz") as z:
+            phase = {k: z[k] for k in z.files}
+    from .problem import ReportSpec
+    rep = problem.report or ReportSpec()
+    return make_report(run_dir, problem=problem, model=model, trajs=trajs,
+                       plan_info=metrics.get("plan", {}), checks=metrics.get("checks", {}),
+                       phase=phase, metrics=metrics, plots=list(rep.plots),
+                       formats=list(rep.formats), animation=bool(rep.animation))
