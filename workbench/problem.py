@@ -53,42 +53,70 @@ def yaml_load(text: str):
 # ---------------------------------------------------------------------------------------
 # field types
 def _number(v):
+    """A number, ±inf allowed (a limit of inf means "unlimited")."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"expected a number, got {v!r}")
-    if isinstance(v, float) and math.isnan(v):
+    try:
+        v = float(v)
+    except OverflowError:
+        raise ValueError(f"expected a number, got {v!r} (too large)") from None
+    if math.isnan(v):
         raise ValueError("expected a number, got NaN")
-    return float(v)
+    return v
 
 
-def _scalar_or_list(v):
+def _finite(v):
+    """A finite number (times, weights, positions, gains: inf there is a mistake)."""
+    v = _number(v)
+    if not math.isfinite(v):
+        raise ValueError(f"expected a finite number, got {v}")
+    return v
+
+
+def _whole(v):
+    """An integer; YAML's true/false are not numbers, and 50.5 intervals is a mistake."""
+    if isinstance(v, bool):
+        raise ValueError(f"expected an integer, got {v!r}")
+    if isinstance(v, float) and v.is_integer():
+        return int(v)
+    return v
+
+
+def _scalar_or_list(v, number=_number):
     if isinstance(v, (list, tuple)):
         if not v:
             raise ValueError("expected a number or a non-empty list of numbers, got []")
-        return [_number(x) for x in v]
-    try:
-        return _number(v)
-    except ValueError:
-        raise ValueError(f"expected a number or a list of numbers, got {v!r}") from None
+        return [number(x) for x in v]
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return number(v)            # its own message: NaN, inf
+    raise ValueError(f"expected a number or a list of numbers, got {v!r}")
+
+
+def _finite_scalar_or_list(v):
+    return _scalar_or_list(v, _finite)
 
 
 def _vector(v):
     if not isinstance(v, (list, tuple)) or not v:
         raise ValueError(f"expected a list of numbers, got {v!r}")
-    return [_number(x) for x in v]
+    return [_finite(x) for x in v]
 
 
 def _duration(v):
     if isinstance(v, Mapping):
         return v
     try:
-        return _number(v)
+        return _finite(v)
     except ValueError:
         raise ValueError(f"expected a number (fixed final time) or a mapping "
                          f"{{free: true, min, max, guess}}, got {v!r}") from None
 
 
-Num = Annotated[float, BeforeValidator(_number)]
-ScalarOrList = Annotated[Any, BeforeValidator(_scalar_or_list)]
+Num = Annotated[float, BeforeValidator(_finite)]
+NumOrInf = Annotated[float, BeforeValidator(_number)]
+Int = Annotated[int, BeforeValidator(_whole)]
+ScalarOrList = Annotated[Any, BeforeValidator(_scalar_or_list)]          # limits: inf allowed
+FiniteScalarOrList = Annotated[Any, BeforeValidator(_finite_scalar_or_list)]
 Vector = Annotated[list, BeforeValidator(_vector)]
 
 
@@ -162,7 +190,7 @@ class MaxLimit(Strict):
 
 
 class ScalarMax(Strict):
-    max: Num
+    max: NumOrInf
 
 
 class LimitsSpec(Strict):
@@ -177,8 +205,8 @@ class LimitsSpec(Strict):
 # ---------------------------------------------------------------------------------------
 # task
 class State(Strict):
-    q: ScalarOrList | None = None
-    dq: ScalarOrList | None = None
+    q: FiniteScalarOrList | None = None
+    dq: FiniteScalarOrList | None = None
 
 
 class FreeDuration(Strict):
@@ -216,7 +244,7 @@ class Objective(Strict):
 
 class Waypoint(Strict):
     t: Num
-    q: ScalarOrList | None = None
+    q: FiniteScalarOrList | None = None
     ee: Vector | None = None
     tol: Num = 0.0
 
@@ -362,19 +390,19 @@ class Task(Strict):
 # stages
 class Refine(Strict):
     tol: Num = 1.0e-6
-    max_passes: int = 5
+    max_passes: Int = Field(5, ge=1, le=100)
 
 
 class PlanSpec(Strict):
     method: Literal["trapezoidal", "hermite_simpson", "radau", "multiple_shooting"] = "hermite_simpson"
-    intervals: int = Field(50, ge=1, le=100000)
-    degree: int = Field(3, ge=1, le=9)
+    intervals: Int = Field(50, ge=1, le=100000)
+    degree: Int = Field(3, ge=1, le=9)
     dynamics: Literal["implicit", "explicit"] = "implicit"
     solver: Literal["ipopt", "fatrop", "sqp"] = "ipopt"
     options: dict[str, Any] = Field(default_factory=dict)
     guess: str = "linear"
     refine: Refine | None = None
-    substeps: int = Field(4, ge=1, le=1000)   # multiple_shooting: RK4 steps per interval
+    substeps: Int = Field(4, ge=1, le=1000)   # multiple_shooting: RK4 steps per interval
 
     @model_validator(mode="after")
     def _degree(self):
@@ -386,7 +414,7 @@ class PlanSpec(Strict):
 class RetimeSpec(Strict):
     method: Literal["toppra", "ocp"] = "toppra"
     path: Literal["plan", "waypoints"] = "plan"
-    gridpoints: int = Field(400, ge=10, le=100000)
+    gridpoints: Int = Field(400, ge=10, le=100000)
     constraints: list[Literal["dq", "ddq", "tau", "dddq"]] = Field(
         default_factory=lambda: ["dq", "ddq", "tau"])
     margin: Num = 1.0
@@ -401,8 +429,8 @@ class RetimeSpec(Strict):
 
 
 class Gains(Strict):
-    kp: ScalarOrList = 400.0
-    kd: ScalarOrList = 40.0
+    kp: FiniteScalarOrList = 400.0
+    kd: FiniteScalarOrList = 40.0
 
 
 class Payload(Strict):
@@ -434,8 +462,8 @@ class TrackSpec(Strict):
     gains: Gains = Field(default_factory=Gains)
     model_error: ModelError = Field(default_factory=ModelError)
     noise: Noise = Field(default_factory=Noise)
-    seed: int = 0
-    substeps: int = Field(4, ge=1, le=100)   # RK4 plant steps per controller tick
+    seed: Int = 0
+    substeps: Int = Field(4, ge=1, le=100)   # RK4 plant steps per controller tick
 
     @field_validator("rate")
     @classmethod
@@ -515,15 +543,30 @@ class Problem(Strict):
 
 
 # ---------------------------------------------------------------------------------------
+_TYPE_LOCS = ("float", "int", "str", "list", "dict", "bool")
+
+
 def _fmt_loc(loc) -> str:
-    return ".".join(str(p) for p in loc if not (isinstance(p, str) and (
-        p.startswith("function-") or p in ("float", "int", "str", "list", "dict", "bool"))))
+    """('task', 'waypoints', 0, 't') -> 'task.waypoints[0].t' (pydantic's validator and
+    union-member entries dropped)."""
+    out = ""
+    for p in loc:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        elif isinstance(p, str) and (p.startswith("function-") or p in _TYPE_LOCS
+                                     or p.startswith(("list[", "dict[", "json-or-python["))):
+            continue
+        else:
+            out += ("." if out else "") + str(p)
+    return out
 
 
-def _format_validation_error(exc: ValidationError) -> ConfigError:
+def _format_validation_error(exc: ValidationError, prefix: tuple = ()) -> ConfigError:
+    """One ConfigError for a pydantic error: ``path: message (got value)`` per problem,
+    the first on the first line; ``prefix`` is prepended to every location."""
     lines = []
     for err in exc.errors(include_url=False):
-        loc = list(err.get("loc", ()))
+        loc = list(prefix) + list(err.get("loc", ()))
         if err["type"] == "extra_forbidden":
             parent = _fmt_loc(loc[:-1]) or "(top level)"
             lines.append(f"{parent}: unknown key '{loc[-1]}'")
@@ -537,8 +580,8 @@ def _format_validation_error(exc: ValidationError) -> ConfigError:
             continue
         inp = err.get("input")
         shown = "" if isinstance(inp, (dict, list)) and len(repr(inp)) > 80 else f" (got {inp!r})"
-        if "got" in msg:
-            shown = ""
+        if repr(inp) in msg or str(inp) in msg or (isinstance(inp, (dict, list)) and "got" in msg):
+            shown = ""              # the message already shows the value
         lines.append(f"{path}: {msg}{shown}")
     first = lines[0]
     err = ConfigError(first if len(lines) == 1 else first + "\n" + "\n".join(lines[1:]))
@@ -596,7 +639,8 @@ def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path |
     base = Path(path).resolve().parent if path is not None else Path.cwd()
     data = copy.deepcopy(raw)
     m = data.get("model")
-    if isinstance(m, dict) and isinstance(m.get("urdf"), str):
+    if (isinstance(m, dict) and isinstance(m.get("urdf"), str)
+            and m.get("builtin") is None and m.get("lagrangian") is None):
         p = Path(m["urdf"])
         if not p.is_absolute():
             p = base / p

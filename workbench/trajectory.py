@@ -56,6 +56,9 @@ class Trajectory:
     def __post_init__(self):
         self.t = np.asarray(self.t, float).reshape(-1)
         K = self.t.size
+        if K > 1 and np.any(np.diff(self.t) < 0):
+            # sample() bisects t: an unsorted t would interpolate silently wrong
+            raise ValueError("Trajectory.t must be non-decreasing")
         for name in SERIES:
             v = getattr(self, name)
             if v is not None:
@@ -117,8 +120,11 @@ class Trajectory:
         return d
 
     def save(self, path: str | Path) -> Path:
-        """Write ``.npz`` (arrays + meta as JSON)."""
+        """Write ``.npz`` (arrays + meta as JSON); returns the file written (numpy adds
+        ``.npz`` to a name without it)."""
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
         d = self.to_dict()
         d["meta_json"] = np.array(json.dumps(self.meta, default=str))
         np.savez_compressed(path, **d)

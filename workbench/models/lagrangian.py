@@ -11,13 +11,13 @@ so that d/dt ∂L/∂q̇ − ∂L/∂q + ∂F/∂q̇ = τ becomes M q̈ + C q̇ 
 """
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from .expressions import parse_expression
+from .expressions import FUNCTIONS, parse_expression
 from .model import Limits, Model
 
 
@@ -35,6 +35,12 @@ def from_energies(name: str, q: ca.SX, dq: ca.SX, T: ca.SX, V: ca.SX, F: ca.SX |
     if ca.depends_on(V, dq):
         raise ConfigError("potential energy must not depend on the rates",
                           "model.lagrangian.potential")
+    names = list(joint_names) if joint_names is not None else [f"q{i + 1}" for i in range(nq)]
+    for i in range(nq):
+        # a rate missing from T leaves a zero row in M: forward dynamics would divide by 0
+        if all(ca.SX(M[i, j]).is_zero() for j in range(nq)):
+            raise ConfigError(f"kinetic energy does not depend on the rate 'd{names[i]}' "
+                              "(the mass matrix would be singular)", "model.lagrangian.kinetic")
     g = ca.gradient(V, q)
     if F is None:
         D = ca.SX.zeros(nq, 1)
@@ -56,6 +62,9 @@ def _check_names(names, what, path):
     for n in names:
         if not isinstance(n, str) or not n.isidentifier() or keyword.iskeyword(n):
             raise ConfigError(f"{what} {n!r} is not a valid name", path)
+        if n in FUNCTIONS:
+            raise ConfigError(f"{what} {n!r} is the name of a function "
+                              f"({', '.join(FUNCTIONS)})", path)
         if n in seen:
             raise ConfigError(f"{what} {n!r} appears twice", path)
         seen.add(n)
@@ -117,50 +126,116 @@ def from_lagrangian_spec(coordinates: Sequence[str], kinetic: str, potential: st
                                 for i, e in enumerate(tip)])
         if ca.depends_on(tip_expr, dq):
             raise ConfigError("tip position must not depend on the rates", f"{path}.tip")
-    latex = energy_latex(coordinates, kinetic, potential, dissipation, params, inputs)
+    def latex():  # derived on first read of model.latex (sympy takes a while)
+        return energy_latex(coordinates, kinetic, potential, dissipation, params, inputs)
     return from_energies(name, q, dq, T, V, F, B=B, tip=tip_expr, joint_names=coordinates,
                          params=params, latex=latex,
                          source={"lagrangian": {"kinetic": kinetic, "potential": potential,
                                                 "dissipation": dissipation}})
 
 
+class EnergyEquations(NamedTuple):
+    """The Euler-Lagrange equations in sympy, one per coordinate i:
+
+        d/dt ∂L/∂q̇_i − ∂L/∂q_i + ∂F/∂q̇_i = Σ_j a_ij q̈_j + r_i(q, q̇)
+
+    ``a`` (nq × nq nested lists, the mass matrix) and ``r`` (nq) are sympy expressions in
+    the symbols ``q``, ``dq``, ``ddq`` (lists, nq) and ``params`` (name -> Symbol);
+    ``display`` maps each of those coordinate symbols to its LaTeX (x, \\dot{x}, \\ddot{x})."""
+
+    q: list
+    dq: list
+    ddq: list
+    params: dict
+    a: list
+    r: list
+    display: dict
+
+
+def _accent(accent: str, base: str) -> str:
+    r"""``\theta_{1}`` -> ``\dot{\theta}_{1}`` (the accent goes on the head, not the index)."""
+    head, sep, tail = base.partition("_")
+    return f"{accent}{{{head}}}{sep}{tail}"
+
+
+def energy_equations(coordinates, kinetic, potential, dissipation=None,
+                     params=None) -> EnergyEquations:
+    """Derive the equations of motion from the energy texts with sympy (independently of
+    CasADi, so that they are a cross-check of :func:`from_lagrangian_spec`)."""
+    import sympy as sp
+
+    def num(v):
+        return sp.Integer(v) if isinstance(v, int) else sp.nsimplify(v, rational=True)
+
+    coordinates = list(coordinates)
+    # The coordinate symbols' names start with '~' so that sympy, which orders the factors
+    # of a product by name, prints coefficients first (m \ddot{x}, not \ddot{x} m); the
+    # printed names come from ``display``.
+    q = [sp.Symbol(f"~1{c}") for c in coordinates]
+    dq = [sp.Symbol(f"~2{c}") for c in coordinates]
+    ddq = [sp.Symbol(f"~3{c}") for c in coordinates]
+    par = {k: sp.Symbol(k) for k in (params or {})}
+    names: dict[str, object] = dict(par)
+    display = {}
+    for c, s, ds, dds in zip(coordinates, q, dq, ddq):
+        names[c], names["d" + c] = s, ds
+        base = sp.latex(sp.Symbol(c))
+        display[s], display[ds], display[dds] = base, _accent(r"\dot", base), _accent(r"\ddot", base)
+    funcs = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log,
+             "sqrt": sp.sqrt, "abs": sp.Abs}
+
+    def parse(text):
+        return sp.sympify(parse_expression(text, names, functions=funcs, number=num))
+
+    T, V = parse(kinetic), parse(potential)
+    F = parse(dissipation) if dissipation else sp.Integer(0)
+    L = T - V
+    n = len(coordinates)
+    a, r = [], []
+    for i in range(n):
+        p = sp.diff(L, dq[i])
+        # d/dt ∂L/∂q̇_i by the chain rule (L has no explicit time dependence)
+        e = sum(sp.diff(p, q[j]) * dq[j] + sp.diff(p, dq[j]) * ddq[j] for j in range(n))
+        e = sp.expand(e - sp.diff(L, q[i]) + sp.diff(F, dq[i]))
+        row = [sp.factor(sp.trigsimp(e.coeff(ddq[j]))) for j in range(n)]
+        a.append(row)
+        r.append(sp.trigsimp(sp.expand(e - sum(c * d for c, d in zip(row, ddq)))))
+    return EnergyEquations(q, dq, ddq, par, a, r, display)
+
+
 def energy_latex(coordinates, kinetic, potential, dissipation=None, params=None, inputs=None) -> str:
-    """The derived equations of motion in LaTeX (sympy does the symbolic algebra here,
-    independently of CasADi, so the printed equations are also a cross-check)."""
+    """The derived equations of motion in LaTeX, one line per coordinate, mass-matrix terms
+    first: ``m \\ddot{x} + c \\dot{x} + k x = \\tau_{x}`` (lines joined by ``\\\\``)."""
     try:
         import sympy as sp
     except ImportError:  # pragma: no cover - sympy is a dependency
         return ""
-    def num(v):
-        return sp.Integer(v) if isinstance(v, int) else sp.nsimplify(v, rational=True)
-
-    t = sp.Symbol("t")
-    qs = [sp.Function(c)(t) for c in coordinates]
-    names = {}
-    plain_q = [sp.Symbol(c) for c in coordinates]
-    plain_dq = [sp.Symbol("d" + c) for c in coordinates]
-    for c, s, ds in zip(coordinates, plain_q, plain_dq):
-        names[c] = s
-        names["d" + c] = ds
-    for k in (params or {}):
-        names[k] = sp.Symbol(k)
-    funcs = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log,
-             "sqrt": sp.sqrt, "abs": sp.Abs}
-    T = sp.sympify(parse_expression(kinetic, names, functions=funcs, number=num))
-    V = sp.sympify(parse_expression(potential, names, functions=funcs, number=num))
-    F = sp.sympify(parse_expression(dissipation, names, functions=funcs, number=num)) if dissipation else 0
-    subs = {}
-    for s, ds, qf in zip(plain_q, plain_dq, qs):
-        subs[s] = qf
-        subs[ds] = sp.diff(qf, t)
-    L = (T - V).subs(subs)
-    Fq = sp.sympify(F).subs(subs)
-    lines = []
+    eq = energy_equations(coordinates, kinetic, potential, dissipation, params)
     inputs = list(coordinates) if inputs is None else list(inputs)
-    for c, qf in zip(coordinates, qs):
-        dqf = sp.diff(qf, t)
-        eom = sp.diff(sp.diff(L, dqf), t) - sp.diff(L, qf) + sp.diff(Fq, dqf)
-        eom = sp.simplify(sp.expand(eom))
-        rhs = sp.Symbol(f"\\tau_{{{c}}}") if c in inputs else 0
-        lines.append(sp.latex(sp.Eq(eom, rhs)))
+
+    def tex(e):
+        return sp.latex(e, symbol_names=eq.display)
+
+    lines = []
+    for i, c in enumerate(coordinates):
+        parts = []
+        for coef, dd in zip(eq.a[i], eq.ddq):
+            if coef == 0:
+                continue
+            d = eq.display[dd]
+            if coef == 1:
+                parts.append(d)
+            elif coef == -1:
+                parts.append("-" + d)
+            elif isinstance(coef, sp.Add):
+                parts.append(rf"\left({tex(coef)}\right) {d}")
+            else:
+                parts.append(f"{tex(coef)} {d}")
+        if eq.r[i] != 0:
+            parts.append(tex(eq.r[i]))
+        lhs = parts[0] if parts else "0"
+        for part in parts[1:]:
+            lhs += f" - {part[1:].lstrip()}" if part.startswith("-") else f" + {part}"
+        rhs = f"\\tau_{{{eq.display[eq.q[i]]}}}" if c in inputs else "0"
+        lines.append(f"{lhs} = {rhs}")
     return " \\\\\n".join(lines)

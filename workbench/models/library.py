@@ -14,12 +14,44 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from .lagrangian import from_energies, from_lagrangian_spec
+from .lagrangian import energy_latex, from_energies, from_lagrangian_spec
 from .model import Model
 
 
 def _rot2(a):
     return ca.vertcat(ca.horzcat(ca.cos(a), -ca.sin(a)), ca.horzcat(ca.sin(a), ca.cos(a)))
+
+
+# The energies of the energy-route builtins as problem-file text: the source of their printed
+# equations of motion (model.latex, derived by sympy); tests check that these texts give the
+# same model as the SX below.
+_TWO_LINK_TEXT = {
+    "coordinates": ["theta1", "theta2"],
+    "kinetic": "0.5*(m1*lc1^2 + I1)*dtheta1^2 + 0.5*I2*(dtheta1 + dtheta2)^2"
+               " + 0.5*m2*(l1^2*dtheta1^2 + lc2^2*(dtheta1 + dtheta2)^2"
+               " + 2*l1*lc2*dtheta1*(dtheta1 + dtheta2)*cos(theta2))",
+    "potential": "g*(m1*lc1*sin(theta1) + m2*(l1*sin(theta1) + lc2*sin(theta1 + theta2)))",
+    "dissipation": "0.5*b1*dtheta1^2 + 0.5*b2*dtheta2^2",
+}
+ENERGY_TEXT: dict[str, dict] = {
+    "mass_spring_damper": {"coordinates": ["x"], "kinetic": "0.5*m*dx^2",
+                           "potential": "0.5*k*x^2", "dissipation": "0.5*c*dx^2"},
+    "pendulum": {"coordinates": ["theta"], "kinetic": "0.5*(I + m*lc^2)*dtheta^2",
+                 "potential": "-m*g*lc*cos(theta)", "dissipation": "0.5*b*dtheta^2"},
+    "two_link_planar": dict(_TWO_LINK_TEXT),
+    "acrobot": dict(_TWO_LINK_TEXT, inputs=["theta2"]),
+    "cart_pole": {"coordinates": ["x", "theta"],
+                  "kinetic": "0.5*(mc + mp)*dx^2 + mp*l*dx*dtheta*cos(theta)"
+                             " + 0.5*mp*l^2*dtheta^2",
+                  "potential": "-mp*g*l*cos(theta)", "inputs": ["x"]},
+}
+
+
+def _latex(name: str, params: Mapping[str, Any]):
+    """model.latex of a builtin, derived on first read (see :class:`Model`)."""
+    text = ENERGY_TEXT[name]
+    return lambda: energy_latex(text["coordinates"], text["kinetic"], text["potential"],
+                                text.get("dissipation"), params, text.get("inputs"))
 
 
 def planar_chain_energies(q, dq, masses, lengths, lcs, inertias, g):
@@ -72,7 +104,8 @@ def mass_spring_damper(params=None, mass_scale=1.0) -> Model:
     F = 0.5 * p["c"] * dq[0] ** 2
     return from_energies("mass_spring_damper", q, dq, T, V, F, tip=ca.vertcat(q[0], 0),
                          joint_names=["x"], params=p, joint_types=["prismatic"],
-                         gravity=[0.0, 0.0], tip_R=ca.SX.eye(2))
+                         gravity=[0.0, 0.0], tip_R=ca.SX.eye(2),
+                         latex=_latex("mass_spring_damper", p))
 
 
 def pendulum(params=None, mass_scale=1.0) -> Model:
@@ -88,7 +121,7 @@ def pendulum(params=None, mass_scale=1.0) -> Model:
     tip = ca.vertcat(p["l"] * ca.sin(th), -p["l"] * ca.cos(th))
     R = _rot2(th - math.pi / 2)
     return from_energies("pendulum", q, dq, T, V, F, tip=tip, joint_names=["theta"],
-                         params=p, gravity=[0.0, -p["g"]], tip_R=R)
+                         params=p, gravity=[0.0, -p["g"]], tip_R=R, latex=_latex("pendulum", p))
 
 
 _TWO_LINK = {"m1": 1.0, "m2": 1.0, "l1": 1.0, "l2": 1.0, "lc1": 0.5, "lc2": 0.5,
@@ -110,7 +143,7 @@ def _two_link(name, params, mass_scale, B):
                                          [p["lc1"], p["lc2"]], [s * p["I1"], s * p["I2"]], p["g"])
     F = 0.5 * (p["b1"] * dq[0] ** 2 + p["b2"] * dq[1] ** 2)
     return from_energies(name, q, dq, T, V, F, B=B, tip=tip, joint_names=["theta1", "theta2"],
-                         params=p, gravity=[0.0, -p["g"]], tip_R=R)
+                         params=p, gravity=[0.0, -p["g"]], tip_R=R, latex=_latex(name, p))
 
 
 def two_link_planar(params=None, mass_scale=1.0) -> Model:
@@ -138,13 +171,23 @@ def cart_pole(params=None, mass_scale=1.0) -> Model:
     V = mp * p["g"] * pole[1]
     return from_energies("cart_pole", q, dq, T, V, None, B=np.array([[1.0], [0.0]]), tip=pole,
                          joint_names=["x", "theta"], params=p, gravity=[0.0, -p["g"]],
-                         tip_R=_rot2(th - math.pi / 2), joint_types=["prismatic", "continuous"])
+                         tip_R=_rot2(th - math.pi / 2), joint_types=["prismatic", "continuous"],
+                         latex=_latex("cart_pole", p))
 
 
 def n_link_planar(params=None, mass_scale=1.0) -> Model:
     """A planar chain of n links, built with the spatial chain algorithms (RNEA/CRBA)."""
     given = dict(params or {})
-    n = int(given.get("n", len(given.get("masses", [])) or 3))
+    n = given.get("n")
+    if n is None:
+        # n follows the first list given (masses, lengths, ...), else 3 links
+        lists = [given[k] for k in ("masses", "lengths", "lcs", "inertias", "damping")
+                 if isinstance(given.get(k), (list, tuple))]
+        n = len(lists[0]) if lists else 3
+    elif (isinstance(n, bool) or not isinstance(n, (int, float)) or not math.isfinite(n)
+          or n != int(n)):
+        raise ConfigError(f"expected a whole number of links, got {n!r}", "model.params.n")
+    n = int(n)
     if n < 1:
         raise ConfigError(f"n must be >= 1, got {n}", "model.params.n")
     defaults = {"n": float(n), "masses": [1.0] * n, "lengths": [1.0] * n, "lcs": [],
@@ -177,6 +220,21 @@ def _get(spec, key, default=None):
     return getattr(spec, key, default)
 
 
+def _validated(spec: Mapping) -> dict:
+    """A ``model:`` mapping checked against the problem-file schema (unknown keys and wrong
+    types are errors naming their path, as in a problem file)."""
+    from pydantic import ValidationError
+
+    from ..problem import ModelSpec, _format_validation_error
+    try:
+        return ModelSpec.model_validate(dict(spec)).model_dump(exclude_none=True)
+    except ValidationError as exc:
+        raise _format_validation_error(exc, prefix=("model",)) from None
+
+
+_URDF_PATHS = {None: "model.urdf", "tip": "model.tip", "base": "model.base", "lock": "model.lock"}
+
+
 def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float = 1.0) -> Model:
     """Build a model from a ``model:`` section (a dict, or the validated ``ModelSpec``).
 
@@ -189,6 +247,7 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
     if not isinstance(spec, Mapping):
         raise ConfigError(f"expected a mapping with one of builtin/urdf/lagrangian, got {spec!r}",
                           "model")
+    spec = _validated(spec)
     forms = [k for k in ("builtin", "urdf", "lagrangian") if spec.get(k) is not None]
     if len(forms) != 1:
         raise ConfigError(f"exactly one of builtin, urdf, lagrangian is needed, got {forms or 'none'}",
@@ -210,17 +269,20 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
         if spec.get("tip") is None:
             raise ConfigError("a URDF model needs 'tip' (the end-effector link or frame)",
                               "model.tip")
-        return load_urdf(str(path), tip=spec["tip"], base=spec.get("base"),
-                         lock=spec.get("lock"), gravity=spec.get("gravity", (0.0, 0.0, -9.81)),
-                         mass_scale=mass_scale)
+        try:
+            return load_urdf(str(path), tip=spec["tip"], base=spec.get("base"),
+                             lock=spec.get("lock"),
+                             gravity=spec.get("gravity", (0.0, 0.0, -9.81)),
+                             mass_scale=mass_scale)
+        except ConfigError as exc:
+            # the reader names its own arguments (tip, base, lock); name the problem-file keys
+            if exc.path not in _URDF_PATHS:
+                raise
+            msg = str(exc)
+            if exc.path is not None:
+                msg = msg.removeprefix(f"{exc.path}: ")
+            raise ConfigError(msg, _URDF_PATHS[exc.path]) from None
     lag = spec["lagrangian"]
-    if hasattr(lag, "model_dump"):
-        lag = lag.model_dump()
-    if not isinstance(lag, Mapping):
-        raise ConfigError("expected a mapping", "model.lagrangian")
-    for key in ("coordinates", "kinetic", "potential"):
-        if lag.get(key) is None:
-            raise ConfigError(f"missing required key '{key}'", "model.lagrangian")
-    return from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag["potential"],
+    return from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag.get("potential", "0"),
                                 lag.get("dissipation"), lag.get("params"), lag.get("inputs"),
                                 lag.get("tip"), mass_scale=mass_scale)

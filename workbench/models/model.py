@@ -96,7 +96,8 @@ class Model:
     gravity: np.ndarray | None = None      # in the tool (fk) coordinates, for payloads
     tip_R_expr: ca.SX | None = None        # tool orientation (dim, dim), for payload offsets
     params: dict = field(default_factory=dict)
-    latex: str | None = None               # equations of motion, for energy models
+    latex: str | None = None               # equations of motion, for energy models (or a
+                                           # zero-argument callable giving them, run on first read)
     joint_types: list[str] | None = None   # revolute | continuous | prismatic
     source: dict = field(default_factory=dict)  # how it was built, for reports
 
@@ -218,3 +219,47 @@ class Model:
 
     def __repr__(self) -> str:
         return f"<{self.describe()}>"
+
+
+class _LazyText:
+    """A data descriptor for ``Model.latex``: the value may be given as a zero-argument
+    callable, which is called once, on first read. Deriving the printed equations with sympy
+    takes ~0.3 s for two links, and most models are never printed."""
+
+    _key = "_latex_value"
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return None
+        v = obj.__dict__.get(self._key)
+        if callable(v):
+            v = v()
+            obj.__dict__[self._key] = v
+        return v
+
+    def __set__(self, obj, value):
+        obj.__dict__[self._key] = value
+
+
+# installed after @dataclass has read the field's default (None) for __init__
+Model.latex = _LazyText()
+
+
+def _link_points(self):
+    """CasADi Function q -> (dim, n_points): base, joints and tool (None if unknown)."""
+    cached = self.__dict__.get("_link_points_fn", False)
+    if cached is False:
+        from .points import link_points
+        try:
+            cached = link_points(self)
+        except Exception:  # noqa: BLE001 - a drawing aid; the model works without it
+            cached = None
+        self.__dict__["_link_points_fn"] = cached
+    return cached
+
+
+def _set_link_points(self, fn):
+    self.__dict__["_link_points_fn"] = fn
+
+
+Model.link_points = property(_link_points, _set_link_points)

@@ -1,0 +1,148 @@
+"""The robot moving, as a small GIF (Agg frames assembled with Pillow).
+
+The robot is drawn from the model's optional ``link_points`` (q -> (dim, n_points): the
+base, each joint and the tool) as a stick figure — in the plane for a planar model, as a
+3-D projection for a spatial one. A model without it (only ``fk``, the tool position) is
+shown honestly as the tool: a moving dot and its trace. The scene (obstacles, waypoints,
+contact surface) comes from the problem, drawn as in the ``ee_path`` plot.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from PIL import Image
+
+from . import plots as P
+
+MAX_FRAMES = 60
+MIN_FRAME_S = 0.02        # browsers slow down GIF frames shorter than 20 ms
+
+
+def pick_trajectory(trajs: dict):
+    """(name, trajectory) to animate: the tracked one, else the retimed, else the plan."""
+    for name in ("tracked", "retimed", "plan"):
+        tr = trajs.get(name)
+        if tr is not None and len(tr) > 0:
+            return name, tr
+    for name, tr in trajs.items():
+        if tr is not None and len(tr) > 0:
+            return name, tr
+    return None, None
+
+
+def frame_times(t0: float, t1: float, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """Frame times at a whole number of centiseconds apart (GIF's unit, so the animation
+    plays in real time), at least 20 ms apart, at most ``max_frames`` of them, the last
+    frame at t1."""
+    T = max(t1 - t0, 0.0)
+    if T <= 0:
+        return np.array([t0])
+    dt = max(MIN_FRAME_S, math.ceil(T / max(max_frames - 1, 1) / 0.01) * 0.01)
+    times = t0 + dt * np.arange(int(math.floor(T / dt + 1e-9)) + 1)
+    if times[-1] < t1 - 1e-9:
+        times = np.r_[times, t1] if times.size < max_frames else np.r_[times[:-1], t1]
+    return times
+def _q_at(tr, times):
+    """q (nq, n) at the given times, linear between samples (display only)."""
+    return np.vstack([np.interp(times, tr.t, row) for row in tr.q])
+
+
+def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames: int = MAX_FRAMES,
+              size_px: int = 420, dpi: int = 70) -> Path | None:
+    """Write the animation to ``path`` and return it, or None when there is nothing to draw
+    (no trajectory, or a model with neither ``link_points`` nor a tool position)."""
+    name, tr = pick_trajectory(trajs)
+    if tr is None:
+        return None
+    times = frame_times(float(tr.t[0]), float(tr.t[-1]), max_frames)
+    q = _q_at(tr, times)                                   # (nq, F)
+    chain = P.link_points(model, q)                        # (F, dim, n_points) or None
+    tool = P.tool_positions(model, q)                      # (dim, F) or None
+    if chain is None and tool is None:
+        return None
+    if tool is None:
+        tool = chain[:, :, -1].T
+    dim = tool.shape[0]
+    if dim not in (2, 3):
+        return None
+    # the whole path at full resolution for the trace, and the scene, set the view
+    s = P._stride(len(tr))
+    trace = P.tool_positions(model, tr.q[:, ::s])
+    if trace is None:
+        trace = tool
+    pts = [trace, tool, P.scene_points(problem, model, dim)]
+    if chain is not None:
+        pts.append(chain.transpose(1, 0, 2).reshape(dim, -1))
+    lo, hi = P._equal_bounds(np.hstack(pts), pad=0.1)
+
+    inch = size_px / dpi
+    fig = Figure(figsize=(inch, inch), dpi=dpi, layout="constrained")
+    canvas = FigureCanvasAgg(fig)
+    if dim == 2:
+        ax = fig.add_subplot()
+        P.draw_scene_2d(ax, problem, model, (lo[0], hi[0], lo[1], hi[1]))
+        ax.plot(trace[0], trace[1], color="#bbbbbb", lw=1.0, ls="--")
+        path_line, = ax.plot([], [], color=P.style(name)["color"], lw=1.6)
+        arm, = ax.plot([], [], "-o", color="#333333", lw=4, ms=6, mfc="#f0f0f0", mew=1.5)
+        dot, = ax.plot([], [], "o", color="#d62728", ms=8)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("x [m]", fontsize="small")
+        ax.set_ylabel("y [m]", fontsize="small")
+        ax.tick_params(labelsize="x-small")
+    else:
+        ax = fig.add_subplot(projection="3d")
+        P.draw_scene_3d(ax, problem, model, (lo, hi))
+        ax.plot(trace[0], trace[1], trace[2], color="#bbbbbb", lw=1.0, ls="--")
+        path_line, = ax.plot([], [], [], color=P.style(name)["color"], lw=1.6)
+        arm, = ax.plot([], [], [], "-o", color="#333333", lw=3.5, ms=5, mfc="#f0f0f0")
+        dot, = ax.plot([], [], [], "o", color="#d62728", ms=7)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=25, azim=-60)
+        ax.tick_params(labelsize="x-small")
+    title = fig.text(0.03, 0.985, "", ha="left", va="top",
+                    fontsize="small", family="monospace",
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
+    moving = [path_line, arm, dot, title]
+    for a in moving:
+        a.set_animated(True)
+    # blitting: the static scene is rendered once, each frame only draws the moving artists
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for k, t in enumerate(times):
+        if dim == 2:
+            path_line.set_data(tool[0, :k + 1], tool[1, :k + 1])
+            dot.set_data([tool[0, k]], [tool[1, k]])
+            if chain is not None:
+                arm.set_data(chain[k, 0], chain[k, 1])
+        else:
+            path_line.set_data_3d(tool[0, :k + 1], tool[1, :k + 1], tool[2, :k + 1])
+            dot.set_data_3d([tool[0, k]], [tool[1, k]], [tool[2, k]])
+            if chain is not None:
+                arm.set_data_3d(chain[k, 0], chain[k, 1], chain[k, 2])
+        title.set_text(f"{name}  t = {t:5.2f} s")
+        canvas.restore_region(background)
+        for a in moving:
+            ax.draw_artist(a)
+        rgba = np.asarray(canvas.buffer_rgba())
+        frames.append(Image.fromarray(rgba[..., :3].copy()))
+    # one palette for all frames keeps the file small and the colours steady
+    pal = frames[len(frames) // 2].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    frames = [f.quantize(palette=pal, dither=Image.Dither.NONE) for f in frames]
+    dt_ms = (times[1] - times[0]) * 1000.0 if len(times) > 1 else 100.0
+    durations = [int(round(dt_ms))] * len(frames)
+    durations[-1] += 800                                   # a pause on the final pose
+    path = Path(path)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=durations, loop=0,
+                   optimize=False, disposal=1)
+    return path
