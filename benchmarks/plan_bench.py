@@ -1,0 +1,116 @@
+"""Planner benchmark: build seconds, solve seconds (median of 5 after a warm-up),
+iterations and objective per case, with the plain CasADi Opti Hermite-Simpson script
+(``benchmarks/plain_casadi_hs.py``, copied from the issue's baseline) run beside it.
+
+    python benchmarks/plan_bench.py            # every case
+    python benchmarks/plan_bench.py --quick    # N = 100, 200 only
+
+Cases: the two-link arm (both joints driven, m = l = 1), hanging at rest -> upright at rest,
+T = 2 s, |tau| <= 20, minimum effort, Ipopt tol 1e-8, from the "swing-back" guess
+q1 = -pi/2 + pi s - 1.5 sin(pi s), q2 = 3 sin(pi s), s = t/T (the baseline's guess), for
+N = 50..800 and every transcription; a 7-joint Panda (URDF, fingers locked) rest to rest.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from workbench.plan import OCP, Built, make_transcription
+from workbench.problem import problem_from_dict
+from workbench.trajectory import Trajectory
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def two_link(N, method="hermite_simpson", dynamics="implicit", **options):
+    return problem_from_dict({
+        "model": {"builtin": "two_link_planar"}, "limits": {"tau": {"max": 20.0}},
+        "task": {"start": {"q": [-np.pi / 2, 0.0], "dq": [0.0, 0.0]},
+                 "goal": {"q": [np.pi / 2, 0.0], "dq": [0.0, 0.0]}, "duration": 2.0,
+                 "objective": {"effort": 1.0}},
+        "plan": {"method": method, "intervals": N, "dynamics": dynamics, "substeps": 2,
+                 "options": {"tol": 1e-8, **options}}})
+
+
+def swing_guess(T=2.0, K=801):
+    t = np.linspace(0.0, T, K)
+    s, w = t / T, np.pi / T
+    q = np.vstack([-np.pi / 2 + np.pi * s - 1.5 * np.sin(np.pi * s), 3 * np.sin(np.pi * s)])
+    dq = np.vstack([(np.pi - 1.5 * np.pi * np.cos(np.pi * s)) / T, 3 * w * np.cos(np.pi * s)])
+    ddq = np.vstack([1.5 * np.pi * w * np.sin(np.pi * s) / T, -3 * w**2 * np.sin(np.pi * s)])
+    return Trajectory(t, q, dq, ddq=ddq, tau=np.zeros((2, K)))
+
+
+def panda(N=100):
+    return problem_from_dict({
+        "model": {"urdf": "robots/panda.urdf", "tip": "panda_hand",
+                  "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}},
+        "task": {"start": {"q": [0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8], "dq": 0.0},
+                 "goal": {"q": [1.2, 0.2, -0.5, -1.4, 0.6, 2.0, 0.0], "dq": 0.0},
+                 "duration": 2.0, "objective": {"effort": 1.0}},
+        "plan": {"method": "hermite_simpson", "intervals": N, "options": {"tol": 1e-8}}},
+        path=ROOT / "bench.yaml")
+
+
+def run_case(problem, guess=None, reps=5):
+    model = problem.build_model()
+    t0 = time.perf_counter()
+    ocp = OCP(problem, model)
+    built = Built(ocp, make_transcription(problem.plan), ocp.initial_mesh(problem.plan.intervals),
+                  problem.plan)
+    build_s = time.perf_counter() - t0
+    p = built.solve(guess)                     # warm-up
+    times = []
+    for _ in range(reps):
+        p = built.solve(guess)
+        times.append(p.solve_s)
+    return build_s, statistics.median(times), p
+
+
+def plain(N):
+    out = subprocess.run([sys.executable, str(HERE / "plain_casadi_hs.py"), str(N), "swing"],
+                         capture_output=True, text=True, check=True).stdout.split()
+    return float(out[0]), float(out[1]), int(out[2])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    Ns = (100, 200) if a.quick else (50, 100, 200, 400, 800)
+    g = swing_guess()
+    fmt = "{:<44} {:>8} {:>9} {:>6} {:>11} {:>8}"
+    print(fmt.format("case", "build_s", "solve_s", "iters", "objective", "vs plain"))
+    hs = {}
+    for N in Ns:
+        ps, pobj, pit = plain(N)
+        print(fmt.format(f"plain CasADi Opti HS (baseline) N={N}", "-", f"{ps:.4f}", pit,
+                         f"{pobj:.4f}", ""))
+        for dyn in ("implicit", "explicit"):
+            b, s, p = run_case(two_link(N, dynamics=dyn), g)
+            hs[(N, dyn)] = s
+            print(fmt.format(f"workbench hermite_simpson {dyn} N={N}", f"{b:.3f}", f"{s:.4f}",
+                             p.iterations, f"{p.objective:.4f}", f"{s / ps:.2f}x"))
+    for dyn in ("implicit", "explicit"):
+        n0, n1 = Ns[0], Ns[-1]
+        k = np.log(hs[(n1, dyn)] / hs[(n0, dyn)]) / np.log(n1 / n0)
+        print(f"solve-time growth, {dyn}: ~N^{k:.2f} from N={n0} to N={n1}")
+    if not a.quick:
+        for method in ("trapezoidal", "radau", "multiple_shooting"):
+            b, s, p = run_case(two_link(100, method=method), g)
+            print(fmt.format(f"workbench {method} implicit N=100", f"{b:.3f}", f"{s:.4f}",
+                             p.iterations, f"{p.objective:.4f}", ""))
+    b, s, p = run_case(panda(100))
+    print(fmt.format("workbench panda (7 joints, URDF) HS N=100", f"{b:.3f}", f"{s:.4f}",
+                     p.iterations, f"{p.objective:.4f}", p.status))
+
+
+if __name__ == "__main__":
+    main()

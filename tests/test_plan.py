@@ -1,0 +1,290 @@
+"""Oracles for the planner: analytic optima, convergence orders, agreement between
+transcriptions and dynamics forms, bang-bang time, the spec's examples."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+import workbench as wb
+from workbench.plan import TRANSCRIPTIONS, Plan, plan
+from workbench.problem import problem_from_dict
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+METHODS = sorted(TRANSCRIPTIONS)
+
+# ---------------------------------------------------------------------------------------
+# minimum-effort rest-to-rest of an undamped oscillator  ẍ + k x = u  (closed form:
+# u*(t) = Bᵀ e^{Aᵀ(T−t)} W⁻¹ d,  J* = dᵀ W⁻¹ d,  W the controllability Gramian)
+K_SPRING, T_OSC, X_GOAL = 40.0, 1.5, 0.5
+_A = np.array([[0.0, 1.0], [-K_SPRING, 0.0]])
+_B = np.array([[0.0], [1.0]])
+
+
+def _gramian(t):
+    n = 2
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:], M[n:, n:] = -_A, _B @ _B.T, _A.T
+    E = sla.expm(M * t)
+    return E[n:, n:].T @ E[:n, n:]
+
+
+_D = np.array([X_GOAL, 0.0])
+_LAM = np.linalg.solve(_gramian(T_OSC), _D)
+J_STAR = float(_D @ _LAM)
+
+
+def x_star(t):
+    """(2, K) optimal state: x(t) = W(t) e^{Aᵀ(T−t)} λ."""
+    return np.array([_gramian(tt) @ sla.expm(_A.T * (T_OSC - tt)) @ _LAM
+                     for tt in np.atleast_1d(t)]).T
+
+
+def oscillator(method, N, degree=3, dynamics="implicit", **plan_kw):
+    return problem_from_dict({
+        "model": {"lagrangian": {"coordinates": ["x"], "params": {"k": K_SPRING},
+                                 "kinetic": "0.5*dx^2", "potential": "0.5*k*x^2"}},
+        "task": {"start": {"q": [0.0], "dq": [0.0]}, "goal": {"q": [X_GOAL], "dq": [0.0]},
+                 "duration": T_OSC, "objective": {"effort": 1.0}},
+        "plan": {"method": method, "intervals": N, "degree": degree, "dynamics": dynamics,
+                 "options": {"tol": 1e-12}, **plan_kw}})
+
+
+@pytest.mark.parametrize("method,degree,Ns,order", [
+    ("trapezoidal", 3, (16, 32), 2.0),
+    ("hermite_simpson", 3, (16, 32), 4.0),
+    ("radau", 2, (16, 32), 3.0),
+    ("radau", 3, (8, 16), 5.0),
+    ("radau", 4, (4, 8), 7.0),
+    ("radau", 5, (4, 8), 9.0),
+])
+def test_convergence_order_to_analytic_optimum(method, degree, Ns, order):
+    errs = []
+    for N in Ns:
+        p = plan(oscillator(method, N, degree))
+        assert p.success, p.status
+        errs.append(abs(p.objective - J_STAR))
+    observed = math.log2(errs[0] / errs[1])
+    assert abs(observed - order) <= 0.5, (errs, observed)
+    # and the trajectory: knot states against the closed form
+    tr = p.trajectory
+    err_x = np.max(np.abs(np.vstack([tr.q, tr.dq]) - x_star(tr.t)))
+    assert err_x < 0.05 * np.max(np.abs(x_star(tr.t))), err_x
+    assert abs(p.objective - J_STAR) / J_STAR < 5e-2
+
+
+@pytest.mark.parametrize("dynamics", ["implicit", "explicit"])
+def test_multiple_shooting_reaches_analytic_optimum(dynamics):
+    errs = []
+    for N in (8, 16):
+        p = plan(oscillator("multiple_shooting", N, dynamics=dynamics))
+        assert p.success, p.status
+        errs.append(abs(p.objective - J_STAR))
+    assert errs[1] < errs[0] and errs[1] / J_STAR < 0.1
+    tr = p.trajectory
+    assert np.max(np.abs(tr.q - x_star(tr.t)[:1])) < 0.02
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_implicit_and_explicit_agree(method):
+    a = plan(oscillator(method, 12, dynamics="implicit"))
+    b = plan(oscillator(method, 12, dynamics="explicit"))
+    assert a.success and b.success
+    assert a.objective == pytest.approx(b.objective, rel=1e-8)
+
+
+# ---------------------------------------------------------------------------------------
+# the spec's swing-ups: every transcription, same guess, same objective (1e-3)
+_FINE = {"trapezoidal": 300, "hermite_simpson": 60, "radau": 40, "multiple_shooting": 50}
+
+
+@pytest.fixture(scope="module")
+def swingup_refs():
+    out = {}
+    for name in ("two_link_swingup", "cart_pole_swingup"):
+        pr = wb.load_problem(PROBLEMS / f"{name}.yaml", overrides={"plan.intervals": 120})
+        ref = plan(pr)
+        assert ref.success, (name, ref.status)
+        out[name] = ref
+    return out
+
+
+@pytest.mark.parametrize("name", ["two_link_swingup", "cart_pole_swingup"])
+@pytest.mark.parametrize("method", METHODS)
+def test_transcriptions_agree_on_swingups(swingup_refs, name, method):
+    ref = swingup_refs[name]
+    ov = {"plan.method": method, "plan.intervals": _FINE[method]}
+    if method == "multiple_shooting":
+        ov["plan.substeps"] = 2
+    pr = wb.load_problem(PROBLEMS / f"{name}.yaml", overrides=ov)
+    p = plan(pr, guess=ref)
+    assert p.success, (p.status, p.violations)
+    assert p.objective == pytest.approx(ref.objective, rel=1e-3)
+    if method in ("hermite_simpson", "radau"):
+        pe = plan(wb.load_problem(PROBLEMS / f"{name}.yaml",
+                                  overrides={**ov, "plan.dynamics": "explicit"}), guess=ref)
+        assert pe.success
+        assert pe.objective == pytest.approx(p.objective, rel=1e-6)
+
+
+# ---------------------------------------------------------------------------------------
+def double_integrator(method, N=20, distance=1.0, **task):
+    return problem_from_dict({
+        "model": {"lagrangian": {"coordinates": ["x"], "kinetic": "0.5*dx^2"}},
+        "limits": {"tau": {"max": 1.0}},
+        "task": {"start": {"q": [0.0], "dq": [0.0]}, "goal": {"q": [distance], "dq": [0.0]},
+                 "duration": {"free": True, "min": 0.5, "max": 6.0, "guess": 3.0},
+                 "objective": {"time": 1.0}, **task},
+        "plan": {"method": method, "intervals": N, "substeps": 2}})
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_min_time_bang_bang(method):
+    p = plan(double_integrator(method, N=40, distance=2.0))
+    assert p.success, (p.status, p.violations)
+    assert p.T == pytest.approx(2 * math.sqrt(2.0), rel=2e-3)
+    tau = p.trajectory.tau[0]
+    assert tau[1] == pytest.approx(1.0, abs=1e-3) and tau[-2] == pytest.approx(-1.0, abs=1e-3)
+
+
+# ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("path", sorted(PROBLEMS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_example_plans(path):
+    pr = wb.load_problem(path)
+    p = plan(pr)
+    assert p.success, (p.status, p.violations)
+    assert p.max_defect < 1e-6
+    tr = p.trajectory
+    assert tr.tau.shape == (pr.build_model().nu, tr.t.size)
+    assert tr.ddq.shape == tr.q.shape
+    if pr.build_model().has_tip:
+        assert tr.extra["f_env"].shape == (pr.build_model().tip_dim, tr.t.size)
+
+
+def _press(**goal):
+    raw = wb.problem.yaml_load((PROBLEMS / "two_link_press.yaml").read_text())
+    raw["task"]["goal"].update(goal)
+    return problem_from_dict(raw, path=PROBLEMS / "two_link_press.yaml")
+
+
+def test_press_contact_plan():
+    pr = wb.load_problem(PROBLEMS / "two_link_press.yaml")
+    p = plan(pr)
+    assert p.success
+    m = pr.build_model()
+    tr = p.trajectory
+    y = np.array(m.fk(tr.q)).reshape(2, -1)
+    inside = (tr.t >= 1.2 - 1e-9) & (tr.t <= 2.0 + 1e-9)
+    assert np.any(np.isclose(tr.t, 1.2)) and np.isclose(tr.t[-1], 2.0)   # knots on the window
+    assert np.allclose(y[:, inside], np.array([[1.2], [0.0]]), atol=1e-7)
+    assert np.all(y[1, ~inside] >= -1e-7)
+    assert np.allclose(tr.extra["f_env"][:, inside], [[0.0], [40.0]])
+    assert np.allclose(tr.extra["f_env"][:, ~inside], 0.0)
+
+
+def test_redundant_goal_and_press_point_are_left_out():
+    # the goal q that puts the tool at the press point (elbow up): fixes the same pose twice
+    c2 = (1.2**2 - 2.0) / 2.0
+    q2 = -math.acos(c2)
+    q1 = -math.atan2(math.sin(q2), 1.0 + math.cos(q2))
+    p = plan(_press(q=[q1, q2]))
+    assert p.success, (p.status, p.violations)
+    assert p.stats["dropped_constraints"]
+    assert np.allclose(p.trajectory.q[:, -1], [q1, q2])
+
+
+def test_failed_solve_is_a_value_with_named_violations():
+    pr = wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
+                         overrides={"limits.tau.max": 2.0, "plan.intervals": 20})
+    p = plan(pr)
+    assert not p.success
+    assert p.status != "Solve_Succeeded"
+    assert p.violations and all("t=" in v for v in p.violations), p.violations
+    p2 = plan(wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
+                              overrides={"plan.options": {"max_iter": 2}, "plan.intervals": 20}))
+    assert p2.status == "Maximum_Iterations_Exceeded" and not p2.success
+
+
+def test_save_load_and_warm_start(tmp_path):
+    pr = wb.load_problem(PROBLEMS / "two_link_swingup.yaml", overrides={"plan.intervals": 40})
+    p = plan(pr)
+    f = p.save(tmp_path / "plan.npz")
+    q = Plan.load(f)
+    assert q.objective == pytest.approx(p.objective) and q.status == p.status
+    np.testing.assert_allclose(q.trajectory.sample([0.3]).q, p.trajectory.sample([0.3]).q)
+    w = plan(pr, guess=f)
+    assert w.success and w.iterations < p.iterations
+    assert w.objective == pytest.approx(p.objective, rel=1e-6)
+    pr2 = wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
+                          overrides={"plan.intervals": 40, "plan.guess": str(f)})
+    assert plan(pr2).iterations < p.iterations
+    # a plain Trajectory (e.g. retimed) as the guess
+    assert plan(pr, guess=p.trajectory).success
+
+
+def test_mesh_refinement_meets_tolerance():
+    pr = oscillator("hermite_simpson", 8, refine={"tol": 1e-5, "max_passes": 5})
+    p = plan(pr)
+    assert p.success and p.refine_passes >= 1
+    assert p.max_residual <= 1e-5
+    assert p.mesh.size > 9
+
+
+@pytest.mark.parametrize("solver,options", [("fatrop", {}), ("sqp", {}),
+                                            ("sqp", {"qpsol": "osqp"})])
+def test_other_solvers(solver, options):
+    ref = plan(oscillator("hermite_simpson", 10))
+    p = plan(problem_from_dict({**oscillator("hermite_simpson", 10).raw,
+                                "plan": {"method": "hermite_simpson", "intervals": 10,
+                                         "solver": solver, "options": options}}))
+    assert p.success, (p.status, p.violations)
+    assert p.objective == pytest.approx(ref.objective, rel=1e-5)
+
+
+def _two_link(**task):
+    base = {"start": {"q": [-1.5708, 0.0], "dq": [0.0, 0.0]},
+            "goal": {"q": [1.5708, 0.0], "dq": [0.0, 0.0]}, "duration": 2.0}
+    base.update(task)
+    return problem_from_dict({"model": {"builtin": "two_link_planar"},
+                              "limits": {"tau": {"max": 40.0}}, "task": base,
+                              "plan": {"intervals": 30}})
+
+
+def test_waypoints_obstacle_and_terms():
+    pr = _two_link(waypoints=[{"t": 0.7, "q": [0.0, 0.5]},
+                              {"t": 1.4, "ee": [0.3, 1.5], "tol": 0.01}],
+                   obstacles=[{"circle": {"center": [1.5, 0.0], "radius": 0.3}}],
+                   objective={"effort": 1.0, "energy": 0.1, "smoothness": 1e-3})
+    p = plan(pr)
+    assert p.success, (p.status, p.violations)
+    tr = p.trajectory
+    m = pr.build_model()
+    k = int(np.argmin(np.abs(tr.t - 0.7)))
+    assert tr.t[k] == pytest.approx(0.7) and np.allclose(tr.q[:, k], [0.0, 0.5])
+    k = int(np.argmin(np.abs(tr.t - 1.4)))
+    assert np.all(np.abs(np.array(m.fk(tr.q[:, k])).ravel() - [0.3, 1.5]) <= 0.01 + 1e-7)
+    P = np.array(m.fk(tr.q)).reshape(2, -1)
+    assert np.all(np.linalg.norm(P - np.array([[1.5], [0.0]]), axis=0) >= 0.3 - 1e-6)
+
+
+def test_ee_load_and_progress():
+    calls = []
+    pr = _two_link(ee_load={"force": [0.0, -5.0]})
+    p = plan(pr, progress=lambda k, f, inf: calls.append((k, f, inf)))
+    assert p.success and calls and calls[0][0] == 0
+    assert np.allclose(p.trajectory.extra["f_env"], [[0.0], [5.0]])
+    # the world pushing up on the tool lowers the torque needed to hold the arm up
+    plain = plan(_two_link())
+    assert p.objective < plain.objective
+
+
+def test_error_estimates_present():
+    p = plan(oscillator("trapezoidal", 10))
+    assert p.max_defect < 1e-9
+    assert p.max_residual > 0 and np.isfinite(p.max_bound_violation)
+    assert p.interval_errors.shape == (10,)
+    d = p.trajectory.sample(np.linspace(0, T_OSC, 7))
+    assert d.q.shape == (1, 7) and d.tau.shape == (1, 7)

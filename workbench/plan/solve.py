@@ -1,0 +1,668 @@
+"""Solve a transcribed OCP with CasADi's nlpsol and return a :class:`Plan` (a value).
+
+    plan(problem)  ->  Plan(status, objective, iterations, build_s, solve_s, trajectory,
+                            max_defect, max_residual, max_bound_violation, violations, ...)
+
+Solvers are a registry (:data:`SOLVERS`): ``ipopt`` (exact Hessian, MUMPS), ``fatrop``,
+``sqp`` (sqpmethod with qpOASES or OSQP). ``plan.options`` go to the solver: prefix-free
+keys (``tol``, ``max_iter``, ``linear_solver``) to Ipopt / fatrop / sqpmethod, nlpsol's own
+keys (``expand``, ``jit``, ...) to nlpsol, ``energy_eps`` to the OCP.
+
+Error estimates after every solve (Betts 2010 §4.7; Kelly 2017 §5):
+  max_defect           max |collocation defect| (and |dynamics residual| at the points);
+  max_residual         max over intervals k of η_k = max_i ∫_k |ẋ_i(t) − f_i(x(t), τ(t))| dt,
+                       x, τ the scheme's own interpolant (the local error estimate);
+  max_bound_violation  worst violation of the q, q̇, q̈, τ bounds on a grid 10× the knots.
+Mesh refinement splits the intervals whose η_k exceeds ``refine.tol`` and re-solves,
+warm-started from the interpolant, until none does (or ``max_passes``).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..trajectory import Trajectory
+from .ocp import OCP, Transcribed
+from .transcriptions import TRANSCRIPTIONS, MultipleShooting, Transcription, make_transcription
+
+NLPSOL_KEYS = {"expand", "jit", "jit_options", "compiler", "jit_cleanup", "jit_temp_suffix",
+               "print_time", "record_time", "iteration_callback", "iteration_callback_step",
+               "bound_consistency", "calc_lam_x", "calc_lam_p", "calc_f", "calc_g",
+               "warn_initial_bounds", "eval_errors_fatal", "verbose_init", "error_on_fail",
+               "detect_simple_bounds", "common_options", "specific_options", "show_eval_warnings"}
+WORKBENCH_KEYS = {"energy_eps"}
+EQ_KINDS = ("defect", "dynamics")
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Plan:
+    """The outcome of planning (success or not)."""
+
+    status: str
+    success: bool
+    objective: float
+    iterations: int
+    build_s: float
+    solve_s: float
+    trajectory: Trajectory
+    T: float
+    max_defect: float = math.nan
+    max_residual: float = math.nan
+    max_bound_violation: float = math.nan
+    violations: list[str] = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+    mesh: np.ndarray | None = None            # (N+1,) knot times, s
+    method: str = "hermite_simpson"
+    refine_passes: int = 0
+    interval_errors: np.ndarray | None = None  # (N,) η_k
+    points: dict = field(default_factory=dict, repr=False)   # values at every point
+    point_times: np.ndarray | None = field(default=None, repr=False)
+    scheme: dict = field(default_factory=dict)
+
+    def summary(self) -> str:
+        return (f"{self.method}: {self.status} objective={self.objective:.6g} "
+                f"iterations={self.iterations} T={self.T:.4g} s build={self.build_s:.3f} s "
+                f"solve={self.solve_s:.3f} s defect={self.max_defect:.2e} "
+                f"residual={self.max_residual:.2e} bound_violation={self.max_bound_violation:.2e}")
+
+    # -- persistence ------------------------------------------------------------------------
+    def save(self, path) -> Path:
+        """``.npz``: the knot trajectory, every point's values, the mesh, and JSON meta."""
+        path = Path(path)
+        tr = self.trajectory
+        d = {"t": tr.t, "q": tr.q, "dq": tr.dq, "ddq": tr.ddq, "tau": tr.tau,
+             "mesh": self.mesh, "point_times": self.point_times}
+        for k, v in tr.extra.items():
+            d["extra__" + k] = v
+        for k, v in self.points.items():
+            d["points__" + k] = v
+        if self.interval_errors is not None:
+            d["interval_errors"] = self.interval_errors
+        meta = {k: getattr(self, k) for k in ("status", "success", "objective", "iterations",
+                                             "build_s", "solve_s", "T", "max_defect",
+                                             "max_residual", "max_bound_violation",
+                                             "violations", "method", "refine_passes", "scheme")}
+        meta["stats"] = self.stats
+        meta["kind"] = "workbench.plan"
+        d["meta_json"] = np.array(json.dumps(meta, default=_json_default))
+        np.savez_compressed(path, **{k: v for k, v in d.items() if v is not None})
+        return path
+
+    @staticmethod
+    def load(path) -> "Plan":
+        with np.load(Path(path), allow_pickle=False) as z:
+            meta = json.loads(str(z["meta_json"]))
+            if meta.get("kind") != "workbench.plan":
+                raise ConfigError(f"{path}: not a saved Plan")
+            arr = {k: z[k] for k in z.files if k != "meta_json"}
+        pts = {k[len("points__"):]: v for k, v in arr.items() if k.startswith("points__")}
+        extra = {k[len("extra__"):]: v for k, v in arr.items() if k.startswith("extra__")}
+        traj = Trajectory(arr["t"], arr["q"], arr["dq"], ddq=arr.get("ddq"), tau=arr.get("tau"),
+                          extra=extra, meta={"source": "plan", "method": meta["method"]})
+        sch = meta.get("scheme", {})
+        if pts and meta["method"] != "multiple_shooting":
+            scheme = TRANSCRIPTIONS[meta["method"]](degree=sch.get("degree", 3),
+                                                    substeps=sch.get("substeps", 4))
+            traj.dense = DenseInterpolant(scheme, arr["mesh"], pts, None,
+                                          pts.get("f_env"))
+        return Plan(status=meta["status"], success=meta["success"], objective=meta["objective"],
+                    iterations=meta["iterations"], build_s=meta["build_s"],
+                    solve_s=meta["solve_s"], trajectory=traj, T=meta["T"],
+                    max_defect=meta["max_defect"], max_residual=meta["max_residual"],
+                    max_bound_violation=meta["max_bound_violation"],
+                    violations=meta["violations"], stats=meta.get("stats", {}),
+                    mesh=arr.get("mesh"), method=meta["method"],
+                    refine_passes=meta["refine_passes"],
+                    interval_errors=arr.get("interval_errors"), points=pts,
+                    point_times=arr.get("point_times"), scheme=sch)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    return str(o)
+
+
+def _jsonable(d):
+    return json.loads(json.dumps(d, default=_json_default))
+
+
+# ---------------------------------------------------------------------------------------
+class DenseInterpolant:
+    """t -> {q, dq, ddq, tau, f_env}: the scheme's own interpolant between the points."""
+
+    def __init__(self, scheme: Transcription, mesh_t: np.ndarray, pts: dict, dyn_num,
+                 E: np.ndarray | None):
+        self.scheme, self.tk, self.pts, self.dyn_num = scheme, np.asarray(mesh_t, float), pts, dyn_num
+        self.m = scheme.m
+        nq = pts["q"].shape[0]
+        self.X = np.vstack([pts["q"], pts["dq"]])
+        self.F = np.vstack([pts["dq"], pts["ddq"]])
+        self.U = pts["tau"]
+        self.E = E if E is not None else np.zeros((0, self.X.shape[1]))
+        self.nq = nq
+
+    def interval(self, k: int, s: np.ndarray):
+        m = self.m
+        sl = slice(k * m, k * m + m + 1)
+        h = self.tk[k + 1] - self.tk[k]
+        return self.scheme.interpolate(s, h, self.X[:, sl], self.F[:, sl], self.U[:, sl],
+                                       self.E[:, sl], self.dyn_num)
+
+    def __call__(self, t) -> dict:
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), self.tk[0], self.tk[-1])
+        N = self.tk.size - 1
+        k = np.clip(np.searchsorted(self.tk, t, side="right") - 1, 0, N - 1)
+        nq, nu = self.nq, self.U.shape[0]
+        out = {"q": np.zeros((nq, t.size)), "dq": np.zeros((nq, t.size)),
+               "ddq": np.zeros((nq, t.size)), "tau": np.zeros((nu, t.size))}
+        for kk in np.unique(k):
+            sel = np.flatnonzero(k == kk)
+            h = self.tk[kk + 1] - self.tk[kk]
+            it = self.interval(int(kk), (t[sel] - self.tk[kk]) / h)
+            out["q"][:, sel] = it.x[:nq]
+            out["dq"][:, sel] = it.x[nq:]
+            out["ddq"][:, sel] = it.xdot[nq:]
+            out["tau"][:, sel] = it.u
+        return out
+
+
+# ---------------------------------------------------------------------------------------
+# solvers (a registry)
+def _split_options(options: dict, prefix: str) -> tuple[dict, dict]:
+    top, sub = {}, {}
+    for k, v in (options or {}).items():
+        if k in WORKBENCH_KEYS:
+            continue
+        if k in NLPSOL_KEYS:
+            top[k] = v
+        elif k.startswith(prefix + "."):
+            sub[k[len(prefix) + 1:]] = v
+        else:
+            sub[k] = v
+    return top, sub
+
+
+def _ipopt(nlp, options, callback):
+    top, sub = _split_options(options, "ipopt")
+    ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-8, "linear_solver": "mumps"}
+    ipopt.update(sub)
+    opts = {"expand": True, "print_time": False, "ipopt": ipopt}
+    opts.update(top)
+    if callback is not None:
+        opts["iteration_callback"] = callback
+    return ca.nlpsol("plan", "ipopt", nlp, opts)
+
+
+def _fatrop(nlp, options, callback):
+    top, sub = _split_options(options, "fatrop")
+    fat = {"print_level": 0, "tol": 1e-8}
+    fat.update(sub)
+    opts = {"expand": True, "print_time": False, "structure_detection": "none",
+            "fatrop": fat}
+    for k in ("structure_detection", "nx", "nu", "ng", "N", "debug"):
+        if k in fat:
+            opts[k] = fat.pop(k)
+    opts.update(top)
+    if callback is not None:
+        opts["iteration_callback"] = callback
+    return ca.nlpsol("plan", "fatrop", nlp, opts)
+
+
+def _sqp(nlp, options, callback):
+    top, sub = _split_options(options, "sqpmethod")
+    qpsol = sub.pop("qpsol", "qpoases")
+    qopts = sub.pop("qpsol_options", None)
+    if qopts is None:
+        qopts = ({"printLevel": "none", "sparse": True, "error_on_fail": False}
+                 if qpsol == "qpoases" else
+                 {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9,
+                           "max_iter": 20000, "polish": True}, "error_on_fail": False}
+                 if qpsol == "osqp" else {})
+    opts = {"expand": True, "print_time": False, "qpsol": qpsol, "qpsol_options": qopts,
+            "print_header": False, "print_iteration": False, "print_status": False,
+            "tol_pr": 1e-8, "tol_du": 1e-8, "max_iter": 200,
+            "convexify_strategy": "regularize", "error_on_fail": False}
+    if "tol" in sub:
+        t = sub.pop("tol")
+        opts["tol_pr"] = opts["tol_du"] = t
+    opts.update(sub)
+    opts.update(top)
+    if callback is not None:
+        opts["iteration_callback"] = callback
+    return ca.nlpsol("plan", "sqpmethod", nlp, opts)
+
+
+SOLVERS: dict[str, Callable] = {"ipopt": _ipopt, "fatrop": _fatrop, "sqp": _sqp}
+
+
+class _Progress(ca.Callback):
+    """Calls ``progress(iteration, objective, inf_pr)`` once per solver iteration."""
+
+    def __init__(self, fn, nx, ng, lbg, ubg):
+        ca.Callback.__init__(self)
+        self.fn, self.nx, self.ng, self.lbg, self.ubg = fn, nx, ng, lbg, ubg
+        self.k = 0
+        self.construct("plan_progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n in ("f",):
+            return ca.Sparsity.dense(1)
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        g = np.array(arg[ca.nlpsol_out().index("g")]).reshape(-1)
+        f = float(arg[ca.nlpsol_out().index("f")])
+        inf = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
+        self.fn(self.k, f, inf)
+        self.k += 1
+        return [0]
+
+
+# ---------------------------------------------------------------------------------------
+class Built:
+    """A transcribed problem with its solver, built once; :meth:`solve` may be called often
+    (the benchmark does), each time from the guess given."""
+
+    def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None):
+        t0 = time.perf_counter()
+        self.ocp, self.scheme, self.spec = ocp, scheme, spec
+        self.tr = Transcribed(ocp, scheme, mesh, implicit=spec.dynamics == "implicit")
+        if spec.solver not in SOLVERS:
+            raise ConfigError(f"unknown solver {spec.solver!r}; known: {sorted(SOLVERS)}",
+                              "plan.solver")
+        tr = self.tr
+        self._cb = None
+        if progress is not None:
+            self._cb = _Progress(progress, tr.w.shape[0], tr.g.shape[0], tr.lbg, tr.ubg)
+        try:
+            self.solver = SOLVERS[spec.solver](tr.nlp(), dict(spec.options or {}), self._cb)
+        except RuntimeError as exc:
+            raise ConfigError(f"the solver rejected its options: {exc}", "plan.options") from None
+        self.build_s = time.perf_counter() - t0
+
+    # -- guesses ----------------------------------------------------------------------------
+    def linear_guess(self) -> tuple[dict, float]:
+        """q linear from start to goal (a free end takes the other's value), q̇ its slope,
+        q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""
+        ocp, tr = self.ocp, self.tr
+        lim, task = ocp.limits, ocp.task
+        nq = ocp.nq
+        both = np.isfinite(lim.q_lower) & np.isfinite(lim.q_upper)
+        mid = np.zeros(nq)
+        mid[both] = 0.5 * (lim.q_lower[both] + lim.q_upper[both])
+        qs = np.asarray(task.start.q, float) if task.start.q is not None else None
+        qg = np.asarray(task.goal.q, float) if task.goal.q is not None else None
+        if qs is None and qg is None:
+            qs = qg = mid
+        elif qs is None:
+            qs = qg
+        elif qg is None:
+            qg = qs
+        T = ocp.T_guess
+        s = tr.s_points
+        q = qs[:, None] + (qg - qs)[:, None] * s[None, :]
+        # waypoints in q: piecewise linear through them
+        wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
+                     key=lambda a: a[0])
+        if wps:
+            tt = np.array([0.0] + [w[0] for w in wps] + [T])
+            qq = np.column_stack([qs] + [w[1] for w in wps] + [qg])
+            q = np.vstack([np.interp(s * T, tt, qq[i]) for i in range(nq)])
+        dq = np.gradient(q, s * T, axis=1) if tr.P > 1 else np.zeros_like(q)
+        ddq = np.zeros_like(q)
+        return self._complete({"q": q, "dq": dq, "ddq": ddq}), T
+
+    def _complete(self, pts: dict) -> dict:
+        """Fill τ (least squares of B τ = ID(q, q̇, q̈) − Jᵀ f_env) when it is missing."""
+        if pts.get("tau") is None:
+            ocp = self.ocp
+            gen = np.array(ocp.dyn.res_fn(pts["q"], pts["dq"], pts["ddq"],
+                                          np.zeros((ocp.nu, pts["q"].shape[1])), self.tr.E))
+            tau = np.linalg.lstsq(ocp.model.B, gen, rcond=None)[0]
+            lim = ocp.limits.tau_max[:, None]
+            pts["tau"] = np.clip(tau, -lim, lim)
+        return pts
+
+    def guess_from(self, guess) -> tuple[dict, float]:
+        """Per-point values from a Trajectory or Plan (time scaled onto this duration)."""
+        if isinstance(guess, Plan):
+            traj, Tg = guess.trajectory, guess.T
+        elif isinstance(guess, Trajectory):
+            traj, Tg = guess, guess.duration
+        else:
+            raise ConfigError(f"a guess is a Trajectory, a Plan or a file path, got "
+                              f"{type(guess).__name__}", "plan.guess")
+        ocp, tr = self.ocp, self.tr
+        T = float(np.clip(Tg, *ocp.T_bounds)) if ocp.free_time else ocp.T_guess
+        tq = traj.t[0] + tr.s_points * traj.duration
+        smp = traj.sample(tq)
+        scale = traj.duration / T if T > 0 else 1.0
+        q = smp.q
+        dq = smp.dq * scale
+        ddq = smp.ddq * scale**2 if smp.ddq is not None else np.gradient(dq, tr.s_points * T, axis=1)
+        tau = smp.tau if (smp.tau is not None and smp.tau.shape[0] == ocp.nu and scale == 1.0) else None
+        return self._complete({"q": q, "dq": dq, "ddq": ddq, "tau": tau}), T
+
+    # -- solve ------------------------------------------------------------------------------
+    def solve(self, guess=None, lam=None) -> Plan:
+        tr, ocp = self.tr, self.ocp
+        if guess is None:
+            pts, T0 = self.linear_guess()
+        else:
+            pts, T0 = self.guess_from(guess)
+        x0 = tr.pack(pts, T=T0)
+        x0 = np.clip(x0, tr.lbx, tr.ubx) if not tr.bad_bounds else x0
+        if self._cb is not None:
+            self._cb.k = 0
+        if tr.bad_bounds:
+            return self._bad_bounds_plan(x0)
+        args = dict(x0=x0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
+        if lam is not None:
+            args.update(lam)
+        t0 = time.perf_counter()
+        error = None
+        try:
+            sol = self.solver(**args)
+        except RuntimeError as exc:          # the solver threw instead of returning a status
+            error, sol = str(exc), None
+        solve_s = time.perf_counter() - t0
+        stats = self.solver.stats()
+        if sol is None:
+            status = stats.get("return_status", "Solver_Error") or "Solver_Error"
+            w = x0
+            f = math.nan
+        else:
+            w = np.array(sol["x"]).reshape(-1)
+            f = float(sol["f"])
+            status = str(stats.get("return_status", "Solve_Succeeded" if stats.get("success") else "Failed"))
+        success = bool(stats.get("success", False)) and sol is not None
+        if not np.all(np.isfinite(w)) or not math.isfinite(f):
+            success = False
+            if "Invalid_Number" not in status:
+                status = "Invalid_Number_Detected"
+        iters = int(stats.get("iter_count", -1))
+        plan = self._make_plan(w, f, status, success, iters, solve_s, stats, error)
+        return plan
+
+    def _bad_bounds_plan(self, x0) -> Plan:
+        tr = self.tr
+        names = []
+        for i, j in tr.bad_bounds[:5]:
+            for k, sl in tr.layout.rows.items():
+                if sl.start <= i < sl.stop:
+                    names.append(f"{k}[{i - sl.start}] bounds cross at "
+                                 f"t={tr.point_times(self.ocp.T_guess)[j]:.4g} s (lower > upper)")
+        p = self._make_plan(x0, math.nan, "Invalid_Bounds", False, 0, 0.0, {}, None)
+        p.violations = names + p.violations
+        return p
+
+    def _make_plan(self, w, f, status, success, iters, solve_s, stats, error) -> Plan:
+        tr, ocp, sch = self.tr, self.ocp, self.scheme
+        pts, Z, T = tr.unpack(w)
+        tk = tr.knot_times(T)
+        tp = tr.point_times(T)
+        E = tr.E
+        pts_all = dict(pts)
+        if ocp.ne:
+            pts_all["f_env"] = E
+        dense = DenseInterpolant(sch, tk, pts, ocp.dyn.acceleration_num, E)
+        ki = tr.knot_index
+        extra = {}
+        if ocp.ne:
+            extra["f_env"] = E[:, ki]
+        meta = {"source": "plan", "method": sch.name, "status": status,
+                "dynamics": "implicit" if tr.implicit else "explicit"}
+        traj = Trajectory(tk, pts["q"][:, ki], pts["dq"][:, ki], ddq=pts["ddq"][:, ki],
+                          tau=pts["tau"][:, ki], extra=extra, meta=meta)
+        # the dense callable also gives f_env (piecewise as planned)
+        traj.dense = _WithForce(dense, ocp) if ocp.ne else dense
+        # error estimates
+        g = np.array(ca.Function("g", [tr.w], [tr.g])(w)).reshape(-1) if tr.g.shape[0] else np.zeros(0)
+        max_defect = 0.0
+        for b in tr.blocks:
+            if b.kind in EQ_KINDS and b.size:
+                max_defect = max(max_defect, float(np.max(np.abs(g[b.offset:b.offset + b.size]))))
+        try:
+            eta, res_pt = interval_errors(dense, tk, ocp, sch)
+        except Exception:                      # NaN trajectories from a failed solve
+            eta, res_pt = np.full(tr.N, np.nan), math.nan
+        bviol, bnames = bound_violations(dense, tk, ocp)
+        violations: list[str] = []
+        if not success:
+            violations = worst_violations(tr, w, g, T)
+            if error:
+                violations.append(f"solver error: {error.splitlines()[0][:200]}")
+        st = _jsonable({k: v for k, v in stats.items() if k not in ("iterations",)})
+        st["n_variables"] = int(tr.w.shape[0])
+        st["n_constraints"] = int(tr.g.shape[0])
+        st["dropped_constraints"] = list(tr.dropped)
+        st["max_point_residual"] = float(res_pt) if math.isfinite(res_pt) else None
+        st["worst_bound"] = bnames[:3]
+        return Plan(status=status, success=success, objective=f, iterations=iters,
+                    build_s=self.build_s, solve_s=solve_s, trajectory=traj, T=T,
+                    max_defect=max_defect,
+                    max_residual=float(np.nanmax(eta)) if np.any(np.isfinite(eta)) else math.nan,
+                    max_bound_violation=bviol, violations=violations, stats=st, mesh=tk,
+                    method=sch.name, interval_errors=eta, points=pts_all, point_times=tp,
+                    scheme={"degree": sch.degree, "substeps": sch.substeps,
+                            "dynamics": "implicit" if tr.implicit else "explicit",
+                            "solver": self.spec.solver})
+
+
+class _WithForce:
+    def __init__(self, dense, ocp):
+        self.dense, self.ocp = dense, ocp
+
+    def __call__(self, t):
+        d = self.dense(t)
+        d["f_env"] = self.ocp.f_env(np.atleast_1d(t))
+        return d
+
+
+# ---------------------------------------------------------------------------------------
+# error estimates
+_GL_S, _GL_W = np.polynomial.legendre.leggauss(8)
+_GL_S = 0.5 * (_GL_S + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+def interval_errors(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP, scheme) -> tuple[np.ndarray, float]:
+    """(N,) η_k = max_i ∫_k |ẋ_i − f_i(x, τ)| dt (8-point Gauss–Legendre), and the largest
+    pointwise residual |ẋ − f| seen."""
+    N = tk.size - 1
+    nq = ocp.nq
+    ss = np.concatenate([_GL_S, [0.5]])
+    Xs, XDs, Us, Es, H = [], [], [], [], []
+    for k in range(N):
+        it = dense.interval(k, ss)
+        Xs.append(it.x), XDs.append(it.xdot), Us.append(it.u)
+        h = tk[k + 1] - tk[k]
+        Es.append(ocp.f_env(tk[k] + h * ss) if ocp.ne else np.zeros((0, ss.size)))
+        H.append(h)
+    X, XD, U, E = (np.hstack(a) for a in (Xs, XDs, Us, Es))
+    # forces: use the planned (piecewise) values at the interval's own points, so that the
+    # step at a window edge is not counted as an error of the interpolant
+    if ocp.ne:
+        E = _interval_force(dense, tk, ss)
+    a = ocp.dyn.acceleration_num(X[:nq], X[nq:], U, E)
+    r = np.abs(XD - np.vstack([X[nq:], a]))             # (nx, N*S)
+    r = r.reshape(r.shape[0], N, ss.size)
+    eta = np.max(np.einsum("ikj,j->ik", r[:, :, :-1], _GL_W) * np.array(H)[None, :], axis=0)
+    return eta, float(np.max(r))
+
+
+def _interval_force(dense, tk, ss):
+    """f_env inside each interval: linear between the values at its own end points."""
+    m = dense.m
+    E = dense.E
+    out = []
+    for k in range(tk.size - 1):
+        e0, e1 = E[:, k * m], E[:, k * m + m]
+        if m > 1 and np.allclose(E[:, k * m:k * m + m], e0[:, None]) and not np.allclose(e0, e1):
+            # the step is at the interval's end knot: hold the interior value
+            e1 = e0
+        out.append(e0[:, None] + (e1 - e0)[:, None] * ss[None, :])
+    return np.hstack(out)
+
+
+def bound_violations(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP) -> tuple[float, list[str]]:
+    """Worst violation of the q, q̇, q̈, τ bounds on a grid 10× denser than the knots."""
+    t = np.concatenate([np.linspace(tk[k], tk[k + 1], 10, endpoint=False)
+                        for k in range(tk.size - 1)] + [tk[-1:]])
+    d = dense(t)
+    lim = ocp.limits
+    worst, names = 0.0, []
+    items = [("q", d["q"], lim.q_lower, lim.q_upper), ("dq", d["dq"], -lim.dq_max, lim.dq_max),
+             ("ddq", d["ddq"], -lim.ddq_max, lim.ddq_max), ("tau", d["tau"], -lim.tau_max, lim.tau_max)]
+    found = []
+    for key, v, lo, hi in items:
+        for side, viol in (("lower", lo[:, None] - v), ("upper", v - hi[:, None])):
+            viol = np.where(np.isfinite(viol), viol, -np.inf)
+            if viol.size and np.max(viol) > 0:
+                i, j = np.unravel_index(np.argmax(viol), viol.shape)
+                found.append((float(viol[i, j]), f"{key}[{i}] {side} at t={t[j]:.4g} s"))
+    found.sort(reverse=True)
+    if found:
+        worst = found[0][0]
+        names = [f"{n} (by {v:.3g})" for v, n in found]
+    return worst, names
+
+
+def worst_violations(tr: Transcribed, w: np.ndarray, g: np.ndarray, T: float, n: int = 5,
+                     threshold: float = 1e-6) -> list[str]:
+    """The constraints violated most at w, by name (``tau[1] upper at t=0.82 s``); when none
+    is violated by more than ``threshold``, the largest violations however small."""
+    out = []
+    with np.errstate(invalid="ignore"):
+        for vals, lb, ub, namer in ((w, tr.lbx, tr.ubx, tr.name_x), (g, tr.lbg, tr.ubg, tr.name_g)):
+            if not vals.size:
+                continue
+            lo = np.where(np.isfinite(lb), lb - vals, -np.inf)
+            hi = np.where(np.isfinite(ub), vals - ub, -np.inf)
+            bad = np.isnan(vals)
+            for i in np.flatnonzero(bad):
+                out.append((np.inf, namer(int(i), "is NaN", T)))
+            for arr, side in ((lo, "lower"), (hi, "upper")):
+                arr = np.nan_to_num(arr, nan=-np.inf)
+                top = np.argsort(arr)[::-1][:n]
+                for i in top:
+                    if arr[i] > threshold:
+                        eq = np.isfinite(lb[i]) and np.isfinite(ub[i]) and lb[i] == ub[i]
+                        out.append((float(arr[i]), namer(int(i), "" if eq else side, T).replace("  ", " ")))
+    out.sort(key=lambda a: -a[0])
+    seen, res = set(), []
+    for v, name in out:
+        name = " ".join(name.split())
+        if name in seen:
+            continue
+        seen.add(name)
+        res.append(f"{name} (by {v:.3g})")
+        if len(res) >= n:
+            break
+    if not res and threshold > 0:
+        return worst_violations(tr, w, g, T, n, threshold=0.0)
+    return res
+
+
+# ---------------------------------------------------------------------------------------
+def refine_mesh(tk: np.ndarray, eta: np.ndarray, tol: float, order: float) -> np.ndarray | None:
+    """Split each interval whose error η_k > tol into ceil((η_k/tol)^(1/(order+1))) pieces
+    (at most 4); None when no interval needs it."""
+    bad = np.flatnonzero(~(eta <= tol))
+    if not bad.size:
+        return None
+    out = [tk[0]]
+    for k in range(tk.size - 1):
+        n = 1
+        if k in set(bad.tolist()):
+            ratio = eta[k] / tol if np.isfinite(eta[k]) else 16.0
+            n = int(min(4, max(2, math.ceil(ratio ** (1.0 / (order + 1.0))))))
+        out += list(np.linspace(tk[k], tk[k + 1], n + 1)[1:])
+    return np.asarray(out)
+
+
+def _resolve_guess(problem, guess):
+    if guess is None:
+        g = problem.plan.guess
+        if g in ("linear", None):
+            return None
+        if g == "toppra":
+            # retimed guesses come from the caller (the pipeline passes a Trajectory)
+            return None
+        guess = g
+    if isinstance(guess, (str, Path)):
+        p = Path(guess)
+        if not p.is_file():
+            raise ConfigError(f"guess file not found: {str(p)!r}", "plan.guess")
+        with np.load(p, allow_pickle=False) as z:
+            is_plan = "meta_json" in z.files and "workbench.plan" in str(z["meta_json"])
+        return Plan.load(p) if is_plan else Trajectory.load(p)
+    return guess
+
+
+def plan(problem, model=None, guess=None, progress=None) -> Plan:
+    """Plan the problem's task with its ``plan`` section; see the module docstring.
+
+    ``guess``: None (``problem.plan.guess``: ``linear`` or a file), a Trajectory (e.g. a
+    retimed one), a Plan, or a path to a saved Plan / Trajectory (``.npz``).
+    ``progress(iteration, objective, inf_pr)`` is called once per solver iteration.
+    """
+    model = model if model is not None else problem.build_model()
+    spec = problem.plan
+    ocp = OCP(problem, model)
+    scheme = make_transcription(spec)
+    g = _resolve_guess(problem, guess)
+    mesh = ocp.initial_mesh(spec.intervals)
+    built = Built(ocp, scheme, mesh, spec, progress)
+    result = built.solve(g)
+    passes = 0
+    build_s, solve_s = result.build_s, result.solve_s
+    ref = spec.refine
+    if ref is not None and result.success:
+        while passes < ref.max_passes:
+            new_t = refine_mesh(result.mesh, result.interval_errors, ref.tol, float(scheme.order))
+            if new_t is None:
+                break
+            # keep the event times as knots: refine only splits intervals, so they stay
+            new_mesh = (new_t - new_t[0]) / (new_t[-1] - new_t[0])
+            b = Built(ocp, scheme, new_mesh, spec, progress)
+            nxt = b.solve(result)
+            passes += 1
+            build_s += nxt.build_s
+            solve_s += nxt.solve_s
+            if not nxt.success:
+                result = nxt
+                break
+            result = nxt
+    result.refine_passes = passes
+    result.build_s, result.solve_s = build_s, solve_s
+    return result

@@ -1,0 +1,367 @@
+"""Transcriptions: how a continuous trajectory becomes finitely many numbers.
+
+Every scheme lays out the same thing: N intervals on a mesh of knots, and in each interval
+``m`` points at local positions ``nodes`` (fractions of the interval, the first is 0; the
+next interval's first point, the knot at 1, closes it). All points carry q, q̇, τ (and q̈ in
+the implicit form), so a trajectory of P = N m + 1 points is a set of (n, P) matrices.
+
+A scheme provides, for one interval of length h (s ∈ [0, 1] the local time):
+
+* ``defect_function``  the equality constraints that tie the points to ẋ = F, x = [q; q̇],
+  F = [q̇; q̈], as a CasADi Function (SX inside) that the OCP maps over the horizon;
+* ``weights``          quadrature ∫ L dt ≈ h Σ_i w_i L_i over the m + 1 points;
+* ``du``               dτ/ds at the points from the scheme's τ interpolant (for ∫|τ̇|²);
+* ``interpolate``      the scheme's own interpolant between the points (numpy), which the
+                       Plan's dense trajectory and the error estimates use.
+
+Register a new scheme in :data:`TRANSCRIPTIONS`; the OCP only talks to this interface.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, ClassVar
+
+import casadi as ca
+import numpy as np
+
+
+# ---------------------------------------------------------------------------------------
+# Lagrange polynomials on [0, 1]
+def lagrange_matrix(nodes: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
+    """(len(s), len(nodes)) values (or derivatives) of the Lagrange basis through ``nodes``."""
+    nodes = np.asarray(nodes, float)
+    s = np.atleast_1d(np.asarray(s, float))
+    out = np.empty((s.size, nodes.size))
+    for r in range(nodes.size):
+        others = np.delete(nodes, r)
+        p = np.poly1d(others, r=True) / np.prod(nodes[r] - others)
+        if derivative:
+            p = np.polyder(p, derivative)
+        out[:, r] = p(s)
+    return out
+
+
+@dataclass
+class Interp:
+    """The scheme's interpolant on one interval at local times s (all (n, len(s)))."""
+
+    x: np.ndarray        # (nx, S) state [q; q̇]
+    xdot: np.ndarray     # (nx, S) its time derivative (from the interpolant, not the model)
+    u: np.ndarray        # (nu, S) τ
+
+
+class Transcription:
+    """Interface of a scheme (see the module docstring)."""
+
+    name: ClassVar[str] = ""
+    order: ClassVar[float] = 0.0      # expected order of the local error (for mesh refinement)
+
+    def __init__(self, degree: int = 3, substeps: int = 4):
+        self.degree = int(degree)
+        self.substeps = int(substeps)
+
+    # -- layout ----------------------------------------------------------------------------
+    nodes: np.ndarray                 # (m,) local positions of the points, nodes[0] = 0
+    weights: np.ndarray               # (m+1,) quadrature weights (sum 1) over points + next knot
+    du: np.ndarray                    # (m+1, m+1) dτ/ds at the points from τ at the points
+    midpoint_quadrature: bool = False  # integrate with Simpson on the interval's average
+
+    @property
+    def m(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def u_free_at_start(self) -> bool:
+        """True when τ at the first point is not a collocation point of the scheme."""
+        return False
+
+    # -- symbolic --------------------------------------------------------------------------
+    def nz(self, nq: int) -> int:
+        """Extra per-interval variables (implicit-form stage accelerations); 0 for most."""
+        return 0
+
+    def defect_function(self, nx: int, nu: int, ne: int, dyn) -> ca.Function:
+        """``defect(h, X (nx, m+1), F (nx, m+1), U (nu, m+1), Z (nz, 1), E (ne, m+1))``
+        -> ``(d (nx m, 1), c (nc, 1))``: collocation defects and internal equalities."""
+        raise NotImplementedError
+
+    # -- numeric ---------------------------------------------------------------------------
+    def interpolate(self, s: np.ndarray, h: float, X: np.ndarray, F: np.ndarray,
+                    U: np.ndarray, E: np.ndarray, dyn_num=None) -> Interp:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        return self.name
+
+
+class _Collocation(Transcription):
+    """Schemes whose defects only need h, X and F."""
+
+    def _defects(self, h, X, F):
+        raise NotImplementedError
+
+    def defect_function(self, nx, nu, ne, dyn):
+        m = self.m
+        h = ca.SX.sym("h")
+        X = ca.SX.sym("X", nx, m + 1)
+        F = ca.SX.sym("F", nx, m + 1)
+        U = ca.SX.sym("U", nu, m + 1)
+        Z = ca.SX.sym("Z", 0, 1)
+        E = ca.SX.sym("E", ne, m + 1)
+        d = ca.vec(self._defects(h, X, F))
+        return ca.Function(f"defect_{self.name}", [h, X, F, U, Z, E], [d, ca.SX(0, 1)],
+                           ["h", "X", "F", "U", "Z", "E"], ["d", "c"])
+
+
+class Trapezoidal(_Collocation):
+    """x_{k+1} − x_k − h/2 (F_k + F_{k+1}) = 0; τ linear, states quadratic."""
+
+    name = "trapezoidal"
+    order = 2.0
+    nodes = np.array([0.0])
+    weights = np.array([0.5, 0.5])
+    du = np.array([[-1.0, 1.0], [-1.0, 1.0]])
+
+    def _defects(self, h, X, F):
+        return X[:, 1] - X[:, 0] - h / 2 * (F[:, 0] + F[:, 1])
+
+    def interpolate(self, s, h, X, F, U, E, dyn_num=None):
+        s = np.asarray(s, float)[None, :]
+        x = X[:, :1] + h * (F[:, :1] * s + 0.5 * (F[:, 1:2] - F[:, :1]) * s**2)
+        xdot = F[:, :1] + (F[:, 1:2] - F[:, :1]) * s
+        u = U[:, :1] + (U[:, 1:2] - U[:, :1]) * s
+        return Interp(x, xdot, u)
+
+
+class HermiteSimpson(_Collocation):
+    """Separated Hermite–Simpson:
+    x_m − (x_k + x_{k+1})/2 − h/8 (F_k − F_{k+1}) = 0,
+    x_{k+1} − x_k − h/6 (F_k + 4 F_m + F_{k+1}) = 0;  τ quadratic, states cubic."""
+
+    name = "hermite_simpson"
+    order = 4.0
+    nodes = np.array([0.0, 0.5])
+    weights = np.array([1.0, 4.0, 1.0]) / 6.0
+    du = lagrange_matrix([0.0, 0.5, 1.0], [0.0, 0.5, 1.0], derivative=1)
+
+    def _defects(self, h, X, F):
+        x0, xm, x1 = X[:, 0], X[:, 1], X[:, 2]
+        f0, fm, f1 = F[:, 0], F[:, 1], F[:, 2]
+        return ca.horzcat(xm - (x0 + x1) / 2 - h / 8 * (f0 - f1),
+                          x1 - x0 - h / 6 * (f0 + 4 * fm + f1))
+
+    def interpolate(self, s, h, X, F, U, E, dyn_num=None):
+        s = np.asarray(s, float)[None, :]
+        f0, fm, f1 = F[:, :1], F[:, 1:2], F[:, 2:3]
+        x = X[:, :1] + h * (f0 * s + 0.5 * (-3 * f0 + 4 * fm - f1) * s**2
+                            + (2 * f0 - 4 * fm + 2 * f1) * s**3 / 3)
+        xdot = f0 + (-3 * f0 + 4 * fm - f1) * s + (2 * f0 - 4 * fm + 2 * f1) * s**2
+        u = U @ lagrange_matrix([0.0, 0.5, 1.0], s[0]).T
+        return Interp(x, xdot, u)
+
+
+class Radau(_Collocation):
+    """Legendre–Gauss–Radau collocation of degree d: states are the Lagrange polynomial
+    through τ_0 = 0 and the d Radau points τ_1..τ_d = 1, and
+    Σ_r ℓ̇_r(τ_j) x_r − h F_j = 0, j = 1..d.  τ is the degree d−1 polynomial through the
+    collocation points; the quadrature is Radau's (weight 0 at τ_0)."""
+
+    name = "radau"
+
+    def __init__(self, degree: int = 3, substeps: int = 4):
+        super().__init__(degree, substeps)
+        d = self.degree
+        if not 1 <= d <= 9:
+            raise ValueError(f"radau degree must be 1..9, got {d}")
+        tau = np.array(ca.collocation_points(d, "radau"))
+        self.points = np.concatenate([[0.0], tau])           # (d+1,)
+        self.nodes = self.points[:-1]
+        self.C = lagrange_matrix(self.points, self.points, derivative=1)   # (d+1, d+1)
+        # quadrature: ∫_0^1 ℓ_j over the collocation-point basis
+        w = np.zeros(d + 1)
+        for j in range(d):
+            others = np.delete(tau, j)
+            p = np.poly1d(others, r=True) / np.prod(tau[j] - others)
+            P = np.polyint(p)
+            w[j + 1] = P(1.0) - P(0.0)
+        self.weights = w
+        du = np.zeros((d + 1, d + 1))
+        du[:, 1:] = lagrange_matrix(tau, self.points, derivative=1)
+        self.du = du
+        # τ at the first point (not collocated) from the polynomial through the others
+        self.u0_row = lagrange_matrix(tau, [0.0])[0]          # (d,)
+
+    order = property(lambda self: 2.0 * self.degree - 1.0)
+
+    @property
+    def u_free_at_start(self) -> bool:
+        return True
+
+    def _defects(self, h, X, F):
+        D = ca.DM(self.C[1:, :])                 # (d, d+1)
+        return ca.mtimes(X, D.T) - h * F[:, 1:]
+
+    def interpolate(self, s, h, X, F, U, E, dyn_num=None):
+        s = np.asarray(s, float)
+        L = lagrange_matrix(self.points, s)
+        dL = lagrange_matrix(self.points, s, derivative=1)
+        Lu = lagrange_matrix(self.points[1:], s)
+        return Interp(X @ L.T, X @ dL.T / h, U[:, 1:] @ Lu.T)
+
+    def describe(self):
+        return f"radau(degree={self.degree})"
+
+
+class MultipleShooting(Transcription):
+    """RK4 with ``substeps`` steps per interval, τ (and f_env) linear between the knots:
+    x_{k+1} − Φ_h(x_k; τ_k, τ_{k+1}) = 0. In the implicit form each stage's q̈ is a variable
+    with M q̈ + h(q, q̇) − Jᵀ f_env = B τ at that stage (no M⁻¹ anywhere)."""
+
+    name = "multiple_shooting"
+    order = 4.0
+    nodes = np.array([0.0])
+    weights = np.array([0.5, 0.5])
+    # τ is linear in the interval: Simpson's rule on it (with the midpoint average) is
+    # exact for ∫|τ|² dt, where the trapezoid's rule would add an O(h²) error
+    midpoint_quadrature = True
+    du = np.array([[-1.0, 1.0], [-1.0, 1.0]])
+
+    def __init__(self, degree: int = 3, substeps: int = 4, implicit: bool = True):
+        super().__init__(degree, substeps)
+        self.implicit = implicit
+
+    def z_layout(self) -> list[tuple[str, float]]:
+        """What each block of Z is ('x': a state, 'a': a q̈) and at which local time s.
+
+        Implicit RK4 is *lifted*: every stage state and stage q̈ is a variable, tied by
+        linear equalities, so each nonlinear row (the dynamics at one stage) involves one
+        stage only and the Hessian stays block-sparse."""
+        if not self.implicit:
+            return []
+        S, out = self.substeps, []
+        for i in range(S):
+            s0, s1, sm = i / S, (i + 1) / S, (i + 0.5) / S
+            out += [("x", sm), ("x", sm), ("x", s1), ("a", s0), ("a", sm), ("a", sm), ("a", s1)]
+            if i < S - 1:
+                out.append(("x", s1))
+        return out
+
+    def nz(self, nq):
+        return sum(2 * nq if k == "x" else nq for k, _ in self.z_layout())
+
+    def defect_function(self, nx, nu, ne, dyn):
+        """``dyn`` is a :class:`~workbench.plan.ocp.Dynamics` (explicit ``acceleration`` or
+        implicit ``residual``)."""
+        nq = nx // 2
+        S = self.substeps
+        h = ca.SX.sym("h")
+        X = ca.SX.sym("X", nx, 2)
+        F = ca.SX.sym("F", nx, 2)
+        U = ca.SX.sym("U", nu, 2)
+        Z = ca.SX.sym("Z", self.nz(nq), 1)
+        E = ca.SX.sym("E", ne, 2)
+        dt = h / S
+        cons = []
+
+        def ue(sl):
+            return U[:, 0] + (U[:, 1] - U[:, 0]) * sl, E[:, 0] + (E[:, 1] - E[:, 0]) * sl
+
+        x = X[:, 0]
+        if self.implicit:
+            off = [0]
+
+            def take(n):
+                v = Z[off[0]:off[0] + n]
+                off[0] += n
+                return v
+
+            for i in range(S):
+                s0, sm, s1 = i / S, (i + 0.5) / S, (i + 1) / S
+                X2, X3, X4 = take(nx), take(nx), take(nx)
+                a = [take(nq) for _ in range(4)]
+                xs = [x, X2, X3, X4]
+                for j, sl in enumerate((s0, sm, sm, s1)):
+                    u, e = ue(sl)
+                    cons.append(dyn.residual(xs[j][:nq], xs[j][nq:], a[j], u, e))
+                K = [ca.vertcat(xs[j][nq:], a[j]) for j in range(4)]
+                cons += [X2 - (x + dt / 2 * K[0]), X3 - (x + dt / 2 * K[1]),
+                         X4 - (x + dt * K[2])]
+                xn = x + dt / 6 * (K[0] + 2 * K[1] + 2 * K[2] + K[3])
+                if i < S - 1:
+                    x = take(nx)
+                    cons.append(x - xn)
+                else:
+                    x = xn
+        else:
+            def f(xs, sl):
+                u, e = ue(sl)
+                return ca.vertcat(xs[nq:], dyn.acceleration(xs[:nq], xs[nq:], u, e))
+
+            for i in range(S):
+                s0 = i / S
+                k1 = f(x, s0)
+                k2 = f(x + dt / 2 * k1, s0 + 0.5 / S)
+                k3 = f(x + dt / 2 * k2, s0 + 0.5 / S)
+                k4 = f(x + dt * k3, s0 + 1.0 / S)
+                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        d = X[:, 1] - x
+        c = ca.vertcat(*cons) if cons else ca.SX(0, 1)
+        return ca.Function("defect_multiple_shooting", [h, X, F, U, Z, E], [d, c],
+                           ["h", "X", "F", "U", "Z", "E"], ["d", "c"])
+
+    def interpolate(self, s, h, X, F, U, E, dyn_num=None):
+        """RK4 from the knot (numerically, with the model's forward dynamics), then the
+        cubic Hermite interpolant between the substep nodes."""
+        s = np.asarray(s, float)
+        S = self.substeps
+        nx = X.shape[0]
+        nq = nx // 2
+
+        def f(x, sl):
+            u = U[:, 0] + (U[:, 1] - U[:, 0]) * sl
+            e = E[:, 0] + (E[:, 1] - E[:, 0]) * sl
+            return np.concatenate([x[nq:], dyn_num(x[:nq], x[nq:], u, e)])
+
+        xs = [X[:, 0].copy()]
+        fs = [f(xs[0], 0.0)]
+        dt = h / S
+        x = xs[0]
+        for i in range(S):
+            s0 = i / S
+            k1 = fs[-1]
+            k2 = f(x + dt / 2 * k1, s0 + 0.5 / S)
+            k3 = f(x + dt / 2 * k2, s0 + 0.5 / S)
+            k4 = f(x + dt * k3, s0 + 1.0 / S)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            xs.append(x)
+            fs.append(f(x, (i + 1) / S))
+        xs, fs = np.array(xs).T, np.array(fs).T            # (nx, S+1)
+        i = np.clip((s * S).astype(int), 0, S - 1)
+        r = s * S - i
+        h00, h10, h01, h11 = 2 * r**3 - 3 * r**2 + 1, r**3 - 2 * r**2 + r, -2 * r**3 + 3 * r**2, r**3 - r**2
+        d00, d10, d01, d11 = 6 * r**2 - 6 * r, 3 * r**2 - 4 * r + 1, -6 * r**2 + 6 * r, 3 * r**2 - 2 * r
+        xv = h00 * xs[:, i] + h10 * dt * fs[:, i] + h01 * xs[:, i + 1] + h11 * dt * fs[:, i + 1]
+        xd = (d00 * xs[:, i] + d10 * dt * fs[:, i] + d01 * xs[:, i + 1]
+              + d11 * dt * fs[:, i + 1]) / dt
+        u = U[:, :1] + (U[:, 1:2] - U[:, :1]) * s[None, :]
+        return Interp(xv, xd, u)
+
+    def describe(self):
+        return f"multiple_shooting(rk4, substeps={self.substeps})"
+
+
+TRANSCRIPTIONS: dict[str, type[Transcription]] = {
+    "trapezoidal": Trapezoidal,
+    "hermite_simpson": HermiteSimpson,
+    "radau": Radau,
+    "multiple_shooting": MultipleShooting,
+}
+
+
+def make_transcription(spec) -> Transcription:
+    """The scheme a :class:`~workbench.problem.PlanSpec` names (registry dispatch)."""
+    cls = TRANSCRIPTIONS[spec.method]
+    if cls is MultipleShooting:
+        return cls(degree=spec.degree, substeps=spec.substeps,
+                   implicit=spec.dynamics == "implicit")
+    return cls(degree=spec.degree, substeps=spec.substeps)
