@@ -1,0 +1,417 @@
+"""Limits along a path, in the phase plane (s, x = ṡ², u = s̈).
+
+On a path q = p(s):  q̇ = p' ṡ,  q̈ = p' u + p'' x, and the dynamics give
+
+    τ_gen = M p' u + (M p'' + C(p, p') p') x + g(p) − Jᵀ f_env(s) + D(p') ṡ
+          =      a u +                  b x +            c           + d ṡ
+
+(D: linear viscous damping, ∂F/∂q̇ = D q̇, so its term is linear in ṡ, not in x; see
+:func:`damping_linearised`).  The actuator inputs are u_act = B⁻¹ τ_gen.  Every limit is then
+a row  |A_k u + B_k x + C_k| ≤ lim_k  (a second-order constraint), and the velocity limits
+are a bound  x ≤ x_max(s).  The coefficients at all grid points come from one call of one
+mapped CasADi Function; nothing here loops over grid points in Python.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError, InfeasiblePathError
+from ..models.model import Model
+from .numpy_eval import vectorize
+from .path import GeometricPath
+
+_CHUNK = 2048   # grid points per block in the vectorised feasible-set computation
+
+
+# ---------------------------------------------------------------------------------------
+def path_dynamics_function(model: Model) -> ca.Function:
+    """``path_dynamics(p, dp, ddp, f) -> (a, b, c, d)``, the torque-row coefficients (nq each).
+
+    a = ID(p, 0, p') − ID(p, 0, 0) = M p'
+    b = ID(p, p', p'') − ID(p, 0, 0) − D(p') = M p'' + C(p, p') p'
+    c = ID(p, 0, 0) − Jᵀ f = g − Jᵀ f
+    d = D(p')                              (damping, the coefficient of ṡ)
+
+    Built once per model (kept with the model's Functions) with common subexpressions
+    shared; evaluated on an (nq, n) block it maps over the n columns.
+    """
+    cache = model.__dict__.setdefault("_retime_cache", {})
+    fn = cache.get("path_dynamics")
+    if fn is not None:
+        return fn
+    nq = model.nq
+    p, dp, ddp = (ca.SX.sym(n, nq) for n in ("p", "dp", "ddp"))
+    f = ca.SX.sym("f", model.tip_dim)
+    z = ca.SX.zeros(nq)
+    ID = model.inverse_dynamics
+    g0 = ID(p, z, z)
+    D = model.damping(dp)
+    a = ID(p, z, dp) - g0
+    b = ID(p, dp, ddp) - g0 - D
+    c = g0 - ca.mtimes(model.J(p).T, f) if model.has_tip else g0
+    fn = ca.Function("path_dynamics", [p, dp, ddp, f], [a, b, c, D],
+                     ["p", "dp", "ddp", "f"], ["a", "b", "c", "d"], {"cse": True})
+    cache["path_dynamics"] = fn
+    cache["path_dynamics_np"] = vectorize(fn)
+    return fn
+
+
+def _np_fn(model: Model, name: str):
+    """The vectorised numpy twin of a cached Function (see :mod:`.numpy_eval`)."""
+    {"path_dynamics": path_dynamics_function, "tau_gen": actuator_dynamics_function}[name](model)
+    return model.__dict__["_retime_cache"][name + "_np"]
+
+
+def eval_path_dynamics(model: Model, p, dp, ddp, f):
+    """(a, b, c, d), each (nq, n), at n path points in one vectorised call."""
+    return _np_fn(model, "path_dynamics")(p, dp, ddp, f)
+
+
+def eval_tau_gen(model: Model, q, dq, ddq, f=None) -> np.ndarray:
+    """(nq, n) generalized force M q̈ + C q̇ + g + D q̇ − Jᵀ f at n samples, one call
+    (f None: no tool force, and the cheaper graph without the Jacobian)."""
+    if f is None:
+        cache = model.__dict__.setdefault("_retime_cache", {})
+        if "id_np" not in cache:
+            cache["id_np"] = vectorize(model.inverse_dynamics)
+        return cache["id_np"](q, dq, ddq)[0]
+    return _np_fn(model, "tau_gen")(q, dq, ddq, f)[0]
+
+
+def actuator_dynamics_function(model: Model) -> ca.Function:
+    """``actuator_tau(q, dq, ddq, f) -> tau``: the generalized force M q̈ + C q̇ + g + D q̇ − Jᵀ f
+    (the inverse dynamics; ``inverse_dynamics_ext`` when the model has a tool)."""
+    cache = model.__dict__.setdefault("_retime_cache", {})
+    fn = cache.get("tau_gen")
+    if fn is None:
+        q, dq, ddq = (ca.SX.sym(n, model.nq) for n in ("q", "dq", "ddq"))
+        f = ca.SX.sym("f", model.tip_dim)
+        tau = (model.inverse_dynamics_ext(q, dq, ddq, f) if model.has_tip
+               else model.inverse_dynamics(q, dq, ddq))
+        fn = ca.Function("tau_gen", [q, dq, ddq, f], [tau], ["q", "dq", "ddq", "f"], ["tau"],
+                         {"cse": True})
+        cache["tau_gen"] = fn
+        cache["tau_gen_np"] = vectorize(fn)
+    return fn
+
+
+def damping_kind(model: Model) -> str:
+    """'none', 'linear' or 'nonlinear' for the model's ∂F/∂q̇."""
+    cache = model.__dict__.setdefault("_retime_cache", {})
+    if "damping_kind" not in cache:
+        D = model.damping_expr
+        if D.is_zero() or ca.simplify(ca.norm_1(D)).is_zero():
+            kind = "none"
+        elif ca.depends_on(ca.jacobian(D, model.dq), model.dq) or ca.depends_on(D, model.q):
+            kind = "nonlinear"
+        else:
+            kind = "linear"
+        cache["damping_kind"] = kind
+    return cache["damping_kind"]
+
+
+def actuation_inverse(model: Model) -> np.ndarray | None:
+    """B⁻¹ (nu, nq) for a square invertible B; None when B = I."""
+    cache = model.__dict__.setdefault("_retime_cache", {})
+    if "Binv" in cache:
+        return cache["Binv"]
+    B = np.asarray(model.B, float)
+    if B.shape[0] == B.shape[1] and np.array_equal(B, np.eye(B.shape[0])):
+        cache["Binv"] = None
+        return None
+    if B.shape[0] != B.shape[1]:
+        raise ConfigError(f"retime with torque limits needs a fully actuated model; "
+                          f"'{model.name}' has nu = {model.nu} < nq = {model.nq} (along a "
+                          "fixed path the unactuated rows would be equality constraints)",
+                          "retime.constraints")
+    if np.linalg.matrix_rank(B) < B.shape[0]:
+        raise ConfigError(f"model '{model.name}': actuation matrix B is singular",
+                          "retime.constraints")
+    cache["Binv"] = np.linalg.inv(B)
+    return cache["Binv"]
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class PathConstraints:
+    """All limits along a path at the grid points s (n,) = (N+1,), margins applied.
+
+    Rows ``k`` (m of them): |A[:, k] u + B[:, k] x + C[:, k]| ≤ lim[k], named ``names[k]``
+    ("ddq[1]", "tau[0]"); ``x_max`` (n,) is the squared-velocity bound of the dq limits
+    (inf where none); ``vel`` (n, nq) = |p'_j| / dq_lim_j, so that the dq ratio is ṡ · vel.
+    ``d`` (n, nu): damping coefficients of ṡ in the torque rows (None when none).
+    """
+
+    s: np.ndarray
+    names: list[str]
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    lim: np.ndarray
+    x_max: np.ndarray
+    vel: np.ndarray
+    vel_names: list[str]
+    p: np.ndarray
+    dp: np.ndarray
+    ddp: np.ndarray
+    f: np.ndarray | None = None
+    d: np.ndarray | None = None
+    tau_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))   # row index per actuator
+
+    @property
+    def n(self) -> int:
+        return self.s.size
+
+    @property
+    def m(self) -> int:
+        return len(self.names)
+
+    def without_damping(self) -> "PathConstraints":
+        out = object.__new__(PathConstraints)
+        out.__dict__.update(self.__dict__)
+        out.d = None
+        return out
+
+    def with_damping_about(self, x_ref: np.ndarray) -> "PathConstraints":
+        """The rows with d ṡ replaced by its tangent at x_ref: d √x ≈ d (x + x̄) / (2 √x̄).
+
+        Exact where x = x̄; the error d (√x − √x̄)² / (2 √x̄) is second order in the change
+        of the profile, so two passes (x̄ from a pass without damping) leave a residual that
+        the dense check reports.
+        """
+        if self.d is None:
+            return self
+        xr = np.maximum(np.asarray(x_ref, float), 1e-6 * max(float(np.max(x_ref)), 1e-12))
+        sq = np.sqrt(xr)[:, None]
+        B, C = self.B.copy(), self.C.copy()
+        cols = self.tau_rows
+        B[:, cols] += self.d / (2 * sq)
+        C[:, cols] += self.d * sq / 2
+        out = self.without_damping()
+        out.B, out.C = B, C
+        return out
+
+
+def build_constraints(model: Model, path: GeometricPath, s: np.ndarray, which, margin: float
+                      ) -> PathConstraints:
+    """Evaluate the path and the limits named in ``which`` (dq, ddq, tau) at the grid ``s``."""
+    lim = model.limits
+    p, dp, ddp = path.derivs(s)
+    f = path.f_env(s)
+    n, nq = s.size, model.nq
+    names, A, Bx, Cc, L = [], [], [], [], []     # blocks of columns (n, k) and limits (k,)
+    tau_rows = np.zeros(0, int)
+    d = None
+
+    if "ddq" in which:
+        amax = margin * np.asarray(lim.ddq_max, float)
+        js = np.flatnonzero(np.isfinite(amax))
+        names += [f"ddq[{j}]" for j in js]
+        A.append(dp[js].T); Bx.append(ddp[js].T); Cc.append(np.zeros((n, js.size))); L.append(amax[js])
+
+    if "tau" in which and np.any(np.isfinite(lim.tau_max)):
+        Binv = actuation_inverse(model)
+        kind = damping_kind(model)
+        if kind == "nonlinear":
+            raise ConfigError(f"model '{model.name}' has nonlinear damping ∂F/∂q̇; retime with "
+                              "torque limits handles linear damping only", "retime.constraints")
+        fz = (np.zeros((model.tip_dim, n)) if f is None
+              else np.asarray(f, float).reshape(model.tip_dim, n))
+        a, b, c, dd = eval_path_dynamics(model, p, dp, ddp, fz)
+        if Binv is not None:
+            a, b, c, dd = (Binv @ v for v in (a, b, c, dd))
+        tmax = margin * np.asarray(lim.tau_max, float)
+        act = np.flatnonzero(np.isfinite(tmax))
+        tau_rows = np.arange(len(names), len(names) + act.size)
+        names += [f"tau[{j}]" for j in act]
+        A.append(a[act].T); Bx.append(b[act].T); Cc.append(c[act].T); L.append(tmax[act])
+        if kind == "linear" and np.any(dd[act] != 0):
+            d = dd[act].T.copy()
+
+    vmax = margin * np.asarray(lim.dq_max, float) if "dq" in which else np.full(nq, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vel = np.abs(dp.T) / vmax[None, :]                  # (n, nq); 0 where unlimited
+    vel = np.where(np.isfinite(vmax)[None, :], vel, 0.0)
+    vmax_ratio = vel.max(axis=1)
+    with np.errstate(divide="ignore"):
+        x_max = np.where(vmax_ratio > 0, 1.0 / np.maximum(vmax_ratio, 1e-300) ** 2, np.inf)
+
+    def stack(blocks):
+        return np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((n, 0))
+
+    return PathConstraints(s=s, names=names, A=stack(A), B=stack(Bx), C=stack(Cc),
+                           lim=np.concatenate(L) if L else np.zeros(0), x_max=x_max, vel=vel,
+                           vel_names=[f"dq[{j}]" for j in range(nq)], p=p, dp=dp, ddp=ddp,
+                           f=f, d=d, tau_rows=tau_rows)
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class FeasibleSets:
+    """Per grid point, the squared velocities x for which some u satisfies every row.
+
+    ``lo, hi`` (n,): the interval [lo, hi] (the maximum velocity curve is √hi), ``hi_by``
+    (n,) names what bounds hi; ``empty`` (n,) bool; ``why`` (n,) names the culprit where empty.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    hi_by: np.ndarray
+    empty: np.ndarray
+    why: np.ndarray
+
+
+def feasible_sets(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
+    """Solve the 2-variable LP  max / min x  s.t. rows, 0 ≤ x ≤ x_max  at every point at once.
+
+    Row k, −lim ≤ A u + B x + C ≤ lim with A ≠ 0, bounds u on both sides:
+    gL_k − h_k x ≤ u ≤ gU_k − h_k x  (h = B/A, gU|gL = (±sign(A) lim − C)/A).  Some u exists
+    iff every pair (p, q) has (h_p − h_q) x ≤ gU_p − gL_q; a row with A = 0 bounds x directly.
+    """
+    n, m = pc.n, pc.m
+    lo = np.zeros(n)
+    hi = pc.x_max.astype(float).copy()
+    vj = np.argmax(pc.vel, axis=1) if pc.vel.size else np.zeros(n, int)
+    hi_by = np.where(np.isfinite(hi), np.array(pc.vel_names, dtype=object)[vj], "").astype(object)
+    empty = np.zeros(n, bool)
+    why = np.full(n, "", dtype=object)
+    if m == 0:
+        return FeasibleSets(lo, hi, hi_by, empty, why)
+    names = np.array(pc.names, dtype=object)
+    pair_names = np.array(["+".join(sorted({a, b})) for a in names for b in names], dtype=object)
+    L = pc.lim[None, :]
+    for i0 in range(0, n, _CHUNK):
+        sl = slice(i0, min(n, i0 + _CHUNK))
+        A, B, C = pc.A[sl], pc.B[sl], pc.C[sl]
+        nb = A.shape[0]
+        zero = np.abs(A) <= tol * np.maximum(1.0, np.abs(B))
+        Ai = np.where(zero, 1.0, A)
+        h = np.where(zero, 0.0, B / Ai)
+        sL = np.sign(Ai) * L
+        gU = np.where(zero, np.inf, (sL - C) / Ai)
+        gL = np.where(zero, -np.inf, (-sL - C) / Ai)
+        k = h[:, :, None] - h[:, None, :]                          # (nb, p, q)
+        with np.errstate(invalid="ignore"):
+            r = gU[:, :, None] - gL[:, None, :]
+        kpos, kneg = k > tol, k < -tol
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = r / np.where(kpos | kneg, k, 1.0)
+        upf = np.where(kpos, ratio, np.inf).reshape(nb, -1)
+        dnf = np.where(kneg, ratio, -np.inf).reshape(nb, -1)
+        bad = (~kpos & ~kneg & (r < 0)).reshape(nb, -1).any(axis=1)
+        # rows with A = 0:  −lim − C ≤ B x ≤ lim − C
+        with np.errstate(divide="ignore", invalid="ignore"):
+            Bz = np.where(zero, B, 0.0)
+            upz = np.where(zero & (Bz > 0), (L - C) / np.where(Bz > 0, Bz, 1.0),
+                           np.where(zero & (Bz < 0), (-L - C) / np.where(Bz < 0, Bz, 1.0), np.inf))
+            dnz = np.where(zero & (Bz > 0), (-L - C) / np.where(Bz > 0, Bz, 1.0),
+                           np.where(zero & (Bz < 0), (L - C) / np.where(Bz < 0, Bz, 1.0), -np.inf))
+        bad |= (zero & (Bz == 0) & (np.abs(C) > L)).any(axis=1)
+        ipair = np.argmin(upf, axis=1)
+        hp = upf[np.arange(nb), ipair]
+        iz = np.argmin(upz, axis=1)
+        hz = upz[np.arange(nb), iz]
+        cand = np.minimum(hp, hz)
+        idx = np.arange(sl.start, sl.stop)
+        take = cand < hi[sl]
+        by_pair = take & (hp <= hz)
+        by_zero = take & ~(hp <= hz)
+        hi_by[idx[by_pair]] = pair_names[ipair[by_pair]]
+        hi_by[idx[by_zero]] = names[iz[by_zero]]
+        hi[sl] = np.minimum(hi[sl], cand)
+        lo[sl] = np.maximum(lo[sl], np.maximum(dnf.max(axis=1), dnz.max(axis=1)))
+        emp = bad | (lo[sl] > hi[sl] * (1 + 1e-9) + 1e-12)
+        empty[sl] = emp
+        for j in np.flatnonzero(emp):
+            why[idx[j]] = _explain_empty(pc, idx[j], lo[idx[j]], hi[idx[j]], hi_by[idx[j]])
+    return FeasibleSets(lo, hi, hi_by, empty, why)
+
+
+def _explain_empty(pc: PathConstraints, i: int, lo: float, hi: float, hi_by: str) -> str:
+    """Why no (u, x) fits at grid point i: a row violated at rest, or conflicting rows."""
+    static = np.abs(pc.C[i]) - pc.lim
+    if pc.m and np.max(static) > 0:
+        k = int(np.argmax(static))
+        what = "gravity and the tool force" if pc.f is not None else "gravity"
+        return (f"{pc.names[k]} = {pc.C[i, k]:.4g} from {what} alone, beyond its limit "
+                f"{pc.lim[k]:.4g} (margin applied), and no speed or acceleration along the path "
+                "can offset it there")
+    return (f"no path acceleration satisfies every limit for ṡ² in [{lo:.4g}, {hi:.4g}] "
+            f"(bounded by {hi_by or 'nothing'})")
+
+
+def row_ratios(pc: PathConstraints, x: np.ndarray, u: np.ndarray, sd: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(n, m) |row| / lim and (n, nq) dq ratios for the profile x (n,), u (n,) at the grid."""
+    sd = np.sqrt(np.maximum(x, 0.0)) if sd is None else sd
+    v = pc.A * u[:, None] + pc.B * x[:, None] + pc.C
+    if pc.d is not None:
+        v[:, pc.tau_rows] += pc.d * sd[:, None]
+    return np.abs(v) / pc.lim[None, :], pc.vel * sd[:, None]
+
+
+def active_names(pc: PathConstraints, x, u_left, u_right, tol: float = 2e-3) -> np.ndarray:
+    """(n,) the constraint at (or within tol of) its limit at each grid point, or ""."""
+    r1, v = row_ratios(pc, x, u_left)
+    r2, _ = row_ratios(pc, x, u_right)
+    r = np.maximum(r1, r2) if pc.m else np.zeros((pc.n, 0))
+    allr = np.hstack([r, v])
+    names = np.array(pc.names + pc.vel_names, dtype=object)
+    k = np.argmax(allr, axis=1)
+    best = allr[np.arange(pc.n), k]
+    return np.where(best >= 1 - tol, names[k], "").astype(object)
+
+
+def describe_point(pc: PathConstraints, i: int, time_label: str = "plan time") -> str:
+    """'grid point i (s = …, plan time t = …)' for messages."""
+    s = float(pc.s[i])
+    return f"grid point {i} of {pc.n - 1} (s = {s:.6g}, {time_label} t = {s:.6g} s)"
+
+
+def raise_if_infeasible(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: float,
+                        time_label: str) -> None:
+    """InfeasiblePathError for the first grid point with no feasible velocity, or for an end
+    velocity outside the feasible set there."""
+    bad = np.flatnonzero(fs.empty)
+    if bad.size:
+        i = int(bad[0])
+        more = f" ({bad.size} grid points in all)" if bad.size > 1 else ""
+        raise InfeasiblePathError(f"path infeasible at {describe_point(pc, i, time_label)}: "
+                                  f"{fs.why[i]}{more}")
+    for i, sd, name in ((0, sd_start, "start"), (pc.n - 1, sd_end, "goal")):
+        x = sd * sd
+        if sd == 0.0 and pc.m:
+            # at rest at an end the pose is held (before the start, after the goal): u = 0
+            over = np.abs(pc.C[i]) - pc.lim
+            if np.max(over) > 0:
+                k = int(np.argmax(over))
+                what = "gravity and the tool force" if pc.f is not None else "gravity"
+                raise InfeasiblePathError(
+                    f"path infeasible at its {name}, {describe_point(pc, i, time_label)}: "
+                    f"holding the {name} pose at rest needs {pc.names[k]} = {pc.C[i, k]:.4g} "
+                    f"({what} alone), beyond its limit {pc.lim[k]:.4g} (margin applied)")
+        if x > fs.hi[i] * (1 + 1e-6) + 1e-12:
+            raise InfeasiblePathError(
+                f"path infeasible at its {name}, {describe_point(pc, i, time_label)}: the "
+                f"{name} velocity needs ṡ = {sd:.6g} but {fs.hi_by[i] or 'the limits'} allow(s) "
+                f"at most ṡ = {np.sqrt(fs.hi[i]):.6g}")
+        if x < fs.lo[i] * (1 - 1e-6) - 1e-12:
+            raise InfeasiblePathError(
+                f"path infeasible at its {name}, {describe_point(pc, i, time_label)}: the "
+                f"{name} velocity ṡ = {sd:.6g} is below the slowest feasible ṡ = "
+                f"{np.sqrt(fs.lo[i]):.6g}")
+
+
+def check_positions(model: Model, pc: PathConstraints, time_label: str, tol: float = 1e-6) -> None:
+    """A path outside the position limits cannot be retimed into them."""
+    lo = np.asarray(model.limits.q_lower, float)[:, None]
+    hi = np.asarray(model.limits.q_upper, float)[:, None]
+    over = np.maximum(pc.p - hi, lo - pc.p)            # (nq, n)
+    if np.any(over > tol):
+        j, i = np.unravel_index(int(np.argmax(over)), over.shape)
+        raise InfeasiblePathError(
+            f"path infeasible at {describe_point(pc, int(i), time_label)}: q[{j}] = "
+            f"{pc.p[j, i]:.6g} outside its limits [{lo[j, 0]:.6g}, {hi[j, 0]:.6g}]")

@@ -1,0 +1,157 @@
+"""Path-following minimum time as a CasADi/Ipopt NLP in (s, ṡ, s̈) on the s-grid.
+
+Decision variables: ṡ_i (N+1) at the grid, s̈ on the intervals; x_i = ṡ_i².
+
+    min  Σ_i 2 Δ_i / (ṡ_i + ṡ_{i+1})            (exact time of the time law below)
+
+without jerk limits (``const_accel`` time law, the discrete problem toppra solves):
+    x_{i+1} = x_i + 2 Δ_i u_i,     rows at s_i and s_{i+1} with (u_i, x_i) / (u_i, x_{i+1})
+
+with jerk limits (``c1_quadratic``: s̈ continuous, u_i at the grid points):
+    x_{i+1} = x_i + Δ_i (u_i + u_{i+1}),   rows at every s_i with (u_i, x_i),
+    |p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³| ≤ dddq_max at both ends of every interval, s⃛ = k_i ṡ,
+    k_i = (u_{i+1} − u_i) / Δ_i
+
+plus ṡ_i ≤ √x_max,i (joint speeds) and the end speeds.  Damping enters the torque rows as
+d ṡ exactly (ṡ is a variable here).  A const-accel time law has an impulsive jerk at every
+grid point, which is why jerk limits need the second form: toppra cannot take them.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InfeasiblePathError, SolverError
+from .constraints import FeasibleSets, PathConstraints
+
+_INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"}
+
+
+@dataclass
+class OcpResult:
+    sd: np.ndarray           # (N+1,)
+    u: np.ndarray            # (N,) or (N+1,)
+    kind: str                # const_accel | c1_quadratic
+    status: str
+    iterations: int
+    solve_s: float
+    build_s: float
+    objective: float
+
+
+def _col(v):
+    return ca.DM(np.asarray(v, float).reshape(-1, 1))
+
+
+def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: float,
+              jerk: dict | None = None, options: dict | None = None,
+              mid: PathConstraints | None = None) -> OcpResult:
+    """Solve the NLP above.  ``jerk``: {"lim": (nq,) limits, "dp_l", "ddp_l", "dddp_l" (nq, N)
+    path derivatives at the left ends of the intervals, "..._r" at the right ends}; ``mid``:
+    the rows at the interval midpoints (with jerk: there s̈ and ṡ² vary inside an interval,
+    so the rows are also enforced half-way, where x = x_i + Δ(3u_i + u_{i+1})/4)."""
+    t_build = time.perf_counter()
+    N = pc.n - 1
+    delta = np.diff(pc.s)
+    D = _col(delta)
+    sd = ca.SX.sym("sd", N + 1)
+    with_jerk = jerk is not None
+    u = ca.SX.sym("sdd", N + 1 if with_jerk else N)
+    x = sd * sd
+    g, lbg, ubg = [], [], []
+
+    def add(expr, lo, hi):
+        g.append(ca.vec(expr))
+        size = int(expr.numel())
+        lbg.append(np.broadcast_to(lo, expr.shape).reshape(-1, order="F"))
+        ubg.append(np.broadcast_to(hi, expr.shape).reshape(-1, order="F"))
+        assert lbg[-1].size == size
+
+    if with_jerk:
+        add(x[1:] - x[:-1] - D * (u[:-1] + u[1:]), 0.0, 0.0)
+        pts = [(pc, slice(None), u, x, sd)]
+        if mid is not None:
+            x_mid = x[:-1] + D * (3 * u[:-1] + u[1:]) / 4
+            u_mid = (u[:-1] + u[1:]) / 2
+            pts.append((mid, slice(None), u_mid, x_mid, ca.sqrt(x_mid + 1e-12)))
+            xm = np.where(np.isfinite(mid.x_max), mid.x_max, 1e20)
+            add(x_mid, 0.0, xm[:, None])
+    else:
+        add(x[1:] - x[:-1] - 2 * D * u, 0.0, 0.0)
+        pts = [(pc, slice(0, N), u, x[:-1], sd[:-1]), (pc, slice(1, N + 1), u, x[1:], sd[1:])]
+    if pc.m:
+        lim = pc.lim[None, :]
+        for pk, sl, uu, xx, ss in pts:
+            A, B, C = (ca.DM(v[sl]) for v in (pk.A, pk.B, pk.C))
+            m = pk.m
+            rows = A * ca.repmat(uu, 1, m) + B * ca.repmat(xx, 1, m) + C
+            if pk.d is not None:
+                dmat = np.zeros((pk.n, m))
+                dmat[:, pk.tau_rows] = pk.d
+                rows = rows + ca.DM(dmat[sl]) * ca.repmat(ss, 1, m)
+            nrow = int(rows.shape[0])
+            add(rows, -np.broadcast_to(lim, (nrow, m)), np.broadcast_to(lim, (nrow, m)))
+    if with_jerk:
+        k = (u[1:] - u[:-1]) / D
+        jl = np.asarray(jerk["lim"], float)
+        act = np.flatnonzero(np.isfinite(jl))
+        for end, su, ssd in (("l", u[:-1], sd[:-1]), ("r", u[1:], sd[1:])):
+            dp, ddp, dddp = (jerk[f"{nm}_{end}"][act].T for nm in ("dp", "ddp", "dddp"))
+            na = act.size
+            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (k, ssd, su))
+            J = ca.DM(dp) * K_ * S_ + 3 * ca.DM(ddp) * S_ * U_ + ca.DM(dddp) * S_ * S_ * S_
+            lim_j = np.broadcast_to(jl[act][None, :], (N, na))
+            add(J, -lim_j, lim_j)
+
+    obj = ca.sum1(2 * D / (sd[:-1] + sd[1:]))
+    w = ca.vertcat(sd, u)
+    nlp = {"x": w, "f": obj, "g": ca.vertcat(*g)}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.tol": 1e-9, "ipopt.max_iter": 3000}
+    opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v
+                 for k, v in (options or {}).items()})
+    solver = ca.nlpsol("retime_ocp", "ipopt", nlp, opts)
+
+    # bounds and a guess that ignores reachability: half the maximum velocity curve,
+    # capped at its median (the MVC is huge where the path barely moves)
+    sd_hi = np.sqrt(np.minimum(fs.hi, pc.x_max))
+    sd_lo = np.sqrt(np.maximum(fs.lo, 0.0))
+    lbx_sd = np.zeros(N + 1)
+    ubx_sd = np.where(np.isfinite(pc.x_max), np.sqrt(pc.x_max), np.inf)
+    lbx_sd[0] = ubx_sd[0] = sd_start
+    lbx_sd[-1] = ubx_sd[-1] = sd_end
+    cap = np.median(sd_hi[np.isfinite(sd_hi)]) if np.any(np.isfinite(sd_hi)) else 1.0
+    guess = np.clip(0.5 * np.minimum(sd_hi, cap), sd_lo, None)
+    guess[0], guess[-1] = sd_start, sd_end
+    xg = guess**2
+    if with_jerk:
+        ug = np.gradient(xg, pc.s) / 2
+    else:
+        ug = np.diff(xg) / (2 * delta)
+    nu = int(u.numel())
+    lbx = np.concatenate([lbx_sd, np.full(nu, -np.inf)])
+    ubx = np.concatenate([ubx_sd, np.full(nu, np.inf)])
+    build_s = time.perf_counter() - t_build
+
+    t_solve = time.perf_counter()
+    sol = solver(x0=np.concatenate([guess, ug]), lbx=lbx, ubx=ubx,
+                 lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+    t_solve = time.perf_counter() - t_solve
+    st = solver.stats()
+    status = str(st.get("return_status", "unknown"))
+    wsol = np.asarray(sol["x"]).reshape(-1)
+    res = OcpResult(sd=np.maximum(wsol[:N + 1], 0.0), u=wsol[N + 1:],
+                    kind="c1_quadratic" if with_jerk else "const_accel", status=status,
+                    iterations=int(st.get("iter_count", -1)),
+                    solve_s=t_solve,
+                    build_s=build_s, objective=float(sol["f"]))
+    if not st.get("success", False):
+        if status in _INFEASIBLE:
+            raise InfeasiblePathError(f"retime ocp: Ipopt finds no time law within the limits "
+                                      f"({status}); every grid point alone is feasible, so the "
+                                      "limits cannot be met while moving between them")
+        raise SolverError(f"retime ocp: Ipopt failed ({status}) after {res.iterations} iterations")
+    return res

@@ -1,0 +1,202 @@
+"""Geometric paths p(s) for the retime stage, and the task's path velocities at the ends.
+
+A path gives, at path parameters ``s`` (n,), the position and its derivatives
+``p, p', p''`` (each (nq, n)), optionally ``p'''`` (for jerk limits) and the force the
+world applies to the tool, ``f_env(s)`` (tip_dim, n).
+
+Both kinds use a *time-like* parameter: ``s`` is the plan's time (``path: plan``) or the
+task's nominal time (``path: waypoints``, knots at 0, each waypoint's ``t``, the duration).
+So ṡ = 1 reproduces the plan, and a time profile given in the task (an ``ee_load`` profile, a
+press window) is read at ``s``: the load belongs to the point of the path the plan (or the
+task) reaches at that time, whatever time the retimed motion reaches it.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..errors import ConfigError
+from ..trajectory import Trajectory
+
+
+class GeometricPath:
+    """p(s) on ``[s0, s1]``; subclasses implement :meth:`derivs` (and maybe :meth:`jerk`)."""
+
+    s0: float
+    s1: float
+    nq: int
+    tip_dim: int = 0
+
+    def derivs(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p, p', p'') at ``s`` (n,), each (nq, n)."""
+        raise NotImplementedError
+
+    def third(self, s: np.ndarray) -> np.ndarray:
+        """p''' (nq, n) by central differences of p'' (subclasses with an exact one override).
+
+        A path whose p'' jumps (a plan with piecewise-constant accelerations) has no finite
+        p''' there; the jerk of *any* time law with ṡ > 0 is then unbounded at the jump.
+        """
+        h = 1e-5 * (self.s1 - self.s0)
+        lo = np.clip(s - h, self.s0, self.s1)
+        hi = np.clip(s + h, self.s0, self.s1)
+        return (self.derivs(hi)[2] - self.derivs(lo)[2]) / np.maximum(hi - lo, 1e-300)
+
+    def f_env(self, s: np.ndarray) -> np.ndarray | None:
+        """(tip_dim, n) force the world applies to the tool, or None when there is none."""
+        return None
+
+
+class TrajectoryPath(GeometricPath):
+    """The path of a planned trajectory, ``s`` = plan time: p = q, p' = q̇, p'' = q̈.
+
+    ``Trajectory.sample`` is exact for a plan (the transcription's own polynomials), so the
+    path is the one the planner optimised, not a re-interpolation of it.
+    """
+
+    def __init__(self, traj: Trajectory, f_env_fn=None):
+        if traj.ddq is None and traj.dense is None:
+            raise ConfigError("retime path: the trajectory has no ddq (needed for p'')")
+        self.traj = traj
+        self.s0, self.s1 = float(traj.t[0]), float(traj.t[-1])
+        self.nq = traj.nq
+        self._f_env_fn = f_env_fn
+        self._has_f = "f_env" in traj.extra
+        if self._has_f:
+            self.tip_dim = traj.extra["f_env"].shape[0]
+        if self.s1 <= self.s0:
+            raise ConfigError(f"retime path: the trajectory spans no time ({self.s0}..{self.s1})")
+
+    def _sample(self, s):
+        """The trajectory at s (any order: Trajectory.sample wants sorted times)."""
+        s = np.asarray(s, float)
+        order = np.argsort(s, kind="stable")
+        smp = self.traj.sample(s[order])
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        return smp, inv
+
+    def derivs(self, s):
+        smp, inv = self._sample(s)
+        if smp.ddq is None:  # pragma: no cover - a dense sampler that gives no ddq
+            raise ConfigError("retime path: the trajectory's sampler gives no ddq")
+        return smp.q[:, inv], smp.dq[:, inv], smp.ddq[:, inv]
+
+    def f_env(self, s):
+        if self._has_f:
+            smp, inv = self._sample(s)
+            return smp.extra["f_env"][:, inv]
+        if self._f_env_fn is not None:
+            return self._f_env_fn(np.asarray(s, float))
+        return None
+
+
+class SplinePath(GeometricPath):
+    """A C² cubic spline through knots (s_k, q_k) (scipy ``CubicSpline``).
+
+    End conditions: clamped to the task's end velocity where it is given and non-zero (then
+    ṡ = 1 there, the parameter being time-like), natural (p'' = 0) otherwise, which keeps a
+    non-zero tangent at an end where the motion starts or stops (ṡ = 0 there).  Two knots
+    with natural ends give the straight line.
+    """
+
+    def __init__(self, s_knots, q_knots, dq_start=None, dq_end=None, f_env_fn=None):
+        s_knots = np.asarray(s_knots, float)
+        q_knots = np.asarray(q_knots, float)            # (nq, n_knots)
+        bc0 = (1, np.asarray(dq_start, float)) if _nonzero(dq_start) else (2, np.zeros(q_knots.shape[0]))
+        bc1 = (1, np.asarray(dq_end, float)) if _nonzero(dq_end) else (2, np.zeros(q_knots.shape[0]))
+        self.spline = CubicSpline(s_knots, q_knots, axis=1, bc_type=(bc0, bc1))
+        self._d = [self.spline.derivative(k) for k in (1, 2, 3)]
+        self.s0, self.s1 = float(s_knots[0]), float(s_knots[-1])
+        self.nq = q_knots.shape[0]
+        self._f_env_fn = f_env_fn
+
+    def derivs(self, s):
+        s = np.asarray(s, float)
+        return self.spline(s), self._d[0](s), self._d[1](s)
+
+    def third(self, s):
+        # p''' is piecewise constant and jumps at the knots; take the one-sided value inside
+        # the interval a point belongs to (a knot belongs to the interval on its right).
+        return self._d[2](np.asarray(s, float))
+
+    def f_env(self, s):
+        return None if self._f_env_fn is None else self._f_env_fn(np.asarray(s, float))
+
+
+def _nonzero(v) -> bool:
+    return v is not None and bool(np.any(np.asarray(v, float) != 0.0))
+
+
+# ---------------------------------------------------------------------------------------
+def task_force_fn(problem, model):
+    """s -> (tip_dim, n) world force on the tool from the task: −ee_load (constant, or its
+    profile read at s) plus, inside a press window, force · normal.  None if neither."""
+    task = problem.task
+    load = task.ee_load
+    press = task.contact.press if task.contact is not None else None
+    if load is None and press is None:
+        return None
+    model.require_tip("task.ee_load / task.contact.press in retime")
+    dim = model.tip_dim
+
+    def f(s):
+        s = np.atleast_1d(np.asarray(s, float))
+        out = np.zeros((dim, s.size))
+        if load is not None:
+            out -= np.asarray(load.force_at(s), float).reshape(dim, s.size)
+        if press is not None:
+            n = np.asarray(task.contact.surface.normal, float).reshape(dim, 1)
+            inside = (s >= press.start) & (s <= press.end)
+            out += press.force * n * inside[None, :]
+        return out
+
+    return f
+
+
+def waypoint_path(problem, model) -> SplinePath:
+    """Spline through start.q, the task's joint waypoints and goal.q, knots at their times."""
+    task = problem.task
+    if task.start.q is None or task.goal.q is None:
+        raise ConfigError("path: waypoints needs task.start.q and task.goal.q", "retime.path")
+    T = task.T_guess
+    s, qs = [0.0], [np.asarray(task.start.q, float)]
+    for k, wp in enumerate(task.waypoints):
+        if wp.q is None:
+            raise ConfigError(f"path: waypoints needs joint-space waypoints; task.waypoints[{k}] "
+                              "is given in task space (ee)", "retime.path")
+        s.append(float(wp.t))
+        qs.append(np.asarray(wp.q, float))
+    s.append(T)
+    qs.append(np.asarray(task.goal.q, float))
+    if np.any(np.diff(s) <= 0):
+        raise ConfigError(f"path: waypoints needs increasing knot times 0 < t_k < duration, got {s}",
+                          "retime.path")
+    return SplinePath(s, np.column_stack(qs), task.start.dq, task.goal.dq,
+                      f_env_fn=task_force_fn(problem, model))
+
+
+def end_speeds(problem, path: GeometricPath, rtol: float = 1e-3) -> tuple[float, float]:
+    """ṡ at the ends: |q̇| / |p'| when the task gives a non-zero end velocity along the path.
+
+    An omitted end velocity is taken as rest (ṡ = 0): the retimed motion stops there.
+    """
+    out = []
+    for name, state, s in (("start", problem.task.start, path.s0), ("goal", problem.task.goal, path.s1)):
+        dq = state.dq
+        if not _nonzero(dq):
+            out.append(0.0)
+            continue
+        dq = np.asarray(dq, float)
+        tangent = path.derivs(np.array([s]))[1][:, 0]
+        nt = float(np.linalg.norm(tangent))
+        if nt < 1e-12:
+            raise ConfigError(f"task.{name}.dq is non-zero but the path does not move at its "
+                              f"{name} (p' = 0)", f"task.{name}.dq")
+        sd = float(dq @ tangent) / nt**2
+        if sd <= 0 or np.linalg.norm(dq - sd * tangent) > rtol * np.linalg.norm(dq) + 1e-9:
+            raise ConfigError(f"task.{name}.dq = {dq.tolist()} is not along the path tangent "
+                              f"{tangent.tolist()} at its {name}; a retimed path can only move "
+                              "along itself", f"task.{name}.dq")
+        out.append(sd)
+    return out[0], out[1]

@@ -1,0 +1,111 @@
+"""Time laws s(t) on a grid, and the trajectory q(t) = p(s(t)) they give.
+
+Two kinds, both exact for the discrete problems the methods solve:
+
+``const_accel``  x = ṡ² linear in s on each interval, s̈ = u_i constant there (toppra's
+    ``ParametrizeConstAccel``, vectorised here; with toppra's "interpolation" discretisation
+    the limits are enforced at both ends of every interval with this very u_i).
+    t_{i+1} − t_i = 2 Δ_i / (ṡ_i + ṡ_{i+1}).
+``c1_quadratic`` x quadratic in s with x' = 2 s̈ continuous: s̈ linear in s between its knot
+    values u_i, so the jerk s⃛ = k_i ṡ (k_i = (u_{i+1} − u_i)/Δ_i) is bounded (the OCP with
+    jerk limits).  Time is integrated on a sub-grid (``sub`` points per interval) with the
+    same average-velocity rule; its error is O((Δ/sub)²) in t.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class TimeLaw:
+    s: np.ndarray                  # (N+1,) grid
+    x: np.ndarray                  # (N+1,) ṡ² at the grid
+    u: np.ndarray                  # (N,) const_accel | (N+1,) c1_quadratic: s̈
+    kind: str = "const_accel"
+    sub: int = 16
+    t_grid: np.ndarray = field(init=False)    # (N+1,) time at the grid points
+
+    def __post_init__(self):
+        self.s = np.asarray(self.s, float)
+        self.x = np.maximum(np.asarray(self.x, float), 0.0)
+        self.u = np.asarray(self.u, float)
+        N = self.s.size - 1
+        delta = np.diff(self.s)
+        if self.kind == "const_accel":
+            # s̈ from the x profile itself (as toppra's ParametrizeConstAccel does), so that
+            # s, ṡ, s̈ stay consistent; toppra's forward pass nudges x_{i+1} below x_i + 2Δu_i.
+            self.u = 0.5 * np.diff(self.x) / delta
+            self._S, self._X, self._U = self.s, self.x, self.u
+        elif self.kind == "c1_quadratic":
+            if self.u.size != N + 1:
+                raise ValueError("c1_quadratic needs u at the N+1 grid points")
+            k = np.diff(self.u) / delta                                  # (N,)
+            frac = np.linspace(0.0, 1.0, self.sub + 1)[:-1]
+            sig = delta[:, None] * frac[None, :]                          # (N, sub)
+            S = (self.s[:-1, None] + sig).reshape(-1)
+            X = (self.x[:-1, None] + 2 * self.u[:-1, None] * sig + k[:, None] * sig**2).reshape(-1)
+            self._S = np.append(S, self.s[-1])
+            self._X = np.maximum(np.append(X, self.x[-1]), 0.0)
+            self._U = 0.5 * np.diff(self._X) / np.diff(self._S)
+            self._k = k
+        else:
+            raise ValueError(f"unknown time law kind {self.kind!r}")
+        sd = np.sqrt(self._X)
+        den = sd[:-1] + sd[1:]
+        if np.any(den <= 0):
+            i = int(np.flatnonzero(den <= 0)[0])
+            raise ValueError(f"time law stops inside the path (ṡ = 0 on both ends of step {i})")
+        self._T = np.concatenate([[0.0], np.cumsum(2 * np.diff(self._S) / den)])
+        if self.kind == "const_accel":
+            self.t_grid = self._T
+        else:
+            self.t_grid = self._T[:: self.sub]
+
+    @property
+    def duration(self) -> float:
+        return float(self._T[-1])
+
+    @property
+    def sd(self) -> np.ndarray:
+        """(N+1,) ṡ at the grid."""
+        return np.sqrt(self.x)
+
+    def eval(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(s, ṡ, s̈, s⃛) at the times t (n,), clipped to [0, duration].
+
+        s⃛ is 0 for const_accel (it is an impulse at the grid points there)."""
+        t = np.clip(np.asarray(t, float), 0.0, self._T[-1])
+        S, X, U, T = self._S, self._X, self._U, self._T
+        j = np.clip(np.searchsorted(T, t, side="right") - 1, 0, S.size - 2)
+        dt = t - T[j]
+        sd0 = np.sqrt(X[j])
+        s = np.clip(S[j] + sd0 * dt + 0.5 * U[j] * dt**2, S[j], S[j + 1])
+        if self.kind == "const_accel":
+            sd = np.maximum(sd0 + U[j] * dt, 0.0)
+            return s, sd, U[j].copy(), np.zeros_like(s)
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.s.size - 2)
+        sig = s - self.s[i]
+        k = self._k[i]
+        x = np.maximum(self.x[i] + 2 * self.u[i] * sig + k * sig**2, 0.0)
+        sd = np.sqrt(x)
+        sdd = self.u[i] + k * sig
+        return s, sd, sdd, k * sd
+
+    def dense_times(self, per_interval: int = 10) -> np.ndarray:
+        """``per_interval`` samples in every grid interval (equally spaced in t) and the end."""
+        tg = self.t_grid
+        frac = np.arange(per_interval) / per_interval
+        return np.append((tg[:-1, None] + np.diff(tg)[:, None] * frac[None, :]).reshape(-1), tg[-1])
+
+
+def joint_motion(path, s, sd, sdd, sddd=None, want_jerk=False):
+    """q, q̇, q̈ (and q⃛) along p(s): q̇ = p' ṡ, q̈ = p' s̈ + p'' ṡ², q⃛ = p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³."""
+    p, dp, ddp = path.derivs(s)
+    dq = dp * sd
+    ddq = dp * sdd + ddp * sd**2
+    if not want_jerk:
+        return p, dq, ddq, None
+    dddp = path.third(s)
+    return p, dq, ddq, dp * sddd + 3 * ddp * sd * sdd + dddp * sd**3
