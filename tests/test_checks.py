@@ -1,0 +1,115 @@
+"""The verdicts: measured value, limit, where and when, pass/fail, and 'not evaluated'."""
+from __future__ import annotations
+
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.checks import evaluate_checks
+from workbench.plan import plan
+from workbench.problem import problem_from_dict
+from workbench.track import Tracked, track
+from workbench.trajectory import Trajectory
+
+RAW = {"model": {"builtin": "two_link_planar"},
+       "limits": {"tau": {"max": [40.0, 20.0]}, "ee_force": {"max": 60.0}},
+       "task": {"start": {"q": [0.0, 0.5]}, "goal": {"q": [0.5, 0.5]}, "duration": 1.0},
+       "track": {"controller": "pd", "trajectory": "plan"},
+       "checks": {"max_tracking_error": 0.02, "max_tau_ratio": 1.0, "max_ee_force": 60.0,
+                  "max_defect": 1e-6}}
+
+
+def _tracked(K=11):
+    t = np.linspace(0.0, 1.0, K)
+    q_ref = np.zeros((2, K))
+    q = q_ref.copy()
+    q[1, 7] = 0.03                                   # theta2 off by 0.03 at t = 0.7
+    tau = np.zeros((2, K))
+    tau[1, 3] = -30.0                                # 1.5 × the 20 N·m limit at t = 0.3
+    f = np.zeros((2, K))
+    f[:, 5] = [30.0, 40.0]                           # |f| = 50 at t = 0.5
+    fh = f.copy()
+    fh[:, 6] = [0.0, 65.0]                           # the estimate reads 65 at t = 0.6
+    T = Trajectory(t, q, np.zeros((2, K)), np.zeros((2, K)), tau, f_ee=f, f_ee_hat=fh,
+                   extra={"q_ref": q_ref, "tau_cmd": tau, "sv": np.ones((2, K))})
+    return Tracked(T, {}, "pd")
+
+
+def test_values_limits_where_and_when():
+    prob = problem_from_dict(RAW)
+    c = evaluate_checks(prob, plan=SimpleNamespace(max_defect=2e-7, status="ok"),
+                        tracked=_tracked())
+    assert list(c) == ["max_tracking_error", "max_tau_ratio", "max_ee_force", "max_defect"]
+    e = c["max_tracking_error"]
+    assert e["value"] == pytest.approx(0.03) and e["limit"] == 0.02 and not e["passed"]
+    assert e["where"] == "theta2" and e["when"] == pytest.approx(0.7)
+    r = c["max_tau_ratio"]
+    assert r["value"] == pytest.approx(1.5) and r["where"] == "theta2" and not r["passed"]
+    assert r["when"] == pytest.approx(0.3)
+    f = c["max_ee_force"]
+    assert f["value"] == pytest.approx(65.0) and f["where"] == "f_ee_hat" and not f["passed"]
+    assert f["when"] == pytest.approx(0.6) and "50" in f["detail"]
+    d = c["max_defect"]
+    assert d["value"] == pytest.approx(2e-7) and d["passed"]
+    json.dumps(c)
+
+
+def test_only_named_checks_are_reported():
+    raw = dict(RAW, checks={"max_tau_ratio": 2.0})
+    c = evaluate_checks(problem_from_dict(raw), tracked=_tracked())
+    assert list(c) == ["max_tau_ratio"] and c["max_tau_ratio"]["passed"]
+    assert evaluate_checks(problem_from_dict({k: v for k, v in RAW.items() if k != "checks"}),
+                           tracked=_tracked()) == {}
+
+
+def test_missing_inputs_are_not_evaluated():
+    c = evaluate_checks(problem_from_dict(RAW), plan=None, tracked=None)
+    for name, v in c.items():
+        assert v["passed"] is False and math.isnan(v["value"]), name
+        assert v["detail"].startswith("not evaluated"), name
+
+
+def test_no_tool_force_is_not_evaluated():
+    tr = _tracked()
+    tr.trajectory.f_ee = tr.trajectory.f_ee_hat = None
+    c = evaluate_checks(problem_from_dict(RAW), tracked=tr)["max_ee_force"]
+    assert not c["passed"] and "tool" in c["detail"]
+
+
+def test_near_singular_jacobian_is_flagged():
+    tr = _tracked()
+    tr.trajectory.extra["sv"][1, 4] = 1e-4
+    c = evaluate_checks(problem_from_dict(RAW), tracked=tr)["max_ee_force"]
+    assert "near-singular" in c["detail"]
+
+
+def test_diverged_simulation_fails():
+    tr = _tracked()
+    tr.trajectory.q[0, 5:] = np.nan
+    c = evaluate_checks(problem_from_dict(RAW), tracked=tr)["max_tracking_error"]
+    assert not c["passed"] and "diverged" in c["detail"]
+
+
+EXAMPLES = ["two_link_swingup", "two_link_press", "cart_pole_swingup", "mass_spring_damper",
+            "arm3_min_time"]
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_every_example_passes_its_own_checks(problems_dir, name):
+    """plan -> (retime) -> track -> checks, on each example as shipped."""
+    prob = wb.load_problem(problems_dir / f"{name}.yaml")
+    model = prob.build_model()
+    p = plan(prob, model=model)
+    ref = p.trajectory
+    if prob.track.trajectory == "retimed":
+        from workbench.retime import retime
+        ref = retime(prob, model=model, path=p.trajectory).trajectory
+    tr = track(prob, ref, model=model)
+    checks = evaluate_checks(prob, plan=p, tracked=tr, model=model)
+    assert set(checks) == {k for k, v in prob.checks.model_dump().items() if v is not None}
+    failed = {k: v for k, v in checks.items() if not v["passed"]}
+    assert not failed, failed

@@ -1,0 +1,150 @@
+"""The design-review verdict: the checks a problem names, each against its limit.
+
+    evaluate_checks(problem, plan=p, tracked=tr) -> {name: {value, limit, passed, where,
+                                                          when, detail}}
+
+* ``max_tracking_error``: max over ticks and joints of |q − q_ref| (rad or m);
+* ``max_tau_ratio``: max over ticks and actuators of |τ_cmd,i| / τ_max,i, τ_cmd being what the
+  controller asked for before the actuator saturated it;
+* ``max_ee_force``: the largest tool force in simulation, max over ticks of the larger of
+  |f_ee| (true) and |f̂| (the Jᵀ read-back); ``where`` says which;
+* ``max_defect``: the plan's collocation defect after the solve.
+
+A check whose input is missing (no plan, no tracking run, no tool) is reported as not
+evaluated: ``passed`` False, ``value`` NaN and a ``detail`` saying why. Values are plain
+floats (JSON-serialisable); ``when`` is in seconds (NaN when it does not apply).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .track.simulate import SV_EPS
+
+CHECKS = ("max_tracking_error", "max_tau_ratio", "max_ee_force", "max_defect")
+
+
+def _verdict(value, limit, where="", when=math.nan, detail="") -> dict:
+    value = float(value)
+    return {"value": value, "limit": float(limit),
+            "passed": bool(np.isfinite(value) and value <= limit),
+            "where": str(where), "when": float(when), "detail": detail}
+
+
+def _not_evaluated(limit, why: str) -> dict:
+    return {"value": math.nan, "limit": float(limit), "passed": False, "where": "",
+            "when": math.nan, "detail": f"not evaluated: {why}"}
+
+
+def _traj(tracked):
+    return getattr(tracked, "trajectory", tracked)
+
+
+def _argmax2(a: np.ndarray) -> tuple[int, int]:
+    a = np.where(np.isfinite(a), a, np.inf)
+    i, k = np.unravel_index(int(np.argmax(a)), a.shape)
+    return int(i), int(k)
+
+
+def check_tracking_error(limit, tracked, model) -> dict:
+    tr = _traj(tracked)
+    if tr is None:
+        return _not_evaluated(limit, "no tracking simulation (no track: section)")
+    if "q_ref" not in tr.extra:
+        return _not_evaluated(limit, "the tracked trajectory has no q_ref")
+    err = np.abs(tr.q - tr.extra["q_ref"])
+    i, k = _argmax2(err)
+    names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(tr.nq)]
+    v = err[i, k] if np.all(np.isfinite(err)) else math.inf
+    detail = (f"|q - q_ref| of {names[i]} = {v:.4g} at t = {tr.t[k]:.4g} s; "
+              f"max per joint: " + ", ".join(f"{n} {e:.3g}" for n, e in
+                                              zip(names, np.nanmax(err, axis=1))))
+    if not np.isfinite(v):
+        detail = "the simulation diverged; " + detail
+    return _verdict(v, limit, names[i], tr.t[k], detail)
+
+
+def check_tau_ratio(limit, tracked, model, bounds) -> dict:
+    tr = _traj(tracked)
+    if tr is None:
+        return _not_evaluated(limit, "no tracking simulation (no track: section)")
+    tau = tr.extra.get("tau_cmd", tr.tau)
+    tmax = np.asarray(bounds.tau_max, float)
+    if not np.any(np.isfinite(tmax)):
+        return _verdict(0.0, limit, "", math.nan, "no torque limits: every ratio is 0")
+    ratio = np.abs(tau) / tmax[:, None]
+    i, k = _argmax2(ratio)
+    v = ratio[i, k] if np.all(np.isfinite(ratio[np.isfinite(tmax)])) else math.inf
+    if model is not None:
+        act = model.actuated
+        names = [model.joint_names[j] for j in act] if len(act) == tau.shape[0] else [
+            f"u{j + 1}" for j in range(tau.shape[0])]
+    else:
+        names = [f"u{j + 1}" for j in range(tau.shape[0])]
+    sat = int(np.sum(np.any(ratio > 1.0, axis=0)))
+    detail = (f"|tau_cmd| / tau_max of {names[i]} = {v:.4g} ({tau[i, k]:.4g} of "
+              f"{tmax[i]:.4g}) at t = {tr.t[k]:.4g} s; {sat} ticks beyond the limit")
+    return _verdict(v, limit, names[i], tr.t[k], detail)
+
+
+def check_ee_force(limit, tracked) -> dict:
+    tr = _traj(tracked)
+    if tr is None:
+        return _not_evaluated(limit, "no tracking simulation (no track: section)")
+    if tr.f_ee is None:
+        return _not_evaluated(limit, "the model has no tool (tip), so no tool force")
+    f_true = np.linalg.norm(tr.f_ee, axis=0)
+    f_hat = np.linalg.norm(tr.f_ee_hat, axis=0) if tr.f_ee_hat is not None else np.zeros_like(
+        f_true)
+    kt, kh = int(np.nanargmax(f_true)), int(np.nanargmax(f_hat))
+    vt, vh = float(f_true[kt]), float(f_hat[kh])
+    where, k, v = ("f_ee", kt, vt) if vt >= vh else ("f_ee_hat", kh, vh)
+    detail = (f"true |f_ee| max {vt:.4g} N at t = {tr.t[kt]:.4g} s; J^T estimate |f_ee_hat| "
+              f"max {vh:.4g} N at t = {tr.t[kh]:.4g} s")
+    sv = tr.extra.get("sv")
+    if sv is not None and sv.size:
+        smin = np.nanmin(sv, axis=0)
+        near = int(np.sum(smin < SV_EPS))
+        if near:
+            j = int(np.nanargmin(smin))
+            detail += (f"; J near-singular on {near} ticks (smallest singular value "
+                       f"{smin[j]:.3g} at t = {tr.t[j]:.4g} s): the estimate is damped there")
+    if not (np.all(np.isfinite(f_true)) and np.all(np.isfinite(f_hat))):
+        v = math.inf
+        detail = "the simulation diverged; " + detail
+    return _verdict(v, limit, where, tr.t[k], detail)
+
+
+def check_defect(limit, plan) -> dict:
+    if plan is None:
+        return _not_evaluated(limit, "no plan")
+    d = getattr(plan, "max_defect", None)
+    if d is None or not np.isfinite(d):
+        return _not_evaluated(limit, "the plan reports no collocation defect")
+    return _verdict(d, limit, "plan", math.nan,
+                    f"max collocation defect {float(d):.3g} (plan status "
+                    f"{getattr(plan, 'status', '?')})")
+
+
+def evaluate_checks(problem, plan=None, tracked=None, model=None) -> dict:
+    """name -> verdict, for the checks named in ``problem.checks`` (in the spec's order)."""
+    spec = problem.checks
+    if spec is None:
+        return {}
+    if model is None:
+        model = problem.build_model()
+    out = {}
+    for name in CHECKS:
+        limit = getattr(spec, name)
+        if limit is None:
+            continue
+        if name == "max_tracking_error":
+            out[name] = check_tracking_error(limit, tracked, model)
+        elif name == "max_tau_ratio":
+            out[name] = check_tau_ratio(limit, tracked, model, problem.bounds)
+        elif name == "max_ee_force":
+            out[name] = check_ee_force(limit, tracked)
+        else:
+            out[name] = check_defect(limit, plan)
+    return out

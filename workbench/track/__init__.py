@@ -1,0 +1,19 @@
+"""Track: replay a plan (or the retimed trajectory) on a simulated plant with a controller.
+
+    from workbench.track import track, Tracked, CONTROLLERS
+    tr = track(problem, reference)        # Tracked: .trajectory (per tick), .stats
+    tr.trajectory.f_ee, tr.trajectory.f_ee_hat   # true tool force and its Jᵀ read-back
+
+Controllers (a registry, ``track.controller``): ``pd``, ``computed_torque``, ``qp`` (OSQP,
+force limit enforced through Jᵀ), ``tvlqr`` (underactuated models).
+"""
+from .base import Controller
+from .controllers import CONTROLLERS, PD, ComputedTorque
+from .qp import QPTracker, force_polytope
+from .simulate import (Plant, Surface, TickReference, TrackContext, Tracked,
+                       estimate_tool_force, plant_model, tick_reference, track)
+from .tvlqr import TVLQR
+
+__all__ = ["track", "Tracked", "CONTROLLERS", "Controller", "PD", "ComputedTorque",
+           "QPTracker", "TVLQR", "Plant", "Surface", "TickReference", "TrackContext",
+           "estimate_tool_force", "plant_model", "tick_reference", "force_polytope"]

@@ -1,0 +1,435 @@
+"""Tracking simulation: a controller at ``rate`` Hz (zero-order hold) on a simulated plant.
+
+The plant is the controller's model with ``track.model_error`` applied (``mass_scale``
+multiplies every mass and inertia; ``payload`` adds a point mass at the tool), integrated
+between ticks by RK4 substeps (one CasADi Function per tick), with
+
+    M(q) q̈ + C q̇ + g + ∂F/∂q̇ = B sat(τ) + J(q)ᵀ f_env,
+    f_env = f_contact + f_load,   f_contact = max(0, k d + c ḋ) n   for penetration d > 0,
+
+d = n·(p_surface − p_tool), f_load = −ee_load.force(t). Measurement noise (seeded) is added
+to what the controller sees, never to the plant.
+
+Logged per tick k (t_k = t_0 + k/rate): the plant state, its q̈ at t_k, the reference, τ
+commanded and applied, the true tool force and the tool force read back from the torques,
+
+    f̂ = (J(q)ᵀ)⁺ (M q̈ + C q̇ + g + ∂F/∂q̇ − B τ)
+
+with the controller's model (what a sensorless estimate on the robot would compute; a
+selectively damped pseudo-inverse near singular values, which are logged). The sign is the
+spec's formula negated, so that ``f_ee_hat`` and ``f_ee`` are the same quantity (the force the
+world applies to the tool) and can be compared component by component.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..models.model import Limits, Model
+from ..trajectory import Trajectory
+from .fast import NumFn
+
+# selective damping of the Jᵀ pseudo-inverse: singular values below SV_EPS are damped
+SV_EPS = 0.02
+SV_LAMBDA = 0.02
+# the press force of the plan steps; a real plate cannot, so the controllers' force
+# reference is blended over this window (s) around each step (a Hann kernel)
+FORCE_BLEND_S = 0.05
+
+
+# ---------------------------------------------------------------------------------------
+# plant
+@dataclass
+class Surface:
+    """A compliant half-space: f = max(0, k d + c ḋ) n for penetration d > 0."""
+
+    point: np.ndarray     # (dim,)
+    normal: np.ndarray    # (dim,) unit
+    stiffness: float      # N/m
+    damping: float        # N·s/m
+
+    @staticmethod
+    def from_problem(problem) -> "Surface | None":
+        c = problem.task.contact
+        if c is None:
+            return None
+        return Surface(np.asarray(c.surface.point, float), np.asarray(c.surface.normal, float),
+                       float(c.stiffness), float(c.damping))
+
+    def force_expr(self, model: Model, q, dq):
+        """(dim,) SX contact force on the tool."""
+        n = ca.DM(self.normal)
+        p = model.fk(q)
+        v = ca.mtimes(model.J(q), dq)
+        d = ca.dot(n, ca.DM(self.point) - p)
+        dd = -ca.dot(n, v)
+        mag = ca.if_else(d > 0, ca.fmax(0, self.stiffness * d + self.damping * dd), 0)
+        return mag * n
+
+
+def plant_model(problem, model_error=None) -> Model:
+    """The simulated plant: the problem's model with ``model_error`` applied."""
+    from ..problem import build_model_cached
+    me = model_error if model_error is not None else (
+        problem.track.model_error if problem.track is not None else None)
+    scale = 1.0 if me is None else float(me.mass_scale)
+    model = build_model_cached(problem.model, scale)
+    if me is not None and me.payload is not None:
+        model = model.with_payload(me.payload.mass, me.payload.com)
+    return model
+
+
+class Plant:
+    """One tick of the plant: ``(x, τ, f_load) -> (x_next, f_env(t_k), q̈(t_k))``.
+
+    RK4 with ``substeps`` steps of dt/substeps, τ and f_load held (zero-order hold); the
+    contact force is evaluated inside every stage.
+    """
+
+    def __init__(self, model: Model, dt: float, substeps: int = 4,
+                 surface: Surface | None = None):
+        self.model, self.dt, self.substeps, self.surface = model, float(dt), int(substeps), surface
+        nq, nu = model.nq, model.nu
+        dim = model.tip_dim
+        x = ca.SX.sym("x", 2 * nq)
+        u = ca.SX.sym("tau", nu)
+        fl = ca.SX.sym("f_load", dim)
+        B = ca.DM(model.B)
+
+        def f_env(q, dq):
+            if dim == 0:
+                return ca.SX.zeros(0, 1)
+            out = fl
+            if surface is not None:
+                out = out + surface.force_expr(model, q, dq)
+            return out
+
+        def rhs(xx):
+            q, dq = xx[:nq], xx[nq:]
+            gen = ca.mtimes(B, u) - model.bias(q, dq)
+            if dim:
+                gen = gen + ca.mtimes(model.J(q).T, f_env(q, dq))
+            return ca.vertcat(dq, ca.solve(model.M(q), gen))
+
+        h = self.dt / self.substeps
+        xk = x
+        for _ in range(self.substeps):
+            k1 = rhs(xk)
+            k2 = rhs(xk + 0.5 * h * k1)
+            k3 = rhs(xk + 0.5 * h * k2)
+            k4 = rhs(xk + h * k3)
+            xk = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q0, dq0 = x[:nq], x[nq:]
+        self.fn = ca.Function("plant_tick", [x, u, fl],
+                              [xk, f_env(q0, dq0), rhs(x)[nq:]],
+                              ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
+        self.num = NumFn(self.fn)
+
+
+# ---------------------------------------------------------------------------------------
+# the reference on the tick grid
+@dataclass
+class TickReference:
+    """The reference sampled at the ticks, and what the controllers aim at.
+
+    ``q, dq, ddq, tau, f`` are the reference as given (``f`` its f_env: the planned force
+    the world applies to the tool). With a contact surface, the controllers' targets differ
+    from it in the press: the force reference ``f_ff`` is the planned one blended over
+    FORCE_BLEND_S, and the position target ``q_target`` sits inside the compliant surface by
+    the depth at which it gives that force back, δ = n·f_ff / k (so that position loop and
+    force feedforward agree, whatever the gains); ``tau_ff = tau + Jᵀ (f − f_ff)``.
+    """
+
+    t: np.ndarray                       # (K,)
+    q: np.ndarray                       # (nq, K)
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray                     # (nu, K)
+    f: np.ndarray                       # (dim, K) planned f_env
+    f_load: np.ndarray                  # (dim, K) −ee_load: what the plant feels besides contact
+    q_target: np.ndarray = None         # (nq, K)
+    dq_target: np.ndarray = None
+    ddq_target: np.ndarray = None
+    tau_ff: np.ndarray = None           # (nu, K)
+    f_ff: np.ndarray = None             # (dim, K)
+
+    def __post_init__(self):
+        for a, b in (("q_target", "q"), ("dq_target", "dq"), ("ddq_target", "ddq"),
+                     ("tau_ff", "tau"), ("f_ff", "f")):
+            if getattr(self, a) is None:
+                setattr(self, a, getattr(self, b).copy())
+
+    @property
+    def K(self) -> int:
+        return self.t.size
+
+
+def _load_force(problem, t: np.ndarray, dim: int) -> np.ndarray:
+    """(dim, K) −ee_load.force(t) (zero without a load)."""
+    ld = problem.task.ee_load
+    if ld is None or dim == 0:
+        return np.zeros((dim, t.size))
+    return -np.asarray(ld.force_at(t), float).reshape(dim, t.size)
+
+
+def _planned_force(problem, t: np.ndarray, dim: int) -> np.ndarray:
+    """f_env as the plan defines it, for a reference that does not carry one."""
+    f = _load_force(problem, t, dim)
+    c = problem.task.contact
+    if c is not None and c.press is not None and dim:
+        inside = (t >= c.press.start) & (t <= c.press.end)
+        f[:, inside] = np.asarray(c.surface.normal, float)[:, None] * c.press.force
+    return f
+
+
+def _blend(y: np.ndarray, dt: float, width_s: float) -> np.ndarray:
+    """Each row of y (n, K) convolved with a unit-area Hann kernel of ``width_s``."""
+    m = int(round(width_s / dt))
+    if m < 3 or y.shape[1] < 2:
+        return y.copy()
+    w = np.hanning(m + 2)[1:-1]
+    w /= w.sum()
+    pad = m // 2 + 1
+    out = np.empty_like(y)
+    for i, row in enumerate(y):
+        ext = np.concatenate([np.full(pad, row[0]), row, np.full(pad, row[-1])])
+        out[i] = np.convolve(ext, w, mode="same")[pad:pad + y.shape[1]]
+    return out
+
+
+def tick_times(reference: Trajectory, rate: float) -> np.ndarray:
+    """(K,) t_k = t_0 + k/rate over the reference's span."""
+    t0, t1 = float(reference.t[0]), float(reference.t[-1])
+    K = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
+    return t0 + np.arange(K) / rate
+
+
+def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
+                   surface: Surface | None, shift: float = 0.0) -> TickReference:
+    """The reference at t_k + shift (clipped to its span), with the press targets."""
+    dt = 1.0 / rate
+    t = np.minimum(tick_times(reference, rate) + shift, float(reference.t[-1]))
+    K = t.size
+    s = reference.sample(t)
+    nq, nu, dim = model.nq, model.nu, model.tip_dim
+    q, dq = s.q, s.dq
+    # q̈ as the mean over one tick centred at t: (q̇(t + Δ/2) − q̇(t − Δ/2)) / Δ. The torque
+    # is held for a tick, so this is the acceleration it must produce; it also keeps q̈
+    # consistent with q̇ when a reference's own q̈ is not its derivative.
+    lo_t = np.maximum(t - 0.5 * dt, float(reference.t[0]))
+    hi_t = np.minimum(t + 0.5 * dt, float(reference.t[-1]))
+    ddq = (reference.sample(hi_t).dq - reference.sample(lo_t).dq) / (hi_t - lo_t)
+    if "f_env" in s.extra and s.extra["f_env"].shape[0] == dim:
+        f = s.extra["f_env"]
+    else:
+        f = _planned_force(problem, t, dim)
+    if s.tau is not None:
+        tau = s.tau
+    else:  # least squares B τ = ID − Jᵀ f
+        gen = np.asarray(model.inverse_dynamics.map(K)(q, dq, ddq))
+        if dim:
+            gen = gen - np.asarray(model.inverse_dynamics.map(K)(q, dq, 0 * ddq)) + np.asarray(
+                model.inverse_dynamics_ext.map(K)(q, dq, 0 * ddq, f))
+        tau = np.linalg.lstsq(model.B, gen, rcond=None)[0]
+    ref = TickReference(t, q, dq, ddq, tau, f, _load_force(problem, t, dim))
+    if surface is None or dim == 0:
+        return ref
+    # the press: blended force reference and the target inside the compliant surface
+    f_ff = _blend(f, dt, FORCE_BLEND_S)
+    n = surface.normal
+    depth = np.maximum(0.0, n @ f_ff) / surface.stiffness          # (K,)
+    if not np.any(depth > 0):
+        return ref
+    ddepth = np.gradient(depth, dt)
+    dddepth = np.gradient(ddepth, dt)
+    Jall = np.asarray(model.J.map(K)(q)).reshape(dim, nq, K, order="F").transpose(2, 0, 1)
+    Jpinv = np.linalg.pinv(Jall)                                     # (K, nq, dim)
+    shift = lambda a: np.einsum("kij,j,k->ik", Jpinv, -n, a)        # noqa: E731
+    ref.q_target = q + shift(depth)
+    ref.dq_target = dq + shift(ddepth)
+    ref.ddq_target = ddq + shift(dddepth)
+    ref.f_ff = f_ff
+    BtJT = np.linalg.pinv(model.B) @ np.einsum("kji,jk->ik", Jall, f - f_ff)   # B⁺ Jᵀ (f − f_ff)
+    ref.tau_ff = tau + BtJT
+    return ref
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class TrackContext:
+    """What a controller is built from."""
+
+    problem: object
+    model: Model                 # the controller's model (limits resolved)
+    ref: TickReference           # at the ticks t_k
+    ref_mid: TickReference       # at t_k + dt/2: the middle of the hold (see predict_mid)
+    dt: float
+    kp: np.ndarray               # (nq,)
+    kd: np.ndarray               # (nq,)
+    limits: Limits
+    surface: Surface | None
+    substeps: int = 4
+    compile: bool = False        # generate C code for the controller's Functions
+
+
+@dataclass
+class Tracked:
+    """Outcome of a tracking simulation."""
+
+    trajectory: Trajectory
+    stats: dict = field(default_factory=dict)
+    controller: str = ""
+
+    @property
+    def f_ee(self):
+        return self.trajectory.f_ee
+
+    @property
+    def f_ee_hat(self):
+        return self.trajectory.f_ee_hat
+
+
+def estimate_tool_force(model: Model, q, dq, ddq, tau):
+    """f̂ (dim, K) and the singular values of J (r, K), r = min(dim, nq).
+
+    f̂ = (Jᵀ)⁺ (M q̈ + C q̇ + g + ∂F/∂q̇ − B τ), (Jᵀ)⁺ = U diag(σ / (σ² + λ²)) Vᵀ with
+    λ² = λ_max² (1 − (σ/ε)²) for σ < ε (selective damping), 0 otherwise.
+    """
+    K = q.shape[1]
+    dim = model.tip_dim
+    r = np.asarray(model.inverse_dynamics.map(K)(q, dq, ddq)) - model.B @ tau     # (nq, K)
+    J = np.asarray(model.J.map(K)(q)).reshape(dim, model.nq, K, order="F").transpose(2, 0, 1)
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)          # (K,dim,r) (K,r) (K,r,nq)
+    lam2 = np.where(S < SV_EPS, SV_LAMBDA ** 2 * (1 - (S / SV_EPS) ** 2), 0.0)
+    inv = np.where(S > 0, S / np.maximum(S ** 2 + lam2, 1e-300), 0.0)
+    f = np.einsum("kir,kr,krj,jk->ik", U, inv, Vt, r)
+    return f, S.T
+
+
+def _percentile_us(a: np.ndarray) -> tuple[float, float]:
+    if a.size == 0:
+        return float("nan"), float("nan")
+    return float(np.median(a) * 1e6), float(np.percentile(a, 99) * 1e6)
+
+
+def track(problem, reference: Trajectory, model: Model | None = None,
+          progress: Callable[[float], None] | None = None, *, controller: str | None = None,
+          compile: bool | None = None) -> Tracked:
+    """Replay ``reference`` on the simulated plant with the ``track:`` controller.
+
+    ``model`` is the controller's model (default ``problem.build_model()``); the plant is
+    built from the problem with ``track.model_error``. ``controller`` overrides
+    ``track.controller``. ``compile`` generates C code for the controller's Functions
+    (default: only for the QP tracker, whose Function is the largest).
+    """
+    from ..problem import TrackSpec
+    from .controllers import CONTROLLERS
+    spec = problem.track if problem.track is not None else TrackSpec()
+    name = controller or spec.controller
+    if name not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}",
+                          "track.controller")
+    model = model if model is not None else problem.build_model()
+    limits = problem.bounds if model.limits is None else model.limits
+    nq, nu, dim = model.nq, model.nu, model.tip_dim
+    if name != "tvlqr" and nu < nq:
+        raise ConfigError(f"controller '{name}' needs every joint driven (nu = {nu} < "
+                          f"nq = {nq}): use tvlqr", "track.controller")
+    rate = float(spec.rate)
+    dt = 1.0 / rate
+    surface = Surface.from_problem(problem) if dim else None
+    ref = tick_reference(problem, reference, model, rate, surface)
+    ref_mid = tick_reference(problem, reference, model, rate, surface, shift=0.5 * dt)
+    K = ref.K
+
+    def gains(v):
+        return np.broadcast_to(np.asarray(v, float), (nq,)).copy()
+
+    ctx = TrackContext(problem, model, ref, ref_mid, dt, gains(spec.gains.kp), gains(spec.gains.kd),
+                       limits, surface, spec.substeps,
+                       compile=(name == "qp") if compile is None else bool(compile))
+    t_build = time.perf_counter()
+    ctrl = CONTROLLERS[name](ctx)
+    plant = Plant(plant_model(problem, spec.model_error), dt, spec.substeps, surface)
+    build_s = time.perf_counter() - t_build
+
+    rng = np.random.default_rng(spec.seed)
+    noise = np.zeros((K, 2 * nq))
+    if spec.noise.q > 0:
+        noise[:, :nq] = rng.normal(0.0, spec.noise.q, (K, nq))
+    if spec.noise.dq > 0:
+        noise[:, nq:] = rng.normal(0.0, spec.noise.dq, (K, nq))
+    tmax = np.asarray(limits.tau_max, float)
+
+    X = np.empty((K, 2 * nq))
+    DDQ = np.empty((K, nq))
+    TC = np.empty((K, nu))
+    TA = np.empty((K, nu))
+    FE = np.empty((K, dim))
+    t_ctrl = np.empty(K)
+    FL = np.ascontiguousarray(ref.f_load.T)
+    x = np.concatenate([ref.q[:, 0], ref.dq[:, 0]])
+    pa, pr = plant.num.args, plant.num.res
+    every = max(1, K // 100)
+    perf = time.perf_counter
+    t_start = perf()
+    for k in range(K):
+        y = x + noise[k]
+        c0 = perf()
+        tau = ctrl.step(k, y)
+        t_ctrl[k] = perf() - c0
+        TC[k] = tau
+        np.clip(tau, -tmax, tmax, out=pa[1])
+        pa[0][:] = x
+        if dim:
+            pa[2][:] = FL[k]
+        plant.num.eval()
+        X[k] = x
+        TA[k] = pa[1]
+        FE[k] = pr[1]
+        DDQ[k] = pr[2]
+        x = pr[0].copy()
+        if progress is not None and k % every == 0:
+            progress(k / K)
+        if not np.all(np.isfinite(x)):
+            X[k + 1:] = np.nan
+            DDQ[k + 1:] = TC[k + 1:] = TA[k + 1:] = FE[k + 1:] = np.nan
+            t_ctrl[k + 1:] = np.nan
+            break
+    loop_s = perf() - t_start
+    if progress is not None:
+        progress(1.0)
+
+    q, dq = X[:, :nq].T.copy(), X[:, nq:].T.copy()
+    tau_cmd, tau_app = TC.T.copy(), TA.T.copy()
+    extra = {"q_ref": ref.q, "dq_ref": ref.dq, "tau_cmd": tau_cmd, "tau_applied": tau_app}
+    f_ee = f_hat = None
+    if dim:
+        f_ee = FE.T.copy()
+        f_hat, sv = estimate_tool_force(model, q, dq, DDQ.T, tau_app)
+        extra["sv"] = sv
+        extra["f_ref"] = ref.f_ff
+        if surface is not None:
+            extra["q_target"] = ref.q_target
+    status = getattr(ctrl, "status", None)
+    if status is not None:
+        extra["osqp_status"] = np.asarray(status, float)
+    traj = Trajectory(ref.t, q, dq, DDQ.T.copy(), tau_app, f_ee=f_ee, f_ee_hat=f_hat,
+                      extra=extra, meta={"source": "tracked", "controller": name,
+                                         "rate": rate, "reference": reference.meta.get("source")})
+    sat = np.any(np.abs(tau_cmd) > tmax[:, None] * (1 + 1e-12), axis=0)
+    med, p99 = _percentile_us(t_ctrl[np.isfinite(t_ctrl)])
+    stats = {
+        "controller": name, "rate_hz": rate, "ticks": int(K), "wall_s": float(loop_s),
+        "build_s": float(build_s), "tick_us_median": med, "tick_us_p99": p99,
+        "loop_us_per_tick": float(loop_s / K * 1e6), "saturated_ticks": int(sat.sum()),
+        "diverged": bool(not np.all(np.isfinite(q))),
+        "plant": plant.model.name, "mass_scale": float(spec.model_error.mass_scale),
+    }
+    stats.update(getattr(ctrl, "stats", lambda: {})())
+    return Tracked(traj, stats, name)

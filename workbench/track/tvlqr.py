@@ -1,0 +1,89 @@
+"""Time-varying LQR along the reference, for underactuated models (cart-pole, acrobot).
+
+The controller's model is discretised at the tick rate exactly as the plant is (RK4 with
+``substeps`` steps, τ held): x_{k+1} = F(x_k, u_k, f_k). Along the reference,
+
+    A_k = ∂F/∂x,  B_k = ∂F/∂u   at (x_ref,k, u_ref,k, f_ref,k)     (CasADi Jacobians, mapped)
+    P_N = DARE(A_N, B_N, Q, R)  (the LQR of the final point; Q if that has no solution)
+    K_k = (R + B_kᵀ P_{k+1} B_k)⁻¹ B_kᵀ P_{k+1} A_k
+    P_k = Q + A_kᵀ P_{k+1} (A_k − B_k K_k)
+    u_k = u_ref,k − K_k (x_k − x_ref,k)
+
+Weights: Q = diag(kp, kd) from ``track.gains`` (position, velocity), R = I (per actuator).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from .base import Controller
+
+
+def discrete_dynamics(model, dt: float, substeps: int) -> ca.Function:
+    """F(x, u, f_env) -> x_next: RK4, ``substeps`` steps of dt/substeps, u and f_env held."""
+    nq, nu, dim = model.nq, model.nu, model.tip_dim
+    x = ca.SX.sym("x", 2 * nq)
+    u = ca.SX.sym("u", nu)
+    f = ca.SX.sym("f_env", dim)
+
+    def rhs(xx):
+        q, dq = xx[:nq], xx[nq:]
+        if dim:
+            ddq = model.forward_dynamics_ext(q, dq, u, f)
+        else:
+            ddq = model.forward_dynamics(q, dq, u)
+        return ca.vertcat(dq, ddq)
+
+    h = dt / substeps
+    xk = x
+    for _ in range(substeps):
+        k1 = rhs(xk)
+        k2 = rhs(xk + 0.5 * h * k1)
+        k3 = rhs(xk + 0.5 * h * k2)
+        k4 = rhs(xk + h * k3)
+        xk = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("F", [x, u, f], [xk], ["x", "u", "f_env"], ["x_next"])
+
+
+class TVLQR(Controller):
+    """u = u_ref − K_k (x − x_ref), K_k from the backward Riccati recursion along the plan."""
+
+    name = "tvlqr"
+
+    def __init__(self, ctx):
+        super().__init__(ctx)
+        model, ref = ctx.model, ctx.ref
+        nq, nu, nx = model.nq, model.nu, 2 * model.nq
+        K = ref.K
+        F = discrete_dynamics(model, ctx.dt, ctx.substeps)
+        x, u, f = (ca.SX.sym(n, F.size1_in(i)) for i, n in enumerate(("x", "u", "f")))
+        xn = F(x, u, f)
+        jac = ca.Function("AB", [x, u, f], [ca.jacobian(xn, x), ca.jacobian(xn, u)])
+        self.xr = np.ascontiguousarray(np.vstack([ref.q_target, ref.dq_target]).T)   # (K, nx)
+        self.ur = np.ascontiguousarray(ref.tau_ff.T)                                  # (K, nu)
+        A, B = jac.map(K)(self.xr.T, self.ur.T, ref.f_ff)
+        A = np.asarray(A).reshape(nx, nx, K, order="F").transpose(2, 0, 1)         # (K, nx, nx)
+        B = np.asarray(B).reshape(nx, nu, K, order="F").transpose(2, 0, 1)         # (K, nx, nu)
+        Q = np.diag(np.concatenate([ctx.kp, ctx.kd]))
+        R = np.eye(nu)
+        try:
+            P = scipy.linalg.solve_discrete_are(A[-1], B[-1], Q, R)
+        except (np.linalg.LinAlgError, ValueError):
+            P = Q.copy()
+        if not np.all(np.isfinite(P)):
+            P = Q.copy()
+        gains = np.empty((K, nu, nx))
+        for k in range(K - 1, -1, -1):
+            Ak, Bk = A[k], B[k]
+            BtP = Bk.T @ P
+            Kk = np.linalg.solve(R + BtP @ Bk, BtP @ Ak)
+            gains[k] = Kk
+            P = Q + Ak.T @ P @ (Ak - Bk @ Kk)
+            P = 0.5 * (P + P.T)
+        self.gains = gains
+        self._e = np.empty(nx)
+
+    def step(self, k, x):
+        np.subtract(x, self.xr[k], out=self._e)
+        return self.ur[k] - self.gains[k] @ self._e
