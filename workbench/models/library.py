@@ -57,20 +57,33 @@ def _latex(name: str, params: Mapping[str, Any]):
 def planar_chain_energies(q, dq, masses, lengths, lcs, inertias, g):
     """T, V and the tip of a planar chain, angles relative, the first from the +x axis,
     gravity along −y:  p_ci = Σ_{j<i} l_j e(φ_j) + lc_i e(φ_i),  φ_i = q_1 + … + q_i,
-    T = Σ ½ m_i |ṗ_ci|² + ½ I_i φ̇_i²,   V = Σ m_i g y_ci."""
+    T = Σ ½ m_i |ṗ_ci|² + ½ I_i φ̇_i²,   V = Σ m_i g y_ci.
+
+    |ṗ_ci|² is written with relative angles only,
+    |ṗ_ci|² = Σ_j a_j² φ̇_j² + 2 Σ_{k<j} a_j a_k φ̇_j φ̇_k cos(φ_j − φ_k)
+    (a_j = l_j for j < i, a_i = lc_i), so that M comes out in the compact textbook form
+    (a + 2b cos q2 for two links) rather than as cos² + sin² sums that SX never cancels:
+    the planner evaluates these expressions and their Hessians thousands of times.
+    """
     n = q.shape[0]
+    dphi = [ca.sum1(dq[: i + 1]) for i in range(n)]          # absolute angular rates
+    # cos(φ_j − φ_k) for k < j: relative angle q_{k+1} + … + q_j
+    crel = {(j, k): ca.cos(ca.sum1(q[k + 1: j + 1])) for j in range(n) for k in range(j)}
     T = 0
     V = 0
     base = ca.SX.zeros(2, 1)
     phi = 0
     for i in range(n):
+        a = [lengths[j] for j in range(i)] + [lcs[i]]
+        v2 = 0
+        for j in range(i + 1):
+            v2 = v2 + a[j] ** 2 * dphi[j] ** 2
+            for k in range(j):
+                v2 = v2 + 2 * a[j] * a[k] * dphi[j] * dphi[k] * crel[(j, k)]
+        T = T + 0.5 * masses[i] * v2 + 0.5 * inertias[i] * dphi[i] ** 2
         phi = phi + q[i]
         e = ca.vertcat(ca.cos(phi), ca.sin(phi))
-        pc = base + lcs[i] * e
-        vc = ca.mtimes(ca.jacobian(pc, q), dq)
-        dphi = ca.sum1(dq[: i + 1])
-        T = T + 0.5 * masses[i] * ca.dot(vc, vc) + 0.5 * inertias[i] * dphi ** 2
-        V = V + masses[i] * g * pc[1]
+        V = V + masses[i] * g * (base[1] + lcs[i] * e[1])
         base = base + lengths[i] * e
     return T, V, base, _rot2(phi)
 
