@@ -137,3 +137,12 @@ def test_run_json_prints_metrics(tmp_path, capsys):
                  "--set", "plan.intervals=30"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["status"] == "passed" and "checks" in data
+
+
+def test_toppra_guess_warm_starts_the_plan():
+    prob = wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
+                           overrides={"plan.guess": "toppra", "track": "null", "retime": "null",
+                                      "checks": "{max_defect: 1.0e-6}"})
+    res = wb.run(prob)
+    assert res.plan.success and res.passed
+    assert res.metrics["plan_guess"].startswith("toppra along the waypoint spline")

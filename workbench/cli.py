@@ -166,8 +166,10 @@ class _Progress:
 
 
 def _checks_table(checks: dict) -> str:
+    def when(v):
+        return None if v is None or (isinstance(v, float) and v != v) else v
     rows = [[k, c.get("value"), c.get("limit"), "PASS" if c.get("passed") else "FAIL",
-             c.get("where", ""), c.get("when")] for k, c in checks.items()]
+             c.get("where", ""), when(c.get("when"))] for k, c in checks.items()]
     return _table(rows, ["check", "value", "limit", "verdict", "where", "t [s]"])
 
 

@@ -395,7 +395,10 @@ def _checks_section(checks) -> str:
         cls, verdict = ("na", "not evaluated") if passed is None else (
             ("pass", "✔ pass") if passed else ("fail", "✘ FAIL"))
         when = c.get("when")
-        when = f"t = {fmt(when)} s" if isinstance(when, (int, float, np.floating)) else fmt(when)
+        if isinstance(when, (int, float, np.floating)) and np.isfinite(when):
+            when = f"t = {fmt(when)} s"
+        else:
+            when = "—" if when is None or isinstance(when, (int, float, np.floating)) else fmt(when)
         rows.append(f'<tr class="{cls}"><td><b>{esc(name)}</b></td><td class="num">'
                     f'{esc(fmt(c.get("value")))}</td><td class="num">{esc(fmt(c.get("limit")))}</td>'
                     f'<td class="verdict">{verdict}</td><td>{esc(fmt(c.get("where")))}</td>'
