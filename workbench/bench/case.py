@@ -1,0 +1,293 @@
+"""One benchmark case, in a fresh process: ``python -m workbench.bench.case SPEC.json OUT.json``.
+
+The parent (:func:`workbench.bench.runner.execute_case`) writes the case spec, starts this
+module under a time limit and reads the record it writes to ``OUT.json`` (a file, not
+stdout, because solvers print to the C-level stdout). A case that raises still writes a
+record, with ``status: error`` and the message; a case that dies writes none and the parent
+records it as ``crashed``.
+
+Stages (``spec["stage"]``):
+
+- ``plan``: ``plan(problem)`` ``warmup`` times untimed, then ``repeats`` times (fewer, at
+  least once, when they have taken ``repeat_budget_s``); records the median build and solve
+  seconds, how many repeats were timed (``n_timed``) and the solver's figures of the last.
+- ``retime``: plans once (untimed) for the path, then ``retime(problem, path=plan)`` as above.
+- ``run``: one ordinary pipeline run, ``run(problem, out=results_root)`` (a sweep point).
+- ``module:function``: ``function(problem, spec) -> dict`` of record fields (a custom body).
+
+The record's ``status`` is ``ok`` (the stage succeeded), ``failed`` (it returned an
+unsuccessful outcome, e.g. a solver that did not converge) or ``error`` (it raised); the
+parent adds ``timeout`` and ``crashed``.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import platform
+import socket
+import statistics
+import sys
+import time
+import traceback
+from importlib import metadata
+from pathlib import Path
+
+PACKAGES = ("workbench", "casadi", "numpy", "scipy", "toppra", "pydantic", "osqp", "dask",
+            "distributed")
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+# ---------------------------------------------------------------------------------------
+def _num(v):
+    """A JSON-friendly number (numpy scalars -> float/int, NaN kept)."""
+    if v is None:
+        return None
+    if isinstance(v, bool):
+        return v
+    try:
+        import numpy as np
+        if isinstance(v, np.generic):
+            v = v.item()
+    except ImportError:   # pragma: no cover
+        pass
+    if isinstance(v, (int, float)):
+        return v
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (str, bool)) or obj is None:
+        return obj
+    if isinstance(obj, Path):
+        return str(obj)
+    n = _num(obj)
+    if n is not None:
+        return n
+    try:
+        import numpy as np
+        if isinstance(obj, np.ndarray):
+            return obj.tolist()
+    except ImportError:   # pragma: no cover
+        pass
+    return str(obj)
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _blas() -> dict:
+    try:
+        import numpy as np
+        cfg = np.show_config(mode="dicts")
+        deps = cfg.get("Build Dependencies", {})
+        out = {}
+        for k in ("blas", "lapack"):
+            d = deps.get(k, {})
+            out[k] = f"{d.get('name', '?')} {d.get('version', '')}".strip()
+        return out
+    except Exception:   # older numpy: no dict mode
+        return {}
+
+
+def environment() -> dict:
+    """Package versions, CPU, BLAS and thread settings of this process."""
+    versions = {}
+    for pkg in PACKAGES:
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        affinity = None
+    return {
+        "host": socket.gethostname(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "cpu": _cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "cpu_affinity": affinity,
+        "blas": _blas(),
+        "threads": {v: os.environ[v] for v in THREAD_VARS if v in os.environ},
+        "packages": versions,
+    }
+
+
+# ---------------------------------------------------------------------------------------
+def _timed_repeats(fn, spec: dict):
+    """Call fn() ``warmup`` times, then ``repeats`` times, or fewer (at least one) once the
+    timed calls have taken ``repeat_budget_s``; return (warm-up outcomes, timed outcomes)."""
+    warm = [fn() for _ in range(int(spec.get("warmup", 1)))]
+    budget = spec.get("repeat_budget_s")
+    timed, spent = [], 0.0
+    for _ in range(max(1, int(spec.get("repeats", 1)))):
+        t0 = time.perf_counter()
+        timed.append(fn())
+        spent += time.perf_counter() - t0
+        if budget is not None and spent >= budget:
+            break
+    return warm, timed
+
+
+def stage_plan(problem, spec: dict) -> dict:
+    from workbench.plan import plan
+    warm, timed = _timed_repeats(lambda: plan(problem), spec)
+    last = timed[-1]
+    solve = [_num(getattr(p, "solve_s", None)) for p in timed]
+    build = [_num(getattr(p, "build_s", None)) for p in timed]
+    iters = [getattr(p, "iterations", None) for p in timed]
+    rec = {
+        "success": bool(getattr(last, "success", False)),
+        "solver_status": str(getattr(last, "status", "")),
+        "iterations": _num(getattr(last, "iterations", None)),
+        "objective": _num(getattr(last, "objective", None)),
+        "max_defect": _num(getattr(last, "max_defect", None)),
+        "max_bound_violation": _num(getattr(last, "max_bound_violation", None)),
+        "T": _num(getattr(last, "T", None)),
+        "repeats_agree": len({json.dumps(_jsonable(i)) for i in iters}) == 1,
+        "n_timed": len(timed),
+        "build_s": _median(build),
+        "build_s_cold": _num(getattr(warm[0], "build_s", None)) if warm else None,
+        "solve_s": _median(solve),
+        "solve_s_min": min((s for s in solve if s is not None), default=None),
+        "solve_s_max": max((s for s in solve if s is not None), default=None),
+    }
+    rec["status"] = "ok" if rec["success"] else "failed"
+    return rec
+
+
+def stage_retime(problem, spec: dict) -> dict:
+    from workbench.plan import plan
+    from workbench.retime import retime
+    t0 = time.perf_counter()
+    p = plan(problem)
+    plan_s = time.perf_counter() - t0
+    rec = {"plan_success": bool(getattr(p, "success", False)),
+           "plan_objective": _num(getattr(p, "objective", None)), "plan_wall_s": plan_s}
+    traj = getattr(p, "trajectory", None)
+    if traj is None:
+        rec.update(status="failed", success=False, error="the plan gave no trajectory to retime")
+        return rec
+    model = problem.build_model()
+    warm, timed = _timed_repeats(lambda: retime(problem, model=model, path=traj), spec)
+    last = timed[-1]
+    viol = getattr(last, "max_violation", None) or {}
+    viol = {str(k): _num(v) for k, v in dict(viol).items()}
+    worst = max((v for v in viol.values() if v is not None), default=None)
+    solve = [_num(getattr(r, "solve_s", None)) for r in timed]
+    total = [_num(getattr(r, "total_s", None)) for r in timed]
+    duration = _num(getattr(last, "duration", None))
+    success = bool(getattr(last, "success", duration is not None and math.isfinite(duration)))
+    rec.update({
+        "success": success,
+        "method": str(getattr(last, "method", "")),
+        "duration": duration,
+        "max_violation": worst,
+        "violations": viol,
+        "solve_s": _median(solve),
+        "solve_s_min": min((s for s in solve if s is not None), default=None),
+        "solve_s_max": max((s for s in solve if s is not None), default=None),
+        "total_s": _median(total),
+        "n_timed": len(timed),
+    })
+    rec["status"] = "ok" if success else "failed"
+    return rec
+
+
+def stage_run(problem, spec: dict) -> dict:
+    """One ordinary pipeline run (a sweep point); it lands in the results index."""
+    from workbench.pipeline import run
+    root = spec.get("results_root")
+    res = run(problem, out=Path(root) if root else None)
+    status = str(getattr(res, "status", "error"))
+    checks = getattr(res, "checks", None) or {}
+    return {
+        "status": status,
+        "success": status != "error",
+        "passed": bool(getattr(res, "passed", False)),
+        "run_dir": str(res.run_dir) if getattr(res, "run_dir", None) else None,
+        "metrics": _jsonable(getattr(res, "metrics", None) or {}),
+        "checks": _jsonable(checks),
+    }
+
+
+STAGES = {"plan": stage_plan, "retime": stage_retime, "run": stage_run}
+
+
+def _stage(name: str):
+    if name in STAGES:
+        return STAGES[name]
+    mod, _, fn = name.partition(":")
+    return getattr(importlib.import_module(mod), fn)
+
+
+def run_case(spec: dict) -> dict:
+    """Load the case's problem with its overrides and run its stage; never raises."""
+    rec: dict = {}
+    t0 = time.perf_counter()
+    try:
+        from workbench.problem import load_problem
+        problem = load_problem(spec["path"], overrides=spec.get("overrides") or {})
+        rec.update(_stage(spec["stage"])(problem, spec))
+        rec.setdefault("status", "ok")
+    except Exception as exc:   # a case that raises is a record, not a crash
+        rec.update(status="error", success=False,
+                   error=f"{type(exc).__name__}: {exc}".strip()[:2000],
+                   traceback=traceback.format_exc(limit=8)[-4000:])
+    rec["case_s"] = time.perf_counter() - t0
+    rec["env"] = environment()
+    return _jsonable(rec)
+
+
+def _exit_with_parent(parent: int) -> None:
+    """End this process when the runner that started it dies (a killed runner must not
+    leave solvers running): a daemon thread polls the parent id."""
+    import threading
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(3)
+            time.sleep(1.0)
+    threading.Thread(target=watch, daemon=True, name="wb-parent-watch").start()
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parent = os.environ.get("WB_BENCH_PARENT")
+    if parent and parent.isdigit():
+        _exit_with_parent(int(parent))
+    spec_path, out_path = Path(argv[0]), Path(argv[1])
+    spec = json.loads(spec_path.read_text())
+    rec = run_case(spec)
+    tmp = out_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rec))
+    tmp.replace(out_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

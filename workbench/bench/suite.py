@@ -1,0 +1,291 @@
+"""Benchmark suites: the YAML format and its expansion into cases.
+
+A suite names problems and the grid of cases to run on each. Every case is one fresh
+process that loads a problem with a set of overrides, runs one stage ``warmup + repeats``
+times and records what it measured (see :mod:`workbench.bench.case`).
+
+Format (one YAML mapping; unknown keys are an error that names the key)::
+
+    name: solvers                  # default: the file's stem; results go to results/bench/<name>/
+    description: Ipopt vs ...      # optional, copied into summary.md
+    stage: plan                    # plan (default) | retime | module:function (a custom body)
+    repeats: 3                     # timed repeats (default 3); solve_s is their median
+    warmup: 1                      # untimed runs before them (default 1)
+    repeat_budget_s: 10            # optional: stop repeating (after at least one) once the
+                                   #   timed repeats took this long (slow solvers)
+    timeout_s: 120                 # per case, the whole process (default 300)
+    overrides: {plan.options.tol: 1.0e-8}      # dotted keys, applied to every problem
+    grid:                          # the cartesian product of these runs on every problem
+      plan.solver: [ipopt, fatrop, sqp]
+      plan.intervals: [50, 100]
+    exclude:                       # optional: drop the points that match all keys of an entry
+      - {plan.solver: fatrop, plan.intervals: 100}
+    compare: plan.solver           # the key whose values are the "solvers" of the performance
+                                   #   profile and the success-rate plot (default: guessed)
+    scale: plan.intervals          # the key of the solve-time-against-N plot (default: guessed)
+    metric: solve_s                # the time that profiles, slopes and "best" use (default solve_s)
+    best: solve_s                  # the record field whose smallest value is bold per problem
+    problems:
+      - file: ../two_link_swingup.yaml     # relative to this suite file
+        name: swingup                       # optional label (default: the file's stem)
+        overrides: {plan.options.max_iter: 500}   # optional, on top of the suite's
+        grid: {plan.intervals: [25, 50]}   # optional, replaces those keys of the suite grid
+        exclude: [...]                      # optional, added to the suite's
+        timeout_s: 60                       # optional, this problem's cases only
+
+Grid values are YAML values (numbers, strings, lists, mappings) and are set with
+:func:`workbench.problem.apply_overrides`, so ``plan.options: [{}, {hessian_approximation:
+limited-memory}]`` swaps whole option sets. A case is identified by a hash of its problem
+(label and file as written), stage, overrides, repeats and warm-ups: ``--resume`` skips every
+case whose id already has a record in the run folder.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import ConfigError
+from ..problem import yaml_load
+
+SUITE_KEYS = {"name", "description", "stage", "repeats", "warmup", "repeat_budget_s",
+              "timeout_s", "overrides",
+              "grid", "exclude", "compare", "scale", "metric", "best", "problems"}
+PROBLEM_KEYS = {"file", "name", "overrides", "grid", "exclude", "timeout_s"}
+BUILTIN_STAGES = ("plan", "retime", "run")
+DEFAULT_TIMEOUT_S = 300.0
+
+
+@dataclass
+class SuiteProblem:
+    file: str                       # as written in the suite
+    path: Path                      # resolved, absolute
+    name: str
+    overrides: dict[str, Any]
+    grid: dict[str, list]
+    exclude: list[dict]
+    timeout_s: float
+
+
+@dataclass
+class Suite:
+    name: str
+    path: Path | None
+    stage: str
+    repeats: int
+    warmup: int
+    timeout_s: float
+    overrides: dict[str, Any]
+    grid: dict[str, list]
+    exclude: list[dict]
+    problems: list[SuiteProblem]
+    description: str = ""
+    compare: str | None = None
+    scale: str | None = None
+    metric: str = "solve_s"
+    best: str = "solve_s"
+    repeat_budget_s: float | None = None
+    text: str = ""                  # the file's text (hashed into the run id)
+    grid_keys: list[str] = field(default_factory=list)   # every swept key, in order
+
+    def cases(self) -> list[dict]:
+        """Every case of the suite, in a stable order (problem, then grid order)."""
+        out = []
+        for prob in self.problems:
+            grid = {**self.grid, **prob.grid}
+            keys = list(grid)
+            excl = self.exclude + prob.exclude
+            for values in itertools.product(*(grid[k] for k in keys)):
+                point = dict(zip(keys, values))
+                if any(all(k in point and point[k] == v for k, v in e.items()) for e in excl):
+                    continue
+                overrides = {**self.overrides, **prob.overrides, **point}
+                spec = {
+                    "suite": self.name,
+                    "problem": prob.name,
+                    "file": prob.file,
+                    "path": str(prob.path),
+                    "stage": self.stage,
+                    "params": point,
+                    "overrides": overrides,
+                    "repeats": self.repeats,
+                    "warmup": self.warmup,
+                    "repeat_budget_s": self.repeat_budget_s,
+                    "timeout_s": prob.timeout_s,
+                }
+                spec["case_id"] = case_id(spec)
+                out.append(spec)
+        return out
+
+
+def case_id(spec: dict) -> str:
+    """Short stable hash of what makes a case the same case (not its time limit)."""
+    key = {k: spec.get(k) for k in ("problem", "file", "stage", "overrides", "repeats", "warmup")}
+    text = json.dumps(key, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def _as_dict(v, where: str) -> dict:
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise ConfigError(f"expected a mapping, got {v!r}", where)
+    return {str(k): val for k, val in v.items()}
+
+
+def _as_grid(v, where: str) -> dict[str, list]:
+    g = _as_dict(v, where)
+    out = {}
+    for k, vals in g.items():
+        if not isinstance(vals, list):
+            vals = [vals]
+        if not vals:
+            raise ConfigError(f"'{k}' has no values", where)
+        out[k] = vals
+    return out
+
+
+def _as_excludes(v, where: str) -> list[dict]:
+    if v is None:
+        return []
+    if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
+        raise ConfigError("expected a list of mappings (key: value to drop)", where)
+    return [{str(k): val for k, val in e.items()} for e in v]
+
+
+def _unknown(d: dict, allowed: set, where: str):
+    for k in d:
+        if k not in allowed:
+            raise ConfigError(f"unknown key '{k}' (expected one of {', '.join(sorted(allowed))})",
+                              where)
+
+
+def _positive(v, where: str, integer=False, zero_ok=False):
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or v < 0 or (v == 0 and not zero_ok):
+        raise ConfigError(f"expected a {'non-negative' if zero_ok else 'positive'} "
+                          f"{'integer' if integer else 'number'}, got {v!r}", where)
+    return v
+
+
+def load_suite(path: str | Path) -> Suite:
+    """Read and validate a suite file (format: this module's docstring)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"suite file not found: {str(path)!r}")
+    text = path.read_text()
+    try:
+        raw = yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    return suite_from_dict(raw, path=path, text=text)
+
+
+def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Suite:
+    if not isinstance(raw, dict):
+        raise ConfigError("a suite file is a mapping (name, stage, grid, problems, ...)")
+    _unknown(raw, SUITE_KEYS, "(suite)")
+    base = path.resolve().parent if path is not None else Path.cwd()
+    name = str(raw.get("name") or (path.stem if path is not None else "suite"))
+    if "/" in name or name in (".", ".."):
+        raise ConfigError(f"a suite name is a folder name, got {name!r}", "name")
+    stage = str(raw.get("stage", "plan"))
+    if stage not in BUILTIN_STAGES and ":" not in stage:
+        raise ConfigError(f"expected one of {', '.join(BUILTIN_STAGES)} or module:function, "
+                          f"got {stage!r}", "stage")
+    repeats = _positive(raw.get("repeats", 3), "repeats", integer=True)
+    warmup = _positive(raw.get("warmup", 1), "warmup", integer=True, zero_ok=True)
+    timeout_s = float(_positive(raw.get("timeout_s", DEFAULT_TIMEOUT_S), "timeout_s"))
+    budget = raw.get("repeat_budget_s")
+    budget = None if budget is None else float(_positive(budget, "repeat_budget_s"))
+    overrides = _as_dict(raw.get("overrides"), "overrides")
+    grid = _as_grid(raw.get("grid"), "grid")
+    exclude = _as_excludes(raw.get("exclude"), "exclude")
+    probs_raw = raw.get("problems")
+    if not isinstance(probs_raw, list) or not probs_raw:
+        raise ConfigError("expected a non-empty list of {file: ..., ...}", "problems")
+    problems, names = [], set()
+    for i, p in enumerate(probs_raw):
+        where = f"problems[{i}]"
+        if isinstance(p, str):
+            p = {"file": p}
+        if not isinstance(p, dict):
+            raise ConfigError(f"expected a mapping with 'file', got {p!r}", where)
+        _unknown(p, PROBLEM_KEYS, where)
+        if "file" not in p:
+            raise ConfigError("missing required key 'file'", where)
+        fpath = Path(str(p["file"]))
+        if not fpath.is_absolute():
+            fpath = base / fpath
+        if not fpath.is_file():
+            raise ConfigError(f"problem file not found: {p['file']!r} (looked at {fpath})",
+                              f"{where}.file")
+        pname = str(p.get("name") or fpath.stem)
+        if pname in names:
+            raise ConfigError(f"two problems are named {pname!r}; give them distinct 'name's",
+                              f"{where}.name")
+        names.add(pname)
+        t = p.get("timeout_s", timeout_s)
+        problems.append(SuiteProblem(
+            file=str(p["file"]), path=fpath.resolve(), name=pname,
+            overrides=_as_dict(p.get("overrides"), f"{where}.overrides"),
+            grid=_as_grid(p.get("grid"), f"{where}.grid"),
+            exclude=_as_excludes(p.get("exclude"), f"{where}.exclude"),
+            timeout_s=float(_positive(t, f"{where}.timeout_s"))))
+    keys = list(grid)
+    for p in problems:
+        keys += [k for k in p.grid if k not in keys]
+    suite = Suite(name=name, path=path.resolve() if path is not None else None, stage=stage,
+                  repeats=repeats, warmup=warmup, repeat_budget_s=budget, timeout_s=timeout_s,
+                  overrides=overrides,
+                  grid=grid, exclude=exclude, problems=problems,
+                  description=str(raw.get("description", "") or "").strip(),
+                  compare=raw.get("compare"), scale=raw.get("scale"),
+                  metric=str(raw.get("metric", "solve_s")), best=str(raw.get("best", "solve_s")),
+                  text=text or json.dumps(raw, sort_keys=True, default=str), grid_keys=keys)
+    for opt in ("compare", "scale"):
+        v = getattr(suite, opt)
+        if v is not None and v not in keys:
+            raise ConfigError(f"{v!r} is not a grid key (grid keys: {', '.join(keys) or 'none'})",
+                              opt)
+    if not suite.cases():
+        raise ConfigError("the grid and excludes leave no case to run", "grid")
+    return suite
+
+
+def varying_keys(cases: list[dict]) -> list[str]:
+    """The grid keys that take more than one value among these cases, in grid order."""
+    keys: list[str] = []
+    for c in cases:
+        keys += [k for k in c["params"] if k not in keys]
+    out = []
+    for k in keys:
+        vals = {json.dumps(c["params"].get(k), sort_keys=True, default=str) for c in cases}
+        if len(vals) > 1:
+            out.append(k)
+    return out
+
+
+def default_compare(suite: Suite, cases: list[dict]) -> str | None:
+    if suite.compare:
+        return suite.compare
+    vk = varying_keys(cases)
+    for k in ("plan.solver", "retime.method", "plan.method"):
+        if k in vk:
+            return k
+    return vk[0] if vk else None
+
+
+def default_scale(suite: Suite, cases: list[dict]) -> str | None:
+    if suite.scale:
+        return suite.scale
+    vk = varying_keys(cases)
+    for k in ("plan.intervals", "retime.gridpoints"):
+        if k in vk:
+            return k
+    return None
