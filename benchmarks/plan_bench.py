@@ -86,6 +86,11 @@ def main(argv=None):
     a = ap.parse_args(argv)
     Ns = (100, 200) if a.quick else (50, 100, 200, 400, 800)
     g = swing_guess()
+    # load the Ipopt plugin once (a per-process cost, not part of building a problem)
+    import casadi as ca
+    x = ca.SX.sym("x")
+    ca.nlpsol("warm", "ipopt", {"x": x, "f": x**2}, {"print_time": False,
+                                                      "ipopt": {"print_level": 0, "sb": "yes"}})
     fmt = "{:<44} {:>8} {:>9} {:>6} {:>11} {:>8}"
     print(fmt.format("case", "build_s", "solve_s", "iters", "objective", "vs plain"))
     hs = {}
@@ -107,9 +112,19 @@ def main(argv=None):
             b, s, p = run_case(two_link(100, method=method), g)
             print(fmt.format(f"workbench {method} implicit N=100", f"{b:.3f}", f"{s:.4f}",
                              p.iterations, f"{p.objective:.4f}", ""))
+    from workbench.plan import compiled
+    n0 = len(compiled.LOG)
     b, s, p = run_case(panda(100))
     print(fmt.format("workbench panda (7 joints, URDF) HS N=100", f"{b:.3f}", f"{s:.4f}",
                      p.iterations, f"{p.objective:.4f}", p.status))
+    for e in compiled.LOG[n0:]:
+        print(f"  compiled {e['function']}: {'cached' if e['cached'] else 'compiled now'}, "
+              f"{e['total_s']:.2f} s (code generation {e['generate_s']:.2f} s)")
+    t0 = time.perf_counter()
+    pr = panda(100)
+    ocp = OCP(pr, pr.build_model())
+    Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(100), pr.plan)
+    print(f"  panda build again (new OCP, library cached): {time.perf_counter() - t0:.3f} s")
 
 
 if __name__ == "__main__":

@@ -288,3 +288,70 @@ def test_error_estimates_present():
     assert p.interval_errors.shape == (10,)
     d = p.trajectory.sample(np.linspace(0, T_OSC, 7))
     assert d.q.shape == (1, 7) and d.tau.shape == (1, 7)
+
+
+def test_keyboard_interrupt_in_progress_stops_the_solve_and_is_raised():
+    calls = []
+
+    def progress(k, f, inf):
+        calls.append(k)
+        if k >= 2:
+            raise KeyboardInterrupt
+
+    pr = _two_link()
+    with pytest.raises(KeyboardInterrupt):
+        plan(pr, progress=progress)
+    assert calls[-1] == 2                     # the solver stopped at once
+    # any other error from the callback comes back too, and the next solve is clean
+    with pytest.raises(ZeroDivisionError):
+        plan(pr, progress=lambda k, f, inf: 1 / 0)
+    assert plan(pr, progress=lambda k, f, inf: None).success
+
+
+def test_ctrl_c_during_a_solve_raises_keyboard_interrupt():
+    import os
+    import signal
+    import threading
+
+    from workbench.plan import OCP, Built, make_transcription
+    pr = problem_from_dict({**_two_link().raw,
+                            "plan": {"intervals": 2000, "options": {"tol": 1e-14,
+                                                                    "max_iter": 100000}}})
+    ocp = OCP(pr, pr.build_model())
+    built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(2000), pr.plan)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            built.solve()
+    finally:
+        timer.cancel()
+
+
+def test_compiled_point_functions_give_the_same_plan(tmp_path, monkeypatch):
+    import shutil
+
+    from workbench.plan import compiled
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
+    for dyn in ("implicit", "explicit"):
+        base = {**_two_link().raw, "plan": {"intervals": 30, "dynamics": dyn}}
+        ref = plan(problem_from_dict(base))
+        p = plan(problem_from_dict({**base, "plan": {**base["plan"],
+                                                     "options": {"compile": True}}}))
+        assert p.stats["compiled"] and not ref.stats["compiled"]
+        assert p.success and p.objective == pytest.approx(ref.objective, rel=1e-8)
+        assert p.iterations == ref.iterations
+    assert list((tmp_path / "plan").glob("*.so"))          # the cache holds the libraries
+
+
+def test_compile_failure_falls_back_to_the_interpreter(tmp_path, monkeypatch):
+    from workbench.plan import compiled
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "compiler", lambda: "/bin/false")
+    pr = problem_from_dict({**_two_link().raw,
+                            "plan": {"intervals": 20, "options": {"compile": True}}})
+    with pytest.warns(RuntimeWarning, match="compiling"):
+        p = plan(pr)
+    assert p.success and p.stats["compiled"] == []

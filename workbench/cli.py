@@ -305,7 +305,10 @@ def cmd_sweep(args) -> int:
     from .problem import parse_set_args
     out = run_sweep(args.file, args.grid, jobs=args.jobs, dask=args.dask,
                     results_root=Path(args.out), log=lambda m: print(m, file=sys.stderr),
-                    overrides=parse_set_args(args.set))
+                    overrides=parse_set_args(args.set), timeout_s=args.timeout,
+                    pareto=args.pareto.split(",") if args.pareto else None,
+                    metrics=args.metrics.split(",") if args.metrics else None,
+                    report=args.report)
     table = Path(out) / "sweep.md"
     if table.exists():
         print(table.read_text())
@@ -362,6 +365,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", action="append", required=True, metavar="KEY=V1,V2|A:B:N")
     p.add_argument("--jobs", type=int, default=None)
     p.add_argument("--dask", default=None, metavar="ADDRESS")
+    p.add_argument("--timeout", type=float, default=None, help="seconds per point")
+    p.add_argument("--pareto", default=None, metavar="A,B",
+                   help="two metrics or keys to draw the Pareto front of (both minimised)")
+    p.add_argument("--metrics", default=None, metavar="M1,M2", help="metrics to plot")
+    p.add_argument("--report", action="store_true", help="write each point's report too")
     p.add_argument("--out", default=str(DEFAULT_RESULTS))
     p.set_defaults(func=cmd_sweep)
     return ap

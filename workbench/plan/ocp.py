@@ -207,8 +207,11 @@ class Transcribed:
     implicit multiple shooting), T the final time when it is free.
     """
 
-    def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, implicit: bool = True):
+    def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, implicit: bool = True,
+                 compile="auto"):
         self.ocp, self.scheme, self.implicit = ocp, scheme, implicit
+        self.compile = compile
+        self.compiled: list[str] = []          # per-point Functions running compiled C
         self.mesh = np.asarray(mesh, float)             # (N+1,) knot fractions
         self.N = N = self.mesh.size - 1
         self.m = m = scheme.m
@@ -243,6 +246,19 @@ class Transcribed:
         return T * self.mesh
 
     # -- construction -----------------------------------------------------------------------
+    def _point_fn(self, fn: ca.Function) -> ca.Function:
+        """``fn`` compiled to C (see :mod:`.compiled`) when it is large enough to pay for it
+        (``compile: auto``) or when asked (``compile: true``); else ``fn`` itself."""
+        from . import compiled as cc
+        if self.compile is False or self.compile in ("false", "no", "off"):
+            return fn
+        if self.compile is True or cc.worth_compiling(fn):
+            ext = cc.compiled(fn)
+            if ext is not None:
+                self.compiled.append(fn.name())
+                return ext
+        return fn
+
     def _build(self):
         ocp, L, sch = self.ocp, self.layout, self.scheme
         nq, nu, ne, nx, N, P, m = self.nq, self.nu, self.ne, self.nx, self.N, self.P, self.m
@@ -264,7 +280,7 @@ class Transcribed:
         if self.implicit:
             DDQ = V[L.rows["ddq"], :]
         else:
-            DDQ = dyn.fd_fn.map(P)(Q, DQ, TAU, ca.DM(E))
+            DDQ = self._point_fn(dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
         X = ca.vertcat(Q, DQ)
         F = ca.vertcat(DQ, DDQ)
         idx = list(self.interval_idx)
@@ -284,7 +300,7 @@ class Transcribed:
             blocks.append(Block("stage_dynamics", c, np.zeros(c.shape), np.zeros(c.shape), crows,
                                 np.arange(N), "defect", per_interval=True))
         if self.implicit:
-            res = dyn.res_fn.map(P)(Q, DQ, DDQ, TAU, ca.DM(E))
+            res = self._point_fn(dyn.res_fn).map(P)(Q, DQ, DDQ, TAU, ca.DM(E))
             blocks.append(Block("dynamics", res, np.zeros(res.shape), np.zeros(res.shape),
                                 [f"dynamics[{i}]" for i in range(nq)], np.arange(P), "dynamics"))
         if sch.u_free_at_start:
@@ -309,8 +325,7 @@ class Transcribed:
 
         # task-space path constraints
         if ne:
-            fk = model.fk
-            Pp = fk.map(P)(Q)                              # (ne, P) tool positions
+            Pp = self._point_fn(model.fk).map(P)(Q)        # (ne, P) tool positions
             blocks += self._task_space(Pp, t_nom, fixed)
 
         # objective (per interval, mapped)

@@ -6,7 +6,11 @@
 Solvers are a registry (:data:`SOLVERS`): ``ipopt`` (exact Hessian, MUMPS), ``fatrop``,
 ``sqp`` (sqpmethod with qpOASES or OSQP). ``plan.options`` go to the solver: prefix-free
 keys (``tol``, ``max_iter``, ``linear_solver``) to Ipopt / fatrop / sqpmethod, nlpsol's own
-keys (``expand``, ``jit``, ...) to nlpsol, ``energy_eps`` to the OCP.
+keys (``expand``, ``jit``, ...) to nlpsol, ``energy_eps`` to the OCP, ``compile``
+(``auto`` | true | false) to the transcription: ``auto`` compiles the per-point Functions
+of a large model (its dynamics, ~1000 SX instructions for a 7-joint arm) to C with their
+derivatives, cached by a hash of the code (:mod:`.compiled`), and then builds the NLP
+without ``expand``; small models stay one expanded SX graph.
 
 Error estimates after every solve (Betts 2010 §4.7; Kelly 2017 §5):
   max_defect           max |collocation defect| (and |dynamics residual| at the points);
@@ -20,6 +24,8 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +44,7 @@ NLPSOL_KEYS = {"expand", "jit", "jit_options", "compiler", "jit_cleanup", "jit_t
                "bound_consistency", "calc_lam_x", "calc_lam_p", "calc_f", "calc_g",
                "warn_initial_bounds", "eval_errors_fatal", "verbose_init", "error_on_fail",
                "detect_simple_bounds", "common_options", "specific_options", "show_eval_warnings"}
-WORKBENCH_KEYS = {"energy_eps"}
+WORKBENCH_KEYS = {"energy_eps", "compile"}
 EQ_KINDS = ("defect", "dynamics")
 
 
@@ -196,7 +202,11 @@ def _split_options(options: dict, prefix: str) -> tuple[dict, dict]:
 
 def _ipopt(nlp, options, callback):
     top, sub = _split_options(options, "ipopt")
-    ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-8, "linear_solver": "mumps"}
+    # MUMPS's own permuting / scaling passes (ICNTL 6, 8) cost ~10 % of a collocation
+    # solve here and changed no iteration count in the tests and benchmarks; they stay
+    # one option away (mumps_scaling: 77, mumps_permuting_scaling: 7 are Ipopt's defaults)
+    ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-8, "linear_solver": "mumps",
+             "mumps_scaling": 0, "mumps_permuting_scaling": 0}
     ipopt.update(sub)
     opts = {"expand": True, "print_time": False, "ipopt": ipopt}
     opts.update(top)
@@ -254,6 +264,7 @@ class _Progress(ca.Callback):
         ca.Callback.__init__(self)
         self.fn, self.nx, self.ng, self.lbg, self.ubg = fn, nx, ng, lbg, ubg
         self.k = 0
+        self.exc: BaseException | None = None
         self.construct("plan_progress", {})
 
     def get_n_in(self):
@@ -279,12 +290,45 @@ class _Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        g = np.array(arg[ca.nlpsol_out().index("g")]).reshape(-1)
-        f = float(arg[ca.nlpsol_out().index("f")])
-        inf = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
-        self.fn(self.k, f, inf)
+        # an exception (KeyboardInterrupt included) raised here would be swallowed by
+        # CasADi: remember it, ask the solver to stop (a nonzero return), and let
+        # Built.solve raise it once the solver has returned
+        if self.exc is not None:
+            return [1]
+        try:
+            g = np.array(arg[ca.nlpsol_out().index("g")]).reshape(-1)
+            f = float(arg[ca.nlpsol_out().index("f")])
+            inf = float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0))
+            self.fn(self.k, f, inf)
+        except BaseException as exc:          # noqa: BLE001 - re-raised by Built.solve
+            self.exc = exc
+            return [1]
         self.k += 1
         return [0]
+
+
+class _SigintWatch:
+    """Ctrl-C during a solve: CasADi turns it into a stopped solve
+    (``NonIpopt_Exception_Thrown``) and swallows the KeyboardInterrupt; this notes that it
+    came so that :meth:`Built.solve` raises it after the solver has returned. Only in the
+    main thread (where Python delivers signals), and only while the default handler is in
+    place (a caller's own handler is left alone)."""
+
+    def __enter__(self):
+        self.hit, self._old = False, None
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
 
 
 # ---------------------------------------------------------------------------------------
@@ -295,16 +339,25 @@ class Built:
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None):
         t0 = time.perf_counter()
         self.ocp, self.scheme, self.spec = ocp, scheme, spec
-        self.tr = Transcribed(ocp, scheme, mesh, implicit=spec.dynamics == "implicit")
+        options = dict(spec.options or {})
+        # compile: auto (large per-point Functions to C, cached) | true | false; an
+        # explicit expand: true asks for one SX graph, which cannot call compiled code
+        comp = options.get("compile", "auto")
+        if options.get("expand") is True:
+            comp = False
         if spec.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {spec.solver!r}; known: {sorted(SOLVERS)}",
                               "plan.solver")
+        self.tr = Transcribed(ocp, scheme, mesh, implicit=spec.dynamics == "implicit",
+                              compile=comp)
         tr = self.tr
+        if tr.compiled and "expand" not in options:
+            options["expand"] = False
         self._cb = None
         if progress is not None:
             self._cb = _Progress(progress, tr.w.shape[0], tr.g.shape[0], tr.lbg, tr.ubg)
         try:
-            self.solver = SOLVERS[spec.solver](tr.nlp(), dict(spec.options or {}), self._cb)
+            self.solver = SOLVERS[spec.solver](tr.nlp(), options, self._cb)
         except RuntimeError as exc:
             raise ConfigError(f"the solver rejected its options: {exc}", "plan.options") from None
         self.build_s = time.perf_counter() - t0
@@ -382,7 +435,7 @@ class Built:
         x0 = tr.pack(pts, T=T0)
         x0 = np.clip(x0, tr.lbx, tr.ubx) if not tr.bad_bounds else x0
         if self._cb is not None:
-            self._cb.k = 0
+            self._cb.k, self._cb.exc = 0, None
         if tr.bad_bounds:
             return self._bad_bounds_plan(x0)
         args = dict(x0=x0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
@@ -390,11 +443,17 @@ class Built:
             args.update(lam)
         t0 = time.perf_counter()
         error = None
-        try:
-            sol = self.solver(**args)
-        except RuntimeError as exc:          # the solver threw instead of returning a status
-            error, sol = str(exc), None
+        with _SigintWatch() as sigint:
+            try:
+                sol = self.solver(**args)
+            except RuntimeError as exc:      # the solver threw instead of returning a status
+                error, sol = str(exc), None
         solve_s = time.perf_counter() - t0
+        if self._cb is not None and self._cb.exc is not None:
+            exc, self._cb.exc = self._cb.exc, None
+            raise exc
+        if sigint.hit:
+            raise KeyboardInterrupt
         stats = self.solver.stats()
         if sol is None:
             status = stats.get("return_status", "Solver_Error") or "Solver_Error"
@@ -465,6 +524,7 @@ class Built:
         st["n_variables"] = int(tr.w.shape[0])
         st["n_constraints"] = int(tr.g.shape[0])
         st["dropped_constraints"] = list(tr.dropped)
+        st["compiled"] = list(tr.compiled)
         st["max_point_residual"] = float(res_pt) if math.isfinite(res_pt) else None
         st["worst_bound"] = bnames[:3]
         return Plan(status=status, success=success, objective=f, iterations=iters,
