@@ -343,13 +343,13 @@ def test_compiled_point_functions_give_the_same_plan(tmp_path, monkeypatch):
         assert p.stats["compiled"] and not ref.stats["compiled"]
         assert p.success and p.objective == pytest.approx(ref.objective, rel=1e-8)
         assert p.iterations == ref.iterations
-    assert list((tmp_path / "plan").glob("*.so"))          # the cache holds the libraries
+    assert list((tmp_path / "codegen").glob("*.so"))       # the cache holds the libraries
 
 
 def test_compile_failure_falls_back_to_the_interpreter(tmp_path, monkeypatch):
-    from workbench.plan import compiled
+    from workbench import codegen
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
-    monkeypatch.setattr(compiled, "compiler", lambda: "/bin/false")
+    monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false")
     pr = problem_from_dict({**_two_link().raw,
                             "plan": {"intervals": 20, "options": {"compile": True}}})
     with pytest.warns(RuntimeWarning, match="compiling"):

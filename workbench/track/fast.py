@@ -11,16 +11,12 @@ fails, the SX virtual machine is used instead (same numbers, a few times slower)
 """
 from __future__ import annotations
 
-import hashlib
 import logging
-import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from .. import codegen
 
 log = logging.getLogger(__name__)
 
@@ -37,39 +33,17 @@ def dense_outputs(fn: ca.Function) -> ca.Function:
                        fn.name_out())
 
 
-def cache_dir() -> Path:
-    base = os.environ.get("WORKBENCH_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "workbench")
-    return Path(base) / "codegen"
-
-
 def compiled(fn: ca.Function) -> ca.Function:
-    """``fn`` as generated C code in a shared library (cached by content); ``fn`` itself
-    when that is not possible."""
-    cc = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-    if cc is None:
+    """``fn`` as generated C code in a shared library (cached by content, see
+    :mod:`workbench.codegen`); ``fn`` itself when that is not possible."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)   # a slower tick, not an error
+        ext = codegen.compiled(fn, flags=("-O2",))
+    if ext is None:
+        log.info("code generation for %s failed; using the SX virtual machine", fn.name())
         return fn
-    try:
-        src = fn.serialize()
-        key = hashlib.sha1((src + ca.__version__).encode()).hexdigest()[:16]
-        d = cache_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        lib = d / f"{fn.name()}_{key}.so"
-        if not lib.exists():
-            with tempfile.TemporaryDirectory(dir=d) as tmp:
-                cname = f"{fn.name()}_{key}.c"
-                gen = ca.CodeGenerator(cname, {"with_header": False})
-                gen.add(fn)
-                gen.generate(tmp + os.sep)
-                out = Path(tmp) / (lib.name + ".part")
-                subprocess.run([cc, "-O2", "-fPIC", "-shared", str(Path(tmp) / cname), "-o",
-                                str(out), "-lm"], check=True, capture_output=True, timeout=300)
-                os.replace(out, lib)  # atomic: parallel test workers may race here
-        return ca.external(fn.name(), str(lib))
-    except Exception as exc:  # noqa: BLE001 - any failure falls back to the VM
-        log.info("code generation for %s failed (%s); using the SX virtual machine",
-                 fn.name(), exc)
-        return fn
+    return ext
 
 
 class NumFn:
