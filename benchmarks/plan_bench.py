@@ -119,7 +119,7 @@ def main(argv=None):
                      p.iterations, f"{p.objective:.4f}", p.status))
     for e in compiled.LOG[n0:]:
         print(f"  compiled {e['function']}: {'cached' if e['cached'] else 'compiled now'}, "
-              f"{e['total_s']:.2f} s (code generation {e['generate_s']:.2f} s)")
+              f"{e['total_s']:.2f} s (code generation + compile + load)")
     t0 = time.perf_counter()
     pr = panda(100)
     ocp = OCP(pr, pr.build_model())

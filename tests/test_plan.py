@@ -355,3 +355,58 @@ def test_compile_failure_falls_back_to_the_interpreter(tmp_path, monkeypatch):
     with pytest.warns(RuntimeWarning, match="compiling"):
         p = plan(pr)
     assert p.success and p.stats["compiled"] == []
+
+
+# ---------------------------------------------------------------------------------------
+# fatrop on the stage-wise layout (StageLayout): Riccati over the N stages, same optimum
+@pytest.mark.parametrize("method", METHODS)
+def test_fatrop_stagewise_reaches_ipopts_objective(method):
+    raw = _two_link().raw
+    base = {"method": method, "intervals": 20, "substeps": 2}
+    ref = plan(problem_from_dict({**raw, "plan": base}))
+    p = plan(problem_from_dict({**raw, "plan": {**base, "solver": "fatrop"}}))
+    assert ref.success and p.success, (p.status, p.violations)
+    assert p.status == "Solve_Succeeded"
+    assert p.objective == pytest.approx(ref.objective, rel=1e-6)
+    assert p.max_defect < 1e-6
+    st = p.stats["stage_structure"]
+    assert st["N"] == 20 and st["nx"] == 8          # q, dq, ddq, tau at the knot
+    np.testing.assert_allclose(p.trajectory.q, ref.trajectory.q, atol=1e-4)
+
+
+def test_fatrop_free_time_and_explicit_dynamics():
+    ref = plan(double_integrator("hermite_simpson", N=20, distance=2.0))
+    p = plan(problem_from_dict({**double_integrator("hermite_simpson").raw,
+                                "task": double_integrator("hermite_simpson", distance=2.0).raw["task"],
+                                "plan": {"method": "hermite_simpson", "intervals": 20,
+                                         "solver": "fatrop"}}))
+    assert p.success, (p.status, p.violations)
+    assert p.T == pytest.approx(ref.T, rel=1e-6)
+    # explicit dynamics (the swing-ups have several local optima there, and the two
+    # solvers' paths may end in different ones: the oscillator has one)
+    for method in METHODS:
+        a = plan(oscillator(method, 12, dynamics="explicit"))
+        b = plan(oscillator(method, 12, dynamics="explicit", solver="fatrop"))
+        assert b.success, (method, b.status)
+        assert b.objective == pytest.approx(a.objective, rel=1e-6), method
+
+
+def test_fatrop_status_is_a_string_and_layout_options_are_refused():
+    from workbench.errors import ConfigError
+    raw = _two_link().raw
+    p = plan(problem_from_dict({**raw, "plan": {"intervals": 10, "solver": "fatrop",
+                                                "options": {"max_iter": 2}}}))
+    assert not p.success and isinstance(p.status, str) and not p.status.isdigit()
+    with pytest.raises(ConfigError, match="stage layout"):
+        plan(problem_from_dict({**raw, "plan": {"intervals": 10, "solver": "fatrop",
+                                                "options": {"nx": [1]}}}))
+
+
+def test_sqp_reaches_ipopts_objective_on_a_swingup():
+    # exact Hessian convexified per block (eigen-clip) and qrqp, from the linear guess
+    pr = wb.load_problem(PROBLEMS / "cart_pole_swingup.yaml", overrides={"plan.intervals": 20})
+    ref = plan(pr)
+    p = plan(wb.load_problem(PROBLEMS / "cart_pole_swingup.yaml",
+                             overrides={"plan.intervals": 20, "plan.solver": "sqp"}))
+    assert p.success, (p.status, p.violations)
+    assert p.objective == pytest.approx(ref.objective, rel=1e-4)

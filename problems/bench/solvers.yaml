@@ -1,5 +1,5 @@
 # NLP solvers on the same transcription: Ipopt (interior point, MUMPS), Fatrop (interior
-# point for OCPs; run here without structure detection, as the planner sets it up) and
+# point for OCPs, given the stage structure of the transcription) and
 # CasADi's SQP method (qpOASES), on the five shipped problems at 50 intervals. A solver that
 # does not finish within the time limit is recorded as a timeout (a failure in the profile).
 #   workbench bench problems/bench/solvers.yaml

@@ -199,6 +199,156 @@ class Layout:
         return self.n_point_vars + self.nz * self.N + int(self.free_T)
 
 
+class StageLayout:
+    """The NLP of a :class:`Transcribed` laid out stage by stage, as Fatrop's Riccati
+    recursion needs it (and CasADi's ``structure_detection: manual`` describes it).
+
+    Stage k = 0..N-1 has the state x_k = [v_k; T_k] (v_k all variables of knot k, T_k the
+    final time when it is free) and the input u_k = [the interval's interior points;
+    its stage variables Z_k; c_k, a copy of knot k+1's variables]; stage N has x_N only.
+    Every constraint and cost term of interval k reads knot k+1 through the copy c_k, so
+    it depends on stage k alone, and the gap-closing rows x_{k+1} − [c_k; T_k] = 0 are
+    linear with an identity on x_{k+1}. Decision vector [x_0, u_0, x_1, u_1, ..., x_N];
+    constraints [gap_0, stage 0's, gap_1, stage 1's, ..., stage N's]. The same
+    discretisation as the plain layout: at a solution c_k = v_{k+1} and T_k = T.
+
+    Index maps (numpy): ``src[i]`` the plain-layout index each stage variable takes its
+    value from, ``dst[j]`` the stage variable that plain variable j is read back from,
+    ``gpos[r]`` the stage row of plain constraint row r."""
+
+    def __init__(self, tr: "Transcribed"):
+        L, N, m, P = tr.layout, tr.N, tr.m, tr.P
+        nv, nz, free = L.nv, L.nz, L.free_T
+        self.N, self.free_T = N, free
+        self.nx = [nv + int(free)] * (N + 1)
+        self.nu = [(m - 1) * nv + nz + nv] * N + [0]
+        pos_V = np.zeros((nv, P), int)
+        pos_Vc = np.zeros((nv, N), int)
+        pos_Z = np.zeros((nz, N), int)
+        pos_T = np.zeros(N + 1, int)
+        self.x_start = np.zeros(N + 1, int)          # first index of x_k
+        off = 0
+        for k in range(N + 1):
+            self.x_start[k] = off
+            pos_V[:, k * m] = off + np.arange(nv)
+            off += nv
+            if free:
+                pos_T[k] = off
+                off += 1
+            if k == N:
+                break
+            for i in range(1, m):
+                pos_V[:, k * m + i] = off + np.arange(nv)
+                off += nv
+            pos_Z[:, k] = off + np.arange(nz)
+            off += nz
+            pos_Vc[:, k] = off + np.arange(nv)
+            off += nv
+        self.n = off
+        self.stage_of_x = np.searchsorted(self.x_start, np.arange(off), side="right") - 1
+        self.pos_V, self.pos_Vc, self.pos_Z, self.pos_T = pos_V, pos_Vc, pos_Z, pos_T
+        nV = L.n_point_vars
+        src = np.zeros(off, int)
+        src[pos_V.reshape(-1, order="F")] = np.arange(nV)
+        ends = tr.knot_index[1:]
+        src[pos_Vc.reshape(-1, order="F")] = (ends[None, :] * nv + np.arange(nv)[:, None]).reshape(-1, order="F")
+        src[pos_Z.reshape(-1, order="F")] = nV + np.arange(nz * N)
+        dst = np.zeros(L.size, int)
+        dst[:nV] = pos_V.reshape(-1, order="F")
+        dst[nV:nV + nz * N] = pos_Z.reshape(-1, order="F")
+        if free:
+            src[pos_T] = L.size - 1
+            dst[-1] = pos_T[0]
+        self.src, self.dst = src, dst
+        self.copy = np.zeros(off, bool)                # the copies c_k (no bounds of their own)
+        self.copy[pos_Vc.reshape(-1)] = True
+        self.x = ca.MX.sym("w_stage", off)
+
+    def finish(self, tr: "Transcribed"):
+        """Order the constraints by stage and add the gap-closing rows; then express the
+        plain layout's g and J (``tr.w``) through the stage NLP."""
+        N, m, P = self.N, tr.m, tr.P
+        ws = self.x
+        stage_of_row = np.zeros(tr.g.shape[0], int)
+        for b in tr.blocks:
+            nrow = b.expr.shape[0]
+            cols = np.asarray(b.cols, int)
+            # an interval's rows in its stage; a point's in the stage it is a variable of
+            st = cols if b.per_interval else np.minimum(cols // m, N)
+            stage_of_row[b.offset:b.offset + b.size] = np.repeat(st, nrow)
+        nxs = self.nx
+        gaps = []
+        for k in range(N):
+            xk1 = ws[self.x_start[k + 1]:self.x_start[k + 1] + nxs[k + 1]]
+            rhs = [ws[list(self.pos_Vc[:, k])]]
+            if tr.layout.free_T:
+                rhs.append(ws[int(self.pos_T[k])])
+            gaps.append(xk1 - ca.vertcat(*rhs))
+        ng_plain = tr.g.shape[0]
+        order, self.ng = [], []
+        gpos = np.zeros(ng_plain, int)
+        gap_rows = np.zeros(0, int)
+        row = 0
+        for k in range(N + 1):
+            if k < N:
+                r = ng_plain + k * nxs[k + 1] + np.arange(nxs[k + 1])
+                order += list(r)
+                gap_rows = np.concatenate([gap_rows, row + np.arange(nxs[k + 1])])
+                row += nxs[k + 1]
+            mine = np.flatnonzero(stage_of_row == k)
+            order += list(mine)
+            gpos[mine] = row + np.arange(mine.size)
+            row += mine.size
+            self.ng.append(int(mine.size))
+        g_all = ca.vertcat(tr.g, *gaps)
+        self.g = g_all[[int(i) for i in order]] if order else ca.MX(0, 1)
+        self.f = tr.J
+        self.gpos, self.gap_rows = gpos, gap_rows
+        self.n_g = row
+        self.lbg = np.zeros(row)
+        self.ubg = np.zeros(row)
+        self.lbg[gpos], self.ubg[gpos] = tr.lbg, tr.ubg
+        # the plain layout's expressions, through the stage vector
+        fn = ca.Function("stage_nlp", [ws], [tr.g, tr.J])
+        ws_of_w = tr.w[list(self.src)]
+        tr.g, tr.J = fn(ws_of_w)
+
+    # -- maps -------------------------------------------------------------------------------
+    def nlp(self) -> dict:
+        return {"x": self.x, "f": self.f, "g": self.g}
+
+    def structure(self) -> dict:
+        """CasADi's fatrop options for ``structure_detection: manual``."""
+        return {"N": self.N, "nx": list(self.nx), "nu": list(self.nu), "ng": list(self.ng)}
+
+    def to_stage_x(self, w) -> np.ndarray:
+        return np.asarray(w, float).reshape(-1)[self.src]
+
+    def to_stage_bounds(self, lbx, ubx) -> tuple[np.ndarray, np.ndarray]:
+        lb, ub = self.to_stage_x(lbx), self.to_stage_x(ubx)
+        lb[self.copy], ub[self.copy] = -np.inf, np.inf
+        return lb, ub
+
+    def from_stage_x(self, ws) -> np.ndarray:
+        return np.asarray(ws, float).reshape(-1)[self.dst]
+
+    def to_stage_g(self, g, fill=0.0) -> np.ndarray:
+        out = np.full(self.n_g, fill)
+        out[self.gpos] = np.asarray(g, float).reshape(-1)
+        return out
+
+    def from_stage_g(self, gs) -> np.ndarray:
+        return np.asarray(gs, float).reshape(-1)[self.gpos]
+
+    def from_stage_lam_x(self, lam) -> np.ndarray:
+        """Bound multipliers on the plain layout (the T_k copies' summed into T)."""
+        lam = np.asarray(lam, float).reshape(-1)
+        out = lam[self.dst].copy()
+        if self.free_T:
+            out[-1] = lam[self.pos_T].sum()
+        return out
+
+
 class Transcribed:
     """The NLP of an :class:`OCP` on a mesh with a scheme, built once.
 
@@ -208,8 +358,10 @@ class Transcribed:
     """
 
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, implicit: bool = True,
-                 compile="auto"):
+                 compile="auto", stagewise: bool = False):
         self.ocp, self.scheme, self.implicit = ocp, scheme, implicit
+        self.stagewise = bool(stagewise)
+        self.stage: StageLayout | None = None
         self.compile = compile
         self.compiled: list[str] = []          # per-point Functions running compiled C
         self.mesh = np.asarray(mesh, float)             # (N+1,) knot fractions
@@ -267,29 +419,63 @@ class Transcribed:
         # horizon: derivatives are taken once per Function, not once per copy; nlpsol's
         # `expand` (plan.options) turns it into one SX graph when that is faster
         Sym = ca.MX
-        V = Sym.sym("V", L.nv, P)
-        Z = Sym.sym("Z", L.nz, N)
-        Tsym = Sym.sym("T") if ocp.free_time else Sym(ocp.T_guess)
-        self.w = ca.vertcat(ca.vec(V), ca.vec(Z), Tsym if ocp.free_time else Sym(0, 1))
-        Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
         T_nom = ocp.T_guess
         t_nom = self.point_times(T_nom)
         E = ocp.f_env(t_nom)                              # (ne, P), numeric (fixed T)
         self.E = E
         dyn = ocp.dyn
-        if self.implicit:
-            DDQ = V[L.rows["ddq"], :]
-        else:
-            DDQ = self._point_fn(dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
-        X = ca.vertcat(Q, DQ)
-        F = ca.vertcat(DQ, DDQ)
         idx = list(self.interval_idx)
-        h = Tsym * ca.DM(np.diff(self.mesh)).T            # (1, N)
+        ds = ca.DM(np.diff(self.mesh)).T                  # (1, N)
+        if self.stagewise:
+            # the same NLP laid out stage by stage (see StageLayout): per-point variables
+            # from one vector, each interval's end knot from its own copy
+            sl = self.stage = StageLayout(self)
+            ws = sl.x
+            V = ca.reshape(ws[list(sl.pos_V.reshape(-1, order="F"))], L.nv, P)
+            Vc = ca.reshape(ws[list(sl.pos_Vc.reshape(-1, order="F"))], L.nv, N) if N else Sym(L.nv, 0)
+            Z = ca.reshape(ws[list(sl.pos_Z.reshape(-1, order="F"))], L.nz, N) if L.nz else Sym(0, N)
+            Vx = ca.horzcat(V, Vc)                        # (nv, P + N): points, then copies
+            ends = list(self.knot_index[1:])
+            Ex = np.hstack([E, E[:, ends]])
+            Qx, DQx, TAUx = Vx[L.rows["q"], :], Vx[L.rows["dq"], :], Vx[L.rows["tau"], :]
+            Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
+            if self.implicit:
+                DDQ = V[L.rows["ddq"], :]
+                DDQx = Vx[L.rows["ddq"], :]
+            else:
+                DDQx = self._point_fn(dyn.fd_fn).map(P + N)(Qx, DQx, TAUx, ca.DM(Ex))
+                DDQ = DDQx[:, :P]
+            jdx = [j if j % m or j == k * m else P + k
+                   for k in range(N) for j in range(k * m, k * m + m + 1)]
+            Xi, Fi = ca.vertcat(Qx, DQx)[:, jdx], ca.vertcat(DQx, DDQx)[:, jdx]
+            TAUi, DQi, Ei = TAUx[:, jdx], DQx[:, jdx], Ex[:, jdx]
+            if ocp.free_time:
+                Tk = ws[list(sl.pos_T)].T                 # (1, N + 1), T_k = T_0 (gap rows)
+                h = Tk[:, :N] * ds
+                Tsym = Tk[0]
+            else:
+                Tsym = Sym(ocp.T_guess)
+                h = Tsym * ds
+            self.w = Sym.sym("w", L.size)                 # the layout of pack / unpack
+        else:
+            V = Sym.sym("V", L.nv, P)
+            Z = Sym.sym("Z", L.nz, N)
+            Tsym = Sym.sym("T") if ocp.free_time else Sym(ocp.T_guess)
+            self.w = ca.vertcat(ca.vec(V), ca.vec(Z), Tsym if ocp.free_time else Sym(0, 1))
+            Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
+            if self.implicit:
+                DDQ = V[L.rows["ddq"], :]
+            else:
+                DDQ = self._point_fn(dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
+            X = ca.vertcat(Q, DQ)
+            F = ca.vertcat(DQ, DDQ)
+            Xi, Fi, TAUi, DQi, Ei = X[:, idx], F[:, idx], TAU[:, idx], DQ[:, idx], E[:, idx]
+            h = Tsym * ds                                 # (1, N)
         blocks: list[Block] = []
 
         # collocation defects, mapped over the intervals
         dfun = sch.defect_function(nx, nu, ne, dyn)
-        d, c = dfun.map(N)(h, X[:, idx], F[:, idx], TAU[:, idx], Z, ca.DM(E[:, idx]))
+        d, c = dfun.map(N)(h, Xi, Fi, TAUi, Z, ca.DM(Ei))
         names = [f"{v}[{i}]" for v in ("q", "dq") for i in range(nq)]
         drows = [f"{nm} defect" + (f" (point {j})" if m > 1 else "") for j in range(m)
                  for nm in names]
@@ -307,7 +493,7 @@ class Transcribed:
             # τ at the first point is not collocated: put it on the polynomial through the
             # collocation points of the first interval, so that it is not a free variable
             row = ca.DM(sch.u0_row).T
-            e0 = TAU[:, 0] - ca.mtimes(TAU[:, 1:m + 1], row.T)
+            e0 = TAU[:, 0] - ca.mtimes(TAUi[:, 1:m + 1], row.T)
             blocks.append(Block("tau_start", e0, np.zeros(e0.shape), np.zeros(e0.shape),
                                 [f"tau[{i}] start extrapolation" for i in range(nu)],
                                 np.array([0]), "defect"))
@@ -329,7 +515,7 @@ class Transcribed:
             blocks += self._task_space(Pp, t_nom, fixed)
 
         # objective (per interval, mapped)
-        J = self._objective(h, X[:, idx], TAU[:, idx], DQ[:, idx])
+        J = self._objective(h, Xi, TAUi, DQi)
         if ocp.objective.time:
             J = J + ocp.objective.time * Tsym
         self.J = J
@@ -341,6 +527,8 @@ class Transcribed:
         self.g = ca.vertcat(*[ca.vec(b.expr) for b in blocks]) if blocks else ca.MX(0, 1)
         self.lbg = np.concatenate([b.lb.reshape(-1, order="F") for b in blocks]) if blocks else np.zeros(0)
         self.ubg = np.concatenate([b.ub.reshape(-1, order="F") for b in blocks]) if blocks else np.zeros(0)
+        if self.stagewise:
+            self.stage.finish(self)
 
     def _objective(self, h, Xi, Ui, DQi):
         ocp, sch = self.ocp, self.scheme

@@ -3,8 +3,9 @@
     plan(problem)  ->  Plan(status, objective, iterations, build_s, solve_s, trajectory,
                             max_defect, max_residual, max_bound_violation, violations, ...)
 
-Solvers are a registry (:data:`SOLVERS`): ``ipopt`` (exact Hessian, MUMPS), ``fatrop``,
-``sqp`` (sqpmethod with qpOASES or OSQP). ``plan.options`` go to the solver: prefix-free
+Solvers are a registry (:data:`SOLVERS`): ``ipopt`` (exact Hessian, MUMPS), ``fatrop``
+(on the stage-wise layout of :class:`~.ocp.StageLayout`, its Riccati recursion over the
+stages), ``sqp`` (sqpmethod, exact Hessian convexified per block, qrqp; qpOASES or OSQP). ``plan.options`` go to the solver: prefix-free
 keys (``tol``, ``max_iter``, ``linear_solver``) to Ipopt / fatrop / sqpmethod, nlpsol's own
 keys (``expand``, ``jit``, ...) to nlpsol, ``energy_eps`` to the OCP, ``compile``
 (``auto`` | true | false) to the transcription: ``auto`` compiles the per-point Functions
@@ -215,35 +216,112 @@ def _ipopt(nlp, options, callback):
     return ca.nlpsol("plan", "ipopt", nlp, opts)
 
 
-def _fatrop(nlp, options, callback):
+def _fatrop(nlp, options, callback, structure=None):
+    """Fatrop on the stage-wise NLP (:class:`~.ocp.StageLayout`): its structure given as
+    ``structure_detection: manual`` (N, nx, nu, ng), so that Fatrop's Riccati recursion
+    runs over the N stages. ``structure_detection: none`` (one dense stage) only when asked."""
     top, sub = _split_options(options, "fatrop")
     fat = {"print_level": 0, "tol": 1e-8}
     fat.update(sub)
-    opts = {"expand": True, "print_time": False, "structure_detection": "none",
-            "fatrop": fat}
-    for k in ("structure_detection", "nx", "nu", "ng", "N", "debug"):
+    mode = fat.pop("structure_detection", "manual")
+    opts = {"expand": True, "print_time": False, "structure_detection": mode, "fatrop": fat}
+    for k in ("nx", "nu", "ng", "N"):
+        if k in fat:
+            raise ConfigError(f"fatrop's {k} comes from the transcription's stage layout; "
+                              "leave it out", "plan.options")
+    for k in ("debug", "convexify_strategy", "convexify_margin"):
         if k in fat:
             opts[k] = fat.pop(k)
+    if mode == "manual":
+        if structure is None:
+            raise ConfigError("fatrop needs the stage-wise layout of the NLP", "plan.solver")
+        opts.update(structure)
     opts.update(top)
     if callback is not None:
         opts["iteration_callback"] = callback
     return ca.nlpsol("plan", "fatrop", nlp, opts)
 
 
+_fatrop.stagewise = True
+
+
+class _StageSolver:
+    """An nlpsol on the stage-wise NLP that reads and answers in the plain layout
+    (``Transcribed.pack`` / ``unpack``, the blocks' row order), like the plain solvers."""
+
+    def __init__(self, solver: ca.Function, stage, what: str = ""):
+        self.solver, self.stage = solver, stage
+        # fatrop reads the Hessian stage block by stage block and drops what lies between
+        # stages: check that nothing does (the Jacobian it checks itself)
+        if solver.has_function("nlp_hess_l"):
+            H = solver.get_function("nlp_hess_l").sparsity_out(1)
+            r, c = H.get_triplet()
+            sx = stage.stage_of_x
+            if len(r) and np.any(sx[np.asarray(r)] != sx[np.asarray(c)]):
+                raise ConfigError(f"{what}: the Hessian couples stages, so the NLP is not "
+                                  "stage-wise and fatrop cannot solve it", "plan.solver")
+
+    def __call__(self, x0, lbx, ubx, lbg, ubg, lam_x0=None, lam_g0=None):
+        sl = self.stage
+        lbs, ubs = sl.to_stage_bounds(lbx, ubx)
+        args = dict(x0=sl.to_stage_x(x0), lbx=lbs, ubx=ubs,
+                    lbg=sl.to_stage_g(lbg), ubg=sl.to_stage_g(ubg))
+        if lam_x0 is not None:
+            args["lam_x0"] = sl.to_stage_x(lam_x0) * ~sl.copy
+        if lam_g0 is not None:
+            args["lam_g0"] = sl.to_stage_g(lam_g0)
+        sol = self.solver(**args)
+        return {"x": sl.from_stage_x(sol["x"]), "f": sol["f"], "g": sl.from_stage_g(sol["g"]),
+                "lam_x": sl.from_stage_lam_x(sol["lam_x"]),
+                "lam_g": sl.from_stage_g(sol["lam_g"])}
+
+    def stats(self) -> dict:
+        st = dict(self.solver.stats())
+        st["stage_structure"] = {"N": self.stage.N, "nx": self.stage.nx[0],
+                                 "nu": self.stage.nu[0] if self.stage.N else 0,
+                                 "ng_max": max(self.stage.ng)}
+        if "fatrop" in st:
+            st["return_status"] = _fatrop_status(st)
+        return st
+
+
+def _fatrop_status(st: dict) -> str:
+    """A readable status for fatrop (its own is a number; 0 = converged)."""
+    if st.get("success"):
+        return "Solve_Succeeded"
+    uni = str(st.get("unified_return_status", ""))
+    flag = st.get("fatrop", {}).get("return_flag", st.get("return_status"))
+    if "LIMITED" in uni or "MAX" in uni.upper():
+        return "Maximum_Iterations_Exceeded"
+    return f"Fatrop_Failed (return flag {flag})"
+
+
 def _sqp(nlp, options, callback):
+    """sqpmethod with the exact Hessian, convexified block by block (``eigen-clip``: the
+    Lagrangian's Hessian here is block diagonal, one block per point, so clipping each
+    block's negative eigenvalues keeps the QP convex at little cost) and CasADi's sparse
+    active-set QP solver ``qrqp`` (qpOASES' dense-matrix path cost ~2 s per QP at 50
+    intervals, ``regularize`` shifted the whole Hessian until the steps vanished). The
+    convergence is only linear where the clipping is active (near a solution whose
+    Lagrangian Hessian is indefinite off the constraints' null space): hundreds of
+    iterations on the swing-ups from the linear guess; warm-started from a solution it is
+    quick. ``qpsol: qpoases`` / ``osqp`` and any sqpmethod option stay one option away."""
     top, sub = _split_options(options, "sqpmethod")
-    qpsol = sub.pop("qpsol", "qpoases")
+    qpsol = sub.pop("qpsol", "qrqp")
     qopts = sub.pop("qpsol_options", None)
     if qopts is None:
         qopts = ({"printLevel": "none", "sparse": True, "error_on_fail": False}
                  if qpsol == "qpoases" else
                  {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9,
                            "max_iter": 20000, "polish": True}, "error_on_fail": False}
-                 if qpsol == "osqp" else {})
+                 if qpsol == "osqp" else
+                 {"print_iter": False, "print_header": False, "print_info": False,
+                  "error_on_fail": False}
+                 if qpsol == "qrqp" else {})
     opts = {"expand": True, "print_time": False, "qpsol": qpsol, "qpsol_options": qopts,
             "print_header": False, "print_iteration": False, "print_status": False,
-            "tol_pr": 1e-8, "tol_du": 1e-8, "max_iter": 200,
-            "convexify_strategy": "regularize", "error_on_fail": False}
+            "tol_pr": 1e-8, "tol_du": 1e-8, "max_iter": 1000,
+            "convexify_strategy": "eigen-clip", "error_on_fail": False}
     if "tol" in sub:
         t = sub.pop("tol")
         opts["tol_pr"] = opts["tol_du"] = t
@@ -348,16 +426,27 @@ class Built:
         if spec.solver not in SOLVERS:
             raise ConfigError(f"unknown solver {spec.solver!r}; known: {sorted(SOLVERS)}",
                               "plan.solver")
+        make = SOLVERS[spec.solver]
+        stagewise = bool(getattr(make, "stagewise", False))
         self.tr = Transcribed(ocp, scheme, mesh, implicit=spec.dynamics == "implicit",
-                              compile=comp)
+                              compile=comp, stagewise=stagewise)
         tr = self.tr
         if tr.compiled and "expand" not in options:
             options["expand"] = False
         self._cb = None
+        sl = tr.stage
         if progress is not None:
-            self._cb = _Progress(progress, tr.w.shape[0], tr.g.shape[0], tr.lbg, tr.ubg)
+            if sl is not None:
+                self._cb = _Progress(progress, sl.n, sl.n_g, sl.lbg, sl.ubg)
+            else:
+                self._cb = _Progress(progress, tr.w.shape[0], tr.g.shape[0], tr.lbg, tr.ubg)
         try:
-            self.solver = SOLVERS[spec.solver](tr.nlp(), options, self._cb)
+            if sl is not None:
+                self.solver = _StageSolver(make(sl.nlp(), options, self._cb,
+                                                structure=sl.structure()), sl,
+                                           f"{spec.solver} with {scheme.describe()}")
+            else:
+                self.solver = make(tr.nlp(), options, self._cb)
         except RuntimeError as exc:
             raise ConfigError(f"the solver rejected its options: {exc}", "plan.options") from None
         self.build_s = time.perf_counter() - t0
@@ -454,7 +543,13 @@ class Built:
             raise exc
         if sigint.hit:
             raise KeyboardInterrupt
-        stats = self.solver.stats()
+        try:
+            stats = self.solver.stats()
+        except RuntimeError as exc:
+            # sqpmethod's stats() throws when its return status is unset (it stopped on a
+            # failed QP): a failed solve, reported as such
+            stats = {"success": False, "return_status": "Solver_Error"}
+            error = error or f"the solver's statistics could not be read: {exc}"
         if sol is None:
             status = stats.get("return_status", "Solver_Error") or "Solver_Error"
             w = x0
