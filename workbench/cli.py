@@ -297,6 +297,9 @@ def cmd_bench(args) -> int:
     if summary.exists():
         print(summary.read_text())
     print(f"wrote {out}")
+    if args.publish:
+        from .bench import publish
+        print(f"published {publish(out)}")
     return 0
 
 
@@ -359,6 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask", default=None, metavar="ADDRESS")
     p.add_argument("--resume", action="store_true")
     p.add_argument("--timeout", type=float, default=None, help="seconds per case")
+    p.add_argument("--publish", action="store_true",
+                   help="copy the summary and figures to results/bench/published/<suite>/")
     p.add_argument("--out", default=str(DEFAULT_RESULTS))
     p.set_defaults(func=cmd_bench)
     p = with_file(sub.add_parser("sweep", help="run the pipeline over a grid of overrides"))

@@ -1,6 +1,6 @@
 # NLP solvers on the same transcription: Ipopt (interior point, MUMPS), Fatrop (interior
 # point for OCPs, given the stage structure of the transcription) and
-# CasADi's SQP method (qpOASES), on the five shipped problems at 50 intervals. A solver that
+# CasADi's SQP method (exact Hessian clipped convex, qrqp), on the five shipped problems at 50 intervals. A solver that
 # does not finish within the time limit is recorded as a timeout (a failure in the profile).
 #   workbench bench problems/bench/solvers.yaml
 name: solvers
