@@ -146,3 +146,24 @@ def test_toppra_guess_warm_starts_the_plan():
     res = wb.run(prob)
     assert res.plan.success and res.passed
     assert res.metrics["plan_guess"].startswith("toppra along the waypoint spline")
+
+
+def test_an_unexpected_exception_in_a_stage_is_recorded(tmp_path, monkeypatch):
+    import workbench.track as track_mod
+
+    def broken(*a, **k):
+        raise KeyError("boom")
+
+    monkeypatch.setattr(track_mod, "track", broken)
+    res = wb.run(wb.load_problem(PROBLEMS / "mass_spring_damper.yaml"), out=tmp_path)
+    assert res.status == "error" and res.exit_code == 2
+    assert "track stage: KeyError" in res.error
+    assert not list((tmp_path / "mass_spring_damper").glob(".*.partial"))
+    assert (res.run_dir / "FAILED").exists() and (res.run_dir / "plan.npz").exists()
+    assert list_runs(tmp_path)[0]["status"] == "error"
+
+
+def test_run_applies_overrides_to_a_loaded_problem():
+    prob = wb.load_problem(PROBLEMS / "mass_spring_damper.yaml")
+    res = wb.run(prob, overrides={"plan.intervals": 12, "track": "null", "checks": "null"})
+    assert res.plan.success and len(res.plan.mesh) == 13

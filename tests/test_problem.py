@@ -421,3 +421,37 @@ def test_build_model_lagrangian_potential_defaults_to_zero():
 def test_build_model_resolves_a_relative_urdf_against_base_dir():
     m = wb.build_model({"urdf": "robots/arm3.urdf", "tip": "tool0"}, base_dir=PROBLEMS)
     assert m.nq == 3 and m.tip_dim == 3
+
+
+# -- checks found in review ------------------------------------------------------------------
+def _swingup_raw():
+    from pathlib import Path
+    import yaml
+    return yaml.safe_load((Path(__file__).resolve().parents[1] / "problems" /
+                           "two_link_swingup.yaml").read_text())
+
+
+def test_checks_that_judge_tracking_need_a_track_section():
+    raw = _swingup_raw()
+    raw.pop("track")
+    with pytest.raises(ConfigError, match=r"checks: max_tracking_error, max_tau_ratio judge a tracking run"):
+        problem_from_dict(raw)
+
+
+def test_jerk_constraint_needs_a_jerk_limit():
+    raw = _swingup_raw()
+    raw["retime"] = {"method": "ocp", "constraints": ["dq", "tau", "dddq"]}
+    with pytest.raises(ConfigError, match=r"retime.constraints: constraint 'dddq' has no finite limit"):
+        problem_from_dict(raw)
+
+
+def test_guess_file_must_exist_and_override_paths_are_relative_to_cwd(tmp_path, monkeypatch):
+    raw = _swingup_raw()
+    with pytest.raises(ConfigError, match=r"plan.guess: expected 'linear', 'toppra' or the path"):
+        problem_from_dict(raw, overrides={"plan.guess": "lineer"})
+    f = tmp_path / "saved.npz"
+    f.write_bytes(b"")
+    monkeypatch.chdir(tmp_path)
+    p = problem_from_dict(raw, path=tmp_path / "elsewhere" / "p.yaml",
+                          overrides={"plan.guess": "saved.npz"})
+    assert p.plan.guess == str(f)

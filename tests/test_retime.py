@@ -232,7 +232,7 @@ def test_force_beyond_the_torque_limit_mid_path_names_the_grid_point():
 
 def test_underactuated_models_refuse_torque_limits():
     p = problem_from_dict({
-        "model": {"builtin": "acrobot"}, "limits": {"tau": {"max": 10.0}},
+        "model": {"builtin": "acrobot"}, "limits": {"tau": {"max": 10.0}, "dq": {"max": 3.0}},
         "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [0.5, 0.5]}, "duration": 1.0},
         "retime": {"path": "waypoints", "constraints": ["dq", "tau"]}})
     with pytest.raises(ConfigError, match="fully actuated"):

@@ -72,7 +72,10 @@ def cmd_validate(args) -> int:
 def _parse_vec(text, n, name):
     if text is None:
         return None
-    vals = [float(x) for x in text.replace(",", " ").split()]
+    try:
+        vals = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise ConfigError(f"expected numbers, got {text!r}", f"--{name}") from None
     if len(vals) == 1:
         vals = vals * n
     if len(vals) != n:
@@ -181,7 +184,8 @@ def cmd_run(args) -> int:
     try:
         res = run(prob, out=out, progress=prog)
     except KeyboardInterrupt:
-        print("\ninterrupted: the run folder is kept and marked failed", file=sys.stderr)
+        where = "" if args.no_save else ": the run folder is kept, marked interrupted"
+        print(f"\ninterrupted{where}", file=sys.stderr)
         return 130
     if args.json:
         from .results import _jsonable
@@ -204,11 +208,15 @@ def cmd_run(args) -> int:
         if res.checks:
             print()
             print(_checks_table(res.checks))
+    for w in res.metrics.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr)
     if res.status == "error":
         print(f"error: {res.error}", file=sys.stderr)
     elif res.status == "failed":
-        worst = ", ".join(f"{k} = {_fmt(c.get('value'))} > {_fmt(c.get('limit'))}"
-                          for k, c in res.failed_checks.items())
+        worst = ", ".join(
+            f"{k}: {c.get('detail')}" if str(c.get("detail", "")).startswith("not evaluated")
+            else f"{k} = {_fmt(c.get('value'))} > {_fmt(c.get('limit'))}"
+            for k, c in res.failed_checks.items())
         print(f"FAILED checks: {worst}", file=sys.stderr)
     if res.run_dir is not None and not args.quiet:
         print(f"\nwrote {res.run_dir}")
@@ -392,6 +400,12 @@ def main(argv=None) -> int:
         return _err(str(exc))
     except WorkbenchError as exc:
         return _err(f"{type(exc).__name__}: {exc}")
+    except KeyboardInterrupt:
+        print("\ninterrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - never a bare stack trace for the user
+        logging.getLogger(__name__).debug("unexpected error", exc_info=True)
+        return _err(f"unexpected {type(exc).__name__}: {exc} (run with -v for the traceback)")
 
 
 if __name__ == "__main__":  # pragma: no cover

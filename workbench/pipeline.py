@@ -26,6 +26,8 @@ from .problem import Problem, load_problem
 from .trajectory import Trajectory
 
 Progress = Callable[..., None]
+#: a retimed limit exceeded by more than this (relative) on the dense check is a warning
+RETIME_TOLERANCE = 0.01
 
 
 @dataclass
@@ -121,6 +123,10 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
     from .results import RunFolder
     if not isinstance(problem, Problem):
         problem = load_problem(problem, overrides=overrides)
+    elif overrides:
+        from .problem import problem_from_dict
+        problem = problem_from_dict(problem.raw, name=problem.name, path=problem.path,
+                                    overrides=overrides)
     emit = progress or (lambda *a, **k: None)
     folder = RunFolder.create(out, problem.name, run_id) if out is not None else None
     res = RunResult(problem=problem)
@@ -186,6 +192,11 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             metrics["retime"] = {"method": r.method, "duration": r.duration, "solve_s": r.solve_s,
                                  "total_s": r.total_s, "max_violation": r.max_violation,
                                  "stats": getattr(r, "stats", {})}
+            over = {k: v for k, v in (r.max_violation or {}).items() if v > RETIME_TOLERANCE}
+            if over:
+                metrics.setdefault("warnings", []).append(
+                    "retime: limits exceeded between grid points on the dense check: "
+                    + ", ".join(f"{k} by {100 * v:.1f} %" for k, v in over.items()))
             done("retime", t0)
             if folder:
                 folder.save_trajectory("retimed", r.trajectory, model.joint_names)
@@ -222,7 +233,7 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
         raise
     except _StageFailed as exc:
         res.status, res.error = "error", str(exc)
-    except (WorkbenchError, ValueError, RuntimeError, ArithmeticError, OSError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any stage failure is an outcome, recorded
         res.status = "error"
         res.error = f"{metrics['stages'][-1] if metrics['stages'] else 'setup'} stage: " \
                     f"{type(exc).__name__}: {exc}"

@@ -650,9 +650,15 @@ def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path |
     plan = data.get("plan")
     if isinstance(plan, dict) and isinstance(plan.get("guess"), str) and plan["guess"] not in (
             "linear", "toppra"):
-        gp = Path(plan["guess"])
+        gp = Path(plan["guess"]).expanduser()
         if not gp.is_absolute():
-            gp = base / gp
+            # a path typed on the command line is relative to where it was typed; one in the
+            # file is relative to the file
+            from_cli = any(k.strip(".") == "plan.guess" for k in (overrides or {}))
+            gp = (Path.cwd() if from_cli else base) / gp
+        if not gp.is_file():
+            raise ConfigError(f"expected 'linear', 'toppra' or the path of a saved plan or "
+                              f"trajectory (.npz); no file {str(gp)!r}", "plan.guess")
         plan["guess"] = str(gp)
     try:
         prob = Problem.model_validate(data)
@@ -835,6 +841,24 @@ def _check_against_model(prob: Problem, model: Model) -> None:
                               "use tvlqr", "track.controller")
     if prob.checks is not None and prob.checks.max_ee_force is not None:
         model.require_tip("checks.max_ee_force")
+    if prob.checks is not None and prob.track is None:
+        need = [k for k in ("max_tracking_error", "max_tau_ratio", "max_ee_force")
+                if getattr(prob.checks, k) is not None]
+        if need:
+            raise ConfigError(f"{', '.join(need)} judge a tracking run: add a track: section "
+                              "or remove them", "checks")
+    if prob.retime is not None:
+        rt = prob.retime
+        table = {"dq": lim.dq_max, "ddq": lim.ddq_max, "tau": lim.tau_max, "dddq": lim.dddq_max}
+        explicit = "constraints" in rt.model_fields_set
+        for c in rt.constraints:
+            if not np.any(np.isfinite(table[c])) and (explicit or c == "dddq"):
+                raise ConfigError(f"constraint '{c}' has no finite limit on this model: set "
+                                  f"limits.{c}.max or leave '{c}' out", "retime.constraints")
+        if rt.path == "waypoints" and any(w.ee is not None for w in task.waypoints):
+            raise ConfigError("path: waypoints is a spline through joint-space waypoints; "
+                              "task.waypoints has tool-space (ee) ones: use path: plan",
+                              "retime.path")
     if prob.retime is not None and prob.retime.path == "waypoints":
         if task.start.q is None or task.goal.q is None:
             raise ConfigError("path: waypoints needs task.start.q and task.goal.q", "retime.path")

@@ -778,9 +778,18 @@ def _resolve_guess(problem, guess):
         p = Path(guess)
         if not p.is_file():
             raise ConfigError(f"guess file not found: {str(p)!r}", "plan.guess")
-        with np.load(p, allow_pickle=False) as z:
-            is_plan = "meta_json" in z.files and "workbench.plan" in str(z["meta_json"])
-        return Plan.load(p) if is_plan else Trajectory.load(p)
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                is_plan = "meta_json" in z.files and "workbench.plan" in str(z["meta_json"])
+            guess = Plan.load(p) if is_plan else Trajectory.load(p)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user error
+            raise ConfigError(f"{str(p)!r} is not a saved plan or trajectory (.npz): {exc}",
+                              "plan.guess") from None
+    traj = guess.trajectory if isinstance(guess, Plan) else guess
+    nq = problem.build_model().nq
+    if isinstance(traj, Trajectory) and traj.q.shape[0] != nq:
+        raise ConfigError(f"the guess has {traj.q.shape[0]} joints, the model has nq = {nq}",
+                          "plan.guess")
     return guess
 
 

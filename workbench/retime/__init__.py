@@ -36,6 +36,7 @@ __all__ = ["retime", "Retimed", "METHODS", "GeometricPath", "TrajectoryPath", "S
            "TimeLaw", "DENSE_FACTOR"]
 
 DENSE_FACTOR = 10     # check samples per grid interval
+JERK_FRACTIONS = (0.125, 0.25, 0.5, 0.75)   # where inside each interval jerk rows also hold
 
 
 @dataclass
@@ -107,7 +108,12 @@ def _solve_ocp(ctx: _Context):
             sl, sr = pc.s[:-1] + eps, pc.s[1:] - eps
             pl, pr = path.derivs(sl), path.derivs(sr)
             jerk = {"lim": jl, "dp_l": pl[1], "ddp_l": pl[2], "dddp_l": path.third(sl),
-                    "dp_r": pr[1], "ddp_r": pr[2], "dddp_r": path.third(sr)}
+                    "dp_r": pr[1], "ddp_r": pr[2], "dddp_r": path.third(sr), "inner": []}
+            # the jerk varies inside an interval (sdot grows from 0 near rest): rows inside too
+            for frac in JERK_FRACTIONS:
+                si = pc.s[:-1] + frac * np.diff(pc.s)
+                pi = path.derivs(si)
+                jerk["inner"].append((frac, pi[1], pi[2], path.third(si)))
     mid = None
     if jerk is not None:
         s_mid = 0.5 * (pc.s[:-1] + pc.s[1:])

@@ -9,7 +9,7 @@ without jerk limits (``const_accel`` time law, the discrete problem toppra solve
 
 with jerk limits (``c1_quadratic``: s̈ continuous, u_i at the grid points):
     x_{i+1} = x_i + Δ_i (u_i + u_{i+1}),   rows at every s_i with (u_i, x_i),
-    |p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³| ≤ dddq_max at both ends of every interval, s⃛ = k_i ṡ,
+    |p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³| ≤ dddq_max at both ends of every interval and at a few points inside it, s⃛ = k_i ṡ,
     k_i = (u_{i+1} − u_i) / Δ_i
 
 plus ṡ_i ≤ √x_max,i (joint speeds) and the end speeds.  Damping enters the torque rows as
@@ -103,6 +103,19 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
             na = act.size
             K_, S_, U_ = (ca.repmat(v, 1, na) for v in (k, ssd, su))
             J = ca.DM(dp) * K_ * S_ + 3 * ca.DM(ddp) * S_ * U_ + ca.DM(dddp) * S_ * S_ * S_
+            lim_j = np.broadcast_to(jl[act][None, :], (N, na))
+            add(J, -lim_j, lim_j)
+        # inside each interval: sigma = frac * delta, sdd = u_i + k sigma,
+        # sd^2 = x_i + 2 u_i sigma + k sigma^2 (the c1_quadratic time law)
+        for frac, dp_i, ddp_i, dddp_i in jerk.get("inner", []):
+            sig = D * frac
+            u_f = u[:-1] + k * sig
+            x_f = x[:-1] + 2 * u[:-1] * sig + k * sig * sig
+            s_f = ca.sqrt(ca.fmax(x_f, 0) + 1e-12)
+            na = act.size
+            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (k, s_f, u_f))
+            J = (ca.DM(dp_i[act].T) * K_ * S_ + 3 * ca.DM(ddp_i[act].T) * S_ * U_
+                 + ca.DM(dddp_i[act].T) * S_ * S_ * S_)
             lim_j = np.broadcast_to(jl[act][None, :], (N, na))
             add(J, -lim_j, lim_j)
 

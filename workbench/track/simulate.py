@@ -236,7 +236,10 @@ def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
             gen = gen - np.asarray(model.inverse_dynamics.map(K)(q, dq, 0 * ddq)) + np.asarray(
                 model.inverse_dynamics_ext.map(K)(q, dq, 0 * ddq, f))
         tau = np.linalg.lstsq(model.B, gen, rcond=None)[0]
-    ref = TickReference(t, q, dq, ddq, tau, f, _load_force(problem, t, dim))
+    # a time profile of ee_load belongs to the point of the path the plan reaches at that
+    # time: a retimed reference carries its path parameter s (= plan time) in extra["s"]
+    t_load = s.extra["s"][0] if "s" in s.extra and s.extra["s"].shape[0] == 1 else t
+    ref = TickReference(t, q, dq, ddq, tau, f, _load_force(problem, t_load, dim))
     if surface is None or dim == 0:
         return ref
     # the press: blended force reference and the target inside the compliant surface
