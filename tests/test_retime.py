@@ -285,3 +285,15 @@ def test_numpy_evaluator_matches_casadi():
     got = vectorize(fn)(*X)
     for a, b in zip(got, ref):
         assert np.allclose(a, np.asarray(b), rtol=1e-12, atol=1e-12)
+
+
+def test_jerk_limit_holds_on_a_planned_path_whose_third_derivative_jumps():
+    """The plan's q̈ has kinks at its knots: the jerk rows sit on both sides of each."""
+    from workbench.plan import plan
+    p = wb.load_problem(ROOT / "problems" / "two_link_swingup.yaml",
+                     overrides={"retime.method": "ocp", "retime.constraints": "[dq, tau, dddq]",
+                                "limits.dddq.max": 200, "plan.intervals": 40,
+                                "retime.gridpoints": 200})
+    pl = plan(p)
+    r = retime(p, path=pl.trajectory)
+    assert r.max_violation["dddq"] < 0.01

@@ -36,7 +36,7 @@ __all__ = ["retime", "Retimed", "METHODS", "GeometricPath", "TrajectoryPath", "S
            "TimeLaw", "DENSE_FACTOR"]
 
 DENSE_FACTOR = 10     # check samples per grid interval
-JERK_FRACTIONS = (0.125, 0.25, 0.5, 0.75)   # where inside each interval jerk rows also hold
+JERK_FRACTIONS = tuple(np.arange(1, 8) / 8)  # where inside each interval jerk rows also hold
 
 
 @dataclass
@@ -109,11 +109,31 @@ def _solve_ocp(ctx: _Context):
             pl, pr = path.derivs(sl), path.derivs(sr)
             jerk = {"lim": jl, "dp_l": pl[1], "ddp_l": pl[2], "dddp_l": path.third(sl),
                     "dp_r": pr[1], "ddp_r": pr[2], "dddp_r": path.third(sr), "inner": []}
-            # the jerk varies inside an interval (sdot grows from 0 near rest): rows inside too
+            # the jerk varies inside an interval (sdot grows from 0 near rest), and the third path derivative jumps
+            # at the knots of a planned path: rows at fractions of every interval and on both
+            # sides of every path knot that falls inside an interval
+            N = pc.s.size - 1
+            delta = np.diff(pc.s)
             for frac in JERK_FRACTIONS:
-                si = pc.s[:-1] + frac * np.diff(pc.s)
+                si = pc.s[:-1] + frac * delta
                 pi = path.derivs(si)
-                jerk["inner"].append((frac, pi[1], pi[2], path.third(si)))
+                jerk["inner"].append((np.arange(N), frac * delta, pi[1], pi[2], path.third(si)))
+            knots = getattr(getattr(path, "traj", None), "t", None)
+            if knots is not None:
+                kn = np.asarray(knots, float)
+                idx = np.clip(np.searchsorted(pc.s, kn, side="right") - 1, 0, N - 1)
+                sig = kn - pc.s[idx]
+                ok = (sig > 1e-9 * delta[idx]) & (sig < (1 - 1e-9) * delta[idx])
+                idx, sig = idx[ok], sig[ok]
+                if idx.size:
+                    for side in (-1.0, 1.0):
+                        e = side * 1e-7 * delta[idx]
+                        si = pc.s[idx] + sig + e
+                        pi = path.derivs(si)
+                        h = 1e-7 * delta[idx]       # a one-sided third derivative on this side
+                        p2a = path.derivs(si + side * h)[2]
+                        p3 = (p2a - pi[2]) / (side * h)
+                        jerk["inner"].append((idx, sig + e, pi[1], pi[2], p3))
     mid = None
     if jerk is not None:
         s_mid = 0.5 * (pc.s[:-1] + pc.s[1:])

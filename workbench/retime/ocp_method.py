@@ -107,16 +107,18 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
             add(J, -lim_j, lim_j)
         # inside each interval: sigma = frac * delta, sdd = u_i + k sigma,
         # sd^2 = x_i + 2 u_i sigma + k sigma^2 (the c1_quadratic time law)
-        for frac, dp_i, ddp_i, dddp_i in jerk.get("inner", []):
-            sig = D * frac
-            u_f = u[:-1] + k * sig
-            x_f = x[:-1] + 2 * u[:-1] * sig + k * sig * sig
+        for idx, sig_np, dp_i, ddp_i, dddp_i in jerk.get("inner", []):
+            idx = [int(i) for i in idx]
+            sig = _col(sig_np)
+            ui, xi, ki = u[idx], x[idx], k[idx]
+            u_f = ui + ki * sig
+            x_f = xi + 2 * ui * sig + ki * sig * sig
             s_f = ca.sqrt(ca.fmax(x_f, 0) + 1e-12)
-            na = act.size
-            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (k, s_f, u_f))
+            na, nr = act.size, len(idx)
+            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (ki, s_f, u_f))
             J = (ca.DM(dp_i[act].T) * K_ * S_ + 3 * ca.DM(ddp_i[act].T) * S_ * U_
                  + ca.DM(dddp_i[act].T) * S_ * S_ * S_)
-            lim_j = np.broadcast_to(jl[act][None, :], (N, na))
+            lim_j = np.broadcast_to(jl[act][None, :], (nr, na))
             add(J, -lim_j, lim_j)
 
     obj = ca.sum1(2 * D / (sd[:-1] + sd[1:]))
