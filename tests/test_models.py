@@ -597,3 +597,14 @@ def test_sympy_equations_equal_casadi_inverse_dynamics(name):
     for q, dq, ddq in _states(model.nq, k=4):
         np.testing.assert_allclose(f(list(q), list(dq), list(ddq), pv),
                                    _v(model.inverse_dynamics(q, dq, ddq)), atol=1e-10)
+
+
+@pytest.mark.parametrize("spec, key", [
+    ({"builtin": "pendulum", "params": {"m": -1.0}}, "model.params.m"),
+    ({"builtin": "two_link_planar", "params": {"l2": 0.0}}, "model.params.l2"),
+    ({"builtin": "n_link_planar", "params": {"n": 2, "masses": [1.0, -1.0]}}, "model.params.masses"),
+    ({"builtin": "cart_pole", "params": {"mp": -0.3}}, "model.params.mp"),
+])
+def test_non_physical_parameters_are_rejected(spec, key):
+    with pytest.raises(ConfigError, match=key):
+        build_model(spec)

@@ -104,7 +104,22 @@ def _params(defaults: dict, given: Mapping[str, Any] | None, model: str) -> dict
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise ConfigError(f"expected a number, got {v!r}", f"model.params.{k}")
             out[k] = float(v)
+    for k in given:
+        vals = out[k] if isinstance(out[k], list) else [out[k]]
+        positive = k in _POSITIVE or k.rstrip("0123456789") in _POSITIVE
+        nonneg = k in _NONNEGATIVE or k.rstrip("0123456789") in _NONNEGATIVE
+        if positive and any(not x > 0 for x in vals):
+            raise ConfigError(f"must be > 0 (a mass or a length), got {out[k]!r}",
+                              f"model.params.{k}")
+        if nonneg and any(not x >= 0 for x in vals):
+            raise ConfigError(f"must be >= 0, got {out[k]!r}", f"model.params.{k}")
     return out
+
+
+# physical parameters of the library: masses and lengths are positive, inertias, damping
+# and stiffness are not negative (a negative mass would make M indefinite)
+_POSITIVE = {"m", "mc", "mp", "l", "masses", "lengths"}
+_NONNEGATIVE = {"lc", "I", "b", "c", "k", "lcs", "inertias", "damping"}
 
 
 def mass_spring_damper(params=None, mass_scale=1.0) -> Model:
