@@ -200,11 +200,13 @@ def cmd_run(args) -> int:
         if res.retime_result is not None:
             r = res.retime_result
             print(f"retime   {r.method}: duration {_fmt(r.duration)} s "
-                  f"(solve {r.solve_s * 1e3:.1f} ms, stage {r.total_s * 1e3:.1f} ms)")
+                  f"(solve {r.solve_s * 1e3:.1f} ms, stage {r.total_s * 1e3:.1f} ms with "
+                  f"its one-time setup)")
         if res.track_result is not None:
             st = res.track_result.stats
             print(f"track    {prob.track.controller} at {prob.track.rate:g} Hz: "
-                  f"{_fmt(st.get('wall_s'))} s wall")
+                  f"{_fmt(res.metrics['times'].get('track'))} s for the stage, tick median "
+                  f"{_fmt(st.get('tick_us_median'))} µs")
         if res.checks:
             print()
             print(_checks_table(res.checks))
