@@ -359,6 +359,6 @@ def publish(out_dir: Path, dest: Path | None = None) -> Path:
     dest = Path(dest) if dest is not None else out_dir.parents[1] / "published" / suite
     dest.mkdir(parents=True, exist_ok=True)
     for p in out_dir.iterdir():
-        if p.suffix in (".md", ".csv", ".png", ".svg", ".json", ".yaml"):
+        if p.suffix in (".md", ".csv", ".png", ".svg"):    # figures, not run records
             shutil.copy2(p, dest / p.name)
     return dest

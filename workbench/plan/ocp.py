@@ -696,28 +696,21 @@ class Transcribed:
                 out.append(Block("surface", e, np.zeros(e.shape), np.full(e.shape, np.inf),
                                  ["surface clearance"], np.array(js), "path"))
             if inside:
-                if at is not None and abs(n @ (at - pt)) <= 1e-9:
-                    # p = at already puts the tool on the surface: n·(p − p_s) = 0 would be
-                    # a redundant row
+                # p = at already puts the tool on the surface when `at` lies on it: then
+                # n·(p − p_s) = 0 would be a redundant row and is left out
+                if at is None or abs(n @ (at - pt)) > 1e-9:
+                    js = keep_mask(inside, lambda p: abs(n @ (p - pt)) <= 1e-8)
+                    if js:
+                        e = ca.mtimes(ca.DM(n).T, Pp[:, js] - ca.repmat(ca.DM(pt), 1, len(js)))
+                        out.append(Block("on_surface", e, np.zeros(e.shape), np.zeros(e.shape),
+                                         ["on surface"], np.array(js), "path"))
+                if at is not None:
                     js = keep_mask(inside, lambda p: np.all(np.abs(p - at) <= 1e-8))
                     if js:
                         e = Pp[:, js] - ca.repmat(ca.DM(at), 1, len(js))
                         out.append(Block("press_at", e, np.zeros(e.shape), np.zeros(e.shape),
                                          [f"press point ee[{i}]" for i in range(ne)],
                                          np.array(js), "path"))
-                else:
-                    js = keep_mask(inside, lambda p: abs(n @ (p - pt)) <= 1e-8)
-                    if js:
-                        e = ca.mtimes(ca.DM(n).T, Pp[:, js] - ca.repmat(ca.DM(pt), 1, len(js)))
-                        out.append(Block("on_surface", e, np.zeros(e.shape), np.zeros(e.shape),
-                                         ["on surface"], np.array(js), "path"))
-                    if at is not None:
-                        js = keep_mask(inside, lambda p: np.all(np.abs(p - at) <= 1e-8))
-                        if js:
-                            e = Pp[:, js] - ca.repmat(ca.DM(at), 1, len(js))
-                            out.append(Block("press_at", e, np.zeros(e.shape), np.zeros(e.shape),
-                                             [f"press point ee[{i}]" for i in range(ne)],
-                                             np.array(js), "path"))
         return out
 
     # -- values ----------------------------------------------------------------------------
