@@ -176,8 +176,9 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             folder.save_trajectory("plan", p.trajectory, model.joint_names)
             try:
                 p.save(folder.path("plan_solution.npz"))
-            except Exception:  # noqa: BLE001 - the csv/npz trajectory is already saved
-                pass
+            except Exception as exc:  # noqa: BLE001 - the csv/npz trajectory is already saved
+                metrics.setdefault("warnings", []).append(
+                    f"plan_solution.npz not written ({type(exc).__name__}: {exc})")
         if not p.success:
             why = "; ".join(getattr(p, "violations", []) or [])
             raise _StageFailed(f"plan failed: {p.status}" + (f" ({why})" if why else ""))
@@ -246,6 +247,11 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
         t0 = stage("report")
         try:
             _write_report(folder.dir, problem, res, phase)
+        except KeyboardInterrupt:
+            res.status, res.error = "interrupted", "interrupted by the user while reporting"
+            metrics["status"], metrics["error"] = res.status, res.error
+            res.run_dir = folder.close(res.status, metrics, reason=res.error)
+            raise
         except Exception as exc:  # noqa: BLE001 - the run's data is saved; note and go on
             metrics["report_error"] = f"{type(exc).__name__}: {exc}"
             metrics["report_traceback"] = traceback.format_exc()
