@@ -150,7 +150,7 @@ def test_sweep_over_two_keys_writes_the_full_product(tmp_path):
     got = {(float(r["task.duration"]), float(r["limits.tau.max"])) for r in rows}
     assert len(rows) == 4 and got == {(1.2, 20.0), (1.2, 30.0), (1.5, 20.0), (1.5, 30.0)}
     for r in rows:
-        assert r["status"] in ("passed", "failed", "error"), r
+        assert r["status"] in ("passed", "failed"), r          # every point ran
         assert r["run_dir"] and Path(r["run_dir"]).is_dir()   # an ordinary run folder
         assert Path(r["run_dir"]).parent.parent == tmp_path
     assert (tmp_path / "index.sqlite").is_file()

@@ -152,7 +152,11 @@ def test_compiled_function_matches_the_vm(tmp_path, monkeypatch):
     m = wb.build_model({"builtin": "two_link_planar"})
     q = ca.SX.sym("q", 2)
     f = ca.Function("Mf", [q], [m.M(q)])
+    from workbench import codegen
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler here")
     a, b = NumFn(f), NumFn(f, compile=True)
+    assert list((tmp_path / "codegen").glob("*.so")), "nothing was compiled"
     v = np.array([0.3, -0.4])
     assert np.allclose(a(v)[0], b(v)[0], rtol=1e-14)
 

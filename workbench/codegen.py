@@ -106,14 +106,14 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
     that calls ``fn`` twice (its Jacobian, its reverse derivative and that one's Jacobian,
     i.e. the per-point Hessian of a Lagrangian), so that no derivative falls back to the VM.
     """
-    funcs = [fn]
-    if derivatives:
-        adj = fn.reverse(1)
-        funcs += [fn.jacobian(), adj, adj.jacobian()]
     key = (fn.serialize(), derivatives, tuple(flags), compiler())
     k = hashlib.sha256(repr(key).encode()).hexdigest()
     if k in _loaded:
         return _loaded[k]
+    funcs = [fn]
+    if derivatives:
+        adj = fn.reverse(1)
+        funcs += [fn.jacobian(), adj, adj.jacobian()]
     lib = compile_library(fn.name(), funcs, flags)
     if lib is None:
         return None

@@ -53,14 +53,3 @@ def link_points(model) -> ca.Function | None:
             return None
         P = ca.substitute(model.tip_expr, model.q, q)
     return ca.Function("link_points", [q], [P], ["q"], ["P"])
-
-
-def points_along(model, Q: np.ndarray) -> np.ndarray | None:
-    """(K, dim, n_points) linkage points for the columns of Q (nq, K)."""
-    f = link_points(model)
-    if f is None:
-        return None
-    K = Q.shape[1]
-    out = np.array(f.map(K)(Q))          # (dim, n_points*K), blocks of n_points per sample
-    dim = out.shape[0]
-    return out.reshape(dim, K, -1).transpose(1, 0, 2)

@@ -714,6 +714,13 @@ class Transcribed:
         return out
 
     # -- values ----------------------------------------------------------------------------
+    def g_function(self) -> ca.Function:
+        """The constraint values g(w), built once (a failed solve's diagnostics use it)."""
+        fn = self.__dict__.get("_g_fn")
+        if fn is None:
+            fn = self.__dict__["_g_fn"] = ca.Function("g", [self.w], [self.g])
+        return fn
+
     def nlp(self) -> dict:
         return {"x": self.w, "f": self.J, "g": self.g}
 

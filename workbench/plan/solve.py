@@ -600,7 +600,7 @@ class Built:
         # the dense callable also gives f_env (piecewise as planned)
         traj.dense = _WithForce(dense, ocp) if ocp.ne else dense
         # error estimates
-        g = np.array(ca.Function("g", [tr.w], [tr.g])(w)).reshape(-1) if tr.g.shape[0] else np.zeros(0)
+        g = np.array(tr.g_function()(w)).reshape(-1) if tr.g.shape[0] else np.zeros(0)
         max_defect = 0.0
         for b in tr.blocks:
             if b.kind in EQ_KINDS and b.size:
@@ -656,18 +656,15 @@ def interval_errors(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP, scheme) -
     N = tk.size - 1
     nq = ocp.nq
     ss = np.concatenate([_GL_S, [0.5]])
-    Xs, XDs, Us, Es, H = [], [], [], [], []
+    Xs, XDs, Us, H = [], [], [], []
     for k in range(N):
         it = dense.interval(k, ss)
         Xs.append(it.x), XDs.append(it.xdot), Us.append(it.u)
-        h = tk[k + 1] - tk[k]
-        Es.append(ocp.f_env(tk[k] + h * ss) if ocp.ne else np.zeros((0, ss.size)))
-        H.append(h)
-    X, XD, U, E = (np.hstack(a) for a in (Xs, XDs, Us, Es))
+        H.append(tk[k + 1] - tk[k])
+    X, XD, U = (np.hstack(a) for a in (Xs, XDs, Us))
     # forces: use the planned (piecewise) values at the interval's own points, so that the
     # step at a window edge is not counted as an error of the interpolant
-    if ocp.ne:
-        E = _interval_force(dense, tk, ss)
+    E = _interval_force(dense, tk, ss) if ocp.ne else np.zeros((0, X.shape[1]))
     a = ocp.dyn.acceleration_num(X[:nq], X[nq:], U, E)
     r = np.abs(XD - np.vstack([X[nq:], a]))             # (nx, N*S)
     r = r.reshape(r.shape[0], N, ss.size)

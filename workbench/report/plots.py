@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+import casadi as ca
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
@@ -179,6 +180,9 @@ def link_points(model, q: np.ndarray) -> np.ndarray | None:
     if lp is None:
         return None
     q = np.asarray(q, float).reshape(getattr(model, "nq", q.shape[0]), -1)
+    if isinstance(lp, ca.Function) and q.shape[1] > 1:
+        out = np.asarray(lp.map(q.shape[1])(q), float)     # (dim, n_points * K)
+        return out.reshape(out.shape[0], q.shape[1], -1).transpose(1, 0, 2)
     pts = []
     for k in range(q.shape[1]):
         p = np.asarray(lp(q[:, k]), float)

@@ -183,7 +183,7 @@ def _planned_force(problem, t: np.ndarray, dim: int) -> np.ndarray:
     c = problem.task.contact
     if c is not None and c.press is not None and dim:
         inside = (t >= c.press.start) & (t <= c.press.end)
-        f[:, inside] = np.asarray(c.surface.normal, float)[:, None] * c.press.force
+        f[:, inside] += np.asarray(c.surface.normal, float)[:, None] * c.press.force
     return f
 
 
