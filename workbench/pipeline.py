@@ -165,7 +165,8 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             emit("plan_iter", iteration=it, objective=obj, inf_pr=inf_pr)
 
         guess = None
-        if problem.plan.guess == "toppra":
+        if problem.plan.guess == "toppra":     # done here too, to record what it became
+            from .plan.solve import toppra_guess
             guess, note = toppra_guess(problem, model)
             metrics["plan_guess"] = note
         p = make_plan(problem, model=model, guess=guess, progress=on_iter)
@@ -261,29 +262,6 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
         res.run_dir = folder.close(res.status, metrics, reason=reason)
     emit("done", status=res.status)
     return res
-
-
-def toppra_guess(problem: Problem, model) -> tuple[Trajectory | None, str]:
-    """``plan.guess: toppra``: the time-optimal motion along the spline through start, the
-    joint waypoints and goal (the planner scales it onto its own duration). Falls back to
-    the linear guess, saying why, when that path cannot be retimed."""
-    from .problem import RetimeSpec
-    from .retime import retime
-    if problem.task.start.q is None or problem.task.goal.q is None:
-        return None, "linear (toppra guess needs task.start.q and task.goal.q)"
-    lim = model.limits
-    which = [k for k, v in (("dq", lim.dq_max), ("ddq", lim.ddq_max), ("tau", lim.tau_max))
-             if np.all(np.isfinite(v))]
-    if model.nu < model.nq and "tau" in which:
-        which.remove("tau")
-    if not which:
-        return None, "linear (toppra guess needs finite dq, ddq or tau limits)"
-    spec = RetimeSpec(method="toppra", path="waypoints", gridpoints=200, constraints=which)
-    try:
-        r = retime(problem.model_copy(update={"retime": spec}), model=model)
-    except (WorkbenchError, ValueError, RuntimeError) as exc:
-        return None, f"linear (toppra guess failed: {exc})"
-    return r.trajectory, f"toppra along the waypoint spline ({r.duration:.3f} s, {which})"
 
 
 class _StageFailed(WorkbenchError):

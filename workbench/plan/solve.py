@@ -762,14 +762,37 @@ def refine_mesh(tk: np.ndarray, eta: np.ndarray, tol: float, order: float) -> np
     return np.asarray(out)
 
 
+def toppra_guess(problem, model) -> tuple[Trajectory | None, str]:
+    """``plan.guess: toppra``: the time-optimal motion along the spline through start, the
+    joint waypoints and goal (the planner scales it onto its own duration). Falls back to
+    the linear guess, saying why, when that path cannot be retimed."""
+    from ..errors import WorkbenchError
+    from ..problem import RetimeSpec
+    from ..retime import retime
+    if problem.task.start.q is None or problem.task.goal.q is None:
+        return None, "linear (toppra guess needs task.start.q and task.goal.q)"
+    lim = model.limits
+    which = [k for k, v in (("dq", lim.dq_max), ("ddq", lim.ddq_max), ("tau", lim.tau_max))
+             if np.all(np.isfinite(v))]
+    if model.nu < model.nq and "tau" in which:
+        which.remove("tau")
+    if not which:
+        return None, "linear (toppra guess needs finite dq, ddq or tau limits)"
+    spec = RetimeSpec(method="toppra", path="waypoints", gridpoints=200, constraints=which)
+    try:
+        r = retime(problem.model_copy(update={"retime": spec}), model=model)
+    except (WorkbenchError, ValueError, RuntimeError) as exc:
+        return None, f"linear (toppra guess failed: {exc})"
+    return r.trajectory, f"toppra along the waypoint spline ({r.duration:.3f} s, {which})"
+
+
 def _resolve_guess(problem, guess):
     if guess is None:
         g = problem.plan.guess
         if g in ("linear", None):
             return None
         if g == "toppra":
-            # retimed guesses come from the caller (the pipeline passes a Trajectory)
-            return None
+            return toppra_guess(problem, problem.build_model())[0]
         guess = g
     if isinstance(guess, (str, Path)):
         p = Path(guess)
