@@ -309,11 +309,9 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     meta = {"stage": "retime", "method": spec.method, "margin": spec.margin,
             "path": spec.path, "gridpoints": spec.gridpoints, "rate": rate,
             "constraints": which, "duration": T}
-    Binv_ = Binv
-
-    def dense_fn(tq, _ctx=ctx, _law=law):
+    def dense_fn(tq, _ctx=ctx, _law=law, _Binv=Binv):
         tq = np.atleast_1d(np.asarray(tq, float)) - float(t_out[0])
-        return _evaluate(_ctx, _law, Binv_, tq)
+        return _evaluate(_ctx, _law, _Binv, tq)
 
     traj = Trajectory(t_out, d["q"], d["dq"], d["ddq"], d["tau"], f_ee=d.get("f_ee"),
                       extra=extra, meta=meta, dense=dense_fn)

@@ -32,6 +32,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..models.model import Limits, Model
 from ..trajectory import Trajectory
+from .base import rk4
 from .fast import NumFn
 
 # selective damping of the Jᵀ pseudo-inverse: singular values below SV_EPS are damped
@@ -116,14 +117,7 @@ class Plant:
                 gen = gen + ca.mtimes(model.J(q).T, f_env(q, dq))
             return ca.vertcat(dq, ca.solve(model.M(q), gen))
 
-        h = self.dt / self.substeps
-        xk = x
-        for _ in range(self.substeps):
-            k1 = rhs(xk)
-            k2 = rhs(xk + 0.5 * h * k1)
-            k3 = rhs(xk + 0.5 * h * k2)
-            k4 = rhs(xk + h * k3)
-            xk = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xk = rk4(rhs, x, self.dt / self.substeps, self.substeps)
         q0, dq0 = x[:nq], x[nq:]
         self.fn = ca.Function("plant_tick", [x, u, fl],
                               [xk, f_env(q0, dq0), rhs(x)[nq:]],
@@ -231,10 +225,8 @@ def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
     if s.tau is not None:
         tau = s.tau
     else:  # least squares B τ = ID − Jᵀ f
-        gen = np.asarray(model.inverse_dynamics.map(K)(q, dq, ddq))
-        if dim:
-            gen = gen - np.asarray(model.inverse_dynamics.map(K)(q, dq, 0 * ddq)) + np.asarray(
-                model.inverse_dynamics_ext.map(K)(q, dq, 0 * ddq, f))
+        gen = np.asarray(model.inverse_dynamics_ext.map(K)(q, dq, ddq, f) if dim
+                         else model.inverse_dynamics.map(K)(q, dq, ddq))
         tau = np.linalg.lstsq(model.B, gen, rcond=None)[0]
     # a time profile of ee_load belongs to the point of the path the plan reaches at that
     # time: a retimed reference carries its path parameter s (= plan time) in extra["s"]

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from .base import Controller
+from .base import Controller, rk4
 
 
 def discrete_dynamics(model, dt: float, substeps: int) -> ca.Function:
@@ -35,14 +35,7 @@ def discrete_dynamics(model, dt: float, substeps: int) -> ca.Function:
             ddq = model.forward_dynamics(q, dq, u)
         return ca.vertcat(dq, ddq)
 
-    h = dt / substeps
-    xk = x
-    for _ in range(substeps):
-        k1 = rhs(xk)
-        k2 = rhs(xk + 0.5 * h * k1)
-        k3 = rhs(xk + 0.5 * h * k2)
-        k4 = rhs(xk + h * k3)
-        xk = xk + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    xk = rk4(rhs, x, dt / substeps, substeps)
     return ca.Function("F", [x, u, f], [xk], ["x", "u", "f_env"], ["x_next"])
 
 
