@@ -27,10 +27,10 @@ import numpy as np
 from ..errors import ConfigError, InfeasiblePathError
 from ..trajectory import Trajectory
 from .constraints import (PathConstraints, active_names, actuation_inverse,
-                          build_constraints, eval_tau_gen, check_positions,
+                          build_constraints, eval_spline_motion, eval_tau_gen, check_positions,
                           describe_point, feasible_sets, raise_if_infeasible)
 from .path import GeometricPath, SplinePath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
-from .timelaw import TimeLaw, joint_motion
+from .timelaw import TimeLaw, check_times, joint_motion
 
 __all__ = ["retime", "Retimed", "METHODS", "GeometricPath", "TrajectoryPath", "SplinePath",
            "TimeLaw", "DENSE_FACTOR"]
@@ -182,11 +182,16 @@ def _as_trajectory(path) -> Trajectory:
 def _evaluate(ctx: _Context, law: TimeLaw, Binv, t, want_jerk=False) -> dict:
     """Everything along the retimed motion at the times t (n,)."""
     s, sd, sdd, sddd = law.eval(t)
-    q, dq, ddq, dddq = joint_motion(ctx.path, s, sd, sdd, sddd, want_jerk)
     model = ctx.model
     f = ctx.path.f_env(s)
     fz = None if f is None else np.asarray(f, float).reshape(model.tip_dim, s.size)
-    tau = eval_tau_gen(model, q, dq, ddq, fz)
+    if isinstance(ctx.path, SplinePath) and fz is None and not want_jerk:
+        # path, joint motion and inverse dynamics in one pass over the samples
+        q, dq, ddq, tau = eval_spline_motion(model, *ctx.path.pieces(s), sd, sdd)
+        dddq = None
+    else:
+        q, dq, ddq, dddq = joint_motion(ctx.path, s, sd, sdd, sddd, want_jerk)
+        tau = eval_tau_gen(model, q, dq, ddq, fz)
     if Binv is not None:
         tau = Binv @ tau
     elif model.nu != model.nq:
@@ -199,6 +204,17 @@ def _evaluate(ctx: _Context, law: TimeLaw, Binv, t, want_jerk=False) -> dict:
     if dddq is not None:
         out["dddq"] = dddq
     return out
+
+
+def _max_scaled_abs(v: np.ndarray, inv: np.ndarray) -> float:
+    """max over j, k of |v[j, k]| · inv[j], in v's memory order (the spline's samples are
+    column-major: a per-row reduction there strides, ~10× slower for 7 rows)."""
+    n = v.shape[1]
+    if v.flags.f_contiguous:
+        return float(np.max(np.abs(v.ravel(order="F")) * np.tile(inv, n)))
+    if v.flags.c_contiguous:
+        return float(np.max(np.abs(v.ravel()) * np.repeat(inv, n)))
+    return float(np.max(np.abs(v) * inv[:, None]))
 
 
 def _ratios(model, which, margin, d) -> dict:
@@ -217,7 +233,7 @@ def _ratios(model, which, margin, d) -> dict:
         fin = np.isfinite(L)
         if not np.any(fin) or v.shape[0] != L.size:
             continue
-        out[name] = float(np.max(np.abs(v[fin]) / L[fin, None]))
+        out[name] = _max_scaled_abs(v, np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0))
     return out
 
 
@@ -283,12 +299,12 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     t_out = np.arange(n_out) / rate
     if t_out[-1] < T - 1e-12:
         t_out = np.append(t_out, T)
-    # the output samples and the check samples (DENSE_FACTOR per grid interval) in one call
+    # the output samples and the check samples in one call: every grid interval gets
+    # DENSE_FACTOR check samples, the output samples inside it counting among them
     want_jerk = law.kind == "c1_quadratic"
-    t_dense = law.dense_times(DENSE_FACTOR)
-    both = _evaluate(ctx, law, Binv, np.concatenate([t_out, t_dense]), want_jerk=want_jerk)
-    d = {k: v[:, :t_out.size] for k, v in both.items()}
-    dense = {k: v[:, t_out.size:] for k, v in both.items()}
+    t_dense = check_times(law, t_out, DENSE_FACTOR)
+    dense = _evaluate(ctx, law, Binv, np.concatenate([t_out, t_dense]), want_jerk=want_jerk)
+    d = {k: v[:, :t_out.size] for k, v in dense.items()}
     timings["sample_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

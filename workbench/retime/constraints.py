@@ -13,17 +13,19 @@ mapped CasADi Function; nothing here loops over grid points in Python.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
+from .. import codegen
 from ..errors import ConfigError, InfeasiblePathError
 from ..models.model import Model
 from .numpy_eval import vectorize
 from .path import GeometricPath
 
-_CHUNK = 2048   # grid points per block in the vectorised feasible-set computation
 
 
 # ---------------------------------------------------------------------------------------
@@ -55,8 +57,21 @@ def path_dynamics_function(model: Model) -> ca.Function:
     fn = ca.Function("path_dynamics", [p, dp, ddp, f], [a, b, c, D],
                      ["p", "dp", "ddp", "f"], ["a", "b", "c", "d"], {"cse": True})
     cache["path_dynamics"] = fn
-    cache["path_dynamics_np"] = vectorize(fn)
+    cache["path_dynamics_np"] = fast_rows(fn)
     return fn
+
+
+def fast_rows(fn: ca.Function):
+    """``fn`` over many columns at once: compiled C (:func:`workbench.codegen.batched`) for a
+    large graph (a 7-joint arm's inverse dynamics: ~0.15 µs a point), else the numpy rows of
+    :mod:`.numpy_eval` (~0.6 µs a point for that graph, no compiler); same numbers."""
+    if codegen.worth_compiling(fn):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # slower, not wrong
+            g = codegen.batched(fn)
+        if g is not None:
+            return g
+    return vectorize(fn)
 
 
 def _np_fn(model: Model, name: str):
@@ -76,9 +91,42 @@ def eval_tau_gen(model: Model, q, dq, ddq, f=None) -> np.ndarray:
     if f is None:
         cache = model.__dict__.setdefault("_retime_cache", {})
         if "id_np" not in cache:
-            cache["id_np"] = vectorize(model.inverse_dynamics)
+            cache["id_np"] = fast_rows(model.inverse_dynamics)
         return cache["id_np"](q, dq, ddq)[0]
     return _np_fn(model, "tau_gen")(q, dq, ddq, f)[0]
+
+
+def spline_motion_function(model: Model) -> ca.Function:
+    """``spline_motion(c, d, sd, sdd) -> (q, dq, ddq, tau)`` at a sample of a cubic path
+    piece: p = c3 d³ + c2 d² + c1 d + c0 (c = [c3; c2; c1; c0], 4·nq), q̇ = p' ṡ,
+    q̈ = p' s̈ + p'' ṡ², τ = ID(q, q̇, q̈) (no tool force).  One Function from the path's
+    coefficients to the torque, so the samples of a spline path cost one compiled pass."""
+    cache = model.__dict__.setdefault("_retime_cache", {})
+    fn = cache.get("spline_motion")
+    if fn is None:
+        nq = model.nq
+        c = ca.SX.sym("c", 4 * nq)
+        d, v, a = ca.SX.sym("d"), ca.SX.sym("sd"), ca.SX.sym("sdd")
+        c3, c2, c1, c0 = (c[k * nq:(k + 1) * nq] for k in range(4))
+        c3d = c3 * d
+        q = ((c3d + c2) * d + c1) * d + c0
+        dp = (3 * c3d + 2 * c2) * d + c1
+        ddp = 6 * c3d + 2 * c2
+        dq, ddq = dp * v, dp * a + ddp * v * v
+        fn = ca.Function("spline_motion", [c, d, v, a],
+                         [q, dq, ddq, model.inverse_dynamics(q, dq, ddq)],
+                         ["c", "d", "sd", "sdd"], ["q", "dq", "ddq", "tau"], {"cse": True})
+        cache["spline_motion"] = fn
+        cache["spline_motion_np"] = fast_rows(fn)
+    return fn
+
+
+def eval_spline_motion(model: Model, coef, d, sd, sdd):
+    """q, q̇, q̈, τ (each (nq, n)) at n samples of a spline path (see
+    :func:`spline_motion_function`), one vectorised call."""
+    spline_motion_function(model)
+    fn = model.__dict__["_retime_cache"]["spline_motion_np"]
+    return fn(coef, d[None, :], sd[None, :], sdd[None, :])
 
 
 def actuator_dynamics_function(model: Model) -> ca.Function:
@@ -94,7 +142,7 @@ def actuator_dynamics_function(model: Model) -> ca.Function:
         fn = ca.Function("tau_gen", [q, dq, ddq, f], [tau], ["q", "dq", "ddq", "f"], ["tau"],
                          {"cse": True})
         cache["tau_gen"] = fn
-        cache["tau_gen_np"] = vectorize(fn)
+        cache["tau_gen_np"] = fast_rows(fn)
     return fn
 
 
@@ -264,12 +312,131 @@ class FeasibleSets:
     why: np.ndarray
 
 
+def _row_bounds(pc: PathConstraints, sl, tol: float):
+    """Per point of ``sl`` and row: u ∈ [gL − h x, gU − h x] (rows with A ≠ 0), the x bounds
+    [dnz, upz] of rows with A = 0, and ``badz``: a row with A = B = 0 over its limit."""
+    A, B, C = pc.A[sl], pc.B[sl], pc.C[sl]
+    L = pc.lim[None, :]
+    zero = np.abs(A) <= tol * np.maximum(1.0, np.abs(B))
+    Ai = np.where(zero, 1.0, A)
+    h = np.where(zero, 0.0, B / Ai)
+    sL = np.sign(Ai) * L
+    gU = np.where(zero, np.inf, (sL - C) / Ai)
+    gL = np.where(zero, -np.inf, (-sL - C) / Ai)
+    # rows with A = 0:  −lim − C ≤ B x ≤ lim − C
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Bz = np.where(zero, B, 0.0)
+        upz = np.where(zero & (Bz > 0), (L - C) / np.where(Bz > 0, Bz, 1.0),
+                       np.where(zero & (Bz < 0), (-L - C) / np.where(Bz < 0, Bz, 1.0), np.inf))
+        dnz = np.where(zero & (Bz > 0), (-L - C) / np.where(Bz > 0, Bz, 1.0),
+                       np.where(zero & (Bz < 0), (L - C) / np.where(Bz < 0, Bz, 1.0), -np.inf))
+    badz = (zero & (Bz == 0) & (np.abs(C) > L)).any(axis=1)
+    return zero, h, gU, gL, upz, dnz, badz
+
+
+def _pairwise(h, gU, gL, tol: float):
+    """Exact x range from every pair of rows (p, q): (h_p − h_q) x ≤ gU_p − gL_q.
+
+    Returns hi, lo, the pair index (p·m + q) bounding hi, and ``bad`` (parallel rows whose
+    u ranges never meet).  O(m²) a point: the reference for :func:`_active_pair`.
+    """
+    nb = h.shape[0]
+    k = h[:, :, None] - h[:, None, :]                          # (nb, p, q)
+    with np.errstate(invalid="ignore"):
+        r = gU[:, :, None] - gL[:, None, :]
+    kpos, kneg = k > tol, k < -tol
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = r / np.where(kpos | kneg, k, 1.0)
+    upf = np.where(kpos, ratio, np.inf).reshape(nb, -1)
+    dnf = np.where(kneg, ratio, -np.inf).reshape(nb, -1)
+    bad = (~kpos & ~kneg & (r < 0)).reshape(nb, -1).any(axis=1)
+    ipair = np.argmin(upf, axis=1)
+    return upf[np.arange(nb), ipair], dnf.max(axis=1), ipair, bad
+
+
+def _active_pair(h, gU, gL, x_hi, x_lo, tol: float, iters: int):
+    """The ends of {x : max_p (gL_p − h_p x) ≤ min_q (gU_q − h_q x)} ∩ [x_lo, x_hi].
+
+    φ(x) = min_q U_q(x) − max_p L_p(x) is concave and piecewise linear, and every pair's
+    line U_q − L_p lies above it; so stepping from the right (left) end to the root of the
+    line of the pair active there never passes the largest (smallest) root and reaches it
+    in a few steps (O(m) a step instead of O(m²) for all pairs).  Returns hi, lo, the
+    (p, q) of hi's binding pair (−1: hi = x_hi), ``empty`` and ``ok`` (False where the
+    steps did not settle: the caller falls back to :func:`_pairwise` there).
+    """
+    nb, m = h.shape
+    rows = np.arange(nb)
+    hmask_hi = np.where(np.isfinite(gU), h, -np.inf)     # rows with A = 0 bound no u
+    hmask_lo = np.where(np.isfinite(gL), h, np.inf)
+    empty = np.zeros(nb, bool)
+    ok = np.ones(nb, bool)
+    bind = np.full((nb, 2), -1)
+
+    def phi(x, idx):
+        with np.errstate(invalid="ignore"):
+            U = gU[idx] - h[idx] * x[:, None]
+            Lw = gL[idx] - h[idx] * x[:, None]
+        q = np.argmin(U, axis=1)
+        p = np.argmax(Lw, axis=1)
+        r = np.arange(idx.size)
+        u, lw = U[r, q], Lw[r, p]
+        return u - lw, p, q, 1e-9 * np.maximum(1.0, np.maximum(np.abs(u), np.abs(lw)))
+
+    out = []
+    for side in (1, -1):           # 1: the largest root, from x_hi; −1: the smallest, from x_lo
+        x = (x_hi if side == 1 else x_lo).astype(float).copy()
+        # an infinite end: start at the root of the steepest pair (above every root)
+        inf = ~np.isfinite(x)
+        if np.any(inf):
+            i = np.flatnonzero(inf)
+            q = np.argmax(hmask_hi[i], axis=1)
+            p = np.argmin(hmask_lo[i], axis=1)
+            s = h[i, q] - h[i, p]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                root = (gU[i, q] - gL[i, p]) / s
+            x[i] = np.where(s > tol, root, np.inf)
+            flat = ~(s > tol)
+            if np.any(flat):       # all rows parallel: u ranges meet for all x or for none
+                j = i[flat]
+                empty[j] |= np.min(gU[j], axis=1) < np.max(gL[j], axis=1)
+        act = np.flatnonzero(np.isfinite(x) & ~empty)
+        moved = np.zeros(nb, bool)
+        for _ in range(iters):
+            if act.size == 0:
+                break
+            f, p, q, ftol = phi(x[act], act)
+            done = f >= -ftol
+            if side == 1:
+                bind[act[done & moved[act]], 0] = p[done & moved[act]]
+                bind[act[done & moved[act]], 1] = q[done & moved[act]]
+            keep = ~done
+            act, p, q, f, ftol = act[keep], p[keep], q[keep], f[keep], ftol[keep]
+            s = side * (h[act, q] - h[act, p])          # the line rises towards the root
+            dead = ~(s > tol)
+            empty[act[dead]] = True
+            act, p, q, s = act[~dead], p[~dead], q[~dead], s[~dead]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xn = (gU[act, q] - gL[act, p]) / (side * s)
+            stuck = ~(side * (x[act] - xn) > 0)          # no progress: ties at a kink
+            ok[act[stuck]] = False
+            act, xn = act[~stuck], xn[~stuck]
+            x[act] = xn
+            moved[act] = True
+        ok[act] = False
+        out.append(x)
+    hi, lo = out
+    empty |= lo > hi * (1 + 1e-9) + 1e-12
+    return hi, lo, bind, empty, ok
+
+
 def feasible_sets(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
     """Solve the 2-variable LP  max / min x  s.t. rows, 0 ≤ x ≤ x_max  at every point at once.
 
     Row k, −lim ≤ A u + B x + C ≤ lim with A ≠ 0, bounds u on both sides:
     gL_k − h_k x ≤ u ≤ gU_k − h_k x  (h = B/A, gU|gL = (±sign(A) lim − C)/A).  Some u exists
     iff every pair (p, q) has (h_p − h_q) x ≤ gU_p − gL_q; a row with A = 0 bounds x directly.
+    The ends are found by :func:`_active_pair` (a few O(m) steps a point), with the O(m²)
+    pairwise solution where those steps do not settle.
     """
     n, m = pc.n, pc.m
     lo = np.zeros(n)
@@ -281,53 +448,67 @@ def feasible_sets(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
     if m == 0:
         return FeasibleSets(lo, hi, hi_by, empty, why)
     names = np.array(pc.names, dtype=object)
-    pair_names = np.array(["+".join(sorted({a, b})) for a in names for b in names], dtype=object)
-    L = pc.lim[None, :]
-    for i0 in range(0, n, _CHUNK):
-        sl = slice(i0, min(n, i0 + _CHUNK))
-        A, B, C = pc.A[sl], pc.B[sl], pc.C[sl]
-        nb = A.shape[0]
-        zero = np.abs(A) <= tol * np.maximum(1.0, np.abs(B))
-        Ai = np.where(zero, 1.0, A)
-        h = np.where(zero, 0.0, B / Ai)
-        sL = np.sign(Ai) * L
-        gU = np.where(zero, np.inf, (sL - C) / Ai)
-        gL = np.where(zero, -np.inf, (-sL - C) / Ai)
-        k = h[:, :, None] - h[:, None, :]                          # (nb, p, q)
-        with np.errstate(invalid="ignore"):
-            r = gU[:, :, None] - gL[:, None, :]
-        kpos, kneg = k > tol, k < -tol
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = r / np.where(kpos | kneg, k, 1.0)
-        upf = np.where(kpos, ratio, np.inf).reshape(nb, -1)
-        dnf = np.where(kneg, ratio, -np.inf).reshape(nb, -1)
-        bad = (~kpos & ~kneg & (r < 0)).reshape(nb, -1).any(axis=1)
-        # rows with A = 0:  −lim − C ≤ B x ≤ lim − C
-        with np.errstate(divide="ignore", invalid="ignore"):
-            Bz = np.where(zero, B, 0.0)
-            upz = np.where(zero & (Bz > 0), (L - C) / np.where(Bz > 0, Bz, 1.0),
-                           np.where(zero & (Bz < 0), (-L - C) / np.where(Bz < 0, Bz, 1.0), np.inf))
-            dnz = np.where(zero & (Bz > 0), (-L - C) / np.where(Bz > 0, Bz, 1.0),
-                           np.where(zero & (Bz < 0), (L - C) / np.where(Bz < 0, Bz, 1.0), -np.inf))
-        bad |= (zero & (Bz == 0) & (np.abs(C) > L)).any(axis=1)
-        ipair = np.argmin(upf, axis=1)
-        hp = upf[np.arange(nb), ipair]
-        iz = np.argmin(upz, axis=1)
-        hz = upz[np.arange(nb), iz]
-        cand = np.minimum(hp, hz)
-        idx = np.arange(sl.start, sl.stop)
-        take = cand < hi[sl]
-        by_pair = take & (hp <= hz)
-        by_zero = take & ~(hp <= hz)
-        hi_by[idx[by_pair]] = pair_names[ipair[by_pair]]
-        hi_by[idx[by_zero]] = names[iz[by_zero]]
-        hi[sl] = np.minimum(hi[sl], cand)
-        lo[sl] = np.maximum(lo[sl], np.maximum(dnf.max(axis=1), dnz.max(axis=1)))
-        emp = bad | (lo[sl] > hi[sl] * (1 + 1e-9) + 1e-12)
-        empty[sl] = emp
-        for j in np.flatnonzero(emp):
-            why[idx[j]] = _explain_empty(pc, idx[j], lo[idx[j]], hi[idx[j]], hi_by[idx[j]])
+    pair_names = _pair_names(tuple(pc.names))
+    sl = slice(0, n)
+    zero, h, gU, gL, upz, dnz, badz = _row_bounds(pc, sl, tol)
+    iz = np.argmin(upz, axis=1)
+    hz = upz[np.arange(n), iz]
+    by_zero = hz < hi
+    hi_by[by_zero] = names[iz[by_zero]]
+    hi = np.minimum(hi, hz)
+    lo = np.maximum(lo, dnz.max(axis=1))
+    if np.all(zero):
+        emp = badz | (lo > hi * (1 + 1e-9) + 1e-12)
+    else:
+        xh, xl, bind, emp, ok = _active_pair(h, gU, gL, hi, lo, tol, iters=4 * m + 4)
+        pb = bind[:, 0] >= 0
+        hi_by[pb] = pair_names[bind[pb, 0] * m + bind[pb, 1]]
+        if not np.all(ok):                      # the exact O(m²) answer where steps stalled
+            j = np.flatnonzero(~ok)
+            hp, dn, ipair, bad = _pairwise(h[j], gU[j], gL[j], tol)
+            xh[j] = np.minimum(hi[j], hp)
+            xl[j] = np.maximum(lo[j], dn)
+            byp = hp < hi[j]
+            hi_by[j[byp]] = pair_names[ipair[byp]]
+            emp[j] = bad | (xl[j] > xh[j] * (1 + 1e-9) + 1e-12)
+        hi, lo = np.minimum(hi, xh), np.maximum(lo, xl)
+        emp |= badz
+    empty[:] = emp
+    for j in np.flatnonzero(emp):
+        why[j] = _explain_empty(pc, j, lo[j], hi[j], hi_by[j])
     return FeasibleSets(lo, hi, hi_by, empty, why)
+
+
+def feasible_sets_pairwise(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
+    """:func:`feasible_sets` by every pair of rows at every point (the O(m²) reference)."""
+    n, m = pc.n, pc.m
+    fs = feasible_sets(pc.__class__(**{**pc.__dict__, "names": [], "A": pc.A[:, :0],
+                                       "B": pc.B[:, :0], "C": pc.C[:, :0], "lim": pc.lim[:0]}))
+    if m == 0:
+        return fs
+    lo, hi, hi_by = fs.lo, fs.hi, fs.hi_by
+    names = np.array(pc.names, dtype=object)
+    zero, h, gU, gL, upz, dnz, badz = _row_bounds(pc, slice(0, n), tol)
+    hp, dn, ipair, bad = _pairwise(h, gU, gL, tol)
+    iz = np.argmin(upz, axis=1)
+    hz = upz[np.arange(n), iz]
+    cand = np.minimum(hp, hz)
+    take = cand < hi
+    hi_by[take & (hp <= hz)] = _pair_names(tuple(pc.names))[ipair[take & (hp <= hz)]]
+    hi_by[take & ~(hp <= hz)] = names[iz[take & ~(hp <= hz)]]
+    hi = np.minimum(hi, cand)
+    lo = np.maximum(lo, np.maximum(dn, dnz.max(axis=1)))
+    empty = bad | badz | (lo > hi * (1 + 1e-9) + 1e-12)
+    why = np.full(n, "", dtype=object)
+    for j in np.flatnonzero(empty):
+        why[j] = _explain_empty(pc, j, lo[j], hi[j], hi_by[j])
+    return FeasibleSets(lo, hi, hi_by, empty, why)
+
+
+@lru_cache(maxsize=64)
+def _pair_names(names: tuple) -> np.ndarray:
+    """'a+b' (sorted; 'a' alone when a = b) for every ordered pair of row names."""
+    return np.array(["+".join(sorted({a, b})) for a in names for b in names], dtype=object)
 
 
 def _explain_empty(pc: PathConstraints, i: int, lo: float, hi: float, hi_by: str) -> str:

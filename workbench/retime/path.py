@@ -106,19 +106,29 @@ class SplinePath(GeometricPath):
         bc0 = (1, np.asarray(dq_start, float)) if _nonzero(dq_start) else (2, np.zeros(q_knots.shape[0]))
         bc1 = (1, np.asarray(dq_end, float)) if _nonzero(dq_end) else (2, np.zeros(q_knots.shape[0]))
         self.spline = CubicSpline(s_knots, q_knots, axis=1, bc_type=(bc0, bc1))
-        self._d = [self.spline.derivative(k) for k in (1, 2, 3)]
         self.s0, self.s1 = float(s_knots[0]), float(s_knots[-1])
         self.nq = q_knots.shape[0]
         self._f_env_fn = f_env_fn
+        c = self.spline.c                                    # (4, pieces, nq)
+        self._table = np.ascontiguousarray(c.transpose(1, 0, 2).reshape(c.shape[1], -1))
 
     def derivs(self, s):
         s = np.asarray(s, float)
-        return self.spline(s), self._d[0](s), self._d[1](s)
+        return self.spline(s), self.spline(s, 1), self.spline(s, 2)
+
+    def pieces(self, s):
+        """The cubic piece under each s: (coefficients (4·nq, n), column-major, rows c3 (nq),
+        c2, c1, c0 with p = c3 d³ + c2 d² + c1 d + c0; and d = s − knot (n,)).  Past the
+        ends the end pieces are extrapolated, as scipy does."""
+        s = np.asarray(s, float)
+        x = self.spline.x
+        j = np.clip(np.searchsorted(x, s, side="right") - 1, 0, x.size - 2)
+        return self._table[j].T, s - x[j]
 
     def third(self, s):
         # p''' is piecewise constant and jumps at the knots; take the one-sided value inside
         # the interval a point belongs to (a knot belongs to the interval on its right).
-        return self._d[2](np.asarray(s, float))
+        return self.spline(np.asarray(s, float), 3)
 
     def f_env(self, s):
         return None if self._f_env_fn is None else self._f_env_fn(np.asarray(s, float))

@@ -100,6 +100,22 @@ class TimeLaw:
         return np.append((tg[:-1, None] + np.diff(tg)[:, None] * frac[None, :]).reshape(-1), tg[-1])
 
 
+def check_times(law: "TimeLaw", t_have: np.ndarray, per_interval: int = 10) -> np.ndarray:
+    """Times to add to ``t_have`` so that every grid interval holds ``per_interval`` samples
+    (an interval with k < per_interval of them gets per_interval − k more, equally spaced
+    from its left end), and the end time.  The check then covers ``t_have`` too."""
+    tg = law.t_grid
+    N = tg.size - 1
+    have = np.bincount(np.clip(np.searchsorted(tg, t_have, side="right") - 1, 0, N - 1),
+                       minlength=N)
+    k = np.maximum(per_interval - have, 0)
+    idx = np.repeat(np.arange(N), k)
+    start = np.cumsum(k) - k
+    j = np.arange(idx.size) - np.repeat(start, k)              # 0..k_i-1 within interval i
+    frac = j / np.repeat(np.maximum(k, 1), k)
+    return np.append(tg[idx] + np.diff(tg)[idx] * frac, tg[-1])
+
+
 def joint_motion(path, s, sd, sdd, sddd=None, want_jerk=False):
     """q, q̇, q̈ (and q⃛) along p(s): q̇ = p' ṡ, q̈ = p' s̈ + p'' ṡ², q⃛ = p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³."""
     p, dp, ddp = path.derivs(s)
