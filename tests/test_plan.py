@@ -410,3 +410,39 @@ def test_sqp_reaches_ipopts_objective_on_a_swingup():
                              overrides={"plan.intervals": 20, "plan.solver": "sqp"}))
     assert p.success, (p.status, p.violations)
     assert p.objective == pytest.approx(ref.objective, rel=1e-4)
+
+
+@pytest.mark.parametrize("name,method", [("two_link_press", "hermite_simpson"),
+                                         ("two_link_swingup", "radau"),
+                                         ("arm3_min_time", "trapezoidal")])
+def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
+    """The Jacobian and Lagrangian Hessian assembled from compiled per-point blocks are
+    CasADi's own derivatives of the same NLP (press forces, free time, every scheme)."""
+    import shutil
+
+    import casadi as ca
+    from workbench.plan import OCP, Built, compiled, make_transcription
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+    pr = wb.load_problem(problems_dir / f"{name}.yaml",
+                         overrides={"plan.intervals": 6, "plan.method": method,
+                                    "plan.options": "{compile: true}"})
+    ocp = OCP(pr, pr.build_model())
+    built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(6), pr.plan)
+    tr = built.tr
+    d = tr.assembled_derivatives()
+    assert d is not None
+    rng = np.random.default_rng(1)
+    nx, ng = tr.w.shape[0], tr.g.shape[0]
+    x, lg, lf = rng.normal(size=nx), rng.normal(size=ng), 0.7
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", ng)
+    J_ref = ca.Function("j", [tr.w], [ca.jacobian(tr.g, tr.w)])(x)
+    H_ref = ca.Function("h", [tr.w, lam_f, lam_g], [ca.triu(ca.hessian(
+        lam_f * tr.J + ca.dot(lam_g, tr.g), tr.w)[0])])(x, lf, lg)
+    g, J = d["jac_g"](x, [])
+    H = d["hess_lag"](x, [], lf, lg)
+    assert np.allclose(np.asarray(g).ravel(), np.asarray(tr.g_function()(x)).ravel(), atol=1e-12)
+    assert np.allclose(np.asarray(ca.densify(J)), np.asarray(ca.densify(J_ref)), atol=1e-9)
+    assert np.allclose(np.asarray(ca.densify(H)), np.asarray(ca.densify(H_ref)), atol=1e-9)
+    p = built.solve()
+    assert p.success

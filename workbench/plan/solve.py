@@ -44,7 +44,8 @@ NLPSOL_KEYS = {"expand", "jit", "jit_options", "compiler", "jit_cleanup", "jit_t
                "print_time", "record_time", "iteration_callback", "iteration_callback_step",
                "bound_consistency", "calc_lam_x", "calc_lam_p", "calc_f", "calc_g",
                "warn_initial_bounds", "eval_errors_fatal", "verbose_init", "error_on_fail",
-               "detect_simple_bounds", "common_options", "specific_options", "show_eval_warnings"}
+               "detect_simple_bounds", "common_options", "specific_options", "show_eval_warnings",
+               "jac_g", "hess_lag", "grad_f"}
 WORKBENCH_KEYS = {"energy_eps", "compile"}
 EQ_KINDS = ("defect", "dynamics")
 
@@ -446,6 +447,8 @@ class Built:
                                                 structure=sl.structure()), sl,
                                            f"{spec.solver} with {scheme.describe()}")
             else:
+                if make is _ipopt and not ({"jac_g", "hess_lag"} & set(options)):
+                    options.update(tr.assembled_derivatives() or {})
                 self.solver = make(tr.nlp(), options, self._cb)
         except RuntimeError as exc:
             raise ConfigError(f"the solver rejected its options: {exc}", "plan.options") from None
