@@ -207,8 +207,12 @@ def _ipopt(nlp, options, callback):
     # MUMPS's own permuting / scaling passes (ICNTL 6, 8) cost ~10 % of a collocation
     # solve here and changed no iteration count in the tests and benchmarks; they stay
     # one option away (mumps_scaling: 77, mumps_permuting_scaling: 7 are Ipopt's defaults)
+    # MUMPS's pivot order AMF (ICNTL 7 = 2) instead of its automatic choice: the automatic
+    # one takes METIS on the larger collocation KKT systems, whose ordering and fill cost
+    # ~35 % of a two-link solve at N = 800 (0.159 s -> 0.099 s, same iterations); equal
+    # below N = 200 and on the 7-joint arm (benchmarks/plan_bench.py)
     ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-8, "linear_solver": "mumps",
-             "mumps_scaling": 0, "mumps_permuting_scaling": 0}
+             "mumps_scaling": 0, "mumps_permuting_scaling": 0, "mumps_pivot_order": 2}
     ipopt.update(sub)
     opts = {"expand": True, "print_time": False, "ipopt": ipopt}
     opts.update(top)
