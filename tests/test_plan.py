@@ -435,10 +435,14 @@ def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
     rng = np.random.default_rng(1)
     nx, ng = tr.w.shape[0], tr.g.shape[0]
     x, lg, lf = rng.normal(size=nx), rng.normal(size=ng), 0.7
+    # the reference: CasADi's derivatives of the same NLP with nothing compiled
+    from workbench.plan.ocp import Transcribed
+    ref = Transcribed(ocp, make_transcription(pr.plan), ocp.initial_mesh(6), compile=False)
+    assert not ref.compiled and ref.w.shape == tr.w.shape and ref.g.shape == tr.g.shape
     lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", ng)
-    J_ref = ca.Function("j", [tr.w], [ca.jacobian(tr.g, tr.w)])(x)
-    H_ref = ca.Function("h", [tr.w, lam_f, lam_g], [ca.triu(ca.hessian(
-        lam_f * tr.J + ca.dot(lam_g, tr.g), tr.w)[0])])(x, lf, lg)
+    J_ref = ca.Function("j", [ref.w], [ca.jacobian(ref.g, ref.w)])(x)
+    H_ref = ca.Function("h", [ref.w, lam_f, lam_g], [ca.triu(ca.hessian(
+        lam_f * ref.J + ca.dot(lam_g, ref.g), ref.w)[0])])(x, lf, lg)
     g, J = d["jac_g"](x, [])
     H = d["hess_lag"](x, [], lf, lg)
     assert np.allclose(np.asarray(g).ravel(), np.asarray(tr.g_function()(x)).ravel(), atol=1e-12)
@@ -446,3 +450,28 @@ def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
     assert np.allclose(np.asarray(ca.densify(H)), np.asarray(ca.densify(H_ref)), atol=1e-9)
     p = built.solve()
     assert p.success
+
+
+def test_without_assembled_derivatives_the_residual_is_rebuilt_with_its_own(problems_dir,
+                                                                           monkeypatch):
+    """Where the blocks cannot be built, CasADi's derivatives take over (and need the compiled
+    residual's second derivatives, compiled then)."""
+    import shutil
+
+    from workbench.plan import OCP, Built, compiled, make_transcription
+    from workbench.plan.ocp import Transcribed
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+
+    def broken(self, blk):
+        raise RuntimeError("no blocks today")
+
+    pr = wb.load_problem(problems_dir / "two_link_swingup.yaml",
+                         overrides={"plan.intervals": 10, "plan.options": "{compile: true}"})
+    ocp = OCP(pr, pr.build_model())
+    ok = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(10), pr.plan).solve()
+    monkeypatch.setattr(Transcribed, "_assemble", broken)
+    built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(10), pr.plan)
+    assert not built.tr.assemble and built.tr.compiled
+    p = built.solve()
+    assert p.success and p.objective == pytest.approx(ok.objective, rel=1e-8)

@@ -108,7 +108,8 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
 
     ``derivatives``: also compile what CasADi asks for when it differentiates an MX graph
     that calls ``fn`` twice (its Jacobian, its reverse derivative and that one's Jacobian,
-    i.e. the per-point Hessian of a Lagrangian), so that no derivative falls back to the VM.
+    i.e. the per-point Hessian of a Lagrangian), so that no derivative falls back to the VM;
+    ``"first"``: the Jacobian and the reverse derivative only (gradients, no Hessians).
     """
     key = (fn.serialize(), derivatives, tuple(flags), compiler())
     k = hashlib.sha256(repr(key).encode()).hexdigest()
@@ -117,7 +118,7 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
     funcs = [fn]
     if derivatives:
         adj = fn.reverse(1)
-        funcs += [fn.jacobian(), adj, adj.jacobian()]
+        funcs += [fn.jacobian(), adj] + ([] if derivatives == "first" else [adj.jacobian()])
     lib = compile_library(fn.name(), funcs, flags)
     if lib is None:
         return None

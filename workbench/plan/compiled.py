@@ -18,7 +18,8 @@ from ..codegen import LOG, MIN_INSTRUCTIONS, compiler, worth_compiling  # noqa: 
 CFLAGS = ("-O1",)
 
 
-def compiled(fn: ca.Function) -> ca.Function | None:
-    """``fn`` with its first and second derivatives from one compiled library; None when
-    it cannot be compiled here (the caller keeps the interpreted Function)."""
-    return codegen.compiled(fn, derivatives=True, flags=CFLAGS)
+def compiled(fn: ca.Function, derivatives: bool | str = True) -> ca.Function | None:
+    """``fn`` with its first and second derivatives from one compiled library (first ones
+    only when ``derivatives`` is ``"first"``); None when it cannot be compiled here (the
+    caller keeps the interpreted Function)."""
+    return codegen.compiled(fn, derivatives=derivatives, flags=CFLAGS)

@@ -358,8 +358,11 @@ class Transcribed:
     """
 
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, implicit: bool = True,
-                 compile="auto", stagewise: bool = False):
+                 compile="auto", stagewise: bool = False, assemble: bool = False):
         self.ocp, self.scheme, self.implicit = ocp, scheme, implicit
+        # assemble: the solver takes :meth:`assembled_derivatives`, so the compiled residual
+        # needs no second derivatives of its own (they are most of its compile time)
+        self.assemble = bool(assemble) and implicit and not stagewise
         self.stagewise = bool(stagewise)
         self.stage: StageLayout | None = None
         self.compile = compile
@@ -398,14 +401,14 @@ class Transcribed:
         return T * self.mesh
 
     # -- construction -----------------------------------------------------------------------
-    def _point_fn(self, fn: ca.Function) -> ca.Function:
+    def _point_fn(self, fn: ca.Function, derivatives: bool | str = True) -> ca.Function:
         """``fn`` compiled to C (see :mod:`.compiled`) when it is large enough to pay for it
         (``compile: auto``) or when asked (``compile: true``); else ``fn`` itself."""
         from . import compiled as cc
         if self.compile is False or self.compile in ("false", "no", "off"):
             return fn
         if self.compile is True or cc.worth_compiling(fn):
-            ext = cc.compiled(fn)
+            ext = cc.compiled(fn, derivatives=derivatives)
             if ext is not None:
                 self.compiled.append(fn.name())
                 return ext
@@ -488,7 +491,10 @@ class Transcribed:
                                 np.arange(N), "defect", per_interval=True))
         self._dyn_block = None
         if self.implicit:
-            res = self._point_fn(dyn.res_fn).map(P)(Q, DQ, DDQ, TAU, ca.DM(E))
+            # with assembled derivatives only Ipopt's gradient of the Lagrangian (for the
+            # final multipliers) differentiates the residual itself: first derivatives
+            res = self._point_fn(dyn.res_fn, derivatives="first" if self.assemble else True).map(P)(
+                Q, DQ, DDQ, TAU, ca.DM(E))
             blocks.append(Block("dynamics", res, np.zeros(res.shape), np.zeros(res.shape),
                                 [f"dynamics[{i}]" for i in range(nq)], np.arange(P), "dynamics"))
             self._dyn_block = blocks[-1]

@@ -433,9 +433,17 @@ class Built:
                               "plan.solver")
         make = SOLVERS[spec.solver]
         stagewise = bool(getattr(make, "stagewise", False))
-        self.tr = Transcribed(ocp, scheme, mesh, implicit=spec.dynamics == "implicit",
-                              compile=comp, stagewise=stagewise)
+        implicit = spec.dynamics == "implicit"
+        assemble = make is _ipopt and not ({"jac_g", "hess_lag"} & set(options))
+        self.tr = Transcribed(ocp, scheme, mesh, implicit=implicit, compile=comp,
+                              stagewise=stagewise, assemble=assemble)
         tr = self.tr
+        derivs = tr.assembled_derivatives() if tr.assemble else None
+        if tr.assemble and derivs is None and ocp.dyn.res_fn.name() in tr.compiled:
+            # the blocks could not be built: CasADi's own derivatives need the compiled
+            # residual's derivatives after all
+            self.tr = tr = Transcribed(ocp, scheme, mesh, implicit=implicit, compile=comp,
+                                       stagewise=stagewise)
         if tr.compiled and "expand" not in options:
             options["expand"] = False
         self._cb = None
@@ -451,8 +459,7 @@ class Built:
                                                 structure=sl.structure()), sl,
                                            f"{spec.solver} with {scheme.describe()}")
             else:
-                if make is _ipopt and not ({"jac_g", "hess_lag"} & set(options)):
-                    options.update(tr.assembled_derivatives() or {})
+                options.update(derivs or {})
                 self.solver = make(tr.nlp(), options, self._cb)
         except RuntimeError as exc:
             raise ConfigError(f"the solver rejected its options: {exc}", "plan.options") from None
