@@ -430,3 +430,18 @@ def test_check_samples_fill_every_grid_interval_to_the_dense_factor():
     assert counts.size == tg.size - 1 and counts.min() >= DENSE_FACTOR
     assert r.stats["dense_samples"] == allt.size
     assert allt.size < t_out.size + DENSE_FACTOR * (tg.size - 1) + 1   # output samples count
+
+
+def test_without_a_compiler_the_stage_uses_numpy_rows(tmp_path, monkeypatch):
+    from workbench import codegen
+    from workbench.retime.constraints import fast_rows, path_dynamics_function
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false")
+    model = wb.build_model({"urdf": str(ROOT / "robots" / "panda.urdf"), "tip": "panda_hand_tcp",
+                            "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}})
+    fn = path_dynamics_function(model)
+    g = fast_rows(fn)                       # the build fails quietly: numpy rows instead
+    X = [np.random.default_rng(4).normal(size=(7, 30)) for _ in range(3)] + [np.zeros((3, 30))]
+    for a, b in zip(g(*X), fn(*X)):
+        assert np.allclose(a, np.asarray(b), rtol=1e-12, atol=1e-11)
+    assert not list(tmp_path.rglob("*.so"))
