@@ -475,3 +475,11 @@ def test_without_assembled_derivatives_the_residual_is_rebuilt_with_its_own(prob
     assert not built.tr.assemble and built.tr.compiled
     p = built.solve()
     assert p.success and p.objective == pytest.approx(ok.objective, rel=1e-8)
+
+
+def test_unknown_fatrop_option_is_a_config_error_naming_it():
+    from workbench.errors import ConfigError
+    pr = problem_from_dict({**_two_link().raw, "plan": {"intervals": 10, "solver": "fatrop",
+                                                        "options": {"foo": 1}}})
+    with pytest.raises(ConfigError, match="plan.options.*fatrop has no option 'foo'"):
+        plan(pr)

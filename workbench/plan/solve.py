@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import threading
 import time
@@ -551,6 +552,11 @@ class Built:
                 sol = self.solver(**args)
             except RuntimeError as exc:      # the solver threw instead of returning a status
                 error, sol = str(exc), None
+                bad = re.search(r"option not supported: (\S+)", error)
+                if bad:                      # fatrop reads its options only when it runs
+                    raise ConfigError(f"{self.spec.solver} has no option {bad.group(1)!r} "
+                                      "(see its documentation for the options it takes)",
+                                      "plan.options") from None
         solve_s = time.perf_counter() - t0
         if self._cb is not None and self._cb.exc is not None:
             exc, self._cb.exc = self._cb.exc, None
