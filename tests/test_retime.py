@@ -445,3 +445,27 @@ def test_without_a_compiler_the_stage_uses_numpy_rows(tmp_path, monkeypatch):
     for a, b in zip(g(*X), fn(*X)):
         assert np.allclose(a, np.asarray(b), rtol=1e-12, atol=1e-11)
     assert not list(tmp_path.rglob("*.so"))
+
+
+def test_compiled_batch_reads_any_layout_and_writes_rows():
+    """Inputs of any float64 layout (row-major, column-major, strided views, one column for
+    all); outputs row-major, one-row outputs included."""
+    import casadi as ca
+
+    from workbench import codegen
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler")
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
+    fn = ca.Function("layouts", [x, y], [ca.vertcat(x[0] * y[1], ca.sin(x[2])), ca.sumsqr(x) + y[0]])
+    g = codegen.batched(fn)
+    rng = np.random.default_rng(9)
+    X = rng.normal(size=(3, 50))
+    Y = rng.normal(size=(2, 50))
+    ref = [np.asarray(o) for o in fn(X, Y)]
+    for xin, yin in ((X, Y), (np.asfortranarray(X), Y), (rng.normal(size=(50, 3)).T, Y[:, 0]),
+                     (np.vstack([X, X])[::2][:3], Y)):
+        r0, r1 = (np.asarray(o) for o in fn(xin, np.broadcast_to(np.reshape(yin, (2, -1)), (2, 50))))
+        a, b = g(xin, yin)
+        assert a.shape == (2, 50) and b.shape == (1, 50) and a.flags.c_contiguous
+        assert np.allclose(a, r0, rtol=1e-13) and np.allclose(b, r1, rtol=1e-13)
+    assert np.allclose(g(X, Y)[1], ref[1])

@@ -135,26 +135,51 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
 # ---------------------------------------------------------------------------------------
 _BATCH_C = r"""
 #include <stdlib.h>
-/* {name} over n columns: input i of column k at in[i] + k*istr[i], output j at
-   out[j] + k*ostr[j] (column-major blocks; stride 0 repeats one column) */
-CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const casadi_real** in, const long long* istr,
-                                      casadi_real** out, const long long* ostr) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w, k;
+/* {name} over n columns.  Input i: element r of column k at in[i][r*ies[i] + k*ics[i]]
+   (rows nri[i]); output j likewise with oes, ocs (rows nro[j]).  Unit element strides
+   are read / written in place, others through a per-column buffer. */
+CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const casadi_real** in, const long long* ies,
+                                      const long long* ics, const long long* nri,
+                                      casadi_real** out, const long long* oes,
+                                      const long long* ocs, const long long* nro) {{
+  casadi_int sz_arg, sz_res, sz_iw, sz_w, k, r, tot_i = 0, tot_o = 0;
   int i, j, flag = 0;
-  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
+  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real *w, *buf, *b;
   const int nin = {nin}, nout = {nout};
   {name}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  for (i = 0; i < nin; ++i) tot_i += nri[i];
+  for (j = 0; j < nout; ++j) tot_o += nro[j];
   arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (sz_arg > nin ? sz_arg : nin));
   res = (casadi_real**) malloc(sizeof(casadi_real*) * (sz_res > nout ? sz_res : nout));
   iw = (casadi_int*) malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   w = (casadi_real*) malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-  if (!arg || !res || !iw || !w) flag = -1;
+  buf = (casadi_real*) malloc(sizeof(casadi_real) * (tot_i + tot_o + 1));
+  if (!arg || !res || !iw || !w || !buf) flag = -1;
   for (k = 0; k < n && !flag; ++k) {{
-    for (i = 0; i < nin; ++i) arg[i] = in[i] + k * istr[i];
-    for (j = 0; j < nout; ++j) res[j] = out[j] + k * ostr[j];
+    b = buf;
+    for (i = 0; i < nin; ++i) {{
+      if (ies[i] == 1) {{
+        arg[i] = in[i] + k * ics[i];
+      }} else {{
+        for (r = 0; r < nri[i]; ++r) b[r] = in[i][r * ies[i] + k * ics[i]];
+        arg[i] = b;
+        b += nri[i];
+      }}
+    }}
+    for (j = 0; j < nout; ++j) {{
+      if (oes[j] == 1) {{
+        res[j] = out[j] + k * ocs[j];
+      }} else {{
+        res[j] = b;
+        b += nro[j];
+      }}
+    }}
     flag = {name}(arg, res, iw, w, 0);
+    for (j = 0; j < nout; ++j)
+      if (oes[j] != 1)
+        for (r = 0; r < nro[j]; ++r) out[j][r * oes[j] + k * ocs[j]] = res[j][r];
   }}
-  free(arg); free(res); free(iw); free(w);
+  free(arg); free(res); free(iw); free(w); free(buf);
   return flag;
 }}
 """
@@ -168,9 +193,9 @@ def batched(fn: ca.Function, flags=("-O2",)):
     Returns ``g(*inputs) -> tuple of outputs``: input i an (rows_i, n) array (or (rows_i,),
     the same for every column), output j a dense (rows_j, n) array, column k = ``fn`` at
     column k.  The loop over columns runs in C (called through ctypes, with no CasADi call
-    per point and no copy beyond making the inputs column-major), so a 7-joint inverse
-    dynamics costs ~0.15 µs a point where CasADi's mapped VM costs ~2 µs and the numpy rows
-    of :mod:`workbench.retime.numpy_eval` ~0.6 µs.  Inputs and outputs are made dense.
+    per point and no copy: any float64 layout is read through its strides), so a 7-joint
+    inverse dynamics costs ~0.15 µs a point where CasADi's mapped VM costs ~2 µs and the
+    numpy rows of :mod:`workbench.retime.numpy_eval` ~0.6 µs.  Outputs are dense, row-major.
     """
     import ctypes
 
@@ -197,47 +222,53 @@ def batched(fn: ca.Function, flags=("-O2",)):
         _batched[k] = None
         return None
     P = ctypes.POINTER(ctypes.c_double)
-    cfn.argtypes = [ctypes.c_longlong, ctypes.POINTER(P), ctypes.POINTER(ctypes.c_longlong),
-                    ctypes.POINTER(P), ctypes.POINTER(ctypes.c_longlong)]
+    LL = ctypes.POINTER(ctypes.c_longlong)
+    cfn.argtypes = [ctypes.c_longlong, ctypes.POINTER(P), LL, LL, LL,
+                    ctypes.POINTER(P), LL, LL, LL]
     cfn.restype = ctypes.c_int
     rows_in = [g.nnz_in(i) for i in range(nin)]
     rows_out = [g.nnz_out(j) for j in range(nout)]
+    nri = (ctypes.c_longlong * nin)(*rows_in)
+    nro = (ctypes.c_longlong * nout)(*rows_out)
     dummy = np.zeros(1)
+    isz = dummy.itemsize
 
     def call(*xs):
         if len(xs) != nin:
             raise TypeError(f"{fn.name()}: expected {nin} inputs, got {len(xs)}")
-        cols, strides = [], []
+        xs = [np.asarray(x, dtype=float) for x in xs]
         n = 1
         for i, x in enumerate(xs):
-            x = np.asarray(x, float)
-            if x.ndim == 2 and x.shape[0] == rows_in[i] and rows_in[i] > 0:
-                n = max(n, x.shape[1]) if x.shape[1] != 1 else n
+            if x.ndim == 2 and x.shape[0] == rows_in[i] and rows_in[i] > 0 and x.shape[1] != 1:
+                n = max(n, x.shape[1])
+        cols, es, cs = [], [], []
         for i, x in enumerate(xs):
-            x = np.asarray(x, float)
             r = rows_in[i]
             if r == 0:
-                cols.append(dummy); strides.append(0)
+                cols.append(dummy); es.append(1); cs.append(0)
                 continue
-            if x.ndim == 1 or x.shape[-1] == 1 or x.ndim == 2 and x.shape[1] == 1:
+            if x.ndim == 1 or x.ndim == 2 and x.shape[1] == 1:
                 x = np.ascontiguousarray(x.reshape(-1))
                 if x.size != r:
                     raise ValueError(f"{fn.name()}: input {i} has {x.size} rows, expected {r}")
-                cols.append(x); strides.append(0)
+                cols.append(x); es.append(1); cs.append(0)       # one column for all
                 continue
             if x.shape != (r, n):
                 raise ValueError(f"{fn.name()}: input {i} has shape {x.shape}, expected ({r}, {n})")
-            cols.append(np.asfortranarray(x)); strides.append(r)
-        res = [np.empty((r, n), order="F") if r else np.zeros((0, n)) for r in rows_out]
+            if x.strides[0] % isz or x.strides[1] % isz or min(x.strides) < 0:
+                x = np.ascontiguousarray(x)
+            cols.append(x); es.append(x.strides[0] // isz); cs.append(x.strides[1] // isz)
+        # outputs row-major (rows, n) like every other array of the callers
+        res = [np.empty((r, n)) for r in rows_out]
         ptr_out = [o if o.size else dummy for o in res]
         flag = cfn(n, (P * nin)(*[c.ctypes.data_as(P) for c in cols]),
-                   (ctypes.c_longlong * nin)(*strides),
+                   (ctypes.c_longlong * nin)(*es), (ctypes.c_longlong * nin)(*cs), nri,
                    (P * nout)(*[o.ctypes.data_as(P) for o in ptr_out]),
-                   (ctypes.c_longlong * nout)(*[r for r in rows_out]))
+                   (ctypes.c_longlong * nout)(*[n if r > 1 else 1 for r in rows_out]),
+                   (ctypes.c_longlong * nout)(*[1 if r else 0 for r in rows_out]), nro)
         if flag:
             raise RuntimeError(f"{fn.name()}: compiled evaluation failed ({flag})")
-        # row-major like every other (rows, n) array of the callers (rows are read whole)
-        return tuple(np.ascontiguousarray(o) for o in res)
+        return tuple(res)
 
     _batched[k] = call
     return call
