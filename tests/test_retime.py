@@ -469,3 +469,23 @@ def test_compiled_batch_reads_any_layout_and_writes_rows():
         assert a.shape == (2, 50) and b.shape == (1, 50) and a.flags.c_contiguous
         assert np.allclose(a, r0, rtol=1e-13) and np.allclose(b, r1, rtol=1e-13)
     assert np.allclose(g(X, Y)[1], ref[1])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, monkeypatch,
+                                                                       problems_dir):
+    """From rest |p'| rises steeply between the first grid points: bounding ṡ² only at the
+    grid let ṡ |p'| overshoot by 4 % in between; the rows at thirds of the intervals keep it
+    to 0.2-0.5 %, and both methods still agree."""
+    from workbench.plan import plan
+    from workbench.retime import constraints as cons
+    over = {"retime.constraints": "[dq, tau]", "retime.gridpoints": 100, "plan.intervals": 40}
+    pl = plan(wb.load_problem(problems_dir / "two_link_swingup.yaml", overrides=over))
+    p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
+                        overrides={**over, "retime.method": method})
+    r = retime(p, path=pl.trajectory)
+    assert r.max_violation["dq"] < 0.006
+    monkeypatch.setattr(cons, "INNER_FRACTIONS", ())
+    r0 = retime(p, path=pl.trajectory)
+    assert r0.max_violation["dq"] > 0.02
+    assert r0.duration < r.duration < 1.01 * r0.duration

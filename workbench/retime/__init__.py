@@ -28,7 +28,8 @@ from ..errors import ConfigError, InfeasiblePathError
 from ..trajectory import Trajectory
 from .constraints import (PathConstraints, active_names, actuation_inverse,
                           build_constraints, eval_spline_motion, eval_tau_gen, check_positions,
-                          describe_point, feasible_sets, raise_if_infeasible)
+                          describe_point, feasible_sets, position_overshoot,
+                          raise_if_infeasible)
 from .path import GeometricPath, SplinePath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
 from .timelaw import TimeLaw, check_times, joint_motion
 
@@ -48,7 +49,9 @@ class Retimed:
     ignoring reachability); "sd" the chosen ṡ; "t" the time at each grid point; "active" the
     constraint at its limit at each point ("dq[1]", "tau[0]", ... or "").
     ``max_violation``: constraint -> max(0, max |value| / (margin × limit) − 1) on the dense
-    samples; ``stats``: JSON-serializable figures and timings.
+    samples, and "q" (when the path itself leaves a position limit by less than
+    ``Q_OVERSHOOT_TOL`` of the joint's range) that excursion as a fraction of the range;
+    ``stats``: JSON-serializable figures and timings.
     """
 
     trajectory: Trajectory
@@ -310,6 +313,9 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     t0 = time.perf_counter()
     ratios = _ratios(model, which, spec.margin, dense)
     max_violation = {k: max(0.0, r - 1.0) for k, r in ratios.items()}
+    q_over = position_overshoot(model, dense["q"])[0]
+    if q_over > 0:       # the path's own excursion past a position limit, × the joint's range
+        max_violation["q"] = q_over
     x = law.x
     if law.kind == "const_accel":
         u_l = np.append(law.u, law.u[-1])

@@ -182,6 +182,10 @@ def actuation_inverse(model: Model) -> np.ndarray | None:
     return cache["Binv"]
 
 
+#: where inside every grid interval the speed limits also hold (fractions of the interval)
+INNER_FRACTIONS = (1 / 3, 2 / 3)
+
+
 # ---------------------------------------------------------------------------------------
 @dataclass
 class PathConstraints:
@@ -208,6 +212,10 @@ class PathConstraints:
     f: np.ndarray | None = None
     d: np.ndarray | None = None
     tau_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))   # row index per actuator
+    # the speed bound inside each interval: x(s_i + f Δ_i) ≤ x_inner[i, k] at the fractions
+    # f = INNER_FRACTIONS[k] (a path's |p'| can rise steeply between grid points, near a
+    # start from rest above all, where the bound at the ends alone lets ṡ |p'| overshoot)
+    x_inner: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -290,10 +298,21 @@ def build_constraints(model: Model, path: GeometricPath, s: np.ndarray, which, m
     def stack(blocks):
         return np.ascontiguousarray(np.hstack(blocks)) if blocks else np.zeros((n, 0))
 
+    x_inner = None
+    if np.any(np.isfinite(vmax)) and n > 1 and len(INNER_FRACTIONS):
+        frac = np.asarray(INNER_FRACTIONS, float)
+        si = (s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).reshape(-1)
+        dpi = path.velocity(si)                                   # (nq, (n-1)·K)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(np.isfinite(vmax)[:, None], np.abs(dpi) / vmax[:, None], 0.0)
+        rmax = r.max(axis=0).reshape(n - 1, frac.size)
+        with np.errstate(divide="ignore"):
+            x_inner = np.where(rmax > 0, 1.0 / np.maximum(rmax, 1e-300) ** 2, np.inf)
+
     return PathConstraints(s=s, names=names, A=stack(A), B=stack(Bx), C=stack(Cc),
                            lim=np.concatenate(L) if L else np.zeros(0), x_max=x_max, vel=vel,
                            vel_names=[f"dq[{j}]" for j in range(nq)], p=p, dp=dp, ddp=ddp,
-                           f=f, d=d, tau_rows=tau_rows)
+                           f=f, d=d, tau_rows=tau_rows, x_inner=x_inner)
 
 
 # ---------------------------------------------------------------------------------------
@@ -586,13 +605,36 @@ def raise_if_infeasible(pc: PathConstraints, fs: FeasibleSets, sd_start: float, 
                 f"{np.sqrt(fs.lo[i]):.6g}")
 
 
-def check_positions(model: Model, pc: PathConstraints, time_label: str, tol: float = 1e-6) -> None:
-    """A path outside the position limits cannot be retimed into them."""
+#: a path may leave its position limits by this fraction of the joint's range (a planned
+#: path's interpolant between its knots, a spline through waypoints) before retiming refuses
+#: it; smaller excursions are reported (``max_violation["q"]``), since no time law moves a path
+Q_OVERSHOOT_TOL = 1e-3
+
+
+def position_overshoot(model: Model, q: np.ndarray) -> tuple[float, int, int]:
+    """max over joints and samples of the excursion beyond [q_lower, q_upper] as a fraction
+    of the joint's range (an unbounded joint: of 1 rad), with its joint and sample."""
     lo = np.asarray(model.limits.q_lower, float)[:, None]
     hi = np.asarray(model.limits.q_upper, float)[:, None]
-    over = np.maximum(pc.p - hi, lo - pc.p)            # (nq, n)
-    if np.any(over > tol):
-        j, i = np.unravel_index(int(np.argmax(over)), over.shape)
+    span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    span = np.where(span > 0, span, 1.0)
+    with np.errstate(invalid="ignore"):
+        over = np.maximum(q - hi, lo - q) / span            # (nq, n); −inf where unbounded
+    over = np.where(np.isfinite(over), over, -np.inf)
+    if over.size == 0:
+        return 0.0, 0, 0
+    j, i = np.unravel_index(int(np.argmax(over)), over.shape)
+    return max(0.0, float(over[j, i])), int(j), int(i)
+
+
+def check_positions(model: Model, pc: PathConstraints, time_label: str,
+                    tol: float = Q_OVERSHOOT_TOL) -> float:
+    """A path farther outside its position limits than ``tol`` × the joint's range cannot be
+    retimed into them (InfeasiblePathError); returns the relative excursion otherwise."""
+    over, j, i = position_overshoot(model, pc.p)
+    if over > tol:
+        lo, hi = model.limits.q_lower[j], model.limits.q_upper[j]
         raise InfeasiblePathError(
-            f"path infeasible at {describe_point(pc, int(i), time_label)}: q[{j}] = "
-            f"{pc.p[j, i]:.6g} outside its limits [{lo[j, 0]:.6g}, {hi[j, 0]:.6g}]")
+            f"path infeasible at {describe_point(pc, i, time_label)}: q[{j}] = "
+            f"{pc.p[j, i]:.6g} outside its limits [{lo:.6g}, {hi:.6g}]")
+    return over

@@ -82,6 +82,16 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
     else:
         add(x[1:] - x[:-1] - 2 * D * u, 0.0, 0.0)
         pts = [(pc, slice(0, N), u, x[:-1], sd[:-1]), (pc, slice(1, N + 1), u, x[1:], sd[1:])]
+    if pc.x_inner is not None and np.any(np.isfinite(pc.x_inner)):
+        # the speed limits inside every interval too (see PathConstraints.x_inner)
+        from .constraints import INNER_FRACTIONS
+        for k, frac in enumerate(INNER_FRACTIONS):
+            sig = ca.DM(frac * delta)
+            if with_jerk:
+                xin = x[:-1] + sig * (2 * u[:-1] + (u[1:] - u[:-1]) * frac)
+            else:
+                xin = x[:-1] + 2 * sig * u
+            add(xin, 0.0, np.where(np.isfinite(pc.x_inner[:, k]), pc.x_inner[:, k], 1e20)[:, None])
     if pc.m:
         lim = pc.lim[None, :]
         for pk, sl, uu, xx, ss in pts:

@@ -31,6 +31,10 @@ class GeometricPath:
         """(p, p', p'') at ``s`` (n,), each (nq, n)."""
         raise NotImplementedError
 
+    def velocity(self, s: np.ndarray) -> np.ndarray:
+        """p' (nq, n) alone (subclasses with a cheaper one override)."""
+        return self.derivs(s)[1]
+
     def third(self, s: np.ndarray) -> np.ndarray:
         """p''' (nq, n) by central differences of p'' (subclasses with an exact one override).
 
@@ -115,6 +119,9 @@ class SplinePath(GeometricPath):
     def derivs(self, s):
         s = np.asarray(s, float)
         return self.spline(s), self.spline(s, 1), self.spline(s, 2)
+
+    def velocity(self, s):
+        return self.spline(np.asarray(s, float), 1)
 
     def pieces(self, s):
         """The cubic piece under each s: (coefficients (4·nq, n), column-major, rows c3 (nq),
