@@ -257,7 +257,9 @@ def batched(fn: ca.Function, flags=("-O2",)):
                 raise ValueError(f"{fn.name()}: input {i} has shape {x.shape}, expected ({r}, {n})")
             if x.strides[0] % isz or x.strides[1] % isz or min(x.strides) < 0:
                 x = np.ascontiguousarray(x)
-            cols.append(x); es.append(x.strides[0] // isz); cs.append(x.strides[1] // isz)
+            cols.append(x)
+            es.append(1 if r == 1 else x.strides[0] // isz)     # one row: read in place
+            cs.append(x.strides[1] // isz)
         # outputs row-major (rows, n) like every other array of the callers
         res = [np.empty((r, n)) for r in rows_out]
         ptr_out = [o if o.size else dummy for o in res]

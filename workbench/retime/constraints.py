@@ -213,9 +213,10 @@ class PathConstraints:
     d: np.ndarray | None = None
     tau_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, int))   # row index per actuator
     # the speed bound inside each interval: x(s_i + f Δ_i) ≤ x_inner[i, k] at the fractions
-    # f = INNER_FRACTIONS[k] (a path's |p'| can rise steeply between grid points, near a
+    # f = inner_fractions[k] (a path's |p'| can rise steeply between grid points, near a
     # start from rest above all, where the bound at the ends alone lets ṡ |p'| overshoot)
     x_inner: np.ndarray | None = None
+    inner_fractions: tuple = ()
 
     @property
     def n(self) -> int:
@@ -312,7 +313,8 @@ def build_constraints(model: Model, path: GeometricPath, s: np.ndarray, which, m
     return PathConstraints(s=s, names=names, A=stack(A), B=stack(Bx), C=stack(Cc),
                            lim=np.concatenate(L) if L else np.zeros(0), x_max=x_max, vel=vel,
                            vel_names=[f"dq[{j}]" for j in range(nq)], p=p, dp=dp, ddp=ddp,
-                           f=f, d=d, tau_rows=tau_rows, x_inner=x_inner)
+                           f=f, d=d, tau_rows=tau_rows, x_inner=x_inner,
+                           inner_fractions=tuple(INNER_FRACTIONS) if x_inner is not None else ())
 
 
 # ---------------------------------------------------------------------------------------

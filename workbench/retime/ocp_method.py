@@ -84,8 +84,7 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
         pts = [(pc, slice(0, N), u, x[:-1], sd[:-1]), (pc, slice(1, N + 1), u, x[1:], sd[1:])]
     if pc.x_inner is not None and np.any(np.isfinite(pc.x_inner)):
         # the speed limits inside every interval too (see PathConstraints.x_inner)
-        from .constraints import INNER_FRACTIONS
-        for k, frac in enumerate(INNER_FRACTIONS):
+        for k, frac in enumerate(pc.inner_fractions):
             sig = ca.DM(frac * delta)
             if with_jerk:
                 xin = x[:-1] + sig * (2 * u[:-1] + (u[1:] - u[:-1]) * frac)

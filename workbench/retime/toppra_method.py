@@ -86,13 +86,13 @@ def make_constraints(pc: PathConstraints, discretization: str = "interpolation")
     if pc.x_inner is not None and np.any(np.isfinite(pc.x_inner)):
         # x(s_i + σ) = x_i + 2σ u_i ≤ x_inner (the const-accel law inside interval i), scaled
         # to ≤ 1; a stage-i row in (u_i, x_i), i.e. toppra's collocation form
-        from .constraints import INNER_FRACTIONS
-        K = len(INNER_FRACTIONS)
+        frac = np.asarray(pc.inner_fractions, float)
+        K = frac.size
         inv = np.zeros((n, K))
         fin = np.isfinite(pc.x_inner)
         inv[:-1][fin] = 1.0 / np.maximum(pc.x_inner[fin], 1e-300)
         sig = np.zeros((n, K))
-        sig[:-1] = np.diff(pc.s)[:, None] * np.asarray(INNER_FRACTIONS)[None, :]
+        sig[:-1] = np.diff(pc.s)[:, None] * frac[None, :]
         out.append(_Precomputed((2 * sig * inv, inv, np.zeros((n, K)), np.eye(K), np.ones(K),
                                  None, None), pc.p.shape[0], identical=True))
     if np.any(np.isfinite(pc.x_max)):
