@@ -211,9 +211,13 @@ def _ipopt(nlp, options, callback):
     # MUMPS's pivot order AMF (ICNTL 7 = 2) instead of its automatic choice: the automatic
     # one takes METIS on the larger collocation KKT systems, whose ordering and fill cost
     # ~35 % of a two-link solve at N = 800 (0.159 s -> 0.099 s, same iterations); equal
-    # below N = 200 and on the 7-joint arm (benchmarks/plan_bench.py)
+    # below N = 200 and on the 7-joint arm (benchmarks/plan_bench.py). MUMPS workspace 100 %
+    # over its estimate instead of Ipopt's 1000 %: the larger one is allocated and touched
+    # at every factorization (~15 % of a Panda solve in system time); same iterations on all
+    # 40 example × scheme × form cases; Ipopt enlarges it itself should MUMPS run short
     ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-8, "linear_solver": "mumps",
-             "mumps_scaling": 0, "mumps_permuting_scaling": 0, "mumps_pivot_order": 2}
+             "mumps_scaling": 0, "mumps_permuting_scaling": 0, "mumps_pivot_order": 2,
+             "mumps_mem_percent": 100}
     ipopt.update(sub)
     opts = {"expand": True, "print_time": False, "ipopt": ipopt}
     opts.update(top)
