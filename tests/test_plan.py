@@ -483,3 +483,20 @@ def test_unknown_fatrop_option_is_a_config_error_naming_it():
                                                         "options": {"foo": 1}}})
     with pytest.raises(ConfigError, match="plan.options.*fatrop has no option 'foo'"):
         plan(pr)
+
+
+@pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "radau"])
+def test_vectorized_dense_interpolant_equals_the_per_interval_one(method):
+    """All samples at once (gathered interval values) = one interval at a time."""
+    p = plan(problem_from_dict({**_two_link().raw, "plan": {"intervals": 12, "method": method}}))
+    dense = p.trajectory.dense
+    t = np.concatenate([np.linspace(0, p.T, 333), p.trajectory.t])   # knots included
+    fast = dense(t)
+    inner = getattr(dense, "dense", dense)         # the interpolant under a force wrapper
+    inner.scheme.vectorized_interpolant = False
+    try:
+        slow = dense(t)
+    finally:
+        del inner.scheme.vectorized_interpolant
+    for k in ("q", "dq", "ddq", "tau"):
+        assert np.allclose(fast[k], slow[k], rtol=1e-12, atol=1e-12), k

@@ -394,7 +394,7 @@ def test_feasible_sets_fall_back_to_every_pair_where_the_steps_do_not_settle(mon
 def test_spline_pass_equals_path_then_inverse_dynamics(which):
     """The one-pass spline evaluation (coefficients -> q, q̇, q̈, τ) equals scipy's spline
     derivatives followed by the inverse dynamics."""
-    from workbench.retime.constraints import eval_spline_motion, eval_tau_gen
+    from workbench.retime.constraints import eval_piecewise_motion, eval_tau_gen
     from workbench.retime.path import waypoint_path
     from workbench.retime.timelaw import joint_motion
     if which == "two_link":
@@ -414,7 +414,7 @@ def test_spline_pass_equals_path_then_inverse_dynamics(which):
     sd, sdd = rng.uniform(0, 2, 300), rng.normal(size=300)
     q, dq, ddq, _ = joint_motion(path, s, sd, sdd)
     tau = eval_tau_gen(model, q, dq, ddq)
-    got = eval_spline_motion(model, *path.pieces(s), sd, sdd)
+    got = eval_piecewise_motion(model, *path.pieces(s), sd, sdd)
     for a, b in zip(got, (q, dq, ddq, tau)):
         assert np.allclose(a, b, rtol=1e-12, atol=1e-10)
 
@@ -489,3 +489,31 @@ def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, m
     r0 = retime(p, path=pl.trajectory)
     assert r0.max_violation["dq"] > 0.02
     assert r0.duration < r.duration < 1.01 * r0.duration
+
+
+@pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "radau"])
+def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
+    """A trapezoidal or Hermite-Simpson plan as polynomial pieces gives the plan's own q,
+    q̇, q̈ (its interpolants) and their inverse dynamics; Radau's are not cubics: None."""
+    from workbench.plan import plan
+    from workbench.retime.constraints import eval_piecewise_motion, eval_tau_gen
+    from workbench.retime.path import TrajectoryPath
+    p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
+                        overrides={"plan.method": method, "plan.intervals": 15})
+    pl = plan(p)
+    path = TrajectoryPath(pl.trajectory)
+    rng = np.random.default_rng(6)
+    s = np.sort(rng.uniform(path.s0, path.s1, 200))
+    got = path.pieces(s)
+    if method == "radau":
+        assert got is None
+        return
+    model = p.build_model()
+    sd, sdd = rng.uniform(0, 2, 200), rng.normal(size=200)
+    smp = pl.trajectory.sample(s)                     # the plan's dense interpolant itself
+    for a, b in zip(path.derivs(s), (smp.q, smp.dq, smp.ddq)):
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-11)
+    q, dq, ddq = smp.q, smp.dq * sd, smp.dq * sdd + smp.ddq * sd**2
+    ref = (q, dq, ddq, eval_tau_gen(model, q, dq, ddq))
+    for a, b in zip(eval_piecewise_motion(model, *got, sd, sdd), ref):
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-10)

@@ -162,6 +162,28 @@ class DenseInterpolant:
         self.E = E if E is not None else np.zeros((0, self.X.shape[1]))
         self.nq = nq
 
+    def pieces(self, t):
+        """Per sample: the coefficients of its interval's polynomials in d = t − t_k (rows
+        [q: c3 c2 c1 c0 | q̇: c3 c2 c1 c0 | q̈: c2 c1 c0], nq each, (11 nq, n) column-major)
+        and d (n,); None when the scheme's interpolant is not a cubic."""
+        tab = self.__dict__.get("_table", False)
+        if tab is False:
+            tab = None
+            N, m, nq = self.tk.size - 1, self.m, self.nq
+            cols = np.arange(N)[None, :] * m + np.arange(m + 1)[:, None]       # (m+1, N)
+            co = self.scheme.poly_coefficients(np.diff(self.tk), self.X[:, cols], self.F[:, cols])
+            if co is not None:
+                cx, cxd = co                                   # (4, nx, N), (3, nx, N)
+                tab = np.ascontiguousarray(np.concatenate(
+                    [cx[:, :nq].reshape(4 * nq, N), cx[:, nq:].reshape(4 * nq, N),
+                     cxd[:, nq:].reshape(3 * nq, N)]).T)            # (N, 11 nq)
+            self._table = tab
+        if tab is None:
+            return None
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), self.tk[0], self.tk[-1])
+        k = np.clip(np.searchsorted(self.tk, t, side="right") - 1, 0, self.tk.size - 2)
+        return tab[k].T, t - self.tk[k]
+
     def interval(self, k: int, s: np.ndarray):
         m = self.m
         sl = slice(k * m, k * m + m + 1)
@@ -174,6 +196,13 @@ class DenseInterpolant:
         N = self.tk.size - 1
         k = np.clip(np.searchsorted(self.tk, t, side="right") - 1, 0, N - 1)
         nq, nu = self.nq, self.U.shape[0]
+        if self.scheme.vectorized_interpolant:
+            # every sample at once: its interval's point values gathered, one formula
+            h = self.tk[k + 1] - self.tk[k]
+            cols = k[None, :] * self.m + np.arange(self.m + 1)[:, None]      # (m+1, S)
+            it = self.scheme.interpolate_many((t - self.tk[k]) / h, h, self.X[:, cols],
+                                              self.F[:, cols], self.U[:, cols])
+            return {"q": it.x[:nq], "dq": it.x[nq:], "ddq": it.xdot[nq:], "tau": it.u}
         out = {"q": np.zeros((nq, t.size)), "dq": np.zeros((nq, t.size)),
                "ddq": np.zeros((nq, t.size)), "tau": np.zeros((nu, t.size))}
         for kk in np.unique(k):
@@ -660,6 +689,9 @@ class Built:
 class _WithForce:
     def __init__(self, dense, ocp):
         self.dense, self.ocp = dense, ocp
+
+    def pieces(self, t):
+        return self.dense.pieces(t)
 
     def __call__(self, t):
         d = self.dense(t)

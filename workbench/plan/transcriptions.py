@@ -19,6 +19,7 @@ Register a new scheme in :data:`TRANSCRIPTIONS`; the OCP only talks to this inte
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Callable, ClassVar
 
 import casadi as ca
@@ -27,18 +28,29 @@ import numpy as np
 
 # ---------------------------------------------------------------------------------------
 # Lagrange polynomials on [0, 1]
-def lagrange_matrix(nodes: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
-    """(len(s), len(nodes)) values (or derivatives) of the Lagrange basis through ``nodes``."""
-    nodes = np.asarray(nodes, float)
-    s = np.atleast_1d(np.asarray(s, float))
-    out = np.empty((s.size, nodes.size))
-    for r in range(nodes.size):
-        others = np.delete(nodes, r)
-        p = np.poly1d(others, r=True) / np.prod(nodes[r] - others)
+@lru_cache(maxsize=128)
+def _lagrange_coefficients(nodes: tuple, derivative: int) -> np.ndarray:
+    """(len(nodes), deg+1) power-basis coefficients (highest first) of each Lagrange basis
+    polynomial through ``nodes`` (or of its derivative), built once per node set."""
+    nodes_a = np.asarray(nodes, float)
+    rows = []
+    for r in range(nodes_a.size):
+        others = np.delete(nodes_a, r)
+        p = np.poly1d(others, r=True) / np.prod(nodes_a[r] - others)
         if derivative:
             p = np.polyder(p, derivative)
-        out[:, r] = p(s)
-    return out
+        c = np.atleast_1d(p.coeffs)
+        rows.append(np.concatenate([np.zeros(nodes_a.size - c.size), c]))
+    return np.array(rows)
+
+
+def lagrange_matrix(nodes: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
+    """(len(s), len(nodes)) values (or derivatives) of the Lagrange basis through ``nodes``."""
+    C = _lagrange_coefficients(tuple(float(v) for v in np.asarray(nodes, float).ravel()),
+                               int(derivative))
+    s = np.atleast_1d(np.asarray(s, float))
+    V = s[:, None] ** np.arange(C.shape[1] - 1, -1, -1)[None, :]     # (S, deg+1)
+    return V @ C.T
 
 
 @dataclass
@@ -90,6 +102,23 @@ class Transcription:
                     U: np.ndarray, E: np.ndarray, dyn_num=None) -> Interp:
         raise NotImplementedError
 
+    #: True where :meth:`interpolate_many` evaluates samples of many intervals at once
+    vectorized_interpolant: ClassVar[bool] = False
+
+    def poly_coefficients(self, h: np.ndarray, X: np.ndarray, F: np.ndarray):
+        """The interpolant of every interval as polynomials in d = t − t_k: states
+        (4, nx, N) and their derivative (3, nx, N), highest power first; None where the
+        interpolant is not a cubic (Radau of degree > 3, multiple shooting).  h (N,), X, F
+        (nx, m+1, N) the intervals' point values."""
+        return None
+
+    def interpolate_many(self, s: np.ndarray, h: np.ndarray, X: np.ndarray, F: np.ndarray,
+                         U: np.ndarray) -> Interp:
+        """:meth:`interpolate` at S samples, each in its own interval: ``s`` (S,) local
+        times, ``h`` (S,) interval lengths, X, F (nx, m+1, S), U (nu, m+1, S) the interval's
+        point values gathered per sample."""
+        raise NotImplementedError
+
     def describe(self) -> str:
         return self.name
 
@@ -132,6 +161,19 @@ class Trapezoidal(_Collocation):
         u = U[:, :1] + (U[:, 1:2] - U[:, :1]) * s
         return Interp(x, xdot, u)
 
+    vectorized_interpolant = True
+
+    def poly_coefficients(self, h, X, F):
+        f0, f1 = F[:, 0], F[:, 1]
+        z = np.zeros_like(f0)
+        return (np.stack([z, (f1 - f0) / (2 * h), f0, X[:, 0]]),
+                np.stack([z, (f1 - f0) / h, f0]))
+
+    def interpolate_many(self, s, h, X, F, U):
+        f0, f1 = F[:, 0], F[:, 1]
+        x = X[:, 0] + h * (f0 * s + 0.5 * (f1 - f0) * s**2)
+        return Interp(x, f0 + (f1 - f0) * s, U[:, 0] + (U[:, 1] - U[:, 0]) * s)
+
 
 class HermiteSimpson(_Collocation):
     """Separated Hermite–Simpson:
@@ -158,6 +200,21 @@ class HermiteSimpson(_Collocation):
         xdot = f0 + (-3 * f0 + 4 * fm - f1) * s + (2 * f0 - 4 * fm + 2 * f1) * s**2
         u = U @ lagrange_matrix([0.0, 0.5, 1.0], s[0]).T
         return Interp(x, xdot, u)
+
+    vectorized_interpolant = True
+
+    def poly_coefficients(self, h, X, F):
+        f0, fm, f1 = F[:, 0], F[:, 1], F[:, 2]
+        a, b = -3 * f0 + 4 * fm - f1, 2 * f0 - 4 * fm + 2 * f1
+        return (np.stack([b / (3 * h**2), a / (2 * h), f0, X[:, 0]]),
+                np.stack([b / h**2, a / h, f0]))
+
+    def interpolate_many(self, s, h, X, F, U):
+        f0, fm, f1 = F[:, 0], F[:, 1], F[:, 2]
+        a, b = -3 * f0 + 4 * fm - f1, 2 * f0 - 4 * fm + 2 * f1
+        x = X[:, 0] + h * (f0 * s + 0.5 * a * s**2 + b * s**3 / 3)
+        L = lagrange_matrix([0.0, 0.5, 1.0], s)                     # (S, 3)
+        return Interp(x, f0 + a * s + b * s**2, np.einsum("nrs,sr->ns", U, L))
 
 
 class Radau(_Collocation):
@@ -207,6 +264,15 @@ class Radau(_Collocation):
         dL = lagrange_matrix(self.points, s, derivative=1)
         Lu = lagrange_matrix(self.points[1:], s)
         return Interp(X @ L.T, X @ dL.T / h, U[:, 1:] @ Lu.T)
+
+    vectorized_interpolant = True
+
+    def interpolate_many(self, s, h, X, F, U):
+        L = lagrange_matrix(self.points, s)
+        dL = lagrange_matrix(self.points, s, derivative=1)
+        Lu = lagrange_matrix(self.points[1:], s)
+        return Interp(np.einsum("nrs,sr->ns", X, L), np.einsum("nrs,sr->ns", X, dL) / h,
+                      np.einsum("nrs,sr->ns", U[:, 1:], Lu))
 
     def describe(self):
         return f"radau(degree={self.degree})"

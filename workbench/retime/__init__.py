@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import ConfigError, InfeasiblePathError
 from ..trajectory import Trajectory
 from .constraints import (PathConstraints, active_names, actuation_inverse,
-                          build_constraints, eval_spline_motion, eval_tau_gen, check_positions,
+                          build_constraints, eval_piecewise_motion, eval_tau_gen, check_positions,
                           describe_point, feasible_sets, position_overshoot,
                           raise_if_infeasible)
 from .path import GeometricPath, SplinePath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
@@ -188,9 +188,12 @@ def _evaluate(ctx: _Context, law: TimeLaw, Binv, t, want_jerk=False) -> dict:
     model = ctx.model
     f = ctx.path.f_env(s)
     fz = None if f is None else np.asarray(f, float).reshape(model.tip_dim, s.size)
-    if isinstance(ctx.path, SplinePath) and fz is None and not want_jerk:
-        # path, joint motion and inverse dynamics in one pass over the samples
-        q, dq, ddq, tau = eval_spline_motion(model, *ctx.path.pieces(s), sd, sdd)
+    pieces = (getattr(ctx.path, "pieces", None) if fz is None and not want_jerk else None)
+    pieces = pieces(s) if pieces is not None else None
+    if pieces is not None:
+        # a piecewise-polynomial path (spline, trapezoidal or Hermite-Simpson plan): path,
+        # joint motion and inverse dynamics in one pass over the samples
+        q, dq, ddq, tau = eval_piecewise_motion(model, *pieces, sd, sdd)
         dddq = None
     else:
         q, dq, ddq, dddq = joint_motion(ctx.path, s, sd, sdd, sddd, want_jerk)

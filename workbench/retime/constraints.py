@@ -96,36 +96,37 @@ def eval_tau_gen(model: Model, q, dq, ddq, f=None) -> np.ndarray:
     return _np_fn(model, "tau_gen")(q, dq, ddq, f)[0]
 
 
-def spline_motion_function(model: Model) -> ca.Function:
-    """``spline_motion(c, d, sd, sdd) -> (q, dq, ddq, tau)`` at a sample of a cubic path
-    piece: p = c3 d³ + c2 d² + c1 d + c0 (c = [c3; c2; c1; c0], 4·nq), q̇ = p' ṡ,
-    q̈ = p' s̈ + p'' ṡ², τ = ID(q, q̇, q̈) (no tool force).  One Function from the path's
-    coefficients to the torque, so the samples of a spline path cost one compiled pass."""
+def piecewise_motion_function(model: Model) -> ca.Function:
+    """``piecewise_motion(c, d, sd, sdd) -> (q, dq, ddq, tau)`` at a sample of a path made
+    of polynomial pieces: c = [p: c3 c2 c1 c0 | p': c3 c2 c1 c0 | p'': c2 c1 c0] (nq rows
+    each, in d = s − knot), q = p, q̇ = p' ṡ, q̈ = p' s̈ + p'' ṡ², τ = ID(q, q̇, q̈) (no tool
+    force).  A spline through waypoints and a planned path (trapezoidal, Hermite-Simpson,
+    whose p' and p'' are the plan's own q̇ and q̈ interpolants) both come in this form, so
+    their samples cost one compiled pass from coefficients to torques."""
     cache = model.__dict__.setdefault("_retime_cache", {})
-    fn = cache.get("spline_motion")
+    fn = cache.get("piecewise_motion")
     if fn is None:
         nq = model.nq
-        c = ca.SX.sym("c", 4 * nq)
+        c = ca.SX.sym("c", 11 * nq)
         d, v, a = ca.SX.sym("d"), ca.SX.sym("sd"), ca.SX.sym("sdd")
-        c3, c2, c1, c0 = (c[k * nq:(k + 1) * nq] for k in range(4))
-        c3d = c3 * d
-        q = ((c3d + c2) * d + c1) * d + c0
-        dp = (3 * c3d + 2 * c2) * d + c1
-        ddp = 6 * c3d + 2 * c2
+        blk = [c[k * nq:(k + 1) * nq] for k in range(11)]
+        p = ((blk[0] * d + blk[1]) * d + blk[2]) * d + blk[3]
+        dp = ((blk[4] * d + blk[5]) * d + blk[6]) * d + blk[7]
+        ddp = (blk[8] * d + blk[9]) * d + blk[10]
         dq, ddq = dp * v, dp * a + ddp * v * v
-        fn = ca.Function("spline_motion", [c, d, v, a],
-                         [q, dq, ddq, model.inverse_dynamics(q, dq, ddq)],
+        fn = ca.Function("piecewise_motion", [c, d, v, a],
+                         [p, dq, ddq, model.inverse_dynamics(p, dq, ddq)],
                          ["c", "d", "sd", "sdd"], ["q", "dq", "ddq", "tau"], {"cse": True})
-        cache["spline_motion"] = fn
-        cache["spline_motion_np"] = fast_rows(fn)
+        cache["piecewise_motion"] = fn
+        cache["piecewise_motion_np"] = fast_rows(fn)
     return fn
 
 
-def eval_spline_motion(model: Model, coef, d, sd, sdd):
-    """q, q̇, q̈, τ (each (nq, n)) at n samples of a spline path (see
-    :func:`spline_motion_function`), one vectorised call."""
-    spline_motion_function(model)
-    fn = model.__dict__["_retime_cache"]["spline_motion_np"]
+def eval_piecewise_motion(model: Model, coef, d, sd, sdd):
+    """q, q̇, q̈, τ (each (nq, n)) at n samples of a piecewise-polynomial path (see
+    :func:`piecewise_motion_function`), one vectorised call."""
+    piecewise_motion_function(model)
+    fn = model.__dict__["_retime_cache"]["piecewise_motion_np"]
     return fn(coef, d[None, :], sd[None, :], sdd[None, :])
 
 

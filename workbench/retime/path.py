@@ -65,26 +65,46 @@ class TrajectoryPath(GeometricPath):
         self.s0, self.s1 = float(traj.t[0]), float(traj.t[-1])
         self.nq = traj.nq
         self._f_env_fn = f_env_fn
-        self._has_f = "f_env" in traj.extra
-        if self._has_f:
+        # a plan records f_env (zeros without ee_load or press windows); with no force at
+        # any knot there is none in between either (press windows have knots on their edges)
+        self._has_f = "f_env" in traj.extra and bool(np.any(traj.extra["f_env"] != 0))
+        if "f_env" in traj.extra:
             self.tip_dim = traj.extra["f_env"].shape[0]
         if self.s1 <= self.s0:
             raise ConfigError(f"retime path: the trajectory spans no time ({self.s0}..{self.s1})")
 
     def _sample(self, s):
-        """The trajectory at s (any order: Trajectory.sample wants sorted times)."""
+        """The trajectory at s (any order: Trajectory.sample wants sorted times); the last
+        call is kept, since the stage asks for the path and its force at the same s."""
         s = np.asarray(s, float)
+        last = getattr(self, "_last", None)
+        if last is not None and last[0].shape == s.shape and np.array_equal(last[0], s):
+            return last[1], last[2]
         order = np.argsort(s, kind="stable")
         smp = self.traj.sample(s[order])
         inv = np.empty_like(order)
         inv[order] = np.arange(order.size)
+        self._last = (s.copy(), smp, inv)
         return smp, inv
 
     def derivs(self, s):
+        pc = self.pieces(s)
+        if pc is not None:                     # the plan's polynomials, evaluated directly
+            return _horner(pc, self.nq, 0), _horner(pc, self.nq, 1), _horner(pc, self.nq, 2)
         smp, inv = self._sample(s)
         if smp.ddq is None:  # pragma: no cover - a dense sampler that gives no ddq
             raise ConfigError("retime path: the trajectory's sampler gives no ddq")
         return smp.q[:, inv], smp.dq[:, inv], smp.ddq[:, inv]
+
+    def velocity(self, s):
+        pc = self.pieces(s)
+        return _horner(pc, self.nq, 1) if pc is not None else self.derivs(s)[1]
+
+    def pieces(self, s):
+        """(coefficients (11 nq, n), d (n,)) of the plan's own piecewise polynomials under
+        each s (see ``DenseInterpolant.pieces``), or None when the trajectory has none."""
+        fn = getattr(self.traj.dense, "pieces", None)
+        return None if fn is None else fn(np.asarray(s, float))
 
     def f_env(self, s):
         if self._has_f:
@@ -113,8 +133,11 @@ class SplinePath(GeometricPath):
         self.s0, self.s1 = float(s_knots[0]), float(s_knots[-1])
         self.nq = q_knots.shape[0]
         self._f_env_fn = f_env_fn
-        c = self.spline.c                                    # (4, pieces, nq)
-        self._table = np.ascontiguousarray(c.transpose(1, 0, 2).reshape(c.shape[1], -1))
+        c3, c2, c1, c0 = self.spline.c                       # each (pieces, nq)
+        z = np.zeros_like(c3)
+        # rows [p: c3 c2 c1 c0 | p': its cubic | p'': its quadratic] as DenseInterpolant.pieces
+        self._table = np.ascontiguousarray(np.hstack(
+            [c3, c2, c1, c0, z, 3 * c3, 2 * c2, c1, z, 6 * c3, 2 * c2]))
 
     def derivs(self, s):
         s = np.asarray(s, float)
@@ -124,9 +147,9 @@ class SplinePath(GeometricPath):
         return self.spline(np.asarray(s, float), 1)
 
     def pieces(self, s):
-        """The cubic piece under each s: (coefficients (4·nq, n), column-major, rows c3 (nq),
-        c2, c1, c0 with p = c3 d³ + c2 d² + c1 d + c0; and d = s − knot (n,)).  Past the
-        ends the end pieces are extrapolated, as scipy does."""
+        """The cubic piece under each s: (coefficients (11·nq, n), column-major: p's c3 c2 c1
+        c0, p' as a cubic, p'' as a quadratic, nq rows each, in d = s − knot; and d (n,)).
+        Past the ends the end pieces are extrapolated, as scipy does."""
         s = np.asarray(s, float)
         x = self.spline.x
         j = np.clip(np.searchsorted(x, s, side="right") - 1, 0, x.size - 2)
@@ -139,6 +162,17 @@ class SplinePath(GeometricPath):
 
     def f_env(self, s):
         return None if self._f_env_fn is None else self._f_env_fn(np.asarray(s, float))
+
+
+def _horner(pieces, nq: int, which: int) -> np.ndarray:
+    """p (which 0), p' (1) or p'' (2) (nq, n) from ``pieces`` = (coefficients (11 nq, n),
+    d (n,)) as laid out by ``pieces()``."""
+    c, d = pieces
+    start, deg = ((0, 3), (4 * nq, 3), (8 * nq, 2))[which]
+    out = c[start:start + nq]
+    for k in range(1, deg + 1):
+        out = out * d + c[start + k * nq:start + (k + 1) * nq]
+    return out
 
 
 def _nonzero(v) -> bool:
