@@ -2,8 +2,10 @@
 
     .venv/bin/python benchmarks/retime_bench.py [--reps 21] [--json out.json]
 
-For each case (two-link at 500 and 1000 grid points, the 7-joint Panda at 500; limits dq,
-ddq, tau), it runs ``retime`` ``reps`` times after a warm-up and reports medians of
+For each case (two-link at 500 and 1000 grid points, the 7-joint Panda at 500, on a spline
+through waypoints; then both at 500 on their planned paths, Hermite-Simpson with 60 intervals,
+as ``workbench run`` retimes them; limits dq, ddq, tau), it runs ``retime`` ``reps`` times
+after a warm-up and reports medians of
 
 * ``solve``: toppra's own solve inside the stage (``TOPPRA(...)`` construction with its
   default solver wrapper + ``compute_parameterization``: controllable sets, forward pass);
@@ -12,7 +14,7 @@ ddq, tau), it runs ``retime`` ``reps`` times after a warm-up and reports medians
 * ``toppra-classes``: for reference, plain toppra on the same path with its own constraint
   classes (``JointVelocityConstraint``, ``JointAccelerationConstraint``,
   ``JointTorqueConstraint`` calling the inverse dynamics per grid point from Python) and
-  ``ParametrizeConstAccel``, sampled at 1 kHz.
+  ``ParametrizeConstAccel``, sampled at 1 kHz (waypoint paths only).
 
 Timings on a shared machine are noisy: medians over many runs, and the ratio is taken run by
 run (numerator and denominator measured in the same call).
@@ -54,6 +56,31 @@ def panda(N):
                  "goal": {"q": [1.5, 0.3, 0.5, -1.2, 0.6, 2.2, -0.3]}, "duration": 2.0,
                  "waypoints": [{"t": 1.0, "q": [0.8, 0.2, 0.2, -1.8, 0.3, 1.8, 0.2]}]},
         "retime": {"path": "waypoints", "gridpoints": N, "constraints": ["dq", "ddq", "tau"]}})
+
+
+def planned(name, N):
+    """The path a run retimes by default: the problem's plan (``retime.path: plan``)."""
+    from workbench.plan import plan
+    if name == "two_link":
+        base = problem_from_dict({
+            "model": {"builtin": "two_link_planar"},
+            "limits": {"dq": {"max": [2.0, 3.0]}, "ddq": {"max": [8.0, 8.0]}, "tau": {"max": 30.0}},
+            "task": {"start": {"q": [-0.5, 0.3], "dq": [0, 0]},
+                     "goal": {"q": [1.5, -0.8], "dq": [0, 0]}, "duration": 1.0,
+                     "objective": {"effort": 1.0}},
+            "plan": {"intervals": 60},
+            "retime": {"path": "plan", "gridpoints": N, "constraints": ["dq", "ddq", "tau"]}})
+    else:
+        base = problem_from_dict({
+            "model": {"urdf": str(ROOT / "robots" / "panda.urdf"), "tip": "panda_hand_tcp",
+                      "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}},
+            "limits": {"ddq": {"max": 15.0}},
+            "task": {"start": {"q": [0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8], "dq": 0.0},
+                     "goal": {"q": [1.5, 0.3, 0.5, -1.2, 0.6, 2.2, -0.3], "dq": 0.0},
+                     "duration": 2.0, "objective": {"effort": 1.0}},
+            "plan": {"intervals": 60},
+            "retime": {"path": "plan", "gridpoints": N, "constraints": ["dq", "ddq", "tau"]}})
+    return base, plan(base).trajectory
 
 
 def toppra_classes(problem, rate=1000.0):
@@ -99,16 +126,18 @@ def toppra_classes(problem, rate=1000.0):
     return time.perf_counter() - t0, traj.duration
 
 
-def bench(name, problem, reps):
+def bench(name, problem, reps, path=None):
+    model = problem.build_model()
     for _ in range(3):
-        retime(problem)
+        retime(problem, model=model, path=path)
     solve, total, ratio = [], [], []
     for _ in range(reps):
-        r = retime(problem)
+        r = retime(problem, model=model, path=path)
         solve.append(r.solve_s)
         total.append(r.total_s)
         ratio.append(r.total_s / r.solve_s)
-    base = [toppra_classes(problem) for _ in range(max(3, reps // 4))]
+    base = ([toppra_classes(problem) for _ in range(max(3, reps // 4))] if path is None
+            else [(float("nan"), float("nan"))])
     out = {"case": name, "gridpoints": problem.retime.gridpoints, "duration": r.duration,
            "solve_ms": 1e3 * statistics.median(solve), "total_ms": 1e3 * statistics.median(total),
            "ratio_median": statistics.median(ratio), "ratio_min": min(ratio),
@@ -125,15 +154,17 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=21)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
-    cases = [("two_link", two_link(500)), ("two_link", two_link(1000)), ("panda_7dof", panda(500))]
-    rows = [bench(n, p, args.reps) for n, p in cases]
-    print(f"{'case':12s} {'N':>5s} {'solve ms':>9s} {'total ms':>9s} {'total/solve':>11s} "
+    cases = [("two_link", two_link(500), None), ("two_link", two_link(1000), None),
+             ("panda_7dof", panda(500), None),
+             ("two_link plan", *planned("two_link", 500)), ("panda plan", *planned("panda", 500))]
+    rows = [bench(n, p, args.reps, path) for n, p, path in cases]
+    print(f"{'case':14s} {'N':>5s} {'solve ms':>9s} {'total ms':>9s} {'total/solve':>11s} "
           f"{'toppra-classes ms':>17s}  T [s]")
     for r in rows:
-        print(f"{r['case']:12s} {r['gridpoints']:5d} {r['solve_ms']:9.2f} {r['total_ms']:9.2f} "
+        print(f"{r['case']:14s} {r['gridpoints']:5d} {r['solve_ms']:9.2f} {r['total_ms']:9.2f} "
               f"{r['ratio_median']:11.2f} {r['toppra_classes_ms']:17.2f}  {r['duration']:.4f}"
               f" (toppra-classes {r['toppra_classes_duration']:.4f})")
-        print("             breakdown ms: " + ", ".join(f"{k} {v:.2f}" for k, v in r["breakdown_ms"].items()))
+        print("               breakdown ms: " + ", ".join(f"{k} {v:.2f}" for k, v in r["breakdown_ms"].items()))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     return 0
