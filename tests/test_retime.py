@@ -517,3 +517,24 @@ def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
     ref = (q, dq, ddq, eval_tau_gen(model, q, dq, ddq))
     for a, b in zip(eval_piecewise_motion(model, *got, sd, sdd), ref):
         assert np.allclose(a, b, rtol=1e-11, atol=1e-10)
+
+
+def test_compiled_batch_picks_table_columns_per_point():
+    import casadi as ca
+
+    from workbench import codegen
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler")
+    x = ca.SX.sym("x", 3)
+    fn = ca.Function("picks", [x, ca.SX.sym("y")], [ca.vertcat(x[0] * x[2], ca.cos(x[1]))])
+    g = codegen.batched(fn)
+    rng = np.random.default_rng(10)
+    table = rng.normal(size=(7, 3))                   # 7 pieces, row-major: (3, 7) view
+    idx = rng.integers(0, 7, size=40)
+    y = rng.normal(size=(1, 40))
+    (got,) = g(codegen.Picked(table.T, idx), y)
+    (ref,) = g(table.T[:, idx], y)
+    assert np.array_equal(got, ref)
+    assert np.allclose(ref, np.asarray(fn(table.T[:, idx], y)), rtol=1e-14)
+    with pytest.raises(ValueError, match="out of range"):
+        g(codegen.Picked(table.T, np.append(idx, 7)[1:]), y)

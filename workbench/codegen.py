@@ -135,11 +135,13 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
 # ---------------------------------------------------------------------------------------
 _BATCH_C = r"""
 #include <stdlib.h>
-/* {name} over n columns.  Input i: element r of column k at in[i][r*ies[i] + k*ics[i]]
-   (rows nri[i]); output j likewise with oes, ocs (rows nro[j]).  Unit element strides
-   are read / written in place, others through a per-column buffer. */
+/* {name} over n columns.  Input i: element r of column k at in[i][r*ies[i] + c*ics[i]],
+   c = iidx[i][k] where iidx[i] is given (a table's columns picked per point), else k (rows
+   nri[i]); output j likewise with oes, ocs (rows nro[j]).  Unit element strides are read /
+   written in place, others through a per-column buffer. */
 CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const casadi_real** in, const long long* ies,
                                       const long long* ics, const long long* nri,
+                                      const long long** iidx,
                                       casadi_real** out, const long long* oes,
                                       const long long* ocs, const long long* nro) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w, k, r, tot_i = 0, tot_o = 0;
@@ -158,10 +160,11 @@ CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const casadi_real** in, const
   for (k = 0; k < n && !flag; ++k) {{
     b = buf;
     for (i = 0; i < nin; ++i) {{
+      const casadi_real* col = in[i] + (iidx[i] ? iidx[i][k] : k) * ics[i];
       if (ies[i] == 1) {{
-        arg[i] = in[i] + k * ics[i];
+        arg[i] = col;
       }} else {{
-        for (r = 0; r < nri[i]; ++r) b[r] = in[i][r * ies[i] + k * ics[i]];
+        for (r = 0; r < nri[i]; ++r) b[r] = col[r * ies[i]];
         arg[i] = b;
         b += nri[i];
       }}
@@ -187,12 +190,22 @@ CASADI_SYMBOL_EXPORT int {name}_batch(long long n, const casadi_real** in, const
 _batched: dict[str, object] = {}
 
 
+class Picked:
+    """An input of a :func:`batched` call given as a table and the column each point takes:
+    column k of the input is ``table[:, index[k]]`` (read in C, never gathered in Python)."""
+
+    __slots__ = ("table", "index")
+
+    def __init__(self, table, index):
+        self.table, self.index = table, index
+
+
 def batched(fn: ca.Function, flags=("-O2",)):
     """``fn`` evaluated over many points by compiled C in one call, or None.
 
-    Returns ``g(*inputs) -> tuple of outputs``: input i an (rows_i, n) array (or (rows_i,),
-    the same for every column), output j a dense (rows_j, n) array, column k = ``fn`` at
-    column k.  The loop over columns runs in C (called through ctypes, with no CasADi call
+    Returns ``g(*inputs) -> tuple of outputs``: input i an (rows_i, n) array, a (rows_i,)
+    one (the same for every column) or a :class:`Picked` table, output j a dense
+    (rows_j, n) array, column k = ``fn`` at column k.  The loop over columns runs in C (called through ctypes, with no CasADi call
     per point and no copy: any float64 layout is read through its strides), so a 7-joint
     inverse dynamics costs ~0.15 µs a point where CasADi's mapped VM costs ~2 µs and the
     numpy rows of :mod:`workbench.retime.numpy_eval` ~0.6 µs.  Outputs are dense, row-major.
@@ -223,7 +236,7 @@ def batched(fn: ca.Function, flags=("-O2",)):
         return None
     P = ctypes.POINTER(ctypes.c_double)
     LL = ctypes.POINTER(ctypes.c_longlong)
-    cfn.argtypes = [ctypes.c_longlong, ctypes.POINTER(P), LL, LL, LL,
+    cfn.argtypes = [ctypes.c_longlong, ctypes.POINTER(P), LL, LL, LL, ctypes.POINTER(LL),
                     ctypes.POINTER(P), LL, LL, LL]
     cfn.restype = ctypes.c_int
     rows_in = [g.nnz_in(i) for i in range(nin)]
@@ -236,14 +249,34 @@ def batched(fn: ca.Function, flags=("-O2",)):
     def call(*xs):
         if len(xs) != nin:
             raise TypeError(f"{fn.name()}: expected {nin} inputs, got {len(xs)}")
+        picks = [None] * nin
+        xs = list(xs)
+        for i, x in enumerate(xs):
+            if isinstance(x, Picked):
+                picks[i] = np.ascontiguousarray(x.index, dtype=np.int64)
+                xs[i] = x.table
         xs = [np.asarray(x, dtype=float) for x in xs]
         n = 1
         for i, x in enumerate(xs):
-            if x.ndim == 2 and x.shape[0] == rows_in[i] and rows_in[i] > 0 and x.shape[1] != 1:
+            if picks[i] is not None:
+                n = max(n, picks[i].size)
+            elif x.ndim == 2 and x.shape[0] == rows_in[i] and rows_in[i] > 0 and x.shape[1] != 1:
                 n = max(n, x.shape[1])
         cols, es, cs = [], [], []
         for i, x in enumerate(xs):
             r = rows_in[i]
+            if picks[i] is not None:
+                if x.ndim != 2 or x.shape[0] != r or picks[i].size != n:
+                    raise ValueError(f"{fn.name()}: input {i}: a ({r}, M) table and {n} "
+                                     "column indices expected")
+                if picks[i].size and (picks[i].min() < 0 or picks[i].max() >= x.shape[1]):
+                    raise ValueError(f"{fn.name()}: input {i}: column index out of range")
+                if x.strides[0] % isz or x.strides[1] % isz or min(x.strides) < 0:
+                    x = np.ascontiguousarray(x)
+                cols.append(x)
+                es.append(1 if r == 1 else x.strides[0] // isz)
+                cs.append(x.strides[1] // isz)
+                continue
             if r == 0:
                 cols.append(dummy); es.append(1); cs.append(0)
                 continue
@@ -263,8 +296,9 @@ def batched(fn: ca.Function, flags=("-O2",)):
         # outputs row-major (rows, n) like every other array of the callers
         res = [np.empty((r, n)) for r in rows_out]
         ptr_out = [o if o.size else dummy for o in res]
+        idx = (LL * nin)(*[None if q is None else q.ctypes.data_as(LL) for q in picks])
         flag = cfn(n, (P * nin)(*[c.ctypes.data_as(P) for c in cols]),
-                   (ctypes.c_longlong * nin)(*es), (ctypes.c_longlong * nin)(*cs), nri,
+                   (ctypes.c_longlong * nin)(*es), (ctypes.c_longlong * nin)(*cs), nri, idx,
                    (P * nout)(*[o.ctypes.data_as(P) for o in ptr_out]),
                    (ctypes.c_longlong * nout)(*[n if r > 1 else 1 for r in rows_out]),
                    (ctypes.c_longlong * nout)(*[1 if r else 0 for r in rows_out]), nro)
@@ -272,5 +306,6 @@ def batched(fn: ca.Function, flags=("-O2",)):
             raise RuntimeError(f"{fn.name()}: compiled evaluation failed ({flag})")
         return tuple(res)
 
+    call.compiled = True
     _batched[k] = call
     return call

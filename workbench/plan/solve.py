@@ -163,9 +163,9 @@ class DenseInterpolant:
         self.nq = nq
 
     def pieces(self, t):
-        """Per sample: the coefficients of its interval's polynomials in d = t − t_k (rows
-        [q: c3 c2 c1 c0 | q̇: c3 c2 c1 c0 | q̈: c2 c1 c0], nq each, (11 nq, n) column-major)
-        and d (n,); None when the scheme's interpolant is not a cubic."""
+        """The intervals' polynomials in d = t − t_k as a table (11 nq, N) (rows [q: c3 c2
+        c1 c0 | q̇: c3 c2 c1 c0 | q̈: c2 c1 c0], nq each), the interval of each sample (n,) and
+        d (n,); None when the scheme's interpolant is not a cubic."""
         tab = self.__dict__.get("_table", False)
         if tab is False:
             tab = None
@@ -182,7 +182,7 @@ class DenseInterpolant:
             return None
         t = np.clip(np.atleast_1d(np.asarray(t, float)), self.tk[0], self.tk[-1])
         k = np.clip(np.searchsorted(self.tk, t, side="right") - 1, 0, self.tk.size - 2)
-        return tab[k].T, t - self.tk[k]
+        return tab.T, k, t - self.tk[k]
 
     def interval(self, k: int, s: np.ndarray):
         m = self.m

@@ -122,11 +122,15 @@ def piecewise_motion_function(model: Model) -> ca.Function:
     return fn
 
 
-def eval_piecewise_motion(model: Model, coef, d, sd, sdd):
+def eval_piecewise_motion(model: Model, table, piece, d, sd, sdd):
     """q, q̇, q̈, τ (each (nq, n)) at n samples of a piecewise-polynomial path (see
-    :func:`piecewise_motion_function`), one vectorised call."""
+    :func:`piecewise_motion_function`): ``table`` (11 nq, pieces) of coefficients, ``piece``
+    (n,) the column of each sample; one vectorised call (compiled: the columns are picked in
+    C)."""
     piecewise_motion_function(model)
     fn = model.__dict__["_retime_cache"]["piecewise_motion_np"]
+    coef = (codegen.Picked(table, piece) if getattr(fn, "compiled", False)
+            else np.asarray(table)[:, piece])
     return fn(coef, d[None, :], sd[None, :], sdd[None, :])
 
 

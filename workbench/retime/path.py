@@ -101,8 +101,9 @@ class TrajectoryPath(GeometricPath):
         return _horner(pc, self.nq, 1) if pc is not None else self.derivs(s)[1]
 
     def pieces(self, s):
-        """(coefficients (11 nq, n), d (n,)) of the plan's own piecewise polynomials under
-        each s (see ``DenseInterpolant.pieces``), or None when the trajectory has none."""
+        """(table (11 nq, pieces), piece (n,), d (n,)) of the plan's own piecewise
+        polynomials under each s (see ``DenseInterpolant.pieces``), or None when the
+        trajectory has none."""
         fn = getattr(self.traj.dense, "pieces", None)
         return None if fn is None else fn(np.asarray(s, float))
 
@@ -147,13 +148,13 @@ class SplinePath(GeometricPath):
         return self.spline(np.asarray(s, float), 1)
 
     def pieces(self, s):
-        """The cubic piece under each s: (coefficients (11·nq, n), column-major: p's c3 c2 c1
-        c0, p' as a cubic, p'' as a quadratic, nq rows each, in d = s − knot; and d (n,)).
-        Past the ends the end pieces are extrapolated, as scipy does."""
+        """The cubic piece under each s: (coefficient table (11·nq, pieces): p's c3 c2 c1 c0,
+        p' as a cubic, p'' as a quadratic, nq rows each, in d = s − knot; the piece of each s
+        (n,); d (n,)).  Past the ends the end pieces are extrapolated, as scipy does."""
         s = np.asarray(s, float)
         x = self.spline.x
         j = np.clip(np.searchsorted(x, s, side="right") - 1, 0, x.size - 2)
-        return self._table[j].T, s - x[j]
+        return self._table.T, j, s - x[j]
 
     def third(self, s):
         # p''' is piecewise constant and jumps at the knots; take the one-sided value inside
@@ -165,10 +166,13 @@ class SplinePath(GeometricPath):
 
 
 def _horner(pieces, nq: int, which: int) -> np.ndarray:
-    """p (which 0), p' (1) or p'' (2) (nq, n) from ``pieces`` = (coefficients (11 nq, n),
-    d (n,)) as laid out by ``pieces()``."""
-    c, d = pieces
-    start, deg = ((0, 3), (4 * nq, 3), (8 * nq, 2))[which]
+    """p (which 0), p' (1) or p'' (2) (nq, n) from ``pieces`` = (table (11 nq, pieces),
+    piece of each sample (n,), d (n,)) as laid out by ``pieces()``."""
+    tab, j, d = pieces
+    start = (0, 4 * nq, 8 * nq)[which]
+    c = tab[start:start + 4 * nq, j] if which < 2 else tab[start:start + 3 * nq, j]
+    start = 0
+    deg = (3, 3, 2)[which]
     out = c[start:start + nq]
     for k in range(1, deg + 1):
         out = out * d + c[start + k * nq:start + (k + 1) * nq]
