@@ -538,3 +538,17 @@ def test_compiled_batch_picks_table_columns_per_point():
     assert np.allclose(ref, np.asarray(fn(table.T[:, idx], y)), rtol=1e-14)
     with pytest.raises(ValueError, match="out of range"):
         g(codegen.Picked(table.T, np.append(idx, 7)[1:]), y)
+
+
+def test_position_overshoot_names_the_joint_and_sample():
+    from types import SimpleNamespace
+
+    from workbench.retime.constraints import position_overshoot
+    model = SimpleNamespace(limits=SimpleNamespace(q_lower=np.array([-1.0, -2.0]),
+                                                   q_upper=np.array([1.0, 2.0])))
+    q = np.zeros((2, 50))
+    assert position_overshoot(model, q) == (0.0, 0, 0)
+    q[1, 17] = -2.04                                # 0.04 past a range of 4: 1 %
+    q[0, 30] = 1.01                                 # 0.01 past a range of 2: 0.5 %
+    over, j, i = position_overshoot(model, q)
+    assert over == pytest.approx(0.01) and (j, i) == (1, 17)

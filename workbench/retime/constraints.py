@@ -349,6 +349,10 @@ def _row_bounds(pc: PathConstraints, sl, tol: float):
     sL = np.sign(Ai) * L
     gU = np.where(zero, np.inf, (sL - C) / Ai)
     gL = np.where(zero, -np.inf, (-sL - C) / Ai)
+    if not zero.any():              # the common case: every row bounds u
+        n, m = A.shape
+        return (zero, h, gU, gL, np.full((n, m), np.inf), np.full((n, m), -np.inf),
+                np.zeros(n, bool))
     # rows with A = 0:  −lim − C ≤ B x ≤ lim − C
     with np.errstate(divide="ignore", invalid="ignore"):
         Bz = np.where(zero, B, 0.0)
@@ -621,17 +625,20 @@ Q_OVERSHOOT_TOL = 1e-3
 def position_overshoot(model: Model, q: np.ndarray) -> tuple[float, int, int]:
     """max over joints and samples of the excursion beyond [q_lower, q_upper] as a fraction
     of the joint's range (an unbounded joint: of 1 rad), with its joint and sample."""
-    lo = np.asarray(model.limits.q_lower, float)[:, None]
-    hi = np.asarray(model.limits.q_upper, float)[:, None]
-    span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-    span = np.where(span > 0, span, 1.0)
-    with np.errstate(invalid="ignore"):
-        over = np.maximum(q - hi, lo - q) / span            # (nq, n); −inf where unbounded
-    over = np.where(np.isfinite(over), over, -np.inf)
-    if over.size == 0:
+    if q.size == 0:
         return 0.0, 0, 0
-    j, i = np.unravel_index(int(np.argmax(over)), over.shape)
-    return max(0.0, float(over[j, i])), int(j), int(i)
+    lo = np.asarray(model.limits.q_lower, float)
+    hi = np.asarray(model.limits.q_upper, float)
+    span = np.where(np.isfinite(hi - lo) & (hi > lo), hi - lo, 1.0)
+    qmax, qmin = q.max(axis=1), q.min(axis=1)             # per joint first: one pass each
+    with np.errstate(invalid="ignore"):
+        over = np.maximum(qmax - hi, lo - qmin) / span
+    over = np.where(np.isfinite(over), over, -np.inf)
+    j = int(np.argmax(over))
+    if not over[j] > 0:
+        return 0.0, j, 0
+    i = int(np.argmax(q[j] - hi[j])) if qmax[j] - hi[j] >= lo[j] - qmin[j] else int(np.argmin(q[j]))
+    return float(over[j]), j, i
 
 
 def check_positions(model: Model, pc: PathConstraints, time_label: str,
