@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..trajectory import Trajectory
 from .ocp import OCP, Transcribed
-from .transcriptions import TRANSCRIPTIONS, MultipleShooting, Transcription, make_transcription
+from .transcriptions import TRANSCRIPTIONS, Transcription, make_transcription
 
 NLPSOL_KEYS = {"expand", "jit", "jit_options", "compiler", "jit_cleanup", "jit_temp_suffix",
                "print_time", "record_time", "iteration_callback", "iteration_callback_step",

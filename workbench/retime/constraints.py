@@ -395,7 +395,6 @@ def _active_pair(h, gU, gL, x_hi, x_lo, tol: float, iters: int):
     steps did not settle: the caller falls back to :func:`_pairwise` there).
     """
     nb, m = h.shape
-    rows = np.arange(nb)
     hmask_hi = np.where(np.isfinite(gU), h, -np.inf)     # rows with A = 0 bound no u
     hmask_lo = np.where(np.isfinite(gL), h, np.inf)
     empty = np.zeros(nb, bool)
