@@ -441,8 +441,10 @@ def _active_pair(h, gU, gL, x_hi, x_lo, tol: float, iters: int):
             keep = ~done
             act, p, q, f, ftol = act[keep], p[keep], q[keep], f[keep], ftol[keep]
             s = side * (h[act, q] - h[act, p])          # the line rises towards the root
+            # a pair that does not rise towards the other end: no root that way (empty), or
+            # a tie at a kink picked the wrong pair; the exact pairwise answer decides
             dead = ~(s > tol)
-            empty[act[dead]] = True
+            ok[act[dead]] = False
             act, p, q, s = act[~dead], p[~dead], q[~dead], s[~dead]
             with np.errstate(divide="ignore", invalid="ignore"):
                 xn = (gU[act, q] - gL[act, p]) / (side * s)
