@@ -167,3 +167,19 @@ def test_run_applies_overrides_to_a_loaded_problem():
     prob = wb.load_problem(PROBLEMS / "mass_spring_damper.yaml")
     res = wb.run(prob, overrides={"plan.intervals": 12, "track": "null", "checks": "null"})
     assert res.plan.success and len(res.plan.mesh) == 13
+
+
+def test_to_plain_converts_numpy_and_keeps_or_replaces_non_finite():
+    from pathlib import Path
+
+    import numpy as np
+
+    from workbench.plain import to_plain
+    d = {1: np.float64(2.5), "a": np.arange(2), "t": (np.bool_(True), Path("x/y")),
+         "n": float("nan"), "i": float("inf"), "o": object}
+    p = to_plain(d)
+    assert p["1"] == 2.5 and type(p["1"]) is float and p["a"] == [0, 1]
+    assert p["t"] == [True, "x/y"] and p["n"] != p["n"] and p["i"] == float("inf")
+    assert p["o"] == str(object)
+    s = to_plain(d, strict_json=True)
+    assert s["n"] is None and s["i"] == "inf"

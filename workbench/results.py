@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .plain import to_plain
+
 INDEX_NAME = "index.sqlite"
 
 _SCHEMA = """
@@ -48,26 +50,8 @@ def new_run_id() -> str:
 
 
 def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating,)):
-        obj = float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    if isinstance(obj, float):
-        if obj != obj:
-            return None          # NaN -> null
-        if obj in (float("inf"), float("-inf")):
-            return "inf" if obj > 0 else "-inf"
-        return obj
-    if isinstance(obj, Path):
-        return str(obj)
+    """Strict-JSON plain values (NaN -> null, ±inf -> "inf"), see :mod:`workbench.plain`."""
+    return to_plain(obj, strict_json=True)
     if obj is None or isinstance(obj, (str, int, bool)):
         return obj
     return str(obj)

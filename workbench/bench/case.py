@@ -62,24 +62,9 @@ def _num(v):
 
 
 def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (str, bool)) or obj is None:
-        return obj
-    if isinstance(obj, Path):
-        return str(obj)
-    n = _num(obj)
-    if n is not None:
-        return n
-    try:
-        import numpy as np
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-    except ImportError:   # pragma: no cover
-        pass
-    return str(obj)
+    """Plain values, NaN kept (see :mod:`workbench.plain`)."""
+    from ..plain import to_plain
+    return to_plain(obj)
 
 
 def _median(xs):

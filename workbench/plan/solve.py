@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
+from ..plain import to_plain
 from ..trajectory import Trajectory
 from .ocp import OCP, Transcribed
 from .transcriptions import TRANSCRIPTIONS, Transcription, make_transcription
@@ -102,7 +103,7 @@ class Plan:
                                              "violations", "method", "refine_passes", "scheme")}
         meta["stats"] = self.stats
         meta["kind"] = "workbench.plan"
-        d["meta_json"] = np.array(json.dumps(meta, default=_json_default))
+        d["meta_json"] = np.array(json.dumps(to_plain(meta)))
         np.savez_compressed(path, **{k: v for k, v in d.items() if v is not None})
         return path
 
@@ -135,16 +136,8 @@ class Plan:
                     point_times=arr.get("point_times"), scheme=sch)
 
 
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    return str(o)
-
-
 def _jsonable(d):
-    return json.loads(json.dumps(d, default=_json_default))
+    return to_plain(d)
 
 
 # ---------------------------------------------------------------------------------------

@@ -98,19 +98,8 @@ def _json(v) -> str:
 def _yaml(v) -> str:
     import yaml
 
-    def clean(x):
-        if isinstance(x, Mapping):
-            return {str(k): clean(w) for k, w in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(w) for w in x]
-        if isinstance(x, np.ndarray):
-            return clean(x.tolist())
-        if isinstance(x, (np.floating, np.integer)):
-            return x.item()
-        if isinstance(x, Path):
-            return str(x)
-        return x
-    return yaml.safe_dump(clean(v), sort_keys=False, default_flow_style=None, width=100)
+    from ..plain import to_plain
+    return yaml.safe_dump(to_plain(v), sort_keys=False, default_flow_style=None, width=100)
 
 
 # -- equations of motion ----------------------------------------------------------------
