@@ -456,8 +456,38 @@ def _active_pair(h, gU, gL, x_hi, x_lo, tol: float, iters: int):
         ok[act] = False
         out.append(x)
     hi, lo = out
-    empty |= lo > hi * (1 + 1e-9) + 1e-12
+    empty |= _is_empty(lo, hi)
     return hi, lo, bind, empty, ok
+
+
+def _start_sets(pc: PathConstraints, tol: float):
+    """lo, hi, hi_by from the speed limits and the rows with A = 0 (which bound x alone),
+    and the rows' u bounds (zero, h, gU, gL, badz; None without rows)."""
+    n = pc.n
+    lo = np.zeros(n)
+    hi = pc.x_max.astype(float).copy()
+    vj = np.argmax(pc.vel, axis=1) if pc.vel.size else np.zeros(n, int)
+    hi_by = np.where(np.isfinite(hi), np.array(pc.vel_names, dtype=object)[vj], "").astype(object)
+    if pc.m == 0:
+        return lo, hi, hi_by, None
+    zero, h, gU, gL, upz, dnz, badz = _row_bounds(pc, slice(0, n), tol)
+    iz = np.argmin(upz, axis=1)
+    hz = upz[np.arange(n), iz]
+    by_zero = hz < hi
+    hi_by[by_zero] = np.array(pc.names, dtype=object)[iz[by_zero]]
+    return (np.maximum(lo, dnz.max(axis=1)), np.minimum(hi, hz), hi_by,
+            (zero, h, gU, gL, badz))
+
+
+def _sets(pc: PathConstraints, lo, hi, hi_by, empty) -> FeasibleSets:
+    why = np.full(pc.n, "", dtype=object)
+    for j in np.flatnonzero(empty):
+        why[j] = _explain_empty(pc, j, lo[j], hi[j], hi_by[j])
+    return FeasibleSets(lo, hi, hi_by, empty, why)
+
+
+def _is_empty(lo, hi):
+    return lo > hi * (1 + 1e-9) + 1e-12
 
 
 def feasible_sets(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
@@ -469,71 +499,39 @@ def feasible_sets(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
     The ends are found by :func:`_active_pair` (a few O(m) steps a point), with the O(m²)
     pairwise solution where those steps do not settle.
     """
-    n, m = pc.n, pc.m
-    lo = np.zeros(n)
-    hi = pc.x_max.astype(float).copy()
-    vj = np.argmax(pc.vel, axis=1) if pc.vel.size else np.zeros(n, int)
-    hi_by = np.where(np.isfinite(hi), np.array(pc.vel_names, dtype=object)[vj], "").astype(object)
-    empty = np.zeros(n, bool)
-    why = np.full(n, "", dtype=object)
-    if m == 0:
-        return FeasibleSets(lo, hi, hi_by, empty, why)
-    names = np.array(pc.names, dtype=object)
-    pair_names = _pair_names(tuple(pc.names))
-    sl = slice(0, n)
-    zero, h, gU, gL, upz, dnz, badz = _row_bounds(pc, sl, tol)
-    iz = np.argmin(upz, axis=1)
-    hz = upz[np.arange(n), iz]
-    by_zero = hz < hi
-    hi_by[by_zero] = names[iz[by_zero]]
-    hi = np.minimum(hi, hz)
-    lo = np.maximum(lo, dnz.max(axis=1))
+    lo, hi, hi_by, rows = _start_sets(pc, tol)
+    if rows is None:
+        return _sets(pc, lo, hi, hi_by, np.zeros(pc.n, bool))
+    zero, h, gU, gL, badz = rows
     if np.all(zero):
-        emp = badz | (lo > hi * (1 + 1e-9) + 1e-12)
-    else:
-        xh, xl, bind, emp, ok = _active_pair(h, gU, gL, hi, lo, tol, iters=4 * m + 4)
-        pb = bind[:, 0] >= 0
-        hi_by[pb] = pair_names[bind[pb, 0] * m + bind[pb, 1]]
-        if not np.all(ok):                      # the exact O(m²) answer where steps stalled
-            j = np.flatnonzero(~ok)
-            hp, dn, ipair, bad = _pairwise(h[j], gU[j], gL[j], tol)
-            xh[j] = np.minimum(hi[j], hp)
-            xl[j] = np.maximum(lo[j], dn)
-            byp = hp < hi[j]
-            hi_by[j[byp]] = pair_names[ipair[byp]]
-            emp[j] = bad | (xl[j] > xh[j] * (1 + 1e-9) + 1e-12)
-        hi, lo = np.minimum(hi, xh), np.maximum(lo, xl)
-        emp |= badz
-    empty[:] = emp
-    for j in np.flatnonzero(emp):
-        why[j] = _explain_empty(pc, j, lo[j], hi[j], hi_by[j])
-    return FeasibleSets(lo, hi, hi_by, empty, why)
+        return _sets(pc, lo, hi, hi_by, badz | _is_empty(lo, hi))
+    m = pc.m
+    pair_names = _pair_names(tuple(pc.names))
+    xh, xl, bind, emp, ok = _active_pair(h, gU, gL, hi, lo, tol, iters=4 * m + 4)
+    pb = bind[:, 0] >= 0
+    hi_by[pb] = pair_names[bind[pb, 0] * m + bind[pb, 1]]
+    if not np.all(ok):                      # the exact O(m²) answer where steps stalled
+        j = np.flatnonzero(~ok)
+        hp, dn, ipair, bad = _pairwise(h[j], gU[j], gL[j], tol)
+        xh[j] = np.minimum(hi[j], hp)
+        xl[j] = np.maximum(lo[j], dn)
+        byp = hp < hi[j]
+        hi_by[j[byp]] = pair_names[ipair[byp]]
+        emp[j] = bad | _is_empty(xl[j], xh[j])
+    return _sets(pc, np.maximum(lo, xl), np.minimum(hi, xh), hi_by, emp | badz)
 
 
 def feasible_sets_pairwise(pc: PathConstraints, tol: float = 1e-12) -> FeasibleSets:
     """:func:`feasible_sets` by every pair of rows at every point (the O(m²) reference)."""
-    n, m = pc.n, pc.m
-    fs = feasible_sets(pc.__class__(**{**pc.__dict__, "names": [], "A": pc.A[:, :0],
-                                       "B": pc.B[:, :0], "C": pc.C[:, :0], "lim": pc.lim[:0]}))
-    if m == 0:
-        return fs
-    lo, hi, hi_by = fs.lo, fs.hi, fs.hi_by
-    names = np.array(pc.names, dtype=object)
-    zero, h, gU, gL, upz, dnz, badz = _row_bounds(pc, slice(0, n), tol)
+    lo, hi, hi_by, rows = _start_sets(pc, tol)
+    if rows is None:
+        return _sets(pc, lo, hi, hi_by, np.zeros(pc.n, bool))
+    zero, h, gU, gL, badz = rows
     hp, dn, ipair, bad = _pairwise(h, gU, gL, tol)
-    iz = np.argmin(upz, axis=1)
-    hz = upz[np.arange(n), iz]
-    cand = np.minimum(hp, hz)
-    take = cand < hi
-    hi_by[take & (hp <= hz)] = _pair_names(tuple(pc.names))[ipair[take & (hp <= hz)]]
-    hi_by[take & ~(hp <= hz)] = names[iz[take & ~(hp <= hz)]]
-    hi = np.minimum(hi, cand)
-    lo = np.maximum(lo, np.maximum(dn, dnz.max(axis=1)))
-    empty = bad | badz | (lo > hi * (1 + 1e-9) + 1e-12)
-    why = np.full(n, "", dtype=object)
-    for j in np.flatnonzero(empty):
-        why[j] = _explain_empty(pc, j, lo[j], hi[j], hi_by[j])
-    return FeasibleSets(lo, hi, hi_by, empty, why)
+    byp = hp < hi
+    hi_by[byp] = _pair_names(tuple(pc.names))[ipair[byp]]
+    hi, lo = np.minimum(hi, hp), np.maximum(lo, dn)
+    return _sets(pc, lo, hi, hi_by, bad | badz | _is_empty(lo, hi))
 
 
 @lru_cache(maxsize=64)

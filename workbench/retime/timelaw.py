@@ -93,12 +93,6 @@ class TimeLaw:
         sdd = self.u[i] + k * sig
         return s, sd, sdd, k * sd
 
-    def dense_times(self, per_interval: int = 10) -> np.ndarray:
-        """``per_interval`` samples in every grid interval (equally spaced in t) and the end."""
-        tg = self.t_grid
-        frac = np.arange(per_interval) / per_interval
-        return np.append((tg[:-1, None] + np.diff(tg)[:, None] * frac[None, :]).reshape(-1), tg[-1])
-
 
 def check_times(law: "TimeLaw", t_have: np.ndarray, per_interval: int = 10) -> np.ndarray:
     """Times to add to ``t_have`` so that every grid interval holds ``per_interval`` samples
