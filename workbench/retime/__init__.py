@@ -188,8 +188,8 @@ def _evaluate(ctx: _Context, law: TimeLaw, Binv, t, want_jerk=False) -> dict:
     model = ctx.model
     f = ctx.path.f_env(s)
     fz = None if f is None else np.asarray(f, float).reshape(model.tip_dim, s.size)
-    pieces = (getattr(ctx.path, "pieces", None) if fz is None and not want_jerk else None)
-    pieces = pieces(s) if pieces is not None else None
+    pieces_of = getattr(ctx.path, "pieces", None)
+    pieces = pieces_of(s) if pieces_of is not None and fz is None and not want_jerk else None
     if pieces is not None:
         # a piecewise-polynomial path (spline, trapezoidal or Hermite-Simpson plan): path,
         # joint motion and inverse dynamics in one pass over the samples

@@ -98,7 +98,7 @@ class TrajectoryPath(GeometricPath):
 
     def velocity(self, s):
         pc = self.pieces(s)
-        return _horner(pc, self.nq, 1) if pc is not None else self.derivs(s)[1]
+        return _horner(pc, self.nq, 1) if pc is not None else super().velocity(s)
 
     def pieces(self, s):
         """(table (11 nq, pieces), piece (n,), d (n,)) of the plan's own piecewise
