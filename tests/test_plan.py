@@ -479,10 +479,9 @@ def test_without_assembled_derivatives_the_residual_is_rebuilt_with_its_own(prob
 
 def test_unknown_fatrop_option_is_a_config_error_naming_it():
     from workbench.errors import ConfigError
-    pr = problem_from_dict({**_two_link().raw, "plan": {"intervals": 10, "solver": "fatrop",
-                                                        "options": {"foo": 1}}})
     with pytest.raises(ConfigError, match="plan.options.*fatrop has no option 'foo'"):
-        plan(pr)
+        plan(problem_from_dict({**_two_link().raw, "plan": {"intervals": 10, "solver": "fatrop",
+                                                            "options": {"foo": 1}}}))
 
 
 @pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "radau"])

@@ -22,6 +22,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr
                       field_validator, model_validator)
 
 from .errors import ConfigError
+from .plan.options import check_plan_options
 from .models.model import Limits, Model
 
 
@@ -409,6 +410,12 @@ class PlanSpec(Strict):
         if self.method == "radau" and not 2 <= self.degree <= 5:
             raise ValueError(f"radau degree must be 2..5, got {self.degree}")
         return self
+
+    @field_validator("options")
+    @classmethod
+    def _options(cls, v, info):
+        # an allow-list per solver: nothing that compiles, loads or writes (a file is data)
+        return check_plan_options(v, info.data.get("solver", "ipopt"))
 
 
 class RetimeSpec(Strict):

@@ -40,6 +40,7 @@ from ..errors import ConfigError
 from ..plain import to_plain
 from ..trajectory import Trajectory
 from .ocp import OCP, Transcribed
+from .options import check_plan_options
 from .transcriptions import TRANSCRIPTIONS, Transcription, make_transcription
 
 NLPSOL_KEYS = {"expand", "jit", "jit_options", "compiler", "jit_cleanup", "jit_temp_suffix",
@@ -449,7 +450,10 @@ class Built:
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None):
         t0 = time.perf_counter()
         self.ocp, self.scheme, self.spec = ocp, scheme, spec
-        options = dict(spec.options or {})
+        try:                                 # checked at load too; here for the Python API
+            options = dict(check_plan_options(spec.options, spec.solver))
+        except ValueError as exc:
+            raise ConfigError(str(exc), "plan.options") from None
         # compile: auto (large per-point Functions to C, cached) | true | false; an
         # explicit expand: true asks for one SX graph, which cannot call compiled code
         comp = options.get("compile", "auto")
