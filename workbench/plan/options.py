@@ -32,7 +32,7 @@ class Opt:
         if self.kind == "bool":
             return None if isinstance(v, bool) else "true or false"
         if self.kind == "choice":
-            if isinstance(v, bool) or v not in self.choices:
+            if not any(type(v) is type(c) and v == c for c in self.choices):
                 return "one of " + ", ".join(repr(c) for c in self.choices)
             return None
         if self.kind == "str":
