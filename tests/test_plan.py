@@ -347,7 +347,7 @@ def test_compiled_point_functions_give_the_same_plan(tmp_path, monkeypatch):
 
 
 def test_compile_failure_falls_back_to_the_interpreter(tmp_path, monkeypatch):
-    from workbench import codegen
+    from workbench.compute import codegen
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false")
     pr = problem_from_dict({**_two_link().raw,

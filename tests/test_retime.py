@@ -276,7 +276,7 @@ def test_plan_path_carries_the_plan_force_profile():
 def test_numpy_evaluator_matches_casadi():
     rng = np.random.default_rng(2)
     from workbench.retime.constraints import path_dynamics_function
-    from workbench.retime.numpy_eval import vectorize
+    from workbench.compute.numpy_source import vectorize
     model = wb.build_model({"urdf": str(ROOT / "robots" / "panda.urdf"), "tip": "panda_hand_tcp",
                             "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}})
     X = [rng.normal(size=(7, 50)) for _ in range(3)] + [rng.normal(size=(3, 50))]
@@ -350,7 +350,7 @@ def test_feasible_sets_match_the_pairwise_reference_and_an_lp():
 
 
 def test_compiled_batch_matches_casadi():
-    from workbench import codegen
+    from workbench.compute import codegen
     from workbench.retime.constraints import path_dynamics_function
     if codegen.compiler() is None:
         pytest.skip("no C compiler")
@@ -433,7 +433,7 @@ def test_check_samples_fill_every_grid_interval_to_the_dense_factor():
 
 
 def test_without_a_compiler_the_stage_uses_numpy_rows(tmp_path, monkeypatch):
-    from workbench import codegen
+    from workbench.compute import codegen
     from workbench.retime.constraints import fast_rows, path_dynamics_function
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false")
@@ -452,7 +452,7 @@ def test_compiled_batch_reads_any_layout_and_writes_rows():
     all); outputs row-major, one-row outputs included."""
     import casadi as ca
 
-    from workbench import codegen
+    from workbench.compute import codegen
     if codegen.compiler() is None:
         pytest.skip("no C compiler")
     x, y = ca.SX.sym("x", 3), ca.SX.sym("y", 2)
@@ -522,7 +522,7 @@ def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
 def test_compiled_batch_picks_table_columns_per_point():
     import casadi as ca
 
-    from workbench import codegen
+    from workbench.compute import codegen
     if codegen.compiler() is None:
         pytest.skip("no C compiler")
     x = ca.SX.sym("x", 3)

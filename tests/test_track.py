@@ -18,7 +18,7 @@ from workbench.checks import evaluate_checks
 from workbench.plan import plan
 from workbench.problem import problem_from_dict
 from workbench.track import CONTROLLERS, Plant, Surface, Tracked, force_polytope, track
-from workbench.track.fast import NumFn
+from workbench.compute.buffered import NumFn
 from workbench.trajectory import Trajectory
 
 
@@ -152,7 +152,7 @@ def test_compiled_function_matches_the_vm(tmp_path, monkeypatch):
     m = wb.build_model({"builtin": "two_link_planar"})
     q = ca.SX.sym("q", 2)
     f = ca.Function("Mf", [q], [m.M(q)])
-    from workbench import codegen
+    from workbench.compute import codegen
     if codegen.compiler() is None:
         pytest.skip("no C compiler here")
     a, b = NumFn(f), NumFn(f, compile=True)

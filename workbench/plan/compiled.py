@@ -1,4 +1,4 @@
-"""The planner's per-point Functions compiled to C (see :mod:`workbench.codegen`).
+"""The planner's per-point Functions compiled to C (see :mod:`workbench.compute.codegen`).
 
 A large model (a 7-joint arm's RNEA is ~1000 SX instructions) makes the NLP's exact
 Hessian dear in CasADi's SX virtual machine: every Ipopt iteration evaluates the per-point
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .. import codegen
-from ..codegen import LOG, MIN_INSTRUCTIONS, compiler, worth_compiling  # noqa: F401
+from ..compute import codegen
+from ..compute.codegen import LOG, MIN_INSTRUCTIONS, compiler, worth_compiling  # noqa: F401
 
 CFLAGS = ("-O1",)
 

@@ -754,7 +754,7 @@ class Transcribed:
         return out
 
     def _assemble(self, blk) -> dict | None:
-        from .. import codegen
+        from ..compute import codegen
         L, P, nv = self.layout, self.P, self.layout.nv
         ng, nx = self.g.shape[0], self.w.shape[0]
         rf = self.ocp.dyn.res_fn

@@ -20,10 +20,10 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .. import codegen
+from ..compute import codegen
 from ..errors import ConfigError, InfeasiblePathError
 from ..models.model import Model
-from .numpy_eval import vectorize
+from ..compute.numpy_source import vectorize
 from .path import GeometricPath
 
 
@@ -62,9 +62,9 @@ def path_dynamics_function(model: Model) -> ca.Function:
 
 
 def fast_rows(fn: ca.Function):
-    """``fn`` over many columns at once: compiled C (:func:`workbench.codegen.batched`) for a
+    """``fn`` over many columns at once: compiled C (:func:`workbench.compute.codegen.batched`) for a
     large graph (a 7-joint arm's inverse dynamics: ~0.15 µs a point), else the numpy rows of
-    :mod:`.numpy_eval` (~0.6 µs a point for that graph, no compiler); same numbers."""
+    :mod:`workbench.compute.numpy_source` (~0.6 µs a point for that graph, no compiler); same numbers."""
     if codegen.worth_compiling(fn):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)   # slower, not wrong
@@ -75,7 +75,7 @@ def fast_rows(fn: ca.Function):
 
 
 def _np_fn(model: Model, name: str):
-    """The vectorised numpy twin of a cached Function (see :mod:`.numpy_eval`)."""
+    """The vectorised numpy twin of a cached Function (see :mod:`workbench.compute.numpy_source`)."""
     {"path_dynamics": path_dynamics_function, "tau_gen": actuator_dynamics_function}[name](model)
     return model.__dict__["_retime_cache"][name + "_np"]
 

@@ -4,7 +4,7 @@ A controller is built once from a :class:`~workbench.track.simulate.TrackContext
 reference on the tick grid, gains, limits) and then called once per tick:
 ``step(k, x) -> τ_cmd (nu,)`` with the measured state x = [q; q̇] (2 nq,). Symbolic work
 happens in the constructor; ``step`` calls one CasADi Function through its bound buffers
-(:class:`~workbench.track.fast.NumFn`).
+(:class:`~workbench.compute.buffered.NumFn`).
 
     pd:               τ = τ_ref + Kp e + Kd ė
     computed_torque:  τ = M(q)(q̈_ref + Kd ė + Kp e) + C q̇ + g + ∂F/∂q̇ − J(q)ᵀ f_ref
@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from .base import Controller, predict_mid
-from .fast import NumFn
+from ..compute.buffered import NumFn
 
 
 class _FunctionController(Controller):

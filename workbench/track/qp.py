@@ -44,7 +44,7 @@ import osqp
 import scipy.sparse as sp
 
 from .base import Controller, predict_mid
-from .fast import NumFn
+from ..compute.buffered import NumFn
 
 TAU_REG = 1e-6          # ε: τ regulariser
 SLACK_COST = 1e3        # ρ: L1 penalty of the force-limit slack (N)

@@ -33,7 +33,7 @@ from ..errors import ConfigError
 from ..models.model import Limits, Model
 from ..trajectory import Trajectory
 from .base import rk4
-from .fast import NumFn
+from ..compute.buffered import NumFn
 
 # selective damping of the Jᵀ pseudo-inverse: singular values below SV_EPS are damped
 SV_EPS = 0.02

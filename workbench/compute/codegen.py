@@ -208,7 +208,7 @@ def batched(fn: ca.Function, flags=("-O2",)):
     (rows_j, n) array, column k = ``fn`` at column k.  The loop over columns runs in C (called through ctypes, with no CasADi call
     per point and no copy: any float64 layout is read through its strides), so a 7-joint
     inverse dynamics costs ~0.15 µs a point where CasADi's mapped VM costs ~2 µs and the
-    numpy rows of :mod:`workbench.retime.numpy_eval` ~0.6 µs.  Outputs are dense, row-major.
+    numpy rows of :mod:`workbench.compute.numpy_source` ~0.6 µs.  Outputs are dense, row-major.
     """
     import ctypes
 

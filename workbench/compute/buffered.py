@@ -16,7 +16,7 @@ import logging
 import casadi as ca
 import numpy as np
 
-from .. import codegen
+from . import codegen
 
 log = logging.getLogger(__name__)
 
@@ -35,7 +35,7 @@ def dense_outputs(fn: ca.Function) -> ca.Function:
 
 def compiled(fn: ca.Function) -> ca.Function:
     """``fn`` as generated C code in a shared library (cached by content, see
-    :mod:`workbench.codegen`); ``fn`` itself when that is not possible."""
+    :mod:`workbench.compute.codegen`); ``fn`` itself when that is not possible."""
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # a slower tick, not an error
