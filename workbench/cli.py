@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, WorkbenchError
+from .text import number
 
 DEFAULT_RESULTS = Path("results")
 
@@ -32,18 +33,7 @@ def _err(msg: str) -> int:
 
 
 def _fmt(v) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if v != v:
-            return "nan"
-        return f"{v:.4g}"
-    return str(v)
+    return number(v, none="-", exact_ints=True)
 
 
 def _table(rows: list[list], header: list[str]) -> str:
@@ -188,8 +178,8 @@ def cmd_run(args) -> int:
         print(f"\ninterrupted{where}", file=sys.stderr)
         return 130
     if args.json:
-        from .results import _jsonable
-        print(json.dumps(_jsonable(res.metrics), indent=2))
+        from .plain import to_plain
+        print(json.dumps(to_plain(res.metrics, strict_json=True), indent=2))
         return res.exit_code
     p = res.plan
     if not args.quiet:

@@ -10,8 +10,6 @@ through :mod:`workbench.results` (the only module that writes run folders).
 from __future__ import annotations
 
 import datetime as _dt
-import os
-import platform
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -21,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from .environment import environment
 from .errors import ConfigError, WorkbenchError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory
@@ -63,32 +62,6 @@ class RunResult:
     @property
     def failed_checks(self) -> dict:
         return {k: v for k, v in self.checks.items() if not v.get("passed")}
-
-
-def environment() -> dict:
-    """Package versions and the machine, for metrics.json and benchmark records."""
-    import casadi
-    versions = {"python": platform.python_version(), "casadi": casadi.__version__,
-                "numpy": np.__version__}
-    for mod in ("toppra", "osqp", "scipy", "pinocchio", "pydantic", "matplotlib"):
-        try:
-            from importlib.metadata import version
-            dist = {"pinocchio": "pin"}.get(mod, mod)
-            versions[mod] = version(dist)
-        except Exception:  # noqa: BLE001 - a version we cannot read is reported as unknown
-            versions[mod] = "unknown"
-    try:
-        libdir = Path(casadi.__file__).parent
-        ipopt = sorted(p.name for p in libdir.glob("libipopt.so.*.*.*"))
-        versions["ipopt"] = ipopt[-1].split(".so.")[-1] if ipopt else "bundled"
-    except Exception:  # noqa: BLE001
-        versions["ipopt"] = "unknown"
-    threads = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                               "MKL_NUM_THREADS", "OPENBLAS_CORETYPE")}
-    return {"versions": versions,
-            "machine": {"platform": platform.platform(), "processor": platform.processor()
-                        or platform.machine(), "cpus": os.cpu_count(),
-                        "threads": {k: v for k, v in threads.items() if v is not None}}}
 
 
 def _plan_info(p) -> dict:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import secrets
 import sqlite3
 import time
 from contextlib import closing
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .environment import new_run_id
 from .plain import to_plain
 
 INDEX_NAME = "index.sqlite"
@@ -44,23 +44,10 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
-def new_run_id() -> str:
-    now = _dt.datetime.now(_dt.timezone.utc)
-    return now.strftime("%Y%m%dT%H%M%S") + f"-{now.microsecond // 1000:03d}-" + secrets.token_hex(2)
-
-
-def _jsonable(obj):
-    """Strict-JSON plain values (NaN -> null, ±inf -> "inf"), see :mod:`workbench.plain`."""
-    return to_plain(obj, strict_json=True)
-    if obj is None or isinstance(obj, (str, int, bool)):
-        return obj
-    return str(obj)
-
-
 def write_json(path: Path, data) -> Path:
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=False))
+    tmp.write_text(json.dumps(to_plain(data, strict_json=True), indent=2, sort_keys=False))
     os.replace(tmp, path)
     return path
 
@@ -151,7 +138,8 @@ def index_add(root: str | Path, run_id: str, problem: str, path: Path, status: s
     row = (run_id, problem, str(path), created, status,
            None if objective is None else float(objective),
            None if duration is None else float(duration), passed,
-           json.dumps(_jsonable(checks)), json.dumps(_jsonable(metrics)))
+           json.dumps(to_plain(checks, strict_json=True)),
+           json.dumps(to_plain(metrics, strict_json=True)))
     for attempt in range(20):
         try:
             with closing(_connect(root)) as con, con:

@@ -25,19 +25,14 @@ import importlib
 import json
 import math
 import os
-import platform
-import socket
 import statistics
 import sys
 import time
 import traceback
-from importlib import metadata
 from pathlib import Path
 
-PACKAGES = ("workbench", "casadi", "numpy", "scipy", "toppra", "pydantic", "osqp", "dask",
-            "distributed")
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+from ..environment import environment
+from ..plain import to_plain
 
 
 # ---------------------------------------------------------------------------------------
@@ -61,64 +56,9 @@ def _num(v):
         return None
 
 
-def _jsonable(obj):
-    """Plain values, NaN kept (see :mod:`workbench.plain`)."""
-    from ..plain import to_plain
-    return to_plain(obj)
-
-
 def _median(xs):
     xs = [x for x in xs if x is not None]
     return statistics.median(xs) if xs else None
-
-
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
-def _blas() -> dict:
-    try:
-        import numpy as np
-        cfg = np.show_config(mode="dicts")
-        deps = cfg.get("Build Dependencies", {})
-        out = {}
-        for k in ("blas", "lapack"):
-            d = deps.get(k, {})
-            out[k] = f"{d.get('name', '?')} {d.get('version', '')}".strip()
-        return out
-    except Exception:   # older numpy: no dict mode
-        return {}
-
-
-def environment() -> dict:
-    """Package versions, CPU, BLAS and thread settings of this process."""
-    versions = {}
-    for pkg in PACKAGES:
-        try:
-            versions[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            pass
-    try:
-        affinity = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        affinity = None
-    return {
-        "host": socket.gethostname(),
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "cpu": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "cpu_affinity": affinity,
-        "blas": _blas(),
-        "threads": {v: os.environ[v] for v in THREAD_VARS if v in os.environ},
-        "packages": versions,
-    }
 
 
 # ---------------------------------------------------------------------------------------
@@ -152,7 +92,7 @@ def stage_plan(problem, spec: dict) -> dict:
         "max_defect": _num(getattr(last, "max_defect", None)),
         "max_bound_violation": _num(getattr(last, "max_bound_violation", None)),
         "T": _num(getattr(last, "T", None)),
-        "repeats_agree": len({json.dumps(_jsonable(i)) for i in iters}) == 1,
+        "repeats_agree": len({json.dumps(to_plain(i)) for i in iters}) == 1,
         "n_timed": len(timed),
         "build_s": _median(build),
         "build_s_cold": _num(getattr(warm[0], "build_s", None)) if warm else None,
@@ -214,8 +154,8 @@ def stage_run(problem, spec: dict) -> dict:
         "success": status != "error",
         "passed": bool(getattr(res, "passed", False)),
         "run_dir": str(res.run_dir) if getattr(res, "run_dir", None) else None,
-        "metrics": _jsonable(getattr(res, "metrics", None) or {}),
-        "checks": _jsonable(checks),
+        "metrics": to_plain(getattr(res, "metrics", None) or {}),
+        "checks": to_plain(checks),
     }
 
 
@@ -244,7 +184,7 @@ def run_case(spec: dict) -> dict:
                    traceback=traceback.format_exc(limit=8)[-4000:])
     rec["case_s"] = time.perf_counter() - t0
     rec["env"] = environment()
-    return _jsonable(rec)
+    return to_plain(rec)
 
 
 def _exit_with_parent(parent: int) -> None:

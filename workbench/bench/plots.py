@@ -13,7 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
-from .summary import short
+from ..text import short_key
 
 MARKERS = "osD^vP*Xh<>"
 
@@ -121,7 +121,7 @@ def plot_metrics_vs_key(rows: list[dict], key: str, metrics: list[str], others: 
                 continue
             x = [p[0] for p in pts]
             y = [p[1] for p in pts]
-            lab = ", ".join(f"{short(k)}={v}" for k, v in zip(others, g)) or None
+            lab = ", ".join(f"{short_key(k)}={v}" for k, v in zip(others, g)) or None
             (line,) = ax.plot(x, y, marker=MARKERS[j % len(MARKERS)], ms=4, lw=1, label=lab)
             bad = [(p[0], p[1]) for p in pts if not p[2]]
             if bad:

@@ -26,7 +26,8 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable, Iterable
 
-from .case import THREAD_VARS
+from ..text import compact, short_key
+from ..environment import THREAD_VARS, new_run_id
 
 TIMING_FIELDS = frozenset({
     "build_s", "build_s_cold", "solve_s", "solve_s_min", "solve_s_max", "total_s", "wall_s",
@@ -199,16 +200,6 @@ def comparable(rec: dict) -> dict:
 
 # ---------------------------------------------------------------------------------------
 # suites
-def new_run_id(text: str) -> str:
-    """UTC timestamp + a short hash of what is being run (and a nonce: two runs of one suite
-    in the same second get distinct ids)."""
-    import hashlib
-    from datetime import datetime, timezone
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    h = hashlib.sha1(text.encode() + os.urandom(4)).hexdigest()[:6]
-    return f"{stamp}-{h}"
-
-
 def _env_id(env: dict) -> str:
     import hashlib
     return hashlib.sha1(json.dumps(env, sort_keys=True).encode()).hexdigest()[:8]
@@ -250,8 +241,7 @@ class _Recorder:
 
 def describe(rec: dict, i: int | None = None, n: int | None = None) -> str:
     """One progress line for a finished case."""
-    from .summary import short
-    params = " ".join(f"{short(k)}={_short_value(v)}"
+    params = " ".join(f"{short_key(k)}={compact(v, none='None')}"
                       for k, v in (rec.get("params") or {}).items())
     head = f"[{i}/{n}] " if i is not None else ""
     what = rec.get("status", "?")
@@ -261,12 +251,6 @@ def describe(rec: dict, i: int | None = None, n: int | None = None) -> str:
     elif rec.get("error"):
         what += f": {str(rec['error']).splitlines()[0][:160]}"
     return f"{head}{rec.get('problem', '')} {params}: {what}".strip()
-
-
-def _short_value(v) -> str:
-    if isinstance(v, (dict, list)):
-        return json.dumps(v, separators=(",", ":"), sort_keys=True)
-    return str(v)
 
 
 def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = False,
@@ -296,7 +280,7 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
             raise ConfigError(f"no run {run_id!r} of suite {suite.name!r} to resume "
                               f"(looked in {folder})", "--resume")
     if out_dir is None:
-        out_dir = folder / (run_id or new_run_id(suite.text))
+        out_dir = folder / (run_id or new_run_id())
     out_dir.mkdir(parents=True, exist_ok=True)
     specs = suite.cases()
     if timeout_s is not None:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..text import compact, number, short_key
 from .suite import Suite, default_compare, default_scale, varying_keys
 
 FIRST_COLUMNS = ("case_id", "problem")
@@ -36,27 +37,6 @@ TIMING_NOTE = ("Timings are only comparable inside one suite run: they depend on
 
 
 # ---------------------------------------------------------------------------------------
-def fmt_value(v) -> str:
-    """A grid value as a short label (mappings and lists as compact JSON)."""
-    if isinstance(v, (dict, list)):
-        return json.dumps(v, separators=(",", ":"), sort_keys=True)
-    if v is None:
-        return ""
-    return str(v)
-
-
-GENERIC_LEAVES = {"max", "min", "lower", "upper", "q", "dq", "value", "tol", "force", "mass"}
-
-
-def short(key: str) -> str:
-    """``plan.solver`` -> ``solver``; ``limits.tau.max`` -> ``tau.max`` (a leaf that says
-    little on its own keeps its parent)."""
-    parts = str(key).split(".")
-    if len(parts) > 2 and parts[-1] in GENERIC_LEAVES:
-        return ".".join(parts[-2:])
-    return parts[-1]
-
-
 def _cell(v) -> str:
     if v is None:
         return ""
@@ -111,7 +91,7 @@ def _key_of(params: dict, drop: str | None) -> str:
 def compare_values(records: list[dict], compare: str) -> list[str]:
     vals: list[str] = []
     for r in records:
-        v = fmt_value((r.get("params") or {}).get(compare))
+        v = compact((r.get("params") or {}).get(compare))
         if v not in vals:
             vals.append(v)
     return vals
@@ -129,7 +109,7 @@ def performance_ratios(records: list[dict], compare: str, metric: str = "solve_s
     inst: dict[tuple, dict[str, float]] = defaultdict(dict)
     for r in records:
         params = r.get("params") or {}
-        inst[(str(r.get("problem")), _key_of(params, compare))][fmt_value(params.get(compare))] \
+        inst[(str(r.get("problem")), _key_of(params, compare))][compact(params.get(compare))] \
             = _metric(r, metric)
     rows = []
     for _, d in sorted(inst.items(), key=lambda kv: kv[0]):
@@ -181,7 +161,7 @@ def scaling_series(records: list[dict], scale: str, metric: str = "solve_s",
         t = np.array([p[1] for p in pts])
         slope = float(np.polyfit(np.log(N), np.log(t), 1)[0]) if len(set(N)) >= 2 else None
         other = json.loads(key)
-        label = ", ".join(f"{short(k)}={fmt_value(v)}" for k, v in other.items()
+        label = ", ".join(f"{short_key(k)}={compact(v)}" for k, v in other.items()
                           if k in name_keys and k != scale)
         out.append((prob, label or prob, N, t, slope))
     return out
@@ -191,28 +171,17 @@ def success_rates(records: list[dict], compare: str | None):
     """{problem: {value: fraction of its cases with status ok}}."""
     out: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     for r in records:
-        v = fmt_value((r.get("params") or {}).get(compare)) if compare else "all"
+        v = compact((r.get("params") or {}).get(compare)) if compare else "all"
         out[str(r.get("problem"))][v].append(_ok(r))
     return {p: {v: float(np.mean(xs)) for v, xs in d.items()} for p, d in out.items()}
 
 
 # ---------------------------------------------------------------------------------------
+_SPECS = {"g3": ".3g", "g6": ".6g", "e": ".1e", "int": "int"}   # column kinds -> format specs
+
+
 def _num(v, kind="g3") -> str:
-    if v is None or (isinstance(v, str) and not v):
-        return ""
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if not isinstance(v, (int, float)):
-        return str(v)
-    if isinstance(v, float) and math.isnan(v):
-        return "nan"
-    if kind == "int":
-        return str(int(v))
-    if kind == "e":
-        return f"{v:.1e}"
-    if kind == "g6":
-        return f"{v:.6g}"
-    return f"{v:.3g}"
+    return number(v, _SPECS.get(kind, ".3g"))
 
 
 def _md_table(header: list[str], rows: list[list[str]], bold: set[int] = frozenset()) -> str:
@@ -262,11 +231,11 @@ def headline(records: list[dict], compare: str | None, metric: str) -> tuple[lis
                   _num(float(np.median(ts))) if ts else ""]])
     values, ratios = performance_ratios(records, compare, metric)
     has_dur = any(r.get("duration") is not None for r in records)
-    header = [short(compare), "cases", "success", "fastest (ρ(1))", "median time / best",
+    header = [short_key(compare), "cases", "success", "fastest (ρ(1))", "median time / best",
               f"median {metric}"] + (["median duration s"] if has_dur else [])
     rows = []
     for j, v in enumerate(values):
-        rs = [r for r in records if fmt_value((r.get("params") or {}).get(compare)) == v]
+        rs = [r for r in records if compact((r.get("params") or {}).get(compare)) == v]
         ok = [r for r in rs if _ok(r)]
         col = ratios[:, j] if ratios.size else np.array([])
         col = col[~np.isnan(col)]
@@ -320,7 +289,7 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
         rows, best = [], {}
         for i, r in enumerate(rs):
             params = r.get("params") or {}
-            row = [fmt_value(params.get(k)) for k in keys]
+            row = [compact(params.get(k)) for k in keys]
             row += [str(r.get(f)) if kind == "s" else _num(r.get(f), kind) for _, f, kind in cols]
             rows.append(row)
             v = _metric(r, best_field)
@@ -328,11 +297,11 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
             if math.isfinite(v) and v < best.get(group, (None, math.inf))[1]:
                 best[group] = (i, v)
         md += [f"## Problem `{prob}`", "",
-               _md_table([short(k) for k in keys] + [c[0] for c in cols], rows,
+               _md_table([short_key(k) for k in keys] + [c[0] for c in cols], rows,
                          {i for i, _ in best.values()}), ""]
         if best:
             what = (f"the successful case with the smallest `{best_field}` among the "
-                    f"{short(compare)}s at each setting of the other keys"
+                    f"{short_key(compare)}s at each setting of the other keys"
                     if compare and len(rs) > len(best) and len(best) > 1 else
                     f"the successful case with the smallest `{best_field}`")
             md += [f"Bold: {what}.", ""]
@@ -341,10 +310,10 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
     if scale:
         series = [x for x in scaling_series(records, scale, metric, set(vk)) if len(x[2]) >= 2]
         if series:
-            md += [f"## {metric} against {short(scale)}", "",
-                   f"Least-squares slope b of log {metric} = a + b log {short(scale)} "
+            md += [f"## {metric} against {short_key(scale)}", "",
+                   f"Least-squares slope b of log {metric} = a + b log {short_key(scale)} "
                    "(successful cases only).", "",
-                   _md_table(["problem", "series", "points", short(scale), "slope"],
+                   _md_table(["problem", "series", "points", short_key(scale), "slope"],
                              [[prob, lab, str(len(N)), f"{N.min():g}…{N.max():g}",
                                "" if s is None else f"{s:.2f}"]
                               for prob, lab, N, _, s in series]), ""]
@@ -360,23 +329,23 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
             taus, rho = profile_curve(ratios)
             plot_profiles(taus, rho, values, out_dir / "performance_profile.png",
                           title=f"Performance profile over {ratios.shape[0]} instances "
-                                f"({metric})", label=short(compare))
+                                f"({metric})", label=short_key(compare))
             md += ["## Performance profile", "",
                    f"Dolan-Moré: the fraction of instances ({ratios.shape[0]}: problem × the "
-                   f"other grid keys) on which each {short(compare)} is within a factor τ of the "
+                   f"other grid keys) on which each {short_key(compare)} is within a factor τ of the "
                    "fastest; failures never are.", "",
                    "![performance profile](performance_profile.png)", ""]
     rates = success_rates(records, compare)
     if plots:
         from .plots import plot_success
-        plot_success(rates, out_dir / "success_rate.png", label=short(compare) if compare else "")
+        plot_success(rates, out_dir / "success_rate.png", label=short_key(compare) if compare else "")
         md += ["## Success rate", "", "![success rate](success_rate.png)", ""]
 
     bad = [r for r in records if not _ok(r)]
     if bad:
         md += ["## Cases that did not succeed", ""]
         for r in bad:
-            params = ", ".join(f"{short(k)}={fmt_value(v)}" for k, v in
+            params = ", ".join(f"{short_key(k)}={compact(v)}" for k, v in
                                (r.get("params") or {}).items())
             msg = (r.get("error") or r.get("solver_status") or "").splitlines()
             md.append(f"- `{r.get('problem')}` {params}: **{r.get('status')}**"

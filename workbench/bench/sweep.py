@@ -33,16 +33,20 @@ from typing import Callable
 
 import numpy as np
 
+from ..environment import new_run_id
 from ..errors import ConfigError
 from ..problem import load_problem, yaml_load
-from .runner import _Recorder, new_run_id, run_cases
-from .summary import _cell, _md_table, load_records, short
+from ..text import number, short_key
+from .runner import _Recorder, run_cases
+from .summary import _cell, _md_table, load_records
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _LINSPACE = re.compile(rf"^\s*({_NUM})\s*:\s*({_NUM})\s*:\s*(\d+)\s*$")
 BOOKKEEPING = ("status", "passed", "run_dir", "error")
 # metrics of a run that describe where and when, not the design: left out of the table
 NOT_METRICS = ("problem", "created", "run_id", "source", "stages", "versions", "machine",
+               "host", "python", "platform", "cpu", "cpu_count", "cpu_affinity", "blas",
+               "threads", "packages",
                "model", "checks", "status", "error", "traceback", "report_error", "report_traceback",
                "plan.stats", "plan.violations", "plan.method", "plan.solver", "retime.stats",
                "retime.method", "track.stats", "track.controller", "track.reference")
@@ -215,7 +219,7 @@ def run_sweep(problem_path, grid: list[str], *, jobs: int | None = None, dask=No
     keys = [k for k, _ in axes]
     results_root = Path(results_root).resolve()
     text = json.dumps({"problem": str(problem_path.resolve()), "grid": axes, "base": base})
-    out_dir = results_root / "sweep" / problem_path.stem / (run_id or new_run_id(text))
+    out_dir = results_root / "sweep" / problem_path.stem / (run_id or new_run_id())
     out_dir.mkdir(parents=True, exist_ok=True)
 
     specs, invalid, first_error = [], [], None
@@ -304,14 +308,6 @@ def write_table(rows: list[dict], path: Path) -> Path:
     return path
 
 
-def _fmt(v) -> str:
-    if _is_num(v):
-        return f"{v:.4g}"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    return "" if v is None else str(v)
-
-
 def _write_md(out_dir, meta, rows, keys, metrics, pair, front, front_of, plots):
     shown = metrics[:6]
     md = [f"# Sweep of `{meta['problem']}`, run `{meta['run_id']}`", "",
@@ -321,14 +317,14 @@ def _write_md(out_dir, meta, rows, keys, metrics, pair, front, front_of, plots):
     if meta.get("command"):
         md += ["```", meta["command"], "```", ""]
     header = keys + ["status", "passed"] + shown
-    md += [_md_table([short(h) if h in keys else h for h in header],
-                     [[_fmt(r.get(h)) for h in header] for r in rows]), ""]
+    md += [_md_table([short_key(h) if h in keys else h for h in header],
+                     [[number(r.get(h)) for h in header] for r in rows]), ""]
     if pair:
         md += [f"## Pareto front: `{pair[0]}` and `{pair[1]}` (both minimized, points "
                f"{front_of})", ""]
         if front:
             cols = list(dict.fromkeys(keys + list(pair)))
-            md += [_md_table(cols, [[_fmt(r.get(c)) for c in cols] for r in front]), ""]
+            md += [_md_table(cols, [[number(r.get(c)) for c in cols] for r in front]), ""]
             if plots:
                 md += ["![Pareto front](pareto.png)", ""]
         else:
@@ -341,6 +337,6 @@ def _write_md(out_dir, meta, rows, keys, metrics, pair, front, front_of, plots):
     bad = [r for r in rows if r.get("error")]
     if bad:
         md += ["## Errors", ""] + [
-            "- " + ", ".join(f"{short(k)}={_fmt(r.get(k))}" for k in keys)
+            "- " + ", ".join(f"{short_key(k)}={number(r.get(k))}" for k in keys)
             + f": {str(r['error']).splitlines()[0][:300]}" for r in bad] + [""]
     (out_dir / "sweep.md").write_text("\n".join(md))

@@ -9,11 +9,14 @@ so the planner, retimer and trackers all share one graph.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Callable, ClassVar
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
+from .points import points_function
 
 
 def christoffel_C(M: ca.SX, q: ca.SX, dq: ca.SX) -> ca.SX:
@@ -100,6 +103,9 @@ class Model:
                                            # zero-argument callable giving them, run on first read)
     joint_types: list[str] | None = None   # revolute | continuous | prismatic
     source: dict = field(default_factory=dict)  # how it was built, for reports
+    #: optional q (SX) -> (dim, k) positions of the base and the joints, from a builder that
+    #: knows the linkage (the URDF reader); :attr:`link_points` adds the tool
+    joint_positions: ClassVar[Callable[[ca.SX], ca.SX] | None] = None
 
     def __post_init__(self):
         q, dq = self.q, self.dq
@@ -158,6 +164,15 @@ class Model:
             self.energy = None
 
     # -- conveniences -----------------------------------------------------------------
+    @cached_property
+    def link_points(self) -> ca.Function | None:
+        """CasADi Function q -> (dim, n_points): base, joints and tool (None if unknown).
+        Built on first read; a drawing may also assign its own."""
+        try:
+            return points_function(self)
+        except Exception:  # noqa: BLE001 - a drawing aid; the model works without it
+            return None
+
     @property
     def nx(self) -> int:
         return 2 * self.nq
@@ -207,11 +222,14 @@ class Model:
             v = ca.mtimes(Jp, self.dq)
             T2 = self.T_expr + 0.5 * mass * ca.dot(v, v)
             V2 = self.V_expr - mass * ca.dot(ca.DM(self.gravity), p)
-        return Model(name=self.name + "+payload", q=self.q, dq=self.dq, M_expr=M2, g_expr=g2,
+        loaded = Model(name=self.name + "+payload", q=self.q, dq=self.dq, M_expr=M2, g_expr=g2,
                      damping_expr=self.damping_expr, B=self.B, tip_expr=self.tip_expr,
                      joint_names=self.joint_names, limits=self.limits, T_expr=T2, V_expr=V2,
                      gravity=self.gravity, tip_R_expr=self.tip_R_expr, params=self.params,
                      joint_types=self.joint_types, source=self.source)
+        if self.joint_positions is not None:
+            loaded.joint_positions = self.joint_positions
+        return loaded
 
     def describe(self) -> str:
         return (f"Model '{self.name}': nq={self.nq}, nu={self.nu}, "
@@ -223,8 +241,11 @@ class Model:
 
 class _LazyText:
     """A data descriptor for ``Model.latex``: the value may be given as a zero-argument
-    callable, which is called once, on first read. Deriving the printed equations with sympy
-    takes ~0.3 s for two links, and most models are never printed."""
+    callable, which is called once, on first read: deriving the printed equations with sympy
+    costs more than building the model, and most models are never printed.
+
+    Not a ``cached_property``: ``latex`` is also a dataclass field (a constructor argument,
+    set by builders), and the value kept is either what was given or what its callable gave."""
 
     _key = "_latex_value"
 
@@ -243,23 +264,3 @@ class _LazyText:
 
 # installed after @dataclass has read the field's default (None) for __init__
 Model.latex = _LazyText()
-
-
-def _link_points(self):
-    """CasADi Function q -> (dim, n_points): base, joints and tool (None if unknown)."""
-    cached = self.__dict__.get("_link_points_fn", False)
-    if cached is False:
-        from .points import link_points
-        try:
-            cached = link_points(self)
-        except Exception:  # noqa: BLE001 - a drawing aid; the model works without it
-            cached = None
-        self.__dict__["_link_points_fn"] = cached
-    return cached
-
-
-def _set_link_points(self, fn):
-    self.__dict__["_link_points_fn"] = fn
-
-
-Model.link_points = property(_link_points, _set_link_points)

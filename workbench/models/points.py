@@ -1,13 +1,17 @@
 """Points of a model's linkage, for stick-figure drawings and animations.
 
-``link_points(model)`` returns a CasADi Function ``q -> P`` with ``P`` (dim, n_points): the
-base, each joint and the tool, in the tool's (fk) coordinates, or ``None`` when the model's
-geometry is not known (a model from energies with only a tip).
+``points_function(model)`` returns a CasADi Function ``q -> P`` with ``P`` (dim, n_points):
+the base, each joint and the tool, in the tool's (fk) coordinates, or ``None`` when the
+model's geometry is not known (a model from energies with only a tip). It is what
+:attr:`Model.link_points <workbench.models.model.Model.link_points>` holds.
+
+Where the points come from: a model whose builder gave ``joint_positions`` (the URDF reader,
+from its chain) uses those; a builtin model is drawn from its parameters; any other model
+with a tool is drawn as the tool alone.
 """
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 
 
 def _planar(q, lengths):
@@ -19,35 +23,31 @@ def _planar(q, lengths):
     return ca.horzcat(*pts)
 
 
-def link_points(model) -> ca.Function | None:
+def _builtin_points(model, q) -> ca.SX | None:
+    """The base, joints and tool of a builtin model, from its parameters (None if unknown)."""
     src = model.source or {}
+    name = src.get("builtin")
+    p = model.params or {}
+    given = src.get("params") or {}
+    if name in ("two_link_planar", "acrobot"):
+        return _planar(q, [p.get("l1", 1.0), p.get("l2", 1.0)])
+    if name == "n_link_planar":
+        return _planar(q, given.get("lengths") or [1.0] * model.nq)
+    if name == "pendulum":
+        return ca.horzcat(ca.SX.zeros(2, 1), ca.substitute(model.tip_expr, model.q, q))
+    if name == "cart_pole":
+        return ca.horzcat(ca.vertcat(q[0], 0), ca.substitute(model.tip_expr, model.q, q))
+    if name == "mass_spring_damper":
+        return ca.horzcat(ca.DM([[-0.5], [0.0]]), ca.vertcat(q[0], 0))
+    return None
+
+
+def points_function(model) -> ca.Function | None:
     q = ca.SX.sym("q", model.nq)
-    P = None
-    if "urdf" in src:
-        from .chain import frame_pose
-        from .urdf import _lock, pin_model, urdf_chain
-        pm = _lock(pin_model(src["urdf"]), dict(src.get("lock") or {}))
-        chain = urdf_chain(pm, base=src.get("base"))
-        cols = [ca.SX.zeros(3, 1)]
-        for b in range(chain.n):
-            cols.append(frame_pose(chain, q, b)[0])
-        cols.append(ca.substitute(model.tip_expr, model.q, q))
-        P = ca.horzcat(*cols)
+    if model.joint_positions is not None:
+        P = ca.horzcat(model.joint_positions(q), ca.substitute(model.tip_expr, model.q, q))
     else:
-        name = src.get("builtin")
-        p = model.params or {}
-        given = src.get("params") or {}
-        if name in ("two_link_planar", "acrobot"):
-            P = _planar(q, [p.get("l1", 1.0), p.get("l2", 1.0)])
-        elif name == "n_link_planar":
-            lengths = given.get("lengths") or [1.0] * model.nq
-            P = _planar(q, lengths)
-        elif name == "pendulum":
-            P = ca.horzcat(ca.SX.zeros(2, 1), ca.substitute(model.tip_expr, model.q, q))
-        elif name == "cart_pole":
-            P = ca.horzcat(ca.vertcat(q[0], 0), ca.substitute(model.tip_expr, model.q, q))
-        elif name == "mass_spring_damper":
-            P = ca.horzcat(ca.DM([[-0.5], [0.0]]), ca.vertcat(q[0], 0))
+        P = _builtin_points(model, q)
     if P is None:
         if model.tip_expr is None:
             return None

@@ -11,12 +11,14 @@ RUBX/…) and unaligned joints are handled alike.  Continuous joints (pinocchio'
 from __future__ import annotations
 
 import os
+from functools import partial
 from typing import Mapping
 
 import numpy as np
 
 from ..errors import ConfigError
-from .chain import Chain, Inertia, Joint, chain_model
+from .bodies import Chain, Inertia, Joint
+from .chain import chain_model, joint_positions
 from .model import Model
 
 # pinocchio joint model short names → (our type)
@@ -191,6 +193,7 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
         src["lock"] = {k: float(v) for k, v in lock.items()}
     if mass_scale != 1.0:
         src["mass_scale"] = float(mass_scale)
-    return chain_model(chain, robot, joint_names=chain.joint_names, tip=tip,
-                       gravity=gravity, source=src,
-                       params={"mass_scale": float(mass_scale)})
+    model = chain_model(chain, robot, joint_names=chain.joint_names, tip=tip,
+                        gravity=gravity, source=src, params={"mass_scale": float(mass_scale)})
+    model.joint_positions = partial(joint_positions, chain)     # for drawings
+    return model

@@ -14,7 +14,6 @@ import html as _html
 import io
 import json
 import logging
-import math
 import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -22,6 +21,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..text import readable
 from . import animation as _animation
 from . import plots as _plots
 
@@ -34,34 +34,6 @@ WIDE_INCHES = 8.0      # a figure wider than this spans both columns of the plot
 # -- small formatting helpers -----------------------------------------------------------
 def esc(x) -> str:
     return _html.escape(str(x), quote=True)
-
-
-def fmt(v, digits: int = 4) -> str:
-    """A value as short text: floats to ``digits`` significant figures, inf as ∞."""
-    if v is None:
-        return "—"
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if math.isnan(v):
-            return "NaN"
-        if math.isinf(v):
-            return "∞" if v > 0 else "−∞"
-        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-            return f"{v:.{digits - 1}e}"
-        return f"{v:.{digits}g}"
-    if isinstance(v, np.ndarray):
-        v = v.tolist()
-    if isinstance(v, (list, tuple)):
-        if len(v) > 12:
-            return "[" + ", ".join(fmt(x, digits) for x in v[:12]) + f", … ({len(v)} values)]"
-        return "[" + ", ".join(fmt(x, digits) for x in v) + "]"
-    if isinstance(v, Path):
-        return v.name
-    return str(v)
 
 
 def data_uri(data: bytes, mime: str) -> str:
@@ -86,7 +58,7 @@ def _kv_table(d: Mapping, order: Iterable[str] = (), cls: str = "kv") -> str:
         elif isinstance(v, str) and ("\n" in v or len(v) > 160):
             cell = f"<pre>{esc(v)}</pre>"
         else:
-            cell = esc(fmt(v))
+            cell = esc(readable(v))
         rows.append(f"<tr><th>{esc(k)}</th><td>{cell}</td></tr>")
     return f'<table class="{cls}">' + "".join(rows) + "</table>"
 
@@ -191,7 +163,7 @@ def _equations_html(model) -> str:
                      "</p>")
     B = getattr(model, "B", None)
     if B is not None and not (B.shape[0] == B.shape[1] and np.allclose(B, np.eye(B.shape[0]))):
-        rows = "".join("<tr>" + "".join(f"<td>{fmt(x)}</td>" for x in row) + "</tr>"
+        rows = "".join("<tr>" + "".join(f"<td>{readable(x)}</td>" for x in row) + "</tr>"
                        for row in np.asarray(B))
         parts.append(f'<p>Input matrix B (nq × nu, underactuated when nu &lt; nq):</p>'
                      f'<table class="matrix">{rows}</table>')
@@ -219,16 +191,16 @@ def _limits_table(model, lim) -> str:
     rows = []
     for i in range(nq):
         rows.append("<tr>" + "".join(f"<td>{esc(x)}</td>" for x in (
-            _plots._joint_name(model, i), types[i] if i < len(types) else "", fmt(lim.q_lower[i]),
-            fmt(lim.q_upper[i]), fmt(lim.dq_max[i]), fmt(lim.ddq_max[i]),
-            fmt(lim.dddq_max[i]))) + "</tr>")
+            _plots._joint_name(model, i), types[i] if i < len(types) else "", readable(lim.q_lower[i]),
+            readable(lim.q_upper[i]), readable(lim.dq_max[i]), readable(lim.ddq_max[i]),
+            readable(lim.dddq_max[i]))) + "</tr>")
     out = f'<table class="grid"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
-    arow = "".join(f"<tr><td>{esc(act[j] if j < len(act) else j)}</td><td>{fmt(lim.tau_max[j])}"
+    arow = "".join(f"<tr><td>{esc(act[j] if j < len(act) else j)}</td><td>{readable(lim.tau_max[j])}"
                    "</td></tr>" for j in range(len(lim.tau_max)))
     out += ('<table class="grid narrow"><thead><tr><th>actuator</th><th>|τ| max</th></tr>'
             f"</thead><tbody>{arow}</tbody></table>")
     if np.isfinite(lim.ee_force_max):
-        out += f"<p>Tool force limit |f| ≤ {esc(fmt(lim.ee_force_max))} N</p>"
+        out += f"<p>Tool force limit |f| ≤ {esc(readable(lim.ee_force_max))} N</p>"
     elif getattr(model, "tip_dim", 0):
         out += '<p class="muted">No tool force limit.</p>'
 
@@ -247,7 +219,7 @@ def _model_section(model, lim) -> str:
     }
     params = getattr(model, "params", None)
     if params:
-        info["parameters"] = ", ".join(f"{k} = {fmt(v)}" for k, v in params.items())
+        info["parameters"] = ", ".join(f"{k} = {readable(v)}" for k, v in params.items())
     return (f'<div class="cols"><div>{_kv_table(info)}</div><div>'
             f'<h3>Limits</h3>{_limits_table(model, lim)}</div></div>'
             f"<h3>Equations of motion</h3>{_equations_html(model)}")
@@ -351,8 +323,8 @@ def _trajectories_section(trajs, lim) -> str:
         f = tr.f_ee if tr.f_ee is not None else tr.f_ee_hat
         fmax = float(np.max(np.linalg.norm(f, axis=0))) if f is not None else None
         rows.append("<tr>" + "".join(f"<td>{esc(x)}</td>" for x in (
-            name, len(tr), fmt(tr.duration), fmt(_ratio(tr.dq, getattr(lim, "dq_max", None))),
-            fmt(_ratio(tau, getattr(lim, "tau_max", None))), fmt(fmax))) + "</tr>")
+            name, len(tr), readable(tr.duration), readable(_ratio(tr.dq, getattr(lim, "dq_max", None))),
+            readable(_ratio(tau, getattr(lim, "tau_max", None))), readable(fmax))) + "</tr>")
     if not rows:
         return '<p class="muted">no trajectories</p>'
     return f'<table class="grid"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
@@ -385,13 +357,13 @@ def _checks_section(checks) -> str:
             ("pass", "✔ pass") if passed else ("fail", "✘ FAIL"))
         when = c.get("when")
         if isinstance(when, (int, float, np.floating)) and np.isfinite(when):
-            when = f"t = {fmt(when)} s"
+            when = f"t = {readable(when)} s"
         else:
-            when = "—" if when is None or isinstance(when, (int, float, np.floating)) else fmt(when)
+            when = "—" if when is None or isinstance(when, (int, float, np.floating)) else readable(when)
         rows.append(f'<tr class="{cls}"><td><b>{esc(name)}</b></td><td class="num">'
-                    f'{esc(fmt(c.get("value")))}</td><td class="num">{esc(fmt(c.get("limit")))}</td>'
-                    f'<td class="verdict">{verdict}</td><td>{esc(fmt(c.get("where")))}</td>'
-                    f'<td>{esc(when)}</td><td class="detail">{esc(fmt(c.get("detail")) if c.get("detail") is not None else "")}</td></tr>')
+                    f'{esc(readable(c.get("value")))}</td><td class="num">{esc(readable(c.get("limit")))}</td>'
+                    f'<td class="verdict">{verdict}</td><td>{esc(readable(c.get("where")))}</td>'
+                    f'<td>{esc(when)}</td><td class="detail">{esc(readable(c.get("detail")) if c.get("detail") is not None else "")}</td></tr>')
     return f'<table class="grid checks"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
