@@ -1,0 +1,187 @@
+"""No import circles inside ``workbench/``, read from the source (nothing is imported).
+
+The graph: one node per module (``workbench.a.b`` for ``workbench/a/b.py`` and
+``workbench/a/b/__init__.py``). Its edges are the module's **module-level** imports: every
+``import`` / ``from ... import`` statement that runs when the module is imported, including
+those nested in a module-level ``if``/``try``/``with`` block, but not those under
+``if TYPE_CHECKING:`` (they never run) and not those inside a function or class body (they
+run later, when everything is loaded, and cannot deadlock the import).
+
+* ``import a.b.c`` is an edge to ``a.b.c`` and to ``a.b`` and ``a``, whose ``__init__``
+  Python runs first;
+* ``from a.b import name`` is an edge to ``a.b`` (and ``a``), and to ``a.b.name`` as well
+  when that is a submodule;
+* relative imports are resolved against the importing module's package.
+
+Only edges between modules of ``workbench`` are kept, and none from a module to a package
+that contains it (``workbench.models.chain`` -> ``workbench.models``): Python has started
+that ``__init__`` before the module, so such an import finds it already in ``sys.modules``.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "workbench"
+
+
+def _modules(package: Path) -> dict[str, Path]:
+    mods = {}
+    for path in sorted(package.rglob("*.py")):
+        parts = list(path.relative_to(package.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        mods[".".join(parts)] = path
+    return mods
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return ((isinstance(test, ast.Name) and test.id == "TYPE_CHECKING")
+            or (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"))
+
+
+def _module_level_imports(body):
+    """Import statements that run at import time (not in functions, classes, TYPE_CHECKING)."""
+    for node in body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        elif isinstance(node, ast.If):
+            if not _is_type_checking(node.test):
+                yield from _module_level_imports(node.body)
+            yield from _module_level_imports(node.orelse)
+        elif isinstance(node, ast.Try):
+            for block in (node.body, node.orelse, node.finalbody):
+                yield from _module_level_imports(block)
+            for handler in node.handlers:
+                yield from _module_level_imports(handler.body)
+        elif isinstance(node, ast.With):
+            yield from _module_level_imports(node.body)
+
+
+def _with_parents(name: str) -> list[str]:
+    parts = name.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts) + 1)]
+
+
+def import_graph(package: Path = PACKAGE) -> dict[str, set[str]]:
+    mods = _modules(package)
+    graph: dict[str, set[str]] = {m: set() for m in mods}
+    for mod, path in mods.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        tree = ast.parse(path.read_text(), filename=str(path))
+        for node in _module_level_imports(tree.body):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    targets += _with_parents(alias.name)
+            else:
+                if node.level:
+                    base = package.split(".")
+                    base = base[:len(base) - (node.level - 1)]
+                    source = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    source = node.module or ""
+                targets += _with_parents(source)
+                for alias in node.names:
+                    if f"{source}.{alias.name}" in mods:
+                        targets.append(f"{source}.{alias.name}")
+            ancestors = set(_with_parents(mod))
+            graph[mod].update(t for t in targets if t in mods and t not in ancestors)
+    return graph
+
+
+def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle (as a closed path) per strongly connected component with more than one
+    module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                components.append(comp)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return [_cycle_in(graph, set(comp)) for comp in components]
+
+
+def _cycle_in(graph: dict[str, set[str]], comp: set[str]) -> list[str]:
+    """A shortest closed path through the component from its first module."""
+    start = min(comp)
+    prev: dict[str, str | None] = {start: None}
+    queue = [start]
+    while queue:
+        v = queue.pop(0)
+        if start in graph[v]:
+            path = [v]
+            while prev[path[-1]] is not None:
+                path.append(prev[path[-1]])
+            return path[::-1] + [start]
+        for w in sorted(graph[v] & comp):
+            if w not in prev:
+                prev[w] = v
+                queue.append(w)
+    return sorted(comp)
+
+
+def test_the_graph_is_read():
+    graph = import_graph()
+    assert "workbench" in graph and "workbench.models.model" in graph
+    # a relative import, a package __init__ and a submodule named in `from . import x`
+    assert "workbench.errors" in graph["workbench.models.model"]
+    assert "workbench.models.model" in graph["workbench.models.chain"]
+    assert "workbench.models" not in graph["workbench.models.chain"]     # its own package
+    assert "workbench.report.plots" in graph["workbench.report"]
+
+
+def test_edges_follow_the_rules(tmp_path):
+    pkg = tmp_path / "pkg"
+    files = {
+        "__init__.py": "from . import a\n",
+        "a/__init__.py": "",
+        "a/b.py": "import pkg.c.d\nfrom pkg.c import e\n",
+        "a/f.py": ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from . import b\n"
+                   "try:\n    from ..c import d\nexcept ImportError:\n    pass\n"
+                   "def later():\n    from . import b\n"),
+        "c/__init__.py": "", "c/d.py": "", "c/e.py": "",
+    }
+    for name, text in files.items():
+        (pkg / name).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / name).write_text(text)
+    graph = import_graph(pkg)
+    assert graph["pkg"] == {"pkg.a"}
+    assert graph["pkg.a.b"] == {"pkg.c", "pkg.c.d", "pkg.c.e"}     # not pkg, pkg.a: its own
+    assert graph["pkg.a.f"] == {"pkg.c", "pkg.c.d"}      # TYPE_CHECKING, function: left out
+
+
+def test_no_import_cycles():
+    cycles = find_cycles(import_graph())
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_cycle_finder_reports_a_cycle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert find_cycles(graph) == [["a", "b", "c", "a"]]
+    assert find_cycles({"a": {"b"}, "b": set()}) == []
