@@ -13,7 +13,7 @@ from workbench.problem import problem_from_dict
 from workbench.retime import DENSE_FACTOR, TimeLaw, retime
 from workbench.trajectory import Trajectory
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 METHODS = ["toppra", "ocp"]
 
 
@@ -275,7 +275,7 @@ def test_plan_path_carries_the_plan_force_profile():
 
 def test_numpy_evaluator_matches_casadi():
     rng = np.random.default_rng(2)
-    from workbench.retime.constraints import path_dynamics_function
+    from workbench.retime.dynamics import path_dynamics_function
     from workbench.compute.numpy_source import vectorize
     model = wb.build_model({"urdf": str(ROOT / "robots" / "panda.urdf"), "tip": "panda_hand_tcp",
                             "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}})
@@ -321,7 +321,7 @@ def test_feasible_sets_match_the_pairwise_reference_and_an_lp():
     """The active-pair steps give the exact ends of the feasible x range: the same as every
     pair of rows, and as scipy's LP (max / min x over (u, x)) at sampled points."""
     from scipy.optimize import linprog
-    from workbench.retime.constraints import feasible_sets, feasible_sets_pairwise
+    from workbench.retime.feasible import feasible_sets, feasible_sets_pairwise
     rng = np.random.default_rng(7)
     pc = _random_rows(rng)
     a, b = feasible_sets(pc), feasible_sets_pairwise(pc)
@@ -351,7 +351,7 @@ def test_feasible_sets_match_the_pairwise_reference_and_an_lp():
 
 def test_compiled_batch_matches_casadi():
     from workbench.compute import codegen
-    from workbench.retime.constraints import path_dynamics_function
+    from workbench.retime.dynamics import path_dynamics_function
     if codegen.compiler() is None:
         pytest.skip("no C compiler")
     rng = np.random.default_rng(3)
@@ -371,10 +371,10 @@ def test_compiled_batch_matches_casadi():
 
 
 def test_feasible_sets_fall_back_to_every_pair_where_the_steps_do_not_settle(monkeypatch):
-    from workbench.retime import constraints as cons
+    from workbench.retime import feasible
     pc = _random_rows(np.random.default_rng(8))
-    ref = cons.feasible_sets_pairwise(pc)
-    orig = cons._active_pair
+    ref = feasible.feasible_sets_pairwise(pc)
+    orig = feasible._active_pair
     seen = {}
 
     def one_step(*args, iters):
@@ -382,8 +382,8 @@ def test_feasible_sets_fall_back_to_every_pair_where_the_steps_do_not_settle(mon
         seen["stalled"] = int(np.sum(~out[-1]))
         return out
 
-    monkeypatch.setattr(cons, "_active_pair", one_step)
-    got = cons.feasible_sets(pc)
+    monkeypatch.setattr(feasible, "_active_pair", one_step)
+    got = feasible.feasible_sets(pc)
     assert seen["stalled"] > 10
     assert np.array_equal(got.empty, ref.empty)
     ok = ~ref.empty
@@ -394,7 +394,7 @@ def test_feasible_sets_fall_back_to_every_pair_where_the_steps_do_not_settle(mon
 def test_spline_pass_equals_path_then_inverse_dynamics(which):
     """The one-pass spline evaluation (coefficients -> q, q̇, q̈, τ) equals scipy's spline
     derivatives followed by the inverse dynamics."""
-    from workbench.retime.constraints import eval_piecewise_motion, eval_tau_gen
+    from workbench.retime.dynamics import eval_piecewise_motion, eval_tau_gen
     from workbench.retime.path import waypoint_path
     from workbench.retime.timelaw import joint_motion
     if which == "two_link":
@@ -434,7 +434,7 @@ def test_check_samples_fill_every_grid_interval_to_the_dense_factor():
 
 def test_without_a_compiler_the_stage_uses_numpy_rows(tmp_path, monkeypatch):
     from workbench.compute import codegen
-    from workbench.retime.constraints import fast_rows, path_dynamics_function
+    from workbench.retime.dynamics import fast_rows, path_dynamics_function
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     monkeypatch.setattr(codegen, "compiler", lambda: "/bin/false")
     model = wb.build_model({"urdf": str(ROOT / "robots" / "panda.urdf"), "tip": "panda_hand_tcp",
@@ -496,7 +496,7 @@ def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
     """A trapezoidal or Hermite-Simpson plan as polynomial pieces gives the plan's own q,
     q̇, q̈ (its interpolants) and their inverse dynamics; Radau's are not cubics: None."""
     from workbench.plan import plan
-    from workbench.retime.constraints import eval_piecewise_motion, eval_tau_gen
+    from workbench.retime.dynamics import eval_piecewise_motion, eval_tau_gen
     from workbench.retime.path import TrajectoryPath
     p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
                         overrides={"plan.method": method, "plan.intervals": 15})

@@ -24,8 +24,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..compute.defaults import defaults
 from ..errors import InfeasiblePathError, SolverError
-from .constraints import FeasibleSets, PathConstraints
+from .constraints import PathConstraints
+from .feasible import FeasibleSets
 
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"}
 
@@ -47,12 +49,14 @@ def _col(v):
 
 
 def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: float,
-              jerk: dict | None = None, options: dict | None = None,
-              mid: PathConstraints | None = None) -> OcpResult:
-    """Solve the NLP above.  ``jerk``: {"lim": (nq,) limits, "dp_l", "ddp_l", "dddp_l" (nq, N)
-    path derivatives at the left ends of the intervals, "..._r" at the right ends}; ``mid``:
-    the rows at the interval midpoints (with jerk: there s̈ and ṡ² vary inside an interval,
-    so the rows are also enforced half-way, where x = x_i + Δ(3u_i + u_{i+1})/4)."""
+              jerk: dict | None = None, mid: PathConstraints | None = None) -> OcpResult:
+    """Solve the NLP above with the Ipopt settings ``defaults("retime.ocp.ipopt")``.
+
+    ``jerk``: the jerk rows of :func:`.jerk.jerk_rows` ({"lim": (nq,) limits, "dp_l", "ddp_l",
+    "dddp_l" (nq, N) path derivatives at the left ends of the intervals, "..._r" at the right
+    ends, "inner": points inside the intervals}); ``mid``: the rows at the interval
+    midpoints (with jerk: there s̈ and ṡ² vary inside an interval, so the rows are also
+    enforced half-way, where x = x_i + Δ(3u_i + u_{i+1})/4)."""
     t_build = time.perf_counter()
     N = pc.n - 1
     delta = np.diff(pc.s)
@@ -133,10 +137,8 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
     obj = ca.sum1(2 * D / (sd[:-1] + sd[1:]))
     w = ca.vertcat(sd, u)
     nlp = {"x": w, "f": obj, "g": ca.vertcat(*g)}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": 1e-9, "ipopt.max_iter": 3000}
-    opts.update({f"ipopt.{k}" if not k.startswith("ipopt.") else k: v
-                 for k, v in (options or {}).items()})
+    opts = {"print_time": False}
+    opts.update({f"ipopt.{k}": v for k, v in defaults("retime.ocp.ipopt").items()})
     solver = ca.nlpsol("retime_ocp", "ipopt", nlp, opts)
 
     # bounds and a guess that ignores reachability: half the maximum velocity curve,
