@@ -13,7 +13,7 @@ import workbench as wb
 from workbench.plan import TRANSCRIPTIONS, Plan, plan
 from workbench.problem import problem_from_dict
 
-PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 METHODS = sorted(TRANSCRIPTIONS)
 
 # ---------------------------------------------------------------------------------------
@@ -70,9 +70,9 @@ def test_convergence_order_to_analytic_optimum(method, degree, Ns, order):
     observed = math.log2(errs[0] / errs[1])
     assert abs(observed - order) <= 0.5, (errs, observed)
     # and the trajectory: knot states against the closed form
-    tr = p.trajectory
-    err_x = np.max(np.abs(np.vstack([tr.q, tr.dq]) - x_star(tr.t)))
-    assert err_x < 0.05 * np.max(np.abs(x_star(tr.t))), err_x
+    traj = p.trajectory
+    err_x = np.max(np.abs(np.vstack([traj.q, traj.dq]) - x_star(traj.t)))
+    assert err_x < 0.05 * np.max(np.abs(x_star(traj.t))), err_x
     assert abs(p.objective - J_STAR) / J_STAR < 5e-2
 
 
@@ -84,8 +84,8 @@ def test_multiple_shooting_reaches_analytic_optimum(dynamics):
         assert p.success, p.status
         errs.append(abs(p.objective - J_STAR))
     assert errs[1] < errs[0] and errs[1] / J_STAR < 0.1
-    tr = p.trajectory
-    assert np.max(np.abs(tr.q - x_star(tr.t)[:1])) < 0.02
+    traj = p.trajectory
+    assert np.max(np.abs(traj.q - x_star(traj.t)[:1])) < 0.02
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -157,11 +157,11 @@ def test_every_example_plans(path):
     p = plan(pr)
     assert p.success, (p.status, p.violations)
     assert p.max_defect < 1e-6
-    tr = p.trajectory
-    assert tr.tau.shape == (pr.build_model().nu, tr.t.size)
-    assert tr.ddq.shape == tr.q.shape
+    traj = p.trajectory
+    assert traj.tau.shape == (pr.build_model().nu, traj.t.size)
+    assert traj.ddq.shape == traj.q.shape
     if pr.build_model().has_tip:
-        assert tr.extra["f_env"].shape == (pr.build_model().tip_dim, tr.t.size)
+        assert traj.extra["f_env"].shape == (pr.build_model().tip_dim, traj.t.size)
 
 
 def _press(**goal):
@@ -175,14 +175,14 @@ def test_press_contact_plan():
     p = plan(pr)
     assert p.success
     m = pr.build_model()
-    tr = p.trajectory
-    y = np.array(m.fk(tr.q)).reshape(2, -1)
-    inside = (tr.t >= 1.2 - 1e-9) & (tr.t <= 2.0 + 1e-9)
-    assert np.any(np.isclose(tr.t, 1.2)) and np.isclose(tr.t[-1], 2.0)   # knots on the window
+    traj = p.trajectory
+    y = np.array(m.fk(traj.q)).reshape(2, -1)
+    inside = (traj.t >= 1.2 - 1e-9) & (traj.t <= 2.0 + 1e-9)
+    assert np.any(np.isclose(traj.t, 1.2)) and np.isclose(traj.t[-1], 2.0)   # knots on the window
     assert np.allclose(y[:, inside], np.array([[1.2], [0.0]]), atol=1e-7)
     assert np.all(y[1, ~inside] >= -1e-7)
-    assert np.allclose(tr.extra["f_env"][:, inside], [[0.0], [40.0]])
-    assert np.allclose(tr.extra["f_env"][:, ~inside], 0.0)
+    assert np.allclose(traj.extra["f_env"][:, inside], [[0.0], [40.0]])
+    assert np.allclose(traj.extra["f_env"][:, ~inside], 0.0)
 
 
 def test_redundant_goal_and_press_point_are_left_out():
@@ -260,13 +260,13 @@ def test_waypoints_obstacle_and_terms():
                    objective={"effort": 1.0, "energy": 0.1, "smoothness": 1e-3})
     p = plan(pr)
     assert p.success, (p.status, p.violations)
-    tr = p.trajectory
+    traj = p.trajectory
     m = pr.build_model()
-    k = int(np.argmin(np.abs(tr.t - 0.7)))
-    assert tr.t[k] == pytest.approx(0.7) and np.allclose(tr.q[:, k], [0.0, 0.5])
-    k = int(np.argmin(np.abs(tr.t - 1.4)))
-    assert np.all(np.abs(np.array(m.fk(tr.q[:, k])).ravel() - [0.3, 1.5]) <= 0.01 + 1e-7)
-    P = np.array(m.fk(tr.q)).reshape(2, -1)
+    k = int(np.argmin(np.abs(traj.t - 0.7)))
+    assert traj.t[k] == pytest.approx(0.7) and np.allclose(traj.q[:, k], [0.0, 0.5])
+    k = int(np.argmin(np.abs(traj.t - 1.4)))
+    assert np.all(np.abs(np.array(m.fk(traj.q[:, k])).ravel() - [0.3, 1.5]) <= 0.01 + 1e-7)
+    P = np.array(m.fk(traj.q)).reshape(2, -1)
     assert np.all(np.linalg.norm(P - np.array([[1.5], [0.0]]), axis=0) >= 0.3 - 1e-6)
 
 
@@ -429,23 +429,23 @@ def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
                                     "plan.options": "{compile: true}"})
     ocp = OCP(pr, pr.build_model())
     built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(6), pr.plan)
-    tr = built.tr
-    d = tr.assembled_derivatives()
+    nlp = built.nlp
+    d = nlp.assembled_derivatives()
     assert d is not None
     rng = np.random.default_rng(1)
-    nx, ng = tr.w.shape[0], tr.g.shape[0]
+    nx, ng = nlp.w.shape[0], nlp.g.shape[0]
     x, lg, lf = rng.normal(size=nx), rng.normal(size=ng), 0.7
     # the reference: CasADi's derivatives of the same NLP with nothing compiled
-    from workbench.plan.ocp import Transcribed
+    from workbench.plan import Transcribed
     ref = Transcribed(ocp, make_transcription(pr.plan), ocp.initial_mesh(6), compile=False)
-    assert not ref.compiled and ref.w.shape == tr.w.shape and ref.g.shape == tr.g.shape
+    assert not ref.compiled and ref.w.shape == nlp.w.shape and ref.g.shape == nlp.g.shape
     lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", ng)
     J_ref = ca.Function("j", [ref.w], [ca.jacobian(ref.g, ref.w)])(x)
     H_ref = ca.Function("h", [ref.w, lam_f, lam_g], [ca.triu(ca.hessian(
         lam_f * ref.J + ca.dot(lam_g, ref.g), ref.w)[0])])(x, lf, lg)
     g, J = d["jac_g"](x, [])
     H = d["hess_lag"](x, [], lf, lg)
-    assert np.allclose(np.asarray(g).ravel(), np.asarray(tr.g_function()(x)).ravel(), atol=1e-12)
+    assert np.allclose(np.asarray(g).ravel(), np.asarray(nlp.g_function()(x)).ravel(), atol=1e-12)
     assert np.allclose(np.asarray(ca.densify(J)), np.asarray(ca.densify(J_ref)), atol=1e-9)
     assert np.allclose(np.asarray(ca.densify(H)), np.asarray(ca.densify(H_ref)), atol=1e-9)
     p = built.solve()
@@ -459,20 +459,20 @@ def test_without_assembled_derivatives_the_residual_is_rebuilt_with_its_own(prob
     import shutil
 
     from workbench.plan import OCP, Built, compiled, make_transcription
-    from workbench.plan.ocp import Transcribed
+    from workbench.plan import derivatives
     if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
         pytest.skip("no C compiler")
 
-    def broken(self, blk):
+    def broken(nlp, blk):
         raise RuntimeError("no blocks today")
 
     pr = wb.load_problem(problems_dir / "two_link_swingup.yaml",
                          overrides={"plan.intervals": 10, "plan.options": "{compile: true}"})
     ocp = OCP(pr, pr.build_model())
     ok = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(10), pr.plan).solve()
-    monkeypatch.setattr(Transcribed, "_assemble", broken)
+    monkeypatch.setattr(derivatives, "assemble", broken)
     built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(10), pr.plan)
-    assert not built.tr.assemble and built.tr.compiled
+    assert not built.nlp.assemble and built.nlp.compiled
     p = built.solve()
     assert p.success and p.objective == pytest.approx(ok.objective, rel=1e-8)
 

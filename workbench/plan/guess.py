@@ -1,0 +1,131 @@
+"""Where a solve starts: the linear guess, a given Trajectory or Plan sampled onto the
+points, the toppra guess, a guess file.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..trajectory import Trajectory
+from .nlp import TranscribedNLP
+from .result import Plan
+
+
+def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
+    """q linear from start to goal (a free end takes the other's value), q̇ its slope,
+    q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""
+    ocp = nlp.ocp
+    lim, task = ocp.limits, ocp.task
+    nq = ocp.nq
+    both = np.isfinite(lim.q_lower) & np.isfinite(lim.q_upper)
+    mid = np.zeros(nq)
+    mid[both] = 0.5 * (lim.q_lower[both] + lim.q_upper[both])
+    qs = np.asarray(task.start.q, float) if task.start.q is not None else None
+    qg = np.asarray(task.goal.q, float) if task.goal.q is not None else None
+    if qs is None and qg is None:
+        qs = qg = mid
+    elif qs is None:
+        qs = qg
+    elif qg is None:
+        qg = qs
+    T = ocp.T_guess
+    s = nlp.s_points
+    q = qs[:, None] + (qg - qs)[:, None] * s[None, :]
+    # waypoints in q: piecewise linear through them
+    wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
+                 key=lambda a: a[0])
+    if wps:
+        tt = np.array([0.0] + [w[0] for w in wps] + [T])
+        qq = np.column_stack([qs] + [w[1] for w in wps] + [qg])
+        q = np.vstack([np.interp(s * T, tt, qq[i]) for i in range(nq)])
+    dq = np.gradient(q, s * T, axis=1) if nlp.P > 1 else np.zeros_like(q)
+    ddq = np.zeros_like(q)
+    return complete_tau(nlp, {"q": q, "dq": dq, "ddq": ddq}), T
+
+
+def complete_tau(nlp: TranscribedNLP, pts: dict) -> dict:
+    """Fill τ (least squares of B τ = ID(q, q̇, q̈) − Jᵀ f_env) when it is missing."""
+    if pts.get("tau") is None:
+        ocp = nlp.ocp
+        gen = np.array(ocp.dyn.res_fn(pts["q"], pts["dq"], pts["ddq"],
+                                      np.zeros((ocp.nu, pts["q"].shape[1])), nlp.E))
+        tau = np.linalg.lstsq(ocp.model.B, gen, rcond=None)[0]
+        lim = ocp.limits.tau_max[:, None]
+        pts["tau"] = np.clip(tau, -lim, lim)
+    return pts
+
+
+def guess_from(nlp: TranscribedNLP, guess) -> tuple[dict, float]:
+    """Per-point values from a Trajectory or Plan (time scaled onto this duration)."""
+    ocp = nlp.ocp
+    if isinstance(guess, Plan):
+        traj, Tg = guess.trajectory, guess.T
+    elif isinstance(guess, Trajectory):
+        traj, Tg = guess, guess.duration
+    else:
+        raise ConfigError(f"a guess is a Trajectory, a Plan or a file path, got "
+                          f"{type(guess).__name__}", "plan.guess")
+    T = float(np.clip(Tg, *ocp.T_bounds)) if ocp.free_time else ocp.T_guess
+    tq = traj.t[0] + nlp.s_points * traj.duration
+    smp = traj.sample(tq)
+    scale = traj.duration / T if T > 0 else 1.0
+    q = smp.q
+    dq = smp.dq * scale
+    ddq = smp.ddq * scale**2 if smp.ddq is not None else np.gradient(dq, nlp.s_points * T, axis=1)
+    tau = smp.tau if (smp.tau is not None and smp.tau.shape[0] == ocp.nu and scale == 1.0) else None
+    return complete_tau(nlp, {"q": q, "dq": dq, "ddq": ddq, "tau": tau}), T
+
+
+def toppra_guess(problem, model) -> tuple[Trajectory | None, str]:
+    """``plan.guess: toppra``: the time-optimal motion along the spline through start, the
+    joint waypoints and goal (the planner scales it onto its own duration). Falls back to
+    the linear guess, saying why, when that path cannot be retimed."""
+    from ..errors import WorkbenchError
+    from ..problem import RetimeSpec
+    from ..retime import retime
+    if problem.task.start.q is None or problem.task.goal.q is None:
+        return None, "linear (toppra guess needs task.start.q and task.goal.q)"
+    lim = model.limits
+    which = [k for k, v in (("dq", lim.dq_max), ("ddq", lim.ddq_max), ("tau", lim.tau_max))
+             if np.all(np.isfinite(v))]
+    if model.nu < model.nq and "tau" in which:
+        which.remove("tau")
+    if not which:
+        return None, "linear (toppra guess needs finite dq, ddq or tau limits)"
+    spec = RetimeSpec(method="toppra", path="waypoints", gridpoints=200, constraints=which)
+    try:
+        r = retime(problem.model_copy(update={"retime": spec}), model=model)
+    except (WorkbenchError, ValueError, RuntimeError) as exc:
+        return None, f"linear (toppra guess failed: {exc})"
+    return r.trajectory, f"toppra along the waypoint spline ({r.duration:.3f} s, {which})"
+
+
+def resolve_guess(problem, guess):
+    """The guess :func:`~.solve.plan` starts from: None (linear), a Trajectory or a Plan;
+    ``guess`` None takes ``problem.plan.guess`` (``linear``, ``toppra`` or a file)."""
+    if guess is None:
+        g = problem.plan.guess
+        if g in ("linear", None):
+            return None
+        if g == "toppra":
+            return toppra_guess(problem, problem.build_model())[0]
+        guess = g
+    if isinstance(guess, (str, Path)):
+        p = Path(guess)
+        if not p.is_file():
+            raise ConfigError(f"guess file not found: {str(p)!r}", "plan.guess")
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                is_plan = "meta_json" in z.files and "workbench.plan" in str(z["meta_json"])
+            guess = Plan.load(p) if is_plan else Trajectory.load(p)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user error
+            raise ConfigError(f"{str(p)!r} is not a saved plan or trajectory (.npz): {exc}",
+                              "plan.guess") from None
+    traj = guess.trajectory if isinstance(guess, Plan) else guess
+    nq = problem.build_model().nq
+    if isinstance(traj, Trajectory) and traj.q.shape[0] != nq:
+        raise ConfigError(f"the guess has {traj.q.shape[0]} joints, the model has nq = {nq}",
+                          "plan.guess")
+    return guess
