@@ -13,7 +13,7 @@ import workbench as wb
 from workbench.cli import main
 from workbench.results import list_runs
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PROBLEMS = ROOT / "problems"
 EXAMPLES = sorted(p.name for p in PROBLEMS.glob("*.yaml"))
 

@@ -22,7 +22,7 @@ from workbench.models import library
 from workbench.models.lagrangian import energy_equations, from_energies, from_lagrangian_spec
 from workbench.models.library import LIBRARY
 
-PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 G = 9.81
 
 
@@ -41,13 +41,6 @@ def _states(nq, k=5, seed=0):
              rng.normal(size=nq) * 3.0) for _ in range(k)]
 
 
-def _need_chain():
-    try:
-        import workbench.models.chain  # noqa: F401
-    except ImportError as exc:  # the chain route is written in parallel; see tests/test_chain_urdf.py
-        pytest.skip(f"workbench.models.chain cannot be imported yet ({exc})")
-
-
 # -- the model zoo the property tests run over ----------------------------------------------
 TWO_LINK_P = {"m1": 1.3, "m2": 0.7, "l1": 1.1, "l2": 0.9, "lc1": 0.4, "lc2": 0.6,
               "I1": 0.05, "I2": 0.08, "g": G}
@@ -56,15 +49,10 @@ NLINK_P = {"n": 3, "masses": [1.2, 0.8, 0.5], "lengths": [1.0, 0.8, 0.6],
 
 
 def _nlink(params):
-    _need_chain()
     return build_model({"builtin": "n_link_planar", "params": params})
 
 
 def _arm3():
-    try:
-        import workbench.models.urdf  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"workbench.models.urdf cannot be imported yet ({exc})")
     return build_model({"urdf": str(PROBLEMS / "robots" / "arm3.urdf"), "tip": "tool0"})
 
 
@@ -247,7 +235,6 @@ def test_lagrangian_cart_pole_equals_builtin():
 def test_energy_route_equals_chain_route(n):
     """Euler-Lagrange from energies (library.planar_chain_energies + from_energies) and the
     spatial chain algorithms (library.n_link_planar) must give the same M, C, g, fk, J."""
-    _need_chain()
     rng = np.random.default_rng(n)
     masses = rng.uniform(0.5, 2.0, n).tolist()
     lengths = rng.uniform(0.5, 1.5, n).tolist()
@@ -275,7 +262,6 @@ def test_energy_route_equals_chain_route(n):
 
 
 def test_two_link_planar_equals_n_link_planar_2():
-    _need_chain()
     a = build_model({"builtin": "two_link_planar", "params": TWO_LINK_P})
     b = build_model({"builtin": "n_link_planar",
                      "params": {"n": 2, "masses": [TWO_LINK_P["m1"], TWO_LINK_P["m2"]],
@@ -289,7 +275,6 @@ def test_two_link_planar_equals_n_link_planar_2():
 
 
 def test_n_link_planar_param_errors():
-    _need_chain()
     with pytest.raises(ConfigError, match=r"model\.params\.masses: expected 2 values"):
         build_model({"builtin": "n_link_planar", "params": {"n": 2, "masses": [1, 2, 3]}})
     with pytest.raises(ConfigError, match=r"model\.params\.n: .*'two'"):

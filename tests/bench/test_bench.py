@@ -21,7 +21,7 @@ from workbench.bench.summary import (headline_markdown, load_records, performanc
 from workbench.bench.sweep import pareto_front
 from workbench.errors import ConfigError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "tests" / "data" / "bench_tiny.yaml"
 MSD = ROOT / "problems" / "mass_spring_damper.yaml"
 

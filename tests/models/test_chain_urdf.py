@@ -13,7 +13,7 @@ from workbench.models.chain import (Chain, Inertia, Joint, _rpy, chain_model, cr
                                     frame_pose, generalized_gravity, n_link_planar, rnea)
 from workbench.models.urdf import load_urdf
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ARM3 = ROOT / "problems" / "robots" / "arm3.urdf"
 PANDA = ROOT / "robots" / "panda.urdf"
 UR5 = ROOT / "robots" / "ur5_robot.urdf"
