@@ -499,3 +499,18 @@ def test_vectorized_dense_interpolant_equals_the_per_interval_one(method):
         del inner.scheme.vectorized_interpolant
     for k in ("q", "dq", "ddq", "tau"):
         assert np.allclose(fast[k], slow[k], rtol=1e-12, atol=1e-12), k
+
+
+def test_energy_eps_is_passed_to_the_nlp_not_read_by_the_ocp():
+    """``plan.options.energy_eps`` is a method option: the solver object hands it to the
+    transcribed NLP (the OCP holds the problem only); built here, not solved."""
+    from workbench.plan import OCP, PlanSolver, make_transcription
+    pr = problem_from_dict({**_two_link().raw,
+                            "plan": {"intervals": 4, "options": {"energy_eps": 0.25}}})
+    ocp = OCP(pr, pr.build_model())
+    assert not hasattr(ocp, "energy_eps")
+    built = PlanSolver(ocp, make_transcription(pr.plan), ocp.initial_mesh(4), pr.plan)
+    assert built.nlp.energy_eps == 0.25 and built.tr is built.nlp
+    pr0 = problem_from_dict({**_two_link().raw, "plan": {"intervals": 4}})
+    assert PlanSolver(ocp, make_transcription(pr0.plan), ocp.initial_mesh(4),
+                      pr0.plan).nlp.energy_eps == 0.1
