@@ -12,10 +12,12 @@ from typing import Any, Callable, Mapping
 
 import casadi as ca
 import numpy as np
+from pydantic import ValidationError
 
-from ..errors import ConfigError
+from ..errors import ConfigError, format_validation_error
 from .lagrangian import energy_latex, from_energies, from_lagrangian_spec
 from .model import Model
+from .spec import ModelSpec
 
 
 def _rot2(a):
@@ -242,22 +244,13 @@ LIBRARY: dict[str, Callable[..., Model]] = {
 }
 
 
-def _get(spec, key, default=None):
-    if isinstance(spec, Mapping):
-        return spec.get(key, default)
-    return getattr(spec, key, default)
-
-
 def _validated(spec: Mapping) -> dict:
-    """A ``model:`` mapping checked against the problem-file schema (unknown keys and wrong
+    """A ``model:`` mapping checked against :class:`.spec.ModelSpec` (unknown keys and wrong
     types are errors naming their path, as in a problem file)."""
-    from pydantic import ValidationError
-
-    from ..problem import ModelSpec, _format_validation_error
     try:
         return ModelSpec.model_validate(dict(spec)).model_dump(exclude_none=True)
     except ValidationError as exc:
-        raise _format_validation_error(exc, prefix=("model",)) from None
+        raise format_validation_error(exc, prefix=("model",)) from None
 
 
 _URDF_PATHS = {None: "model.urdf", "tip": "model.tip", "base": "model.base", "lock": "model.lock"}

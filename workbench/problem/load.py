@@ -1,0 +1,84 @@
+"""Loading: a YAML file or a mapping -> overrides applied -> paths resolved -> validated.
+
+``load_problem(path, overrides)`` reads a YAML problem (see the README and the format
+spec), applies ``--set`` style overrides, validates every key (unknown keys are an error
+naming their path), resolves paths relative to the file, builds the model once to check
+list lengths and limits against it, and returns a :class:`~.schema.Problem`.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+from pydantic import ValidationError
+
+from ..errors import ConfigError, format_validation_error
+from .overrides import apply_overrides
+from .schema import Problem
+from .yaml_io import yaml_load
+
+
+def _resolve_paths(data: dict, base: Path, overrides: Mapping[str, Any] | None) -> None:
+    """Make ``model.urdf`` and a ``plan.guess`` file absolute (in place), or refuse a missing
+    file: relative to the problem file, or to the working directory for a ``--set`` value."""
+    m = data.get("model")
+    if (isinstance(m, dict) and isinstance(m.get("urdf"), str)
+            and m.get("builtin") is None and m.get("lagrangian") is None):
+        p = Path(m["urdf"])
+        if not p.is_absolute():
+            p = base / p
+        if not p.is_file():
+            raise ConfigError(f"URDF file not found: {m['urdf']!r} (looked at {p})", "model.urdf")
+        m["urdf"] = str(p)
+    plan = data.get("plan")
+    if isinstance(plan, dict) and isinstance(plan.get("guess"), str) and plan["guess"] not in (
+            "linear", "toppra"):
+        gp = Path(plan["guess"]).expanduser()
+        if not gp.is_absolute():
+            # a path typed on the command line is relative to where it was typed; one in the
+            # file is relative to the file
+            from_cli = any(k.strip(".") == "plan.guess" for k in (overrides or {}))
+            gp = (Path.cwd() if from_cli else base) / gp
+        if not gp.is_file():
+            raise ConfigError(f"expected 'linear', 'toppra' or the path of a saved plan or "
+                              f"trajectory (.npz); no file {str(gp)!r}", "plan.guess")
+        plan["guess"] = str(gp)
+
+
+def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path | None = None,
+                      overrides: Mapping[str, Any] | None = None, resolve: bool = True) -> Problem:
+    """Validate a problem mapping (``path``, when given, is the file it came from: relative
+    paths are resolved against its folder); ``resolve=False`` leaves the model unbuilt."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"a problem file is a mapping of sections, got {type(raw).__name__}")
+    raw = apply_overrides(dict(raw), overrides)
+    base = Path(path).resolve().parent if path is not None else Path.cwd()
+    data = copy.deepcopy(raw)
+    _resolve_paths(data, base, overrides)
+    try:
+        prob = Problem.model_validate(data)
+    except ValidationError as exc:
+        raise format_validation_error(exc) from None
+    prob._name = name
+    prob._path = Path(path).resolve() if path is not None else None
+    prob._raw = raw
+    if resolve:
+        prob.resolve()
+    return prob
+
+
+def load_problem(path: str | Path, overrides: Mapping[str, Any] | None = None,
+                 resolve: bool = True) -> Problem:
+    """Read, validate and resolve a problem file. Raises :class:`ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"problem file not found: {str(path)!r}")
+    try:
+        raw = yaml_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if raw is None:
+        raise ConfigError(f"{path}: the file is empty")
+    return problem_from_dict(raw, name=path.stem, path=path, overrides=overrides, resolve=resolve)

@@ -1,0 +1,414 @@
+"""The problem file's schema: pydantic models, their defaults and the checks of one section.
+
+Everything a file can say is here, checked as far as it can be without the model (extra
+keys are refused by :class:`~workbench.fields.Strict`); the checks that need the model
+(lengths against nq and nu, values inside the limits) are in :mod:`.resolve`, which
+:meth:`Problem.resolve` runs. The ``model:`` section itself is
+:class:`~workbench.models.spec.ModelSpec`.
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Mapping
+
+import numpy as np
+from pydantic import BeforeValidator, Field, PrivateAttr, field_validator, model_validator
+
+from ..fields import (FiniteScalarOrList, Int, Num, NumOrInf, ScalarOrList, Strict, Vector,
+                      to_finite, to_vector)
+from ..models.spec import LagrangianSpec, ModelSpec
+from ..plan.options import check_plan_options
+from .resolve import build_model_cached, check_against_model, fill_from_model, resolve_limits
+
+if TYPE_CHECKING:
+    from ..models.model import Limits, Model
+
+__all__ = ["LagrangianSpec", "ModelSpec", "Bounds", "MaxLimit", "ScalarMax", "LimitsSpec",
+           "State", "FreeDuration", "Objective", "Waypoint", "EELoad", "Ball", "Obstacle",
+           "Surface", "Press", "Contact", "Task", "Refine", "PlanSpec", "RetimeSpec", "Gains",
+           "Payload", "ModelError", "Noise", "TrackSpec", "ChecksSpec", "PLOTS", "ReportSpec",
+           "Problem"]
+
+
+def _duration(v):
+    if isinstance(v, Mapping):
+        return v
+    try:
+        return to_finite(v)
+    except ValueError:
+        raise ValueError(f"expected a number (fixed final time) or a mapping "
+                         f"{{free: true, min, max, guess}}, got {v!r}") from None
+
+
+# ---------------------------------------------------------------------------------------
+# limits
+class Bounds(Strict):
+    lower: ScalarOrList | None = None
+    upper: ScalarOrList | None = None
+
+
+class MaxLimit(Strict):
+    max: ScalarOrList
+
+
+class ScalarMax(Strict):
+    max: NumOrInf
+
+
+class LimitsSpec(Strict):
+    q: Bounds | None = None
+    dq: MaxLimit | None = None
+    ddq: MaxLimit | None = None
+    dddq: MaxLimit | None = None
+    tau: MaxLimit | None = None
+    ee_force: ScalarMax | None = None
+
+
+# ---------------------------------------------------------------------------------------
+# task
+class State(Strict):
+    q: FiniteScalarOrList | None = None
+    dq: FiniteScalarOrList | None = None
+
+
+class FreeDuration(Strict):
+    free: bool = True
+    min: Num = 0.05
+    max: Num = 20.0
+    guess: Num | None = None
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.min <= 0:
+            raise ValueError(f"min must be > 0, got {self.min}")
+        if self.min > self.max:
+            raise ValueError(f"min {self.min} > max {self.max}")
+        if self.guess is None:
+            self.guess = 0.5 * (self.min + self.max)
+        if not self.min <= self.guess <= self.max:
+            raise ValueError(f"guess {self.guess} outside [min, max] = [{self.min}, {self.max}]")
+        return self
+
+
+class Objective(Strict):
+    effort: Num = 0.0
+    time: Num = 0.0
+    energy: Num = 0.0
+    smoothness: Num = 0.0
+
+    @model_validator(mode="after")
+    def _nonneg(self):
+        for k in ("effort", "time", "energy", "smoothness"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"weight '{k}' must be >= 0, got {getattr(self, k)}")
+        return self
+
+
+class Waypoint(Strict):
+    t: Num
+    q: FiniteScalarOrList | None = None
+    ee: Vector | None = None
+    tol: Num = 0.0
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.q is None) == (self.ee is None):
+            raise ValueError("a waypoint needs exactly one of 'q' or 'ee'")
+        if self.tol < 0:
+            raise ValueError(f"tol must be >= 0, got {self.tol}")
+        return self
+
+
+class EELoad(Strict):
+    force: list
+    t: Vector | None = None
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if self.t is None:
+            self.force = to_vector(self.force)
+        else:
+            if len(self.force) != len(self.t):
+                raise ValueError(f"profile has {len(self.t)} times but {len(self.force)} forces")
+            self.force = [to_vector(f) for f in self.force]
+            if any(b < a for a, b in zip(self.t, self.t[1:])):
+                raise ValueError("profile times must be increasing")
+        return self
+
+    def force_at(self, t) -> np.ndarray:
+        """(dim,) or (dim, K) force the tool applies on the world at time(s) t."""
+        if self.t is None:
+            f = np.asarray(self.force, float)
+            return f if np.ndim(t) == 0 else np.repeat(f[:, None], np.size(t), axis=1)
+        F = np.asarray(self.force, float)  # (K, dim)
+        out = np.vstack([np.interp(np.atleast_1d(t), self.t, F[:, i]) for i in range(F.shape[1])])
+        return out[:, 0] if np.ndim(t) == 0 else out
+
+
+class Ball(Strict):
+    center: Vector
+    radius: Num
+
+    @field_validator("radius")
+    @classmethod
+    def _pos(cls, v):
+        if v <= 0:
+            raise ValueError(f"radius must be > 0, got {v}")
+        return v
+
+
+class Obstacle(Strict):
+    circle: Ball | None = None
+    sphere: Ball | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.circle is None) == (self.sphere is None):
+            raise ValueError("an obstacle is exactly one of 'circle' (planar) or 'sphere' (3-D)")
+        b = self.circle or self.sphere
+        want = 2 if self.circle is not None else 3
+        if len(b.center) != want:
+            raise ValueError(f"{'circle' if want == 2 else 'sphere'} center needs {want} numbers,"
+                             f" got {len(b.center)}")
+        return self
+
+    @property
+    def ball(self) -> Ball:
+        return self.circle or self.sphere
+
+
+class Surface(Strict):
+    point: Vector
+    normal: Vector
+
+    @model_validator(mode="after")
+    def _unit(self):
+        if len(self.point) != len(self.normal):
+            raise ValueError("point and normal need the same length")
+        n = np.asarray(self.normal, float)
+        if np.linalg.norm(n) < 1e-12:
+            raise ValueError("normal must not be zero")
+        self.normal = [float(x) for x in n / np.linalg.norm(n)]
+        return self
+
+
+class Press(Strict):
+    start: Num
+    end: Num
+    force: Num
+    at: Vector | None = None
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.end <= self.start:
+            raise ValueError(f"end {self.end} must be after start {self.start}")
+        if self.force < 0:
+            raise ValueError(f"force must be >= 0 (it pushes along -normal), got {self.force}")
+        return self
+
+
+class Contact(Strict):
+    surface: Surface
+    stiffness: Num = 5.0e4
+    damping: Num = 500.0
+    press: Press | None = None
+
+
+class Task(Strict):
+    start: State = Field(default_factory=State)
+    goal: State = Field(default_factory=State)
+    duration: Annotated[Any, BeforeValidator(_duration)]
+    objective: Objective = Field(default_factory=lambda: Objective(effort=1.0))
+    waypoints: list[Waypoint] = Field(default_factory=list)
+    ee_load: EELoad | None = None
+    obstacles: list[Obstacle] = Field(default_factory=list)
+    contact: Contact | None = None
+
+    @field_validator("duration", mode="after")
+    @classmethod
+    def _dur(cls, v):
+        if isinstance(v, Mapping):
+            v = FreeDuration(**v)
+        elif v <= 0:
+            raise ValueError(f"duration must be > 0, got {v}")
+        return v
+
+    @property
+    def free_time(self) -> bool:
+        return isinstance(self.duration, FreeDuration) and self.duration.free
+
+    @property
+    def T_guess(self) -> float:
+        d = self.duration
+        return float(d.guess) if isinstance(d, FreeDuration) else float(d)
+
+    @property
+    def T_max(self) -> float:
+        d = self.duration
+        return float(d.max) if isinstance(d, FreeDuration) else float(d)
+
+
+# ---------------------------------------------------------------------------------------
+# stages
+class Refine(Strict):
+    tol: Num = 1.0e-6
+    max_passes: Int = Field(5, ge=1, le=100)
+
+
+class PlanSpec(Strict):
+    method: Literal["trapezoidal", "hermite_simpson", "radau", "multiple_shooting"] = "hermite_simpson"
+    intervals: Int = Field(50, ge=1, le=100000)
+    degree: Int = Field(3, ge=1, le=9)
+    dynamics: Literal["implicit", "explicit"] = "implicit"
+    solver: Literal["ipopt", "fatrop", "sqp"] = "ipopt"
+    options: dict[str, Any] = Field(default_factory=dict)
+    guess: str = "linear"
+    refine: Refine | None = None
+    substeps: Int = Field(4, ge=1, le=1000)   # multiple_shooting: RK4 steps per interval
+
+    @model_validator(mode="after")
+    def _degree(self):
+        if self.method == "radau" and not 2 <= self.degree <= 5:
+            raise ValueError(f"radau degree must be 2..5, got {self.degree}")
+        return self
+
+    @field_validator("options")
+    @classmethod
+    def _options(cls, v, info):
+        # an allow-list per solver: nothing that compiles, loads or writes (a file is data)
+        return check_plan_options(v, info.data.get("solver", "ipopt"))
+
+
+class RetimeSpec(Strict):
+    method: Literal["toppra", "ocp"] = "toppra"
+    path: Literal["plan", "waypoints"] = "plan"
+    gridpoints: Int = Field(400, ge=10, le=100000)
+    constraints: list[Literal["dq", "ddq", "tau", "dddq"]] = Field(
+        default_factory=lambda: ["dq", "ddq", "tau"])
+    margin: Num = 1.0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not 0 < self.margin <= 1:
+            raise ValueError(f"margin must be in (0, 1], got {self.margin}")
+        if "dddq" in self.constraints and self.method != "ocp":
+            raise ValueError("'dddq' (jerk) limits need method: ocp; toppra cannot take them")
+        return self
+
+
+class Gains(Strict):
+    kp: FiniteScalarOrList = 400.0
+    kd: FiniteScalarOrList = 40.0
+
+
+class Payload(Strict):
+    mass: Num
+    com: Vector | None = None
+
+
+class ModelError(Strict):
+    mass_scale: Num = 1.0
+    payload: Payload | None = None
+
+    @field_validator("mass_scale")
+    @classmethod
+    def _pos(cls, v):
+        if v <= 0:
+            raise ValueError(f"mass_scale must be > 0, got {v}")
+        return v
+
+
+class Noise(Strict):
+    q: Num = 0.0
+    dq: Num = 0.0
+
+
+class TrackSpec(Strict):
+    trajectory: Literal["plan", "retimed"] | None = None
+    controller: Literal["pd", "computed_torque", "qp", "tvlqr"] = "computed_torque"
+    rate: Num = 1000.0
+    gains: Gains = Field(default_factory=Gains)
+    model_error: ModelError = Field(default_factory=ModelError)
+    noise: Noise = Field(default_factory=Noise)
+    seed: Int = 0
+    substeps: Int = Field(4, ge=1, le=100)   # RK4 plant steps per controller tick
+
+    @field_validator("rate")
+    @classmethod
+    def _rate(cls, v):
+        if v <= 0:
+            raise ValueError(f"rate must be > 0 Hz, got {v}")
+        return v
+
+
+class ChecksSpec(Strict):
+    max_tracking_error: Num | None = None
+    max_tau_ratio: Num | None = None
+    max_ee_force: Num | None = None
+    max_defect: Num | None = None
+
+
+PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force")
+
+
+class ReportSpec(Strict):
+    plots: list[Literal[PLOTS]] = Field(default_factory=lambda: list(PLOTS))  # type: ignore[valid-type]
+    animation: bool = False
+    formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
+
+
+class Problem(Strict):
+    model: ModelSpec
+    limits: LimitsSpec | None = None
+    task: Task
+    plan: PlanSpec = Field(default_factory=PlanSpec)
+    retime: RetimeSpec | None = None
+    track: TrackSpec | None = None
+    checks: ChecksSpec | None = None
+    report: ReportSpec | None = None
+
+    _name: str = PrivateAttr("problem")
+    _path: Path | None = PrivateAttr(None)
+    _raw: dict = PrivateAttr(default_factory=dict)
+    _model: Any = PrivateAttr(None)
+    _bounds: Any = PrivateAttr(None)
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def path(self) -> Path | None:
+        return self._path
+
+    @property
+    def base_dir(self) -> Path:
+        return self._path.parent if self._path is not None else Path.cwd()
+
+    @property
+    def raw(self) -> dict:
+        """The problem as a plain dict, overrides applied (what a run folder saves)."""
+        return copy.deepcopy(self._raw)
+
+    @property
+    def bounds(self) -> Limits:
+        if self._bounds is None:
+            self.resolve()
+        return self._bounds
+
+    def build_model(self) -> Model:
+        """The model this problem names, with its resolved limits (built once, cached)."""
+        if self._model is None:
+            self.resolve()
+        return self._model
+
+    def resolve(self) -> "Problem":
+        """Build the model, resolve the limits, check the file against both, then broadcast
+        every per-joint list to its full length (see :mod:`.resolve`)."""
+        model = build_model_cached(self.model)
+        self._bounds = resolve_limits(self, model)
+        self._model = model.with_limits(self._bounds)
+        check_against_model(self, self._model)
+        fill_from_model(self, self._model)
+        return self
