@@ -1,7 +1,7 @@
 """One table of solver defaults, read by every adapter (in the style of python-control's
 ``config.defaults``): the planner's Ipopt / Fatrop / sqpmethod settings and the retime
 OCP's Ipopt settings. A problem file's ``plan.options`` override the planner's entries
-(checked against :mod:`workbench.plan.options`); nothing else does.
+(checked against :mod:`workbench.problem.plan_options`); nothing else does.
 
 Why these values:
 

@@ -36,7 +36,7 @@ from .interpolant import DenseInterpolant, _WithForce
 from .mesh import refine_mesh
 from .nlp import TranscribedNLP
 from .ocp import OCP
-from .options import check_plan_options
+from ..problem.plan_options import check_plan_options
 from .result import Plan
 from .solvers import SOLVERS, Progress, SigintWatch, _ipopt
 from .stagewise import StageSolver

@@ -221,7 +221,7 @@ def check_plan_options(options: Any, solver: str) -> dict:
             hint = f" (it is {other[0]}'s)" if other else ""
             raise ValueError(f"{solver} has no option {name!r} that a problem file "
                              f"may set{hint}; the allowed ones are listed in "
-                             "workbench/plan/options.py")
+                             "workbench/problem/plan_options.py")
         _check_value(where, opt, value)
     return options
 
