@@ -328,6 +328,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("file", help="problem file (YAML)")
         p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a key, e.g. plan.intervals=200 (repeatable)")
+        return with_allow_large(p)
+
+    def with_allow_large(p):
+        p.add_argument("--allow-large", action="store_true",
+                       help="lift the size limits (docs/limits.md): large meshes, grids, files")
         return p
 
     p = with_file(sub.add_parser("validate", help="check a problem file"))
@@ -356,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run")
     p.add_argument("--out", default=str(DEFAULT_RESULTS))
     p.set_defaults(func=cmd_report)
-    p = sub.add_parser("bench", help="run a benchmark suite")
+    p = with_allow_large(sub.add_parser("bench", help="run a benchmark suite"))
     p.add_argument("suite")
     p.add_argument("--jobs", type=int, default=None)
     p.add_argument("--dask", default=None, metavar="ADDRESS")
@@ -382,6 +387,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "allow_large", False):
+        from .problem.limits import set_allow_large
+        set_allow_large()           # through the environment: bench and sweep workers see it
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -44,6 +44,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,7 +52,8 @@ from typing import Any
 import yaml
 
 from ..errors import ConfigError
-from ..problem import yaml_load
+from ..problem import limits
+from ..problem.yaml_io import read_yaml_file
 
 SUITE_KEYS = {"name", "description", "stage", "repeats", "warmup", "repeat_budget_s",
               "timeout_s", "overrides",
@@ -178,12 +180,8 @@ def load_suite(path: str | Path) -> Suite:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"suite file not found: {str(path)!r}")
-    text = path.read_text()
-    try:
-        raw = yaml_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    return suite_from_dict(raw, path=path, text=text)
+    raw = read_yaml_file(path, "suite file")    # the size is checked before reading
+    return suite_from_dict(raw, path=path, text=path.read_text())
 
 
 def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Suite:
@@ -253,6 +251,10 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
         if v is not None and v not in keys:
             raise ConfigError(f"{v!r} is not a grid key (grid keys: {', '.join(keys) or 'none'})",
                               opt)
+    # the product of the grid sizes, before the cases are listed (excludes only drop some)
+    total = sum(math.prod(len(v) for v in {**grid, **p.grid}.values()) for p in problems)
+    limits.check("sweep.points", total, "grid", "cases of the suite (the product of the grid "
+                 "sizes, summed over the problems)")
     if not suite.cases():
         raise ConfigError("the grid and excludes leave no case to run", "grid")
     return suite

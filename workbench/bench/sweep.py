@@ -35,7 +35,7 @@ import numpy as np
 
 from ..environment import new_run_id
 from ..errors import ConfigError
-from ..problem import load_problem, yaml_load
+from ..problem import limits, load_problem, yaml_load
 from ..text import number, short_key
 from .runner import _Recorder, run_cases
 from .summary import _cell, _md_table, load_records
@@ -96,6 +96,7 @@ def parse_grid(items: list[str]) -> list[tuple[str, list[str]]]:
             a, b, n = float(m.group(1)), float(m.group(2)), int(m.group(3))
             if n < 1:
                 raise ConfigError(f"{key}: a linspace needs a count >= 1, got {n}", "--grid")
+            limits.check("sweep.points", n, "--grid", f"{key}: a linspace of count")
             vals = [f"{x:.10g}" for x in np.linspace(a, b, n)]
         else:
             vals = _split_top(text)
@@ -104,6 +105,9 @@ def parse_grid(items: list[str]) -> list[tuple[str, list[str]]]:
         out.append((key, vals))
     if not out:
         raise ConfigError("a sweep needs at least one --grid key=values", "--grid")
+    total = math.prod(len(v) for _, v in out)
+    limits.check("sweep.points", total, "--grid", "points of the sweep ("
+                 + " x ".join(f"{k}: {len(v)}" for k, v in out) + ")")
     return out
 
 

@@ -11,13 +11,13 @@ import copy
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 from pydantic import ValidationError
 
 from ..errors import ConfigError, format_validation_error
 from .overrides import apply_overrides
 from .schema import Problem
-from .yaml_io import yaml_load
+from .limits import check_problem
+from .yaml_io import read_yaml_file
 
 
 def _resolve_paths(data: dict, base: Path, overrides: Mapping[str, Any] | None) -> None:
@@ -61,6 +61,7 @@ def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path |
         prob = Problem.model_validate(data)
     except ValidationError as exc:
         raise format_validation_error(exc) from None
+    check_problem(prob)
     prob._name = name
     prob._path = Path(path).resolve() if path is not None else None
     prob._raw = raw
@@ -75,10 +76,7 @@ def load_problem(path: str | Path, overrides: Mapping[str, Any] | None = None,
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"problem file not found: {str(path)!r}")
-    try:
-        raw = yaml_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    raw = read_yaml_file(path, "problem file")
     if raw is None:
         raise ConfigError(f"{path}: the file is empty")
     return problem_from_dict(raw, name=path.stem, path=path, overrides=overrides, resolve=resolve)

@@ -18,7 +18,8 @@ from pydantic import BeforeValidator, Field, PrivateAttr, field_validator, model
 from ..fields import (FiniteScalarOrList, Int, Num, NumOrInf, ScalarOrList, Strict, Vector,
                       to_finite, to_vector)
 from ..models.spec import LagrangianSpec, ModelSpec
-from .plan_options import check_plan_options
+from . import limits
+from .plan_options import check_plan_options, check_starts
 from .resolve import build_model_cached, check_against_model, fill_from_model, resolve_limits
 
 if TYPE_CHECKING:
@@ -253,12 +254,35 @@ class Task(Strict):
 # stages
 class Refine(Strict):
     tol: Num = 1.0e-6
-    max_passes: Int = Field(5, ge=1, le=100)
+    max_passes: Int = Field(5, ge=1)
+    # the refined mesh stops growing here (the planner reads it); at most plan.mesh_intervals
+    max_intervals: Int = Field(default_factory=lambda: int(limits.LIMITS["plan.mesh_intervals"].value),
+                               ge=1)
+
+    @field_validator("tol")
+    @classmethod
+    def _tol(cls, v):
+        if not v > 0:
+            raise ValueError(f"tol must be > 0 (the error each interval may keep), got {v}")
+        limits.field_check("refine.tol", v)
+        return v
+
+    @field_validator("max_passes")
+    @classmethod
+    def _passes(cls, v):
+        limits.field_check("refine.max_passes", v)
+        return v
+
+    @field_validator("max_intervals")
+    @classmethod
+    def _mesh(cls, v):
+        limits.field_check("plan.mesh_intervals", v)
+        return v
 
 
 class PlanSpec(Strict):
     method: Literal["trapezoidal", "hermite_simpson", "radau", "multiple_shooting"] = "hermite_simpson"
-    intervals: Int = Field(50, ge=1, le=100000)
+    intervals: Int = Field(50, ge=1)
     degree: Int = Field(3, ge=1, le=9)
     dynamics: Literal["implicit", "explicit"] = "implicit"
     solver: Literal["ipopt", "fatrop", "sqp"] = "ipopt"
@@ -266,12 +290,27 @@ class PlanSpec(Strict):
     guess: str = "linear"
     refine: Refine | None = None
     substeps: Int = Field(4, ge=1, le=1000)   # multiple_shooting: RK4 steps per interval
+    # starts: auto | a count | a list of strategies (workbench/plan/starts.py)
+    starts: int | list[str] | Literal["auto"] = "auto"
+    seed: Int = Field(0, ge=0, le=2**31 - 1)   # of the random detour starts
+    workers: Int = Field(0, ge=0, le=256)      # processes for the starts (0: automatic)
 
     @model_validator(mode="after")
     def _degree(self):
         if self.method == "radau" and not 2 <= self.degree <= 5:
             raise ValueError(f"radau degree must be 2..5, got {self.degree}")
         return self
+
+    @field_validator("starts")
+    @classmethod
+    def _starts(cls, v):
+        return check_starts(v)
+
+    @field_validator("intervals")
+    @classmethod
+    def _intervals(cls, v):
+        limits.field_check("plan.intervals", v)
+        return v
 
     @field_validator("options")
     @classmethod
@@ -283,10 +322,17 @@ class PlanSpec(Strict):
 class RetimeSpec(Strict):
     method: Literal["toppra", "ocp"] = "toppra"
     path: Literal["plan", "waypoints"] = "plan"
-    gridpoints: Int = Field(400, ge=10, le=100000)
+    path_ends: Literal["natural", "clamped"] = "natural"
+    gridpoints: Int = Field(400, ge=10)
     constraints: list[Literal["dq", "ddq", "tau", "dddq"]] = Field(
         default_factory=lambda: ["dq", "ddq", "tau"])
     margin: Num = 1.0
+
+    @field_validator("gridpoints")
+    @classmethod
+    def _grid(cls, v):
+        limits.field_check("retime.gridpoints", v)
+        return v
 
     @model_validator(mode="after")
     def _check(self):
@@ -300,6 +346,17 @@ class RetimeSpec(Strict):
 class Gains(Strict):
     kp: FiniteScalarOrList = 400.0
     kd: FiniteScalarOrList = 40.0
+
+    @field_validator("kp", "kd")
+    @classmethod
+    def _nonneg(cls, v, info):
+        vals = v if isinstance(v, list) else [v]
+        for i, x in enumerate(vals):
+            if x < 0:
+                at = f" at index {i}" if isinstance(v, list) else ""
+                raise ValueError(f"gains must be >= 0 (a negative gain pushes away from the "
+                                 f"reference), got {x}{at}")
+        return v
 
 
 class Payload(Strict):
@@ -331,8 +388,8 @@ class TrackSpec(Strict):
     gains: Gains = Field(default_factory=Gains)
     model_error: ModelError = Field(default_factory=ModelError)
     noise: Noise = Field(default_factory=Noise)
-    seed: Int = 0
-    substeps: Int = Field(4, ge=1, le=100)   # RK4 plant steps per controller tick
+    seed: Int = Field(0, ge=0)
+    substeps: Int = Field(4, ge=1)   # RK4 plant steps per controller tick
 
     @field_validator("rate")
     @classmethod
@@ -340,6 +397,21 @@ class TrackSpec(Strict):
         if v <= 0:
             raise ValueError(f"rate must be > 0 Hz, got {v}")
         return v
+
+    @field_validator("substeps")
+    @classmethod
+    def _substeps(cls, v):
+        limits.field_check("track.substeps", v)
+        return v
+
+    @model_validator(mode="after")
+    def _kp(self):
+        if self.controller == "computed_torque":
+            kp = self.gains.kp if isinstance(self.gains.kp, list) else [self.gains.kp]
+            if any(not x > 0 for x in kp):
+                raise ValueError("gains.kp must be > 0 for computed_torque (the error dynamics "
+                                 f"e'' + kd e' + kp e = 0 need kp > 0), got {self.gains.kp}")
+        return self
 
 
 class ChecksSpec(Strict):

@@ -2,13 +2,29 @@
 
 PyYAML follows YAML 1.1, which reads ``5.0e4`` and ``1e-6`` as strings; engineers write them
 as numbers, so the loader also resolves YAML 1.2 floats. Problem files, ``--set`` values,
-bench suites and sweeps all come through :func:`yaml_load`.
+bench suites and sweeps all come through :func:`yaml_load` (files through
+:func:`read_yaml_file`, which checks the size before reading).
+
+A file is data from anywhere, so the reader is bounded (see :mod:`.limits`):
+
+* the file's size is checked before it is read (``yaml.bytes``);
+* the node graph is composed first (aliases are not expanded there) and its size *with every
+  alias expanded* is counted, memoised per node, before anything is constructed: an alias
+  bomb (``&a [x, x, ...]``, ``&b [*a, *a, ...]``, ...) is refused in milliseconds, naming
+  the key where it grows (``yaml.nodes``); a recursive alias is refused too;
+* a key given twice in one mapping (a section twice, or ``{a: 1, a: 2}``) is refused with both
+  line numbers (PyYAML silently keeps the last).
 """
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import yaml
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+
+from ..errors import ConfigError
+from . import limits
 
 
 class _Yaml12Loader(yaml.SafeLoader):
@@ -25,6 +41,97 @@ _Yaml12Loader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+def _key_text(node) -> str:
+    return str(node.value) if isinstance(node, ScalarNode) else f"<{node.tag}>"
+
+
+def _join(path: str, key) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else str(key)
+
+
+class _Counter:
+    """The expanded size of a composed node graph (aliases counted every time they are
+    used), memoised per node so that the count itself stays linear in the file."""
+
+    def __init__(self, bound: float | None):
+        self.bound = bound
+        self.sizes: dict[int, int] = {}
+        self.open: set[int] = set()
+
+    def size(self, node, path: str) -> int:
+        nid = id(node)
+        got = self.sizes.get(nid)
+        if got is not None:
+            return got
+        if nid in self.open:
+            raise ConfigError(f"a recursive YAML alias (line {node.start_mark.line + 1}): a "
+                              "problem file is a tree", path or None)
+        self.open.add(nid)
+        n = 1
+        if isinstance(node, SequenceNode):
+            for i, child in enumerate(node.value):
+                n += self.size(child, _join(path, i))
+                self._over(n, path)
+        elif isinstance(node, MappingNode):
+            seen: dict = {}
+            for knode, vnode in node.value:
+                if isinstance(knode, ScalarNode) and knode.tag != "tag:yaml.org,2002:merge":
+                    k = knode.value
+                    mark = knode.start_mark
+                    if k in seen:
+                        first = seen[k]
+                        where = (f"lines {first.line + 1} and {mark.line + 1}"
+                                 if first.line != mark.line else
+                                 f"line {mark.line + 1}, columns {first.column + 1} and "
+                                 f"{mark.column + 1}")
+                        raise ConfigError(f"duplicate key '{k}' ({where}); YAML would silently"
+                                          " keep the last", path or None)
+                    seen[k] = mark
+                n += self.size(knode, path) + self.size(vnode, _join(path, _key_text(knode)))
+                self._over(n, path)
+        self.open.discard(nid)
+        self.sizes[nid] = n
+        return n
+
+    def _over(self, n: int, path: str) -> None:
+        if self.bound is not None and n > self.bound:
+            lim = limits.LIMITS["yaml.nodes"]
+            raise ConfigError(f"the YAML here expands to more than {int(self.bound):,} nodes "
+                              "with its aliases expanded (an alias bomb?), over the limit "
+                              "yaml.nodes; " + limits.HOW.format(env=lim.env),
+                              path or "(top level)")
+
+
 def yaml_load(text: str):
-    """Parse YAML text with YAML 1.2 number rules (``5.0e4`` is a float)."""
-    return yaml.load(text, Loader=_Yaml12Loader)
+    """Parse YAML text with YAML 1.2 number rules (``5.0e4`` is a float), bounded: see the
+    module docstring. Raises :class:`ConfigError` for a bound, ``yaml.YAMLError`` for bad
+    YAML."""
+    limits.check("yaml.bytes", len(text), None, "the YAML text's size in bytes")
+    loader = _Yaml12Loader(text)
+    try:
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                return None
+            _Counter(limits.bound("yaml.nodes")).size(node, "")
+        except RecursionError:
+            raise ConfigError("the YAML is nested too deeply") from None
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def read_yaml_file(path: str | Path, what: str = "problem file"):
+    """Read and parse a YAML file; the size is checked before it is read."""
+    path = Path(path)
+    size = path.stat().st_size
+    limits.check("yaml.bytes", size, None, f"{path}: the {what}'s size in bytes")
+    with open(path, "rb") as fh:
+        data = fh.read(int(limits.bound("yaml.bytes") or size) + 1)
+    text = data.decode("utf-8", errors="replace")
+    try:
+        return yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
