@@ -1,6 +1,6 @@
 """The design-review verdict: the checks a problem names, each against its limit.
 
-    evaluate_checks(problem, plan=p, tracked=tr) -> {name: {value, limit, passed, where,
+    evaluate_checks(problem, plan=p, tracked=traj) -> {name: {value, limit, passed, where,
                                                           when, detail}}
 
 * ``max_tracking_error``: max over ticks and joints of |q − q_ref| (rad or m);
@@ -48,28 +48,28 @@ def _argmax2(a: np.ndarray) -> tuple[int, int]:
 
 
 def check_tracking_error(limit, tracked, model) -> dict:
-    tr = _traj(tracked)
-    if tr is None:
+    traj = _traj(tracked)
+    if traj is None:
         return _not_evaluated(limit, "no tracking simulation (no track: section)")
-    if "q_ref" not in tr.extra:
+    if "q_ref" not in traj.extra:
         return _not_evaluated(limit, "the tracked trajectory has no q_ref")
-    err = np.abs(tr.q - tr.extra["q_ref"])
+    err = np.abs(traj.q - traj.extra["q_ref"])
     i, k = _argmax2(err)
-    names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(tr.nq)]
+    names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(traj.nq)]
     v = err[i, k] if np.all(np.isfinite(err)) else math.inf
-    detail = (f"|q - q_ref| of {names[i]} = {v:.4g} at t = {tr.t[k]:.4g} s; "
+    detail = (f"|q - q_ref| of {names[i]} = {v:.4g} at t = {traj.t[k]:.4g} s; "
               f"max per joint: " + ", ".join(f"{n} {e:.3g}" for n, e in
                                               zip(names, np.nanmax(err, axis=1))))
     if not np.isfinite(v):
         detail = "the simulation diverged; " + detail
-    return _verdict(v, limit, names[i], tr.t[k], detail)
+    return _verdict(v, limit, names[i], traj.t[k], detail)
 
 
 def check_tau_ratio(limit, tracked, model, bounds) -> dict:
-    tr = _traj(tracked)
-    if tr is None:
+    traj = _traj(tracked)
+    if traj is None:
         return _not_evaluated(limit, "no tracking simulation (no track: section)")
-    tau = tr.extra.get("tau_cmd", tr.tau)
+    tau = traj.extra.get("tau_cmd", traj.tau)
     tmax = np.asarray(bounds.tau_max, float)
     if not np.any(np.isfinite(tmax)):
         return _verdict(0.0, limit, "", math.nan, "no torque limits: every ratio is 0")
@@ -84,36 +84,36 @@ def check_tau_ratio(limit, tracked, model, bounds) -> dict:
         names = [f"u{j + 1}" for j in range(tau.shape[0])]
     sat = int(np.sum(np.any(ratio > 1.0, axis=0)))
     detail = (f"|tau_cmd| / tau_max of {names[i]} = {v:.4g} ({tau[i, k]:.4g} of "
-              f"{tmax[i]:.4g}) at t = {tr.t[k]:.4g} s; {sat} ticks beyond the limit")
-    return _verdict(v, limit, names[i], tr.t[k], detail)
+              f"{tmax[i]:.4g}) at t = {traj.t[k]:.4g} s; {sat} ticks beyond the limit")
+    return _verdict(v, limit, names[i], traj.t[k], detail)
 
 
 def check_ee_force(limit, tracked) -> dict:
-    tr = _traj(tracked)
-    if tr is None:
+    traj = _traj(tracked)
+    if traj is None:
         return _not_evaluated(limit, "no tracking simulation (no track: section)")
-    if tr.f_ee is None:
+    if traj.f_ee is None:
         return _not_evaluated(limit, "the model has no tool (tip), so no tool force")
-    f_true = np.linalg.norm(tr.f_ee, axis=0)
-    f_hat = np.linalg.norm(tr.f_ee_hat, axis=0) if tr.f_ee_hat is not None else np.zeros_like(
+    f_true = np.linalg.norm(traj.f_ee, axis=0)
+    f_hat = np.linalg.norm(traj.f_ee_hat, axis=0) if traj.f_ee_hat is not None else np.zeros_like(
         f_true)
     kt, kh = int(np.nanargmax(f_true)), int(np.nanargmax(f_hat))
     vt, vh = float(f_true[kt]), float(f_hat[kh])
     where, k, v = ("f_ee", kt, vt) if vt >= vh else ("f_ee_hat", kh, vh)
-    detail = (f"true |f_ee| max {vt:.4g} N at t = {tr.t[kt]:.4g} s; J^T estimate |f_ee_hat| "
-              f"max {vh:.4g} N at t = {tr.t[kh]:.4g} s")
-    sv = tr.extra.get("sv")
+    detail = (f"true |f_ee| max {vt:.4g} N at t = {traj.t[kt]:.4g} s; J^T estimate |f_ee_hat| "
+              f"max {vh:.4g} N at t = {traj.t[kh]:.4g} s")
+    sv = traj.extra.get("sv")
     if sv is not None and sv.size:
         smin = np.nanmin(sv, axis=0)
         near = int(np.sum(smin < SV_EPS))
         if near:
             j = int(np.nanargmin(smin))
             detail += (f"; J near-singular on {near} ticks (smallest singular value "
-                       f"{smin[j]:.3g} at t = {tr.t[j]:.4g} s): the estimate is damped there")
+                       f"{smin[j]:.3g} at t = {traj.t[j]:.4g} s): the estimate is damped there")
     if not (np.all(np.isfinite(f_true)) and np.all(np.isfinite(f_hat))):
         v = math.inf
         detail = "the simulation diverged; " + detail
-    return _verdict(v, limit, where, tr.t[k], detail)
+    return _verdict(v, limit, where, traj.t[k], detail)
 
 
 def check_defect(limit, plan) -> dict:

@@ -183,14 +183,14 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             from .track import track
             t0 = stage("track")
             ref = res.retimed if problem.track.trajectory == "retimed" else p.trajectory
-            tr = track(problem, ref, model=model,
-                       progress=lambda f: emit("track", fraction=f))
-            res.track_result = tr
+            tracked = track(problem, ref, model=model,
+                            progress=lambda f: emit("track", fraction=f))
+            res.track_result = tracked
             metrics["track"] = {"controller": problem.track.controller,
-                                "reference": problem.track.trajectory, "stats": tr.stats}
+                                "reference": problem.track.trajectory, "stats": tracked.stats}
             done("track", t0)
             if folder:
-                folder.save_trajectory("tracked", tr.trajectory, model.joint_names)
+                folder.save_trajectory("tracked", tracked.trajectory, model.joint_names)
 
         # -- checks -------------------------------------------------------------------
         if problem.checks is not None:

@@ -1,8 +1,8 @@
 """The report: plots, the animation and the self-contained ``report.html``.
 
-This package is the only importer of matplotlib in the project. It draws on
-``matplotlib.figure.Figure`` objects (never pyplot), rendered with Agg, so nothing ever
-opens a window.
+Together with :mod:`workbench.bench.plots` (the suite and sweep figures) this package is
+where matplotlib is imported. Both draw on ``matplotlib.figure.Figure`` objects (never
+pyplot), rendered with Agg, so nothing ever opens a window.
 
     from workbench.report import plots, make_report, PLOT_FUNCTIONS
     fig = plots.joints({"plan": plan, "tracked": tracked}, model, problem=problem)

@@ -16,7 +16,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from . import plots as P
+from .scene import (_equal_bounds, draw_scene_2d, draw_scene_3d, points_at, scene_points,
+                    tool_positions)
+from .styling import _stride, style
 
 MAX_FRAMES = 60
 MIN_FRAME_S = 0.02        # browsers slow down GIF frames shorter than 20 ms
@@ -25,12 +27,12 @@ MIN_FRAME_S = 0.02        # browsers slow down GIF frames shorter than 20 ms
 def pick_trajectory(trajs: dict):
     """(name, trajectory) to animate: the tracked one, else the retimed, else the plan."""
     for name in ("tracked", "retimed", "plan"):
-        tr = trajs.get(name)
-        if tr is not None and len(tr) > 0:
-            return name, tr
-    for name, tr in trajs.items():
-        if tr is not None and len(tr) > 0:
-            return name, tr
+        traj = trajs.get(name)
+        if traj is not None and len(traj) > 0:
+            return name, traj
+    for name, traj in trajs.items():
+        if traj is not None and len(traj) > 0:
+            return name, traj
     return None, None
 
 
@@ -46,22 +48,22 @@ def frame_times(t0: float, t1: float, max_frames: int = MAX_FRAMES) -> np.ndarra
     if times[-1] < t1 - 1e-9:
         times = np.r_[times, t1] if times.size < max_frames else np.r_[times[:-1], t1]
     return times
-def _q_at(tr, times):
+def _q_at(traj, times):
     """q (nq, n) at the given times, linear between samples (display only)."""
-    return np.vstack([np.interp(times, tr.t, row) for row in tr.q])
+    return np.vstack([np.interp(times, traj.t, row) for row in traj.q])
 
 
 def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames: int = MAX_FRAMES,
               size_px: int = 420, dpi: int = 70) -> Path | None:
     """Write the animation to ``path`` and return it, or None when there is nothing to draw
     (no trajectory, or a model with neither ``link_points`` nor a tool position)."""
-    name, tr = pick_trajectory(trajs)
-    if tr is None:
+    name, traj = pick_trajectory(trajs)
+    if traj is None:
         return None
-    times = frame_times(float(tr.t[0]), float(tr.t[-1]), max_frames)
-    q = _q_at(tr, times)                                   # (nq, F)
-    chain = P.link_points(model, q)                        # (F, dim, n_points) or None
-    tool = P.tool_positions(model, q)                      # (dim, F) or None
+    times = frame_times(float(traj.t[0]), float(traj.t[-1]), max_frames)
+    q = _q_at(traj, times)                                   # (nq, F)
+    chain = points_at(model, q)                        # (F, dim, n_points) or None
+    tool = tool_positions(model, q)                      # (dim, F) or None
     if chain is None and tool is None:
         return None
     if tool is None:
@@ -70,23 +72,23 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
     if dim not in (2, 3):
         return None
     # the whole path at full resolution for the trace, and the scene, set the view
-    s = P._stride(len(tr))
-    trace = P.tool_positions(model, tr.q[:, ::s])
+    s = _stride(len(traj))
+    trace = tool_positions(model, traj.q[:, ::s])
     if trace is None:
         trace = tool
-    pts = [trace, tool, P.scene_points(problem, model, dim)]
+    pts = [trace, tool, scene_points(problem, model, dim)]
     if chain is not None:
         pts.append(chain.transpose(1, 0, 2).reshape(dim, -1))
-    lo, hi = P._equal_bounds(np.hstack(pts), pad=0.1)
+    lo, hi = _equal_bounds(np.hstack(pts), pad=0.1)
 
     inch = size_px / dpi
     fig = Figure(figsize=(inch, inch), dpi=dpi, layout="constrained")
     canvas = FigureCanvasAgg(fig)
     if dim == 2:
         ax = fig.add_subplot()
-        P.draw_scene_2d(ax, problem, model, (lo[0], hi[0], lo[1], hi[1]))
+        draw_scene_2d(ax, problem, model, (lo[0], hi[0], lo[1], hi[1]))
         ax.plot(trace[0], trace[1], color="#bbbbbb", lw=1.0, ls="--")
-        path_line, = ax.plot([], [], color=P.style(name)["color"], lw=1.6)
+        path_line, = ax.plot([], [], color=style(name)["color"], lw=1.6)
         arm, = ax.plot([], [], "-o", color="#333333", lw=4, ms=6, mfc="#f0f0f0", mew=1.5)
         dot, = ax.plot([], [], "o", color="#d62728", ms=8)
         ax.set_xlim(lo[0], hi[0])
@@ -98,9 +100,9 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
         ax.tick_params(labelsize="x-small")
     else:
         ax = fig.add_subplot(projection="3d")
-        P.draw_scene_3d(ax, problem, model, (lo, hi))
+        draw_scene_3d(ax, problem, model, (lo, hi))
         ax.plot(trace[0], trace[1], trace[2], color="#bbbbbb", lw=1.0, ls="--")
-        path_line, = ax.plot([], [], [], color=P.style(name)["color"], lw=1.6)
+        path_line, = ax.plot([], [], [], color=style(name)["color"], lw=1.6)
         arm, = ax.plot([], [], [], "-o", color="#333333", lw=3.5, ms=5, mfc="#f0f0f0")
         dot, = ax.plot([], [], [], "o", color="#d62728", ms=7)
         ax.set_xlim(lo[0], hi[0])

@@ -1,8 +1,8 @@
 """Track: replay a plan (or the retimed trajectory) on a simulated plant with a controller.
 
     from workbench.track import track, Tracked, CONTROLLERS
-    tr = track(problem, reference)        # Tracked: .trajectory (per tick), .stats
-    tr.trajectory.f_ee, tr.trajectory.f_ee_hat   # true tool force and its Jᵀ read-back
+    tracked = track(problem, reference)   # Tracked: .trajectory (per tick), .stats
+    tracked.trajectory.f_ee, tracked.trajectory.f_ee_hat   # true tool force and its Jᵀ read-back
 
 Controllers (a registry, ``track.controller``): ``pd``, ``computed_torque``, ``qp`` (OSQP,
 force limit enforced through Jᵀ), ``tvlqr`` (underactuated models).
