@@ -216,11 +216,12 @@ def test_save_load_and_warm_start(tmp_path):
     assert q.objective == pytest.approx(p.objective) and q.status == p.status
     np.testing.assert_allclose(q.trajectory.sample([0.3]).q, p.trajectory.sample([0.3]).q)
     w = plan(pr, guess=f)
-    assert w.success and w.iterations < p.iterations
+    cold = sum(r["iterations"] for r in p.starts)     # every start of the cold solve
+    assert w.success and w.iterations < cold and [r["start"] for r in w.starts] == ["user"]
     assert w.objective == pytest.approx(p.objective, rel=1e-6)
     pr2 = wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
                           overrides={"plan.intervals": 40, "plan.guess": str(f)})
-    assert plan(pr2).iterations < p.iterations
+    assert plan(pr2).iterations < cold
     # a plain Trajectory (e.g. retimed) as the guess
     assert plan(pr, guess=p.trajectory).success
 

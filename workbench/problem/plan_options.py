@@ -238,3 +238,33 @@ def _check_value(where: str, opt: Opt, value: Any) -> None:
                 why = f"is refused: it {refused}" if refused else "is not an allowed option"
                 raise ValueError(f"option {where + '.' + str(k)!r} {why} (got {v!r})")
             _check_value(f"{where}.{k}", inner, v)
+
+
+# ---------------------------------------------------------------------------------------
+# plan.starts (the strategies are built in workbench/plan/starts.py)
+START_STRATEGIES = ("linear", "rest", "mirror", "detour", "coarse", "toppra", "user")
+MAX_STARTS = 256
+
+
+def check_starts(v: Any):
+    """``plan.starts``: ``auto``, a count 1..MAX_STARTS or a list of strategy names (their
+    joint indices are checked against the model when the plan is built)."""
+    if v == "auto" and isinstance(v, str):
+        return v
+    if isinstance(v, bool):
+        raise ValueError(f"expected 'auto', a count or a list of strategies, got {v!r}")
+    if isinstance(v, int):
+        if not 1 <= v <= MAX_STARTS:
+            raise ValueError(f"expected a count of starts in 1..{MAX_STARTS}, got {v}")
+        return v
+    if isinstance(v, list):
+        if not 1 <= len(v) <= MAX_STARTS:
+            raise ValueError(f"expected 1..{MAX_STARTS} strategies, got {len(v)}")
+        for s in v:
+            head = s.partition(":")[0] if isinstance(s, str) else None
+            if head not in START_STRATEGIES:
+                raise ValueError(f"unknown start strategy {s!r}; known: "
+                                 f"{', '.join(START_STRATEGIES)} (mirror:J+ / mirror:J- / "
+                                 "detour:K take an argument)")
+        return v
+    raise ValueError(f"expected 'auto', a count or a list of strategies, got {v!r}")

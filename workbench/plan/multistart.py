@@ -1,0 +1,210 @@
+"""Solve the first mesh from every start of ``plan.starts`` and keep the best feasible one.
+
+:func:`first_solve` is what :func:`~.solve.plan` calls for its first mesh: one start is
+today's single solve; several are solved on one NLP built once per process (in this
+process, on local worker processes, or on a Dask cluster), each result is kept as a record
+(start, objective, iterations, status, seconds), the distinct local optima are counted,
+and the best feasible start becomes the plan (built here from its decision vector, so
+every diagnostic is the one a single solve computes). Refinement then follows the winner.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import multiprocessing as mp
+import os
+import time
+
+import numpy as np
+
+from ..errors import ConfigError
+from .starts import Ends, distinct_optima, parse_starts, start_trajectory
+
+#: below this many starts the family is solved in this process (a worker process costs an
+#: import of the package and a build of the NLP, more than a small problem's solve)
+LOCAL_BELOW = 4
+
+
+def _ends(ocp) -> Ends:
+    lim, task = ocp.limits, ocp.task
+    nq = ocp.nq
+    both = np.isfinite(lim.q_lower) & np.isfinite(lim.q_upper)
+    mid = np.zeros(nq)
+    mid[both] = 0.5 * (lim.q_lower[both] + lim.q_upper[both])
+    qs = np.asarray(task.start.q, float) if task.start.q is not None else None
+    qg = np.asarray(task.goal.q, float) if task.goal.q is not None else None
+    if qs is None and qg is None:
+        qs = qg = mid
+    elif qs is None:
+        qs = qg
+    elif qg is None:
+        qg = qs
+    wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
+                 key=lambda a: a[0])
+    return Ends(qs, qg, np.asarray(lim.q_lower, float), np.asarray(lim.q_upper, float),
+                float(ocp.T_guess), int(ocp.nu), wps)
+
+
+def start_names(problem, guess) -> list[str]:
+    """The named starts for this problem (``plan.starts``; ``user`` is the guess given)."""
+    spec = problem.plan
+    has_user = guess is not None
+    return parse_starts(getattr(spec, "starts", "auto"), problem.build_model().nq, has_user,
+                        spec.guess if spec.guess in ("linear", "toppra") else "linear")
+
+
+def _guess_for(name, solver, problem, user_guess, seed):
+    """The guess a start hands to PlanSolver.solve (None = its linear guess)."""
+    from .guess import toppra_guess
+    from .solve import PlanSolver
+    head = name.partition(":")[0]
+    if head == "user":
+        return user_guess
+    if head == "toppra":
+        g, _ = toppra_guess(problem, solver.ocp.model)
+        return g
+    if head == "coarse":
+        spec = solver.spec
+        n = max(4, spec.intervals // 4)
+        cs = spec.model_copy(update={"intervals": n})
+        coarse = PlanSolver(solver.ocp, solver.scheme, solver.ocp.initial_mesh(n), cs)
+        p = coarse.solve(None)
+        return p if p.success else None
+    return start_trajectory(name, _ends(solver.ocp), seed)
+
+
+def _solve_one(solver, problem, name, user_guess, seed) -> tuple[dict, object]:
+    t0 = time.perf_counter()
+    try:
+        g = _guess_for(name, solver, problem, user_guess, seed)
+        p = solver.solve(g)
+    except ConfigError:
+        raise
+    except Exception as exc:              # one start failing is a result, not a crash
+        rec = {"start": name, "objective": math.nan, "iterations": -1, "success": False,
+               "status": f"error: {type(exc).__name__}: {str(exc)[:200]}",
+               "seconds": time.perf_counter() - t0}
+        return rec, None
+    rec = {"start": name, "objective": float(p.objective), "iterations": int(p.iterations),
+           "success": bool(p.success), "status": p.status,
+           "seconds": time.perf_counter() - t0,
+           "t": np.asarray(p.trajectory.t), "q": np.asarray(p.trajectory.q)}
+    return rec, p
+
+
+def _worker(problem, names, user_guess, seed):
+    """Solve ``names`` in a fresh process: the NLP built once, one record and the decision
+    vector per start (the caller rebuilds the winner's Plan from it)."""
+    from .ocp import OCP
+    from .solve import PlanSolver
+    from .transcriptions import make_transcription
+    model = problem.build_model()
+    spec = problem.plan
+    ocp = OCP(problem, model)
+    solver = PlanSolver(ocp, make_transcription(spec), ocp.initial_mesh(spec.intervals), spec)
+    out = []
+    for name in names:
+        rec, p = _solve_one(solver, problem, name, user_guess, seed)
+        if p is not None:
+            rec["w"] = np.asarray(solver.last_w, float)
+        out.append(rec)
+    return out
+
+
+def _portable(problem):
+    """A copy of the problem that pickles (the built model stays behind)."""
+    cp = problem.model_copy(deep=True)
+    cp._model = None
+    cp._name, cp._path, cp._raw = problem._name, problem._path, problem._raw
+    cp._bounds = problem._bounds
+    return cp
+
+
+def _chunks(names: list[str], k: int) -> list[list[str]]:
+    return [c for c in (names[i::k] for i in range(k)) if c]
+
+
+def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=None):
+    """The first mesh's Plan: from the one start, or the best of ``plan.starts``; the
+    Plan's ``starts`` (records) and ``optima`` (distinct local optima) say what was found."""
+    from .solve import PlanSolver
+    names = parse_starts(getattr(spec, "starts", "auto"), ocp.nq, guess is not None,
+                         spec.guess if spec.guess in ("linear", "toppra") else "linear")
+    seed = int(getattr(spec, "seed", 0) or 0)
+    solver = PlanSolver(ocp, scheme, mesh, spec, progress)
+    if len(names) == 1:
+        g = guess if names[0] == "user" else _guess_for(names[0], solver, problem, guess, seed)
+        p = solver.solve(g)
+        rec = {"start": names[0], "objective": float(p.objective),
+               "iterations": int(p.iterations), "success": bool(p.success),
+               "status": p.status, "seconds": p.solve_s}
+        p.starts = [rec]
+        p.optima = [{"objective": rec["objective"], "count": 1, "starts": [names[0]],
+                     "best_start": names[0], "iterations": rec["iterations"]}] if p.success else []
+        p.best_start = names[0]
+        return p
+    t0 = time.perf_counter()
+    workers = int(getattr(spec, "workers", 0) or 0)
+    if workers <= 0:
+        workers = 1 if len(names) < LOCAL_BELOW else min(len(names), os.cpu_count() or 1)
+    records: list[dict] = []
+    plans: dict[str, object] = {}
+    if dask is None and workers <= 1:
+        for name in names:
+            rec, p = _solve_one(solver, problem, name, guess, seed)
+            records.append(rec)
+            if p is not None:
+                plans[name] = p
+    else:
+        chunks = _chunks(names, workers if dask is None else len(names))
+        port = _portable(problem)
+        if dask is not None:
+            from distributed import Client
+            client = Client(dask) if not hasattr(dask, "submit") else dask
+            futs = [client.submit(_worker, port, c, guess, seed, pure=False) for c in chunks[1:]]
+        else:
+            ex = cf.ProcessPoolExecutor(max_workers=len(chunks) - 1,
+                                        mp_context=mp.get_context("spawn"))
+            futs = [ex.submit(_worker, port, c, guess, seed) for c in chunks[1:]]
+        try:
+            for name in chunks[0]:                 # this process takes the first share
+                rec, p = _solve_one(solver, problem, name, guess, seed)
+                records.append(rec)
+                if p is not None:
+                    plans[name] = p
+            for f in futs:
+                try:
+                    records.extend(f.result())
+                except Exception as exc:            # a lost worker: its starts are errors
+                    records.append({"start": "(worker)", "objective": math.nan,
+                                    "iterations": -1, "success": False,
+                                    "status": f"worker failed: {type(exc).__name__}: {exc}"[:300],
+                                    "seconds": 0.0})
+        finally:
+            if dask is None:
+                ex.shutdown(wait=True, cancel_futures=True)
+    order = {n: i for i, n in enumerate(names)}
+    records.sort(key=lambda r: order.get(r["start"], len(order)))
+    optima = distinct_optima(records)
+    if optima:
+        # the best optimum; of the starts that reached it, the first in the family's order
+        # (so that equal optima reached by several starts give the same plan every time)
+        won = set(optima[0]["starts"])
+        best = next(r for r in records if r["start"] in won)
+    else:
+        best = next((r for r in records if r["start"] in plans or "w" in r), records[0])
+    name = best["start"]
+    if name in plans:
+        result = plans[name]
+    elif "w" in best:
+        result = solver.from_solution(best["w"], best["objective"], best["status"],
+                                      best["success"], best["iterations"], best["seconds"])
+    else:                                     # nothing ran to a result: one plain solve
+        result = solver.solve(None)
+    for r in records:
+        r.pop("w", None)
+    result.starts = [{k: v for k, v in r.items() if k not in ("q", "t")} for r in records]
+    result.optima = optima
+    result.best_start = name
+    result.solve_s = time.perf_counter() - t0
+    return result
