@@ -125,6 +125,13 @@ def main(argv=None):
     ocp = OCP(pr, pr.build_model())
     Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(100), pr.plan)
     print(f"  panda build again (new OCP, library cached): {time.perf_counter() - t0:.3f} s")
+    # limits between the knots (workbench.plan.dense_bounds): plan() re-solves only where
+    # the interpolant leaves them; bound_passes 0 means the plan above is the one shipped
+    from workbench.plan import plan
+    for name, pr in (("two-link HS N=100", two_link(100)), ("panda HS N=100", panda(100))):
+        p = plan(pr)
+        print(f"  plan() {name}: bound_passes={p.bound_passes} dense_violation="
+              f"{p.dense_violation:.2e} objective={p.objective:.4f} iterations={p.iterations}")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
+from .dense_bounds import dense_row_blocks
 from .derivatives import assembled_derivatives as _assembled_derivatives
 from .layout import Block, Layout
 from .ocp import OCP
@@ -52,8 +53,11 @@ class TranscribedNLP:
 
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, implicit: bool = True,
                  compile="auto", stagewise: bool = False, assemble: bool = False,
-                 energy_eps: float = 0.1):
+                 energy_eps: float = 0.1, dense_rows=()):
         self.ocp, self.scheme, self.implicit = ocp, scheme, implicit
+        # rows on the interpolant between the points (:mod:`.dense_bounds`), after a solve
+        # found it outside the limits there
+        self.dense_rows = list(dense_rows)
         self.energy_eps = float(energy_eps)     # ε of the energy term (plan.options.energy_eps)
         # assemble: the solver takes :meth:`assembled_derivatives`, so the compiled residual
         # needs no second derivatives of its own (they are most of its compile time)
@@ -168,6 +172,8 @@ class TranscribedNLP:
         if ne:
             Pp = self._point_fn(ocp.model.fk).map(P)(Q)    # (ne, P) tool positions
             blocks += task_space_blocks(self, Pp, t_nom, fixed)
+        if self.dense_rows:          # last, so that the other blocks keep their offsets
+            blocks += dense_row_blocks(self, sym.Xi, sym.Fi, TAUi, sym.h, self.dense_rows)
 
         # objective (per interval, mapped)
         J = self._objective(sym.h, sym.Xi, TAUi, sym.DQi)

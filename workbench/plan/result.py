@@ -39,6 +39,8 @@ class Plan:
     points: dict = field(default_factory=dict, repr=False)   # values at every point
     point_times: np.ndarray | None = field(default=None, repr=False)
     scheme: dict = field(default_factory=dict)
+    bound_passes: int = 0                     # re-solves that held the limits between knots
+    dense_violation: float = math.nan         # after them: largest excess / limit (0: none)
 
     def summary(self) -> str:
         return (f"{self.method}: {self.status} objective={self.objective:.6g} "
@@ -62,7 +64,8 @@ class Plan:
         meta = {k: getattr(self, k) for k in ("status", "success", "objective", "iterations",
                                              "build_s", "solve_s", "T", "max_defect",
                                              "max_residual", "max_bound_violation",
-                                             "violations", "method", "refine_passes", "scheme")}
+                                             "violations", "method", "refine_passes", "scheme",
+                                             "bound_passes", "dense_violation")}
         meta["stats"] = self.stats
         meta["kind"] = "workbench.plan"
         d["meta_json"] = np.array(json.dumps(to_plain(meta)))
@@ -95,4 +98,6 @@ class Plan:
                     mesh=arr.get("mesh"), method=meta["method"],
                     refine_passes=meta["refine_passes"],
                     interval_errors=arr.get("interval_errors"), points=pts,
-                    point_times=arr.get("point_times"), scheme=sch)
+                    point_times=arr.get("point_times"), scheme=sch,
+                    bound_passes=meta.get("bound_passes", 0),
+                    dense_violation=meta.get("dense_violation", math.nan))

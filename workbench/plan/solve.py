@@ -16,7 +16,10 @@ without ``expand``; small models stay one expanded SX graph.
 
 After every solve the error estimates of :mod:`.diagnostics`. Mesh refinement
 (:mod:`.mesh`) splits the intervals whose η_k exceeds ``refine.tol`` and re-solves,
-warm-started from the interpolant, until none does (or ``max_passes``).
+warm-started from the interpolant, until none does (or ``max_passes``). Then the limits
+between the knots (:mod:`.dense_bounds`): where the interpolant leaves them, a row at the
+worst point and a warm-started re-solve, at most ``BOUND_PASSES`` times; none when it holds
+them (the plan is then the first solve's).
 """
 from __future__ import annotations
 
@@ -29,6 +32,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..plain import to_plain
 from ..trajectory import Trajectory
+from .dense_bounds import BOUND_PASSES, hold_bounds
 from .diagnostics import bound_violations, interval_errors, max_defect, worst_violations
 from .guess import guess_from, linear_guess, resolve_guess
 from .guess import toppra_guess  # noqa: F401 - workbench.pipeline imports it from here
@@ -47,7 +51,8 @@ class PlanSolver:
     """A transcribed problem with its solver, built once; :meth:`solve` may be called often
     (the benchmark does), each time from the guess given. (``Built`` is its former name.)"""
 
-    def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None):
+    def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None,
+                 dense_rows=()):
         t0 = time.perf_counter()
         self.ocp, self.scheme, self.spec = ocp, scheme, spec
         try:                                 # checked at load too; here for the Python API
@@ -68,13 +73,15 @@ class PlanSolver:
         assemble = make is _ipopt and not ({"jac_g", "hess_lag"} & set(options))
         eps = float(options.get("energy_eps", 0.1))
         self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
-                                        stagewise=stagewise, assemble=assemble, energy_eps=eps)
+                                        stagewise=stagewise, assemble=assemble, energy_eps=eps,
+                                        dense_rows=dense_rows)
         derivs = nlp.assembled_derivatives() if nlp.assemble else None
         if nlp.assemble and derivs is None and ocp.dyn.res_fn.name() in nlp.compiled:
             # the blocks could not be built: CasADi's own derivatives need the compiled
             # residual's derivatives after all
             self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
-                                            stagewise=stagewise, energy_eps=eps)
+                                            stagewise=stagewise, energy_eps=eps,
+                                            dense_rows=dense_rows)
         if nlp.compiled and "expand" not in options:
             options["expand"] = False
         self._cb = None
@@ -230,12 +237,15 @@ class PlanSolver:
                             "solver": self.spec.solver})
 
 
-def plan(problem, model=None, guess=None, progress=None) -> Plan:
+def plan(problem, model=None, guess=None, progress=None,
+         bound_passes: int = BOUND_PASSES) -> Plan:
     """Plan the problem's task with its ``plan`` section; see the module docstring.
 
     ``guess``: None (``problem.plan.guess``: ``linear`` or a file), a Trajectory (e.g. a
     retimed one), a Plan, or a path to a saved Plan / Trajectory (``.npz``).
     ``progress(iteration, objective, inf_pr)`` is called once per solver iteration.
+    ``bound_passes``: at most this many re-solves to hold the limits between the knots
+    (:func:`.dense_bounds.hold_bounds`); 0 only checks (and reports) them.
     """
     model = model if model is not None else problem.build_model()
     spec = problem.plan
@@ -264,6 +274,16 @@ def plan(problem, model=None, guess=None, progress=None) -> Plan:
             result = nxt
     result.refine_passes = passes
     result.build_s, result.solve_s = build_s, solve_s
+    if result.success:
+        # the limits between the knots (see .dense_bounds): nothing to do, nothing re-solved,
+        # when the interpolant holds them already
+        # (warm-started from the plan's points; Ipopt's warm start with the multipliers
+        # took as many iterations or more on the arms of issue 12: the rows it adds are
+        # violated at that start)
+        def resolve(mesh_f, rows, warm):
+            return PlanSolver(ocp, scheme, mesh_f, spec, progress, dense_rows=rows).solve(warm)
+
+        result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
     return result
 
 

@@ -1,0 +1,95 @@
+"""Limits between the knots (workbench.plan.dense_bounds): checked on the scheme's own
+interpolant, held by rows at the worst points and re-solves (bound passes)."""
+import numpy as np
+import pytest
+
+from workbench.plan import plan
+from workbench.plan.dense_bounds import (BOUND_TOL, dense_check, interpolant_coefficients,
+                                         split_mesh)
+from workbench.plan.ocp import OCP
+from workbench.plan.transcriptions import TRANSCRIPTIONS
+from workbench.problem import problem_from_dict
+
+
+def two_link(N, method="hermite_simpson", dq=2.5, tau=20.0):
+    """Swing-up against a joint-speed limit: the plan rides it, and at the knots only the
+    q̇ cubic (and the slope of the q curve) overshoot between them."""
+    return problem_from_dict({
+        "model": {"builtin": "two_link_planar"},
+        "limits": {"tau": {"max": tau}, "dq": {"max": dq}},
+        "task": {"start": {"q": [-np.pi / 2, 0.0], "dq": [0.0, 0.0]},
+                 "goal": {"q": [np.pi / 2, 0.0], "dq": [0.0, 0.0]}, "duration": 2.0,
+                 "objective": {"effort": 1.0}},
+        "plan": {"method": method, "intervals": N}})
+
+
+def _dense_speed(p, dq_max):
+    """max |q̇|/limit on a fine grid, of the q̇ curve and of d/dt of the q curve."""
+    tk = p.mesh
+    t = np.concatenate([np.linspace(tk[k], tk[k + 1], 101) for k in range(tk.size - 1)])
+    d = p.trajectory.dense(t)
+    eps = 1e-7
+    slope = (p.trajectory.dense(np.clip(t + eps, 0, tk[-1]))["q"]
+             - p.trajectory.dense(np.clip(t - eps, 0, tk[-1]))["q"]) / (
+                 np.clip(t + eps, 0, tk[-1]) - np.clip(t - eps, 0, tk[-1]))
+    return np.max(np.abs(d["dq"])) / dq_max, np.max(np.abs(slope)) / dq_max
+
+
+@pytest.mark.parametrize("method", ["hermite_simpson", "trapezoidal", "radau"])
+def test_limits_violated_between_knots_are_held_by_the_passes(method):
+    pr = two_link(10, method)
+    off = plan(pr, bound_passes=0)
+    on = plan(pr)
+    assert off.success and on.success
+    # without the passes: inside the limits at the points, outside between them, and said so
+    assert off.bound_passes == 0 and off.dense_violation > 10 * BOUND_TOL
+    assert any("between knots" in v for v in off.violations)
+    assert max(_dense_speed(off, 2.5)) > 1 + 10 * BOUND_TOL
+    # with them: held on the fine grid (both the q̇ curve and the slope of q), recorded
+    assert 1 <= on.bound_passes <= 5 and on.dense_violation <= BOUND_TOL
+    assert on.stats["bound_passes"] == on.bound_passes and on.stats["bound_rows"] > 0
+    assert not on.violations
+    assert max(_dense_speed(on, 2.5)) <= 1 + BOUND_TOL + 1e-6
+    assert on.max_defect < 1e-6
+    # more constrained: no lower objective
+    assert on.objective >= off.objective - 1e-9
+
+
+def test_no_violation_costs_nothing_and_changes_nothing():
+    pr = two_link(10, dq=60.0, tau=100.0)       # the limits far away
+    a, b = plan(pr, bound_passes=0), plan(pr)
+    assert b.bound_passes == 0 and b.dense_violation <= BOUND_TOL
+    assert b.objective == a.objective and b.iterations == a.iterations
+    np.testing.assert_array_equal(b.trajectory.q, a.trajectory.q)
+
+
+def test_dense_check_finds_the_position_slope_too():
+    pr = two_link(10)
+    p = plan(pr, bound_passes=0)
+    v = dense_check(p.trajectory.dense, OCP(pr, pr.build_model()))
+    kinds = {x.kind for x in v}
+    assert {"dq", "dq_of_q"} <= kinds and v == sorted(v, key=lambda x: -x.relative)
+    assert all(0.0 <= x.s <= 1.0 and x.relative > BOUND_TOL for x in v)
+
+
+@pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "radau"])
+def test_interpolant_coefficients_reproduce_the_scheme(method):
+    sch = TRANSCRIPTIONS[method]()
+    rng = np.random.default_rng(1)
+    m = sch.m
+    X, F, U = (rng.standard_normal((2, m + 1)) for _ in range(3))
+    for s in (0.0, 0.2, 0.77, 1.0):
+        a, b, c, d, e = interpolant_coefficients(sch, s)
+        it = sch.interpolate(np.array([s]), 0.3, X, F, U, np.zeros((0, m + 1)))
+        np.testing.assert_allclose(it.x[:, 0], X @ a + 0.3 * F @ b, atol=1e-12)
+        np.testing.assert_allclose(it.xdot[:, 0], X @ c / 0.3 + F @ d, atol=1e-12)
+        np.testing.assert_allclose(it.u[:, 0], U @ e, atol=1e-12)
+
+
+def test_multiple_shooting_splits_intervals_instead():
+    assert interpolant_coefficients(TRANSCRIPTIONS["multiple_shooting"](), 0.3) is None
+
+    class V:
+        interval = 1
+
+    assert np.allclose(split_mesh(np.array([0.0, 1.0, 2.0]), [V()]), [0.0, 1.0, 1.5, 2.0])

@@ -1,0 +1,400 @@
+"""Limits between the knots: find where the scheme's own interpolant leaves them, and hold
+them there.
+
+The NLP bounds q, q̇, q̈ and τ at its points only; between the points the interpolant
+(Hermite–Simpson: q and q̇ cubic, q̈ and τ quadratic) can overshoot, far when a light joint
+is almost free in the objective and its q̈ chatters from point to point.  After a solve,
+:func:`dense_check` samples every interval finely (and locates each maximum between the
+samples), for
+
+  q        the position curve                  against [q_lower, q_upper]
+  dq       the q̇ curve                          against ±dq_max
+  dq_of_q  d/dt of the position curve (the path slope the retimer reads)  against ±dq_max
+  ddq      the q̈ curve                          against ±ddq_max (where finite)
+  tau      the τ curve                          against ±tau_max
+
+and :func:`hold_bounds` (called by :func:`~.solve.plan`) re-solves with one constraint row
+per violation, the interpolant's value at the worst point of that interval (linear in the
+interval's point values: :func:`interpolant_coefficients`), warm-started from the plan, until
+none is beyond the tolerance or :data:`BOUND_PASSES` passes are done. Rows accumulate over
+the passes (an exchange method: each pass cuts where the last one's maximum moved to).
+Schemes whose interpolant is not linear in the point values (multiple shooting, which
+integrates the model between the knots) split the offending intervals instead.
+
+Tolerance: :data:`BOUND_TOL` = 1e-3 of the limit (of the joint's range for q).  That is the
+retimer's own position tolerance (``Q_OVERSHOOT_TOL``) and a tenth of the pipeline's dense
+retime check, so a plan within it cannot trip either; below it the excess is of the order of
+the scheme's interpolation error, and chasing it would change plans that are fine.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from .layout import Block
+
+if TYPE_CHECKING:
+    from .nlp import TranscribedNLP
+    from .ocp import OCP
+    from .result import Plan
+
+BOUND_TOL = 1e-3           # relative to the limit (to the range for q): passes or none
+CUT_TOL = 1e-5             # once passes run, every excess above this gets its row
+BOUND_PASSES = 5           # re-solves at most
+SAMPLES = 48               # per interval, before each maximum is located between samples
+KINDS = ("q", "dq", "dq_of_q", "ddq", "tau")
+_LABEL = {"q": "q", "dq": "dq", "dq_of_q": "dq (slope of q)", "ddq": "ddq", "tau": "tau"}
+_NODE_GAP = 1e-3           # a row this close to a point's own bounded variable is left out
+
+
+class DenseRow(NamedTuple):
+    """One constraint row: the interpolant's ``kind`` of joint ``index`` at local time ``s``
+    of ``interval``."""
+
+    kind: str
+    index: int
+    interval: int
+    s: float
+
+
+@dataclass
+class DenseViolation:
+    kind: str
+    index: int
+    interval: int
+    s: float
+    t: float
+    side: str
+    excess: float               # beyond the limit, in the quantity's unit
+    relative: float             # excess / scale (the limit; the range for q)
+
+    def describe(self) -> str:
+        return (f"{_LABEL[self.kind]}[{self.index}] {self.side} between knots at "
+                f"t={self.t:.4g} s (by {self.excess:.3g}, {100 * self.relative:.2g} % of its limit)")
+
+
+# ---------------------------------------------------------------------------------------
+def _limits(ocp: "OCP"):
+    """kind -> (lower (n,), upper (n,), scale (n,))."""
+    lim = ocp.limits
+    lo, hi = np.asarray(lim.q_lower, float), np.asarray(lim.q_upper, float)
+    with np.errstate(invalid="ignore"):
+        rng = hi - lo
+    qscale = np.where(np.isfinite(rng) & (rng > 0), rng, np.maximum(1.0, np.nan_to_num(
+        np.maximum(np.abs(lo), np.abs(hi)), nan=1.0, posinf=1.0)))
+
+    def sym(v):
+        v = np.asarray(v, float)
+        return -v, v, np.where(np.isfinite(v) & (v > 0), v, 1.0)
+
+    return {"q": (lo, hi, qscale), "dq": sym(lim.dq_max), "dq_of_q": sym(lim.dq_max),
+            "ddq": sym(lim.ddq_max), "tau": sym(lim.tau_max)}
+
+
+def _sample(dense, s: np.ndarray) -> dict:
+    """kind -> (n, N, S) the interpolant at local times s of every interval."""
+    tk, m, nq = dense.tk, dense.m, dense.nq
+    N, S = tk.size - 1, s.size
+    sch = dense.scheme
+    if sch.vectorized_interpolant:
+        k = np.repeat(np.arange(N), S)
+        ss = np.tile(s, N)
+        h = np.diff(tk)[k]
+        cols = k[None, :] * m + np.arange(m + 1)[:, None]
+        it = sch.interpolate_many(ss, h, dense.X[:, cols], dense.F[:, cols], dense.U[:, cols])
+        x, xd, u = it.x, it.xdot, it.u
+    else:
+        parts = [dense.interval(k, s) for k in range(N)]
+        x = np.hstack([p.x for p in parts])
+        xd = np.hstack([p.xdot for p in parts])
+        u = np.hstack([p.u for p in parts])
+
+    def r(a):
+        return a.reshape(a.shape[0], N, S)
+
+    return {"q": r(x[:nq]), "dq": r(x[nq:]), "dq_of_q": r(xd[:nq]), "ddq": r(xd[nq:]),
+            "tau": r(u)}
+
+
+def dense_check(dense, ocp: "OCP", tol: float = BOUND_TOL, samples: int = SAMPLES,
+                T: float | None = None) -> list[DenseViolation]:
+    """Every (quantity, joint, interval, side) whose interpolant leaves its limits by more
+    than ``tol`` × the limit's scale, at its worst point, worst first. ``tol=0``: all."""
+    dense = getattr(dense, "dense", dense)          # a plan's _WithForce wraps it
+    tk = dense.tk
+    s = np.linspace(0.0, 1.0, samples + 1)
+    vals = _sample(dense, s)
+    lims = _limits(ocp)
+    found = []
+    for kind in KINDS:
+        lo, hi, scale = lims[kind]
+        v = vals[kind]
+        if not v.size:
+            continue
+        for side, sign, bound in (("upper", 1.0, hi), ("lower", -1.0, lo)):
+            fin = np.isfinite(bound)
+            if not np.any(fin):
+                continue
+            ex = sign * (v - bound[:, None, None])              # (n, N, S+1)
+            ex[~fin] = -np.inf
+            j = np.argmax(ex, axis=2)                           # (n, N)
+            worst = np.take_along_axis(ex, j[..., None], axis=2)[..., 0]
+            for i, k in zip(*np.nonzero(worst > tol * scale[:, None] * 0.5)):
+                jj = int(j[i, k])
+                s_best, e_best = s[jj], float(worst[i, k])
+                if 0 < jj < samples:                          # locate the max between samples
+                    y0, y1, y2 = ex[i, k, jj - 1], ex[i, k, jj], ex[i, k, jj + 1]
+                    den = y0 - 2 * y1 + y2
+                    if den < 0:
+                        ds = 0.5 * (y0 - y2) / den
+                        s_new = float(np.clip(s[jj] + ds * (s[1] - s[0]), s[jj - 1], s[jj + 1]))
+                        e_new = float(sign * (_at(dense, kind, i, k, s_new) - bound[i]))
+                        if e_new > e_best:
+                            s_best, e_best = s_new, e_new
+                rel = e_best / scale[i]
+                if rel > tol:
+                    t = tk[k] + s_best * (tk[k + 1] - tk[k])
+                    found.append(DenseViolation(kind, int(i), int(k), float(s_best), float(t),
+                                                side, e_best, float(rel)))
+    found.sort(key=lambda v: -v.relative)
+    return found
+
+
+def _at(dense, kind, i, k, s):
+    it = dense.interval(int(k), np.array([s]))
+    nq = dense.nq
+    if kind == "q":
+        return it.x[i, 0]
+    if kind == "dq":
+        return it.x[nq + i, 0]
+    if kind == "dq_of_q":
+        return it.xdot[i, 0]
+    if kind == "ddq":
+        return it.xdot[nq + i, 0]
+    return it.u[i, 0]
+
+
+def max_dense_violation(dense, ocp: "OCP") -> float:
+    """The largest relative excess of :func:`dense_check` (0 when none)."""
+    v = dense_check(dense, ocp, tol=0.0)
+    return v[0].relative if v else 0.0
+
+
+# ---------------------------------------------------------------------------------------
+def interpolant_coefficients(scheme, s: float):
+    """(a, b, c, d, e), each (m+1,), such that on an interval of length h with point values
+    X, F (states, derivatives) and U (τ):  x(s) = X a + h F b,  ẋ(s) = X c / h + F d,
+    u(s) = U e;  None when the scheme's interpolant is not of that form (multiple
+    shooting integrates the model)."""
+    cache = scheme.__dict__.setdefault("_dense_coefficients", {})
+    key = float(s)
+    if key not in cache:
+        cache[key] = _coefficients(scheme, key)
+    return cache[key]
+
+
+def _coefficients(scheme, s: float):
+    m = scheme.m
+    I = np.eye(m + 1)
+    Z = np.zeros((1, m + 1))
+    E = np.zeros((0, m + 1))
+    sv = np.array([float(s)])
+
+    def ev(h, X, F, U):
+        it = scheme.interpolate(sv, h, X, F, U, E, None)
+        return float(it.x[0, 0]), float(it.xdot[0, 0]), float(it.u[0, 0])
+
+    try:
+        a, c, b, d, e = (np.zeros(m + 1) for _ in range(5))
+        for r in range(m + 1):
+            a[r], c[r], _ = ev(1.0, I[r:r + 1], Z, Z)
+            b[r], d[r], _ = ev(1.0, Z, I[r:r + 1], Z)
+            _, _, e[r] = ev(1.0, Z, Z, I[r:r + 1])
+        rng = np.random.default_rng(0)
+        X, F, U = (rng.standard_normal((1, m + 1)) for _ in range(3))
+        for h in (0.37, 2.5):
+            x, xd, u = ev(h, X, F, U)
+            want = (X[0] @ a + h * F[0] @ b, X[0] @ c / h + F[0] @ d, U[0] @ e)
+            if not np.allclose((x, xd, u), want, rtol=1e-9, atol=1e-9):
+                return None
+    except (TypeError, ValueError, AttributeError, IndexError):
+        return None
+    return a, b, c, d, e
+
+
+def supports_rows(scheme) -> bool:
+    return interpolant_coefficients(scheme, 0.3) is not None
+
+
+def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow]) -> list[Block]:
+    """One :class:`Block` per (quantity, joint): the interpolant's value at each row's
+    point, between the limits; per interval (its rows read that interval's points only)."""
+    ocp, nq, m = nlp.ocp, nlp.nq, nlp.m
+    lims = _limits(ocp)
+    groups: dict[tuple[str, int], list[DenseRow]] = {}
+    for r in rows:
+        groups.setdefault((r.kind, r.index), []).append(r)
+    N = nlp.N
+    idx = np.repeat(np.arange(N), m + 1)
+    hrep = h[:, list(idx)] if N else h                 # (1, N (m+1)) each point's interval h
+    ncol = N * (m + 1)
+    out = []
+    for (kind, i), rs in groups.items():
+        n = len(rs)
+        coef = {c: np.zeros((ncol, n)) for c in "abcde"}
+        for j, r in enumerate(rs):
+            co = interpolant_coefficients(nlp.scheme, r.s)
+            if co is None:
+                raise ValueError(f"{nlp.scheme.name}: its interpolant takes no dense rows")
+            sl = slice(r.interval * (m + 1), r.interval * (m + 1) + m + 1)
+            for c, v in zip("abcde", co):
+                coef[c][sl, j] = v
+
+        def mul(row, c):
+            return ca.mtimes(row, _sparse(coef[c]))
+
+        if kind == "tau":
+            expr = mul(TAUi[i, :], "e")
+        else:
+            row = i if kind in ("q", "dq_of_q") else nq + i
+            Xr, Fr = Xi[row, :], Fi[row, :]
+            if kind in ("q", "dq"):
+                expr = mul(Xr, "a")
+                if np.any(coef["b"]):
+                    expr = expr + mul(Fr * hrep, "b")
+            else:
+                expr = mul(Fr, "d")
+                if np.any(coef["c"]):
+                    expr = expr + mul(Xr / hrep, "c")
+        lo, hi, _ = lims[kind]
+        b = Block(f"dense_{kind}{i}", expr, np.full((1, n), lo[i]), np.full((1, n), hi[i]),
+                  [f"{_LABEL[kind]}[{i}] between knots"],
+                  np.array([r.interval for r in rs]), "path", per_interval=True)
+        b.dense = list(rs)
+        out.append(b)
+    return out
+
+
+def _sparse(A: np.ndarray) -> ca.DM:
+    c, r = np.nonzero(A.T)                 # column-major: the order CasADi stores
+    return ca.DM(ca.Sparsity.triplet(A.shape[0], A.shape[1], r.tolist(), c.tolist()),
+                 A[r, c].tolist())
+
+
+GRID = 4                   # rows per offending interval besides its worst point
+SPREAD = 1                 # ... and in this many intervals either side of it
+
+
+def rows_for(viol: list[DenseViolation], scheme, N: int, grid: int = GRID,
+             spread: int = SPREAD) -> list[DenseRow]:
+    """Rows for one pass: at each violation's worst point, and (the maximum moves when it
+    is cut off) at ``grid`` points spread over its interval and the ``spread`` intervals
+    either side, for the same quantity and joint; none that only repeats a point's own
+    bounded variable (Hermite–Simpson's q̇ slope at a knot is q̇ there; Radau's is not)."""
+    sg = (np.arange(grid) + 0.5) / grid if grid else np.zeros(0)
+    out: dict[DenseRow, None] = {}
+
+    def add(kind, i, k, s):
+        if 0 <= k < N and not _redundant(scheme, kind, s):
+            out[DenseRow(kind, i, k, float(s))] = None
+
+    for v in viol:
+        add(v.kind, v.index, v.interval, v.s)
+        for k in range(max(0, v.interval - spread), min(N, v.interval + spread + 1)):
+            for s in sg:
+                add(v.kind, v.index, k, s)
+    return list(out)
+
+
+def _redundant(scheme, kind: str, s: float) -> bool:
+    """The row at s would be (nearly) one point's own variable, bounded already."""
+    co = interpolant_coefficients(scheme, s)
+    if co is None:
+        return False
+    a, b, c, d, e = co
+    main = {"q": a, "dq": a, "dq_of_q": d, "ddq": d, "tau": e}[kind]
+    rest = {"q": b, "dq": b, "dq_of_q": c, "ddq": c, "tau": np.zeros(0)}[kind]
+    j = int(np.argmax(np.abs(main)))
+    off = np.delete(main, j)
+    return bool(abs(main[j] - 1.0) < _NODE_GAP and np.all(np.abs(off) < _NODE_GAP)
+                and np.all(np.abs(rest) < _NODE_GAP))
+
+
+def split_mesh(tk: np.ndarray, viol: list[DenseViolation]) -> np.ndarray:
+    """The knot times with every offending interval halved."""
+    bad = sorted({v.interval for v in viol})
+    mids = [(tk[k] + tk[k + 1]) / 2 for k in bad]
+    return np.sort(np.concatenate([tk, mids]))
+
+
+def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = BOUND_PASSES,
+                tol: float = BOUND_TOL, cut: float = CUT_TOL) -> "Plan":
+    """Re-solve ``result`` until its interpolant holds the limits between the knots (see the
+    module docstring). ``resolve(mesh_fractions, rows, warm)`` builds and solves one pass.
+    Records ``bound_passes``, ``dense_violation`` (the final largest relative excess) and,
+    when some excess is left, names it in ``violations``."""
+    dense = _dense_of(result)
+    viol = dense_check(dense, ocp, tol)
+    if viol:                    # passes run: cut everything above the finer tolerance
+        viol = dense_check(dense, ocp, cut)
+    passes, rows, note = 0, [], None
+    build_s, solve_s = result.build_s, result.solve_s
+    first_iters = int(result.iterations)
+    iters = []
+    by_rows = supports_rows(scheme)
+    while viol and passes < max_passes:
+        if by_rows:
+            have = set(rows)
+            new = [r for r in rows_for(viol, scheme, result.mesh.size - 1) if r not in have]
+            if not new:
+                break
+            rows = rows + new
+            tk = result.mesh
+        else:
+            big = [v for v in viol if v.relative > tol]
+            if not big:
+                break
+            tk = split_mesh(result.mesh, big)
+        mesh = (tk - tk[0]) / (tk[-1] - tk[0])
+        nxt = resolve(mesh, rows, result)
+        passes += 1
+        build_s += nxt.build_s
+        solve_s += nxt.solve_s
+        iters.append(int(nxt.iterations))
+        if not nxt.success:
+            note = (f"a bound pass failed ({nxt.status}); the plan is the one before it")
+            break
+        result = nxt
+        dense = _dense_of(result)
+        viol = dense_check(dense, ocp, cut)
+    viol = [v for v in viol if v.relative > tol]
+    left = dense_check(dense, ocp, 0.0)
+    result.build_s, result.solve_s = build_s, solve_s
+    # iterations: the whole work (the first solve's and every pass's), as build_s, solve_s
+    result.stats["first_iterations"] = first_iters
+    result.iterations = first_iters + sum(iters)
+    result.bound_passes = passes
+    result.dense_violation = left[0].relative if left else 0.0
+    result.stats["bound_passes"] = passes
+    result.stats["bound_rows"] = len(rows)
+    result.stats["bound_pass_iterations"] = iters
+    result.stats["dense_violation"] = result.dense_violation
+    if viol:
+        result.violations = list(result.violations) + [
+            f"limits not held between knots after {passes} bound passes: "
+            + "; ".join(v.describe() for v in viol[:3])]
+    if note:
+        result.violations = list(result.violations) + [note]
+    return result
+
+
+def _dense_of(plan: "Plan"):
+    d = plan.trajectory.dense
+    return getattr(d, "dense", d)           # _WithForce wraps the interpolant
+
+
+__all__ = ["BOUND_TOL", "BOUND_PASSES", "DenseRow", "DenseViolation", "dense_check",
+           "hold_bounds", "interpolant_coefficients", "dense_row_blocks", "max_dense_violation"]
