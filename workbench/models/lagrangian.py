@@ -158,10 +158,47 @@ def _accent(accent: str, base: str) -> str:
     return f"{accent}{{{head}}}{sep}{tail}"
 
 
+class LatexTooLarge(Exception):
+    """The energies would expand to more terms than the printed equations may take."""
+
+    def __init__(self, terms: int, bound: float):
+        self.terms, self.bound = terms, bound
+        super().__init__(f"{terms} > {bound:g}")
+
+
+_TERM_CAP = 10 ** 12
+
+
+def expanded_terms(e) -> int:
+    """An upper estimate of the number of terms of ``sympy.expand(e)``, read from the tree
+    without expanding it: a sum adds, a product multiplies, a power of a k-term sum to the n
+    gives C(n + k - 1, k - 1) (capped at 10**12)."""
+    import math as _m
+
+    if e.is_Add:
+        return min(_TERM_CAP, sum(expanded_terms(a) for a in e.args))
+    if e.is_Mul:
+        n = 1
+        for a in e.args:
+            n = min(_TERM_CAP, n * expanded_terms(a))
+        return n
+    if e.is_Pow and e.exp.is_Integer and e.exp > 0:
+        k, n = expanded_terms(e.base), int(e.exp)
+        if k == 1:
+            return 1
+        if n > 10 ** 6:
+            return _TERM_CAP
+        return min(_TERM_CAP, _m.comb(n + k - 1, k - 1))
+    return 1
+
+
 def energy_equations(coordinates, kinetic, potential, dissipation=None,
-                     params=None) -> EnergyEquations:
+                     params=None, max_terms: float | None = None) -> EnergyEquations:
     """Derive the equations of motion from the energy texts with sympy (independently of
-    CasADi, so that they are a cross-check of :func:`from_lagrangian_spec`)."""
+    CasADi, so that they are a cross-check of :func:`from_lagrangian_spec`).
+
+    ``max_terms``: refuse (:class:`LatexTooLarge`, before anything is expanded) energies whose
+    expansion, times the number of coordinates, would have more terms than that."""
     import sympy as sp
 
     def num(v):
@@ -189,6 +226,10 @@ def energy_equations(coordinates, kinetic, potential, dissipation=None,
 
     T, V = parse(kinetic), parse(potential)
     F = parse(dissipation) if dissipation else sp.Integer(0)
+    if max_terms is not None:
+        size = len(coordinates) * sum(expanded_terms(e) for e in (T, V, F))
+        if size > max_terms:
+            raise LatexTooLarge(size, max_terms)
     L = T - V
     n = len(coordinates)
     a, r = [], []
@@ -203,6 +244,15 @@ def energy_equations(coordinates, kinetic, potential, dissipation=None,
     return EnergyEquations(q, dq, ddq, par, a, r, display)
 
 
+def latex_skipped(terms: int, bound: float) -> str:
+    """The note printed instead of equations too large to derive and print."""
+    from ..problem import limits
+    env = limits.LIMITS["latex.terms"].env
+    return (r"\text{(equations of motion not printed: the energies expand to about "
+            f"{terms:,} terms, over the limit latex.terms = {bound:g}; raise it with {env}"
+            r" or --allow-large)}")
+
+
 def energy_latex(coordinates, kinetic, potential, dissipation=None, params=None, inputs=None) -> str:
     """The derived equations of motion in LaTeX, one line per coordinate, mass-matrix terms
     first: ``m \\ddot{x} + c \\dot{x} + k x = \\tau_{x}`` (lines joined by ``\\\\``)."""
@@ -210,7 +260,13 @@ def energy_latex(coordinates, kinetic, potential, dissipation=None, params=None,
         import sympy as sp
     except ImportError:  # pragma: no cover - sympy is a dependency
         return ""
-    eq = energy_equations(coordinates, kinetic, potential, dissipation, params)
+    from ..problem import limits      # here, not at the top: models do not import the problem
+    bound = limits.bound("latex.terms")
+    try:
+        eq = energy_equations(coordinates, kinetic, potential, dissipation, params,
+                              max_terms=bound)
+    except LatexTooLarge as exc:
+        return latex_skipped(exc.terms, exc.bound)
     inputs = list(coordinates) if inputs is None else list(inputs)
 
     def tex(e):

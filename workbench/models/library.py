@@ -17,6 +17,7 @@ from pydantic import ValidationError
 from ..errors import ConfigError, format_validation_error
 from .lagrangian import energy_latex, from_energies, from_lagrangian_spec
 from .model import Model
+from .sanity import check_model
 from .spec import ModelSpec
 
 
@@ -108,6 +109,8 @@ def _params(defaults: dict, given: Mapping[str, Any] | None, model: str) -> dict
             out[k] = float(v)
     for k in given:
         vals = out[k] if isinstance(out[k], list) else [out[k]]
+        if not all(math.isfinite(x) for x in vals):
+            raise ConfigError(f"expected finite numbers, got {out[k]!r}", f"model.params.{k}")
         positive = k in _POSITIVE or k.rstrip("0123456789") in _POSITIVE
         nonneg = k in _NONNEGATIVE or k.rstrip("0123456789") in _NONNEGATIVE
         if positive and any(not x > 0 for x in vals):
@@ -220,6 +223,9 @@ def n_link_planar(params=None, mass_scale=1.0) -> Model:
     n = int(n)
     if n < 1:
         raise ConfigError(f"n must be >= 1, got {n}", "model.params.n")
+    from ..problem import limits      # here, not at the top: models do not import the problem
+    limits.check("model.joints", n, "model.params.n", "links",
+                 " (the symbolic dynamics grow as the cube of it)")
     defaults = {"n": float(n), "masses": [1.0] * n, "lengths": [1.0] * n, "lcs": [],
                 "inertias": [], "damping": [], "g": 9.81}
     p = _params(defaults, given, "n_link_planar")
@@ -253,7 +259,8 @@ def _validated(spec: Mapping) -> dict:
         raise format_validation_error(exc, prefix=("model",)) from None
 
 
-_URDF_PATHS = {None: "model.urdf", "tip": "model.tip", "base": "model.base", "lock": "model.lock"}
+_URDF_PATHS = {None: "model.urdf", "urdf": "model.urdf", "tip": "model.tip", "base": "model.base",
+               "lock": "model.lock"}
 
 
 def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float = 1.0) -> Model:
@@ -281,6 +288,7 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
                               "model.builtin")
         model = LIBRARY[name](spec.get("params"), mass_scale=mass_scale)
         model.source = {"builtin": name, "params": dict(spec.get("params") or {})}
+        check_model(model, paths={"model": "model.params"})
         return model
     if form == "urdf":
         from .urdf import load_urdf
@@ -304,6 +312,13 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
                 msg = msg.removeprefix(f"{exc.path}: ")
             raise ConfigError(msg, _URDF_PATHS[exc.path]) from None
     lag = spec["lagrangian"]
-    return from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag.get("potential", "0"),
-                                lag.get("dissipation"), lag.get("params"), lag.get("inputs"),
-                                lag.get("tip"), mass_scale=mass_scale)
+    from ..problem import limits      # here, not at the top: models do not import the problem
+    limits.check("model.joints", len(lag["coordinates"]), "model.lagrangian.coordinates",
+                 "coordinates", " (the symbolic dynamics grow as the cube of it)")
+    model = from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag.get("potential", "0"),
+                                 lag.get("dissipation"), lag.get("params"), lag.get("inputs"),
+                                 lag.get("tip"), mass_scale=mass_scale)
+    p = "model.lagrangian"
+    check_model(model, paths={"M": f"{p}.kinetic", "T": f"{p}.kinetic", "V": f"{p}.potential",
+                              "D": f"{p}.dissipation", "model": p})
+    return model

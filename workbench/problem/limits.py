@@ -65,7 +65,7 @@ LIMITS: dict[str, Limit] = {lim.key: lim for lim in [
           "cases of a bench suite", None),
     Limit("model.joints", 30, "joints of a model built symbolically (URDF, n_link_planar, "
           "lagrangian coordinates)", None),
-    Limit("latex.terms", 400, "terms of the expanded energies for the printed equations "
+    Limit("latex.terms", 100, "terms of the expanded energies for the printed equations "
           "(model.latex); above it the LaTeX is skipped with a note", None),
 ]}
 

@@ -1,0 +1,12 @@
+# expect: plan\.options.*alias bomb.*--allow-large
+model: {builtin: pendulum}
+task: {start: {q: [0.0], dq: [0.0]}, goal: {q: [3.14159], dq: [0.0]}, duration: 2.0}
+plan:
+  options:
+    junk:
+      - &l0 [0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0,0.0]
+      - &l1 [*l0,*l0,*l0,*l0,*l0,*l0,*l0,*l0,*l0,*l0]
+      - &l2 [*l1,*l1,*l1,*l1,*l1,*l1,*l1,*l1,*l1,*l1]
+      - &l3 [*l2,*l2,*l2,*l2,*l2,*l2,*l2,*l2,*l2,*l2]
+      - &l4 [*l3,*l3,*l3,*l3,*l3,*l3,*l3,*l3,*l3,*l3]
+      - &l5 [*l4,*l4,*l4,*l4,*l4,*l4,*l4,*l4,*l4,*l4]

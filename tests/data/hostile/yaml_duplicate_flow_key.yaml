@@ -1,0 +1,4 @@
+# expect: plan: duplicate key 'intervals' \(line 4, columns
+model: {builtin: pendulum}
+task: {start: {q: [0.0], dq: [0.0]}, goal: {q: [3.14159], dq: [0.0]}, duration: 2.0}
+plan: {intervals: 10, method: trapezoidal, intervals: 20}
