@@ -88,8 +88,8 @@ def _prob(**sections):
     ({"plan": {"intervals": 300, "refine": {"max_intervals": 200}}},
      r"plan\.refine\.max_intervals: plan\.intervals = 300 is more"),
     ({"retime": {"gridpoints": 50000}}, r"retime\.gridpoints: .* over the limit 10,000"),
-    ({"track": {"rate": 1e9}}, r"track\.rate: .*1e\+09 Hz x 2 s .* over the limit 1,000,000 "
-                               r"\(about .* GB"),
+    ({"track": {"rate": 1e9}}, r"track\.rate: .*1e\+09 Hz x \(?2 .* over the limit 1,000,000 "
+                               r"\(about .* [GT]B"),
     ({"track": {"rate": 1e-6}}, r"track\.rate: 1e-06 Hz gives .* at least 10"),
     ({"track": {"seed": -3}}, r"track\.seed: "),
     ({"track": {"controller": "pd", "gains": {"kd": [1, -2]}}},
@@ -102,7 +102,7 @@ def test_bounds_at_load(sections, pattern):
 
 
 def test_free_time_tracking_counts_the_longest_and_the_shortest_motion():
-    with pytest.raises(ConfigError, match="1e\\+06 s"):
+    with pytest.raises(ConfigError, match=r"1e\+06( \+ [0-9.]+\))? s"):
         _prob(task={"duration": {"free": True, "min": 1, "max": 1e6}}, track={"rate": 1000})
     with pytest.raises(ConfigError, match="at least 10"):
         _prob(task={"duration": {"free": True, "min": 0.01, "max": 2}}, track={"rate": 100})

@@ -58,7 +58,7 @@ LIMITS: dict[str, Limit] = {lim.key: lim for lim in [
     Limit("refine.tol", 1e-12, "plan.refine.tol (smallest; each pass can split an interval "
           "in 4)", 1e-300, lower=True),
     Limit("retime.gridpoints", 10_000, "retime.gridpoints", None, bytes_each=5e3),
-    Limit("track.samples", 1_000_000, "tracking samples: track.rate x the task duration",
+    Limit("track.samples", 1_000_000, "tracking samples: track.rate x (the task duration + track.settle)",
           None, bytes_each=400.0),
     Limit("track.substeps", 100, "track.substeps (plant steps per tick)", None),
     Limit("sweep.points", 1_000, "points of a sweep (the product of the --grid sizes) or "
@@ -100,7 +100,7 @@ def bound(key: str) -> float | None:
 
 
 def _size(n: float) -> str:
-    for unit, k in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+    for unit, k in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n >= k:
             return f"{n / k:.3g} {unit}"
     return f"{n:.0f} B"
@@ -160,11 +160,13 @@ def check_problem(prob: "Problem") -> None:
     tr = prob.track
     if tr is not None:
         t_min, t_max = _durations(prob)
-        n_max = tr.rate * t_max
+        settle = float(getattr(tr, "settle", 0.0) or 0.0)     # s held after the motion
+        n_max = tr.rate * (t_max + settle)
+        span = f"({t_max:g} + {settle:g}) s" if settle else f"{t_max:g} s"
         if not math.isfinite(n_max) or exceeds("track.samples", n_max):
             raise ConfigError(message("track.samples", n_max,
-                                      f"track.rate x task duration = {tr.rate:g} Hz x "
-                                      f"{t_max:g} s"), "track.rate")
+                                      f"track.rate x (task duration + settle) = {tr.rate:g} Hz"
+                                      f" x {span}"), "track.rate")
         n_min = tr.rate * t_min
         if n_min < MIN_TRACK_SAMPLES:
             raise ConfigError(f"{tr.rate:g} Hz gives {n_min:.3g} samples over the "
