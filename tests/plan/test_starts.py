@@ -127,6 +127,7 @@ def test_dask_local_cluster_gives_the_same_plans():
 def test_parse_starts_and_bad_names():
     assert parse_starts("auto", 2, False) == ["linear", "rest"]
     assert parse_starts("auto", 2, True) == ["user"]
+    assert parse_starts(["rest"], 2, True) == ["user", "rest"]     # a guess is never ignored
     assert parse_starts(5, 2, False) == ["linear", "rest", "coarse", "mirror:0+", "mirror:0-"]
     assert parse_starts(8, 2, False)[-2:] == ["mirror:1-", "detour:1"]
     with pytest.raises(ConfigError, match="plan.starts.*mirror:5"):
@@ -147,4 +148,12 @@ def test_distinct_optima_groups_by_objective_and_path():
             {"start": "d", "objective": 0.5, "iterations": 7, "success": False, "q": q2}]
     opt = distinct_optima(recs)
     assert [o["objective"] for o in opt] == [1.0, 2.0]
-    assert opt[1]["count"] == 2 and opt[1]["best_start"] == "b" and opt[1]["iterations"] == 5
+    assert opt[1]["count"] == 2 and opt[1]["best_start"] == "a" and opt[1]["iterations"] == 9
+    assert opt[1]["starts"] == ["a", "b"]
+
+
+def test_refinement_stops_at_max_intervals_and_says_so():
+    p = plan(_problem(10, starts=["rest"], refine={"tol": 1e-12, "max_passes": 10,
+                                                   "max_intervals": 40}))
+    assert p.success and p.mesh.size - 1 <= 40
+    assert any("plan.refine.max_intervals = 40" in v for v in p.violations)

@@ -42,13 +42,14 @@ from .summary import _cell, _md_table, load_records
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _LINSPACE = re.compile(rf"^\s*({_NUM})\s*:\s*({_NUM})\s*:\s*(\d+)\s*$")
-BOOKKEEPING = ("status", "passed", "run_dir", "error")
+BOOKKEEPING = ("status", "passed", "run_dir", "error", "trend", "basin", "neighbours")
 # metrics of a run that describe where and when, not the design: left out of the table
 NOT_METRICS = ("problem", "created", "run_id", "source", "stages", "versions", "machine",
                "host", "python", "platform", "cpu", "cpu_count", "cpu_affinity", "blas",
                "threads", "packages",
                "model", "checks", "status", "error", "traceback", "report_error", "report_traceback",
-               "plan.stats", "plan.violations", "plan.method", "plan.solver", "retime.stats",
+               "plan.stats", "plan.violations", "plan.method", "plan.solver", "plan.starts",
+               "plan.optima", "retime.stats",
                "retime.method", "track.stats", "track.controller", "track.reference")
 # how telling a metric is, by its name: the first of these its last part contains
 METRIC_PRIORITY = ("objective", "duration", "tau", "tracking", "force", "defect", "violation",
@@ -205,13 +206,16 @@ def run_sweep(problem_path, grid: list[str], *, jobs: int | None = None, dask=No
               overrides: dict | None = None, timeout_s: float | None = None,
               pareto: tuple[str, str] | list[str] | None = None, run_id: str | None = None,
               plots: bool = True, report: bool = False, metrics: list[str] | None = None,
-              command: str | None = None) -> Path:
+              command: str | None = None, follow: bool = True) -> Path:
     """Run the pipeline on every point of the grid; return ``results_root/sweep/<problem>/
     <run-id>/`` (see the module docstring). ``overrides`` apply to every point (under the
     swept keys). ``metrics``: the columns to plot (default: up to 12 numeric metrics that
     vary, check values first, timings last). ``report``: keep the problem's ``report:``
     section (plots, animation) in every point's run; by default it is dropped, since a sweep
-    is read from its table.
+    is read from its table. ``follow``: after the points ran, flag the points whose
+    objective breaks the trend of their neighbours, and re-plan each point from its
+    neighbours' solutions (continuation along every axis) to find the points that ended in
+    a worse basin (:mod:`.neighbours`; columns ``trend`` and ``basin``).
     Points whose overrides do not validate are recorded as errors without a run; if none
     validates, :class:`ConfigError` is raised. Never prints."""
     problem_path = Path(problem_path)
@@ -273,6 +277,17 @@ def run_sweep(problem_path, grid: list[str], *, jobs: int | None = None, dask=No
     by_id = {r["case_id"]: r for r in load_records(out_dir / "sweep.jsonl")}
     records = [by_id[i] for i in sorted(by_id)]
     rows = [row_of(r, keys) for r in records]
+    if follow and len(records) > 1:
+        from .neighbours import follow as follow_neighbours
+        flags = follow_neighbours(records, keys, problem_path, base,
+                                  workdir=out_dir / "follow")
+        for r, row in zip(records, rows):
+            f = flags.get(r.get("case_id"), {})
+            row["trend"] = bool(f.get("trend"))
+            row["basin"] = (f["basin"]["objective"] if f.get("basin") else None)
+            row["neighbours"] = f.get("note", "")
+        meta["off_neighbours"] = {cid: f["note"] for cid, f in flags.items() if f["note"]}
+        (out_dir / "sweep.json").write_text(json.dumps(meta, indent=1))
     write_table(rows, out_dir / "sweep.csv")
     metrics = list(metrics) if metrics else numeric_metrics(rows, keys)
     pair = tuple(pareto) if pareto else default_pareto(rows, keys)
@@ -338,6 +353,14 @@ def _write_md(out_dir, meta, rows, keys, metrics, pair, front, front_of, plots):
             p = out_dir / f"metrics_vs_{_slug(k)}.png"
             if p.is_file():
                 md += [f"![metrics against {k}]({p.name})", ""]
+    off = [r for r in rows if r.get("neighbours")]
+    if off:
+        md += ["## Points off their neighbours", "",
+               "A point whose objective breaks the trend of its neighbours, or which reaches a "
+               "lower objective when re-planned from a neighbour's solution, ended in another "
+               "local optimum (see `plan.starts`).", ""] + [
+            "- " + ", ".join(f"{short_key(k)}={number(r.get(k))}" for k in keys)
+            + f": {r['neighbours']}" for r in off] + [""]
     bad = [r for r in rows if r.get("error")]
     if bad:
         md += ["## Errors", ""] + [

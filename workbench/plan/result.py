@@ -41,6 +41,9 @@ class Plan:
     scheme: dict = field(default_factory=dict)
     bound_passes: int = 0                     # re-solves that held the limits between knots
     dense_violation: float = math.nan         # after them: largest excess / limit (0: none)
+    starts: list = field(default_factory=list)     # one record a start (plan.starts)
+    optima: list = field(default_factory=list)     # the distinct local optima, best first
+    best_start: str = "linear"
 
     def summary(self) -> str:
         return (f"{self.method}: {self.status} objective={self.objective:.6g} "

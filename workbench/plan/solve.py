@@ -38,6 +38,7 @@ from .guess import guess_from, linear_guess, resolve_guess
 from .guess import toppra_guess  # noqa: F401 - workbench.pipeline imports it from here
 from .interpolant import DenseInterpolant, _WithForce
 from .mesh import refine_mesh
+from .multistart import first_solve
 from .nlp import TranscribedNLP
 from .ocp import OCP
 from ..problem.plan_options import check_plan_options
@@ -172,8 +173,15 @@ class PlanSolver:
             if "Invalid_Number" not in status:
                 status = "Invalid_Number_Detected"
         iters = int(stats.get("iter_count", -1))
+        self.last_w = w                      # the decision vector (multi-start workers send it)
         plan = self._make_plan(w, f, status, success, iters, solve_s, stats, error)
         return plan
+
+    def from_solution(self, w, f, status, success, iters, solve_s) -> Plan:
+        """The Plan of a decision vector solved elsewhere (another process) on this NLP."""
+        stats = {"return_status": status, "success": success, "iter_count": iters}
+        return self._make_plan(np.asarray(w, float), float(f), status, bool(success),
+                               int(iters), float(solve_s), stats, None)
 
     def _bad_bounds_plan(self, x0) -> Plan:
         nlp = self.nlp
@@ -237,13 +245,14 @@ class PlanSolver:
                             "solver": self.spec.solver})
 
 
-def plan(problem, model=None, guess=None, progress=None,
+def plan(problem, model=None, guess=None, progress=None, dask=None,
          bound_passes: int = BOUND_PASSES) -> Plan:
     """Plan the problem's task with its ``plan`` section; see the module docstring.
 
     ``guess``: None (``problem.plan.guess``: ``linear`` or a file), a Trajectory (e.g. a
     retimed one), a Plan, or a path to a saved Plan / Trajectory (``.npz``).
-    ``progress(iteration, objective, inf_pr)`` is called once per solver iteration.
+    ``progress(iteration, objective, inf_pr)`` is called once per solver iteration (of a
+    single start). ``dask``: a scheduler address or Client for the starts of ``plan.starts``.
     ``bound_passes``: at most this many re-solves to hold the limits between the knots
     (:func:`.dense_bounds.hold_bounds`); 0 only checks (and reports) them.
     """
@@ -253,7 +262,8 @@ def plan(problem, model=None, guess=None, progress=None,
     scheme = make_transcription(spec)
     g = resolve_guess(problem, guess)
     mesh = ocp.initial_mesh(spec.intervals)
-    result = PlanSolver(ocp, scheme, mesh, spec, progress).solve(g)
+    result = first_solve(problem, ocp, scheme, mesh, spec, g, progress, dask)   # plan.starts
+    found = (result.starts, result.optima, result.best_start)   # kept through the passes
     passes = 0
     build_s, solve_s = result.build_s, result.solve_s
     ref = spec.refine
@@ -261,6 +271,14 @@ def plan(problem, model=None, guess=None, progress=None,
         while passes < ref.max_passes:
             new_t = refine_mesh(result.mesh, result.interval_errors, ref.tol, float(scheme.order))
             if new_t is None:
+                break
+            cap = int(getattr(ref, "max_intervals", 0) or 0)
+            if cap and new_t.size - 1 > cap:
+                # the mesh stops growing at plan.refine.max_intervals: say so, keep the plan
+                result.violations = list(result.violations) + [
+                    f"mesh refinement stopped: {new_t.size - 1} intervals would exceed "
+                    f"plan.refine.max_intervals = {cap} (the error estimate "
+                    f"{result.max_residual:.3g} is above refine.tol = {ref.tol:g})"]
                 break
             # keep the event times as knots: refine only splits intervals, so they stay
             new_mesh = (new_t - new_t[0]) / (new_t[-1] - new_t[0])
@@ -284,6 +302,7 @@ def plan(problem, model=None, guess=None, progress=None,
             return PlanSolver(ocp, scheme, mesh_f, spec, progress, dense_rows=rows).solve(warm)
 
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
+    result.starts, result.optima, result.best_start = found
     return result
 
 

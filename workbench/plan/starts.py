@@ -18,7 +18,8 @@ feasible one is the plan:
 ``user``        the file in ``plan.guess``
 ==============  ===========================================================================
 
-``starts: N`` (a count) takes ``linear``, ``rest``, ``coarse``, then the mirrored branches
+A guess given (``plan.guess`` file, or ``plan(problem, guess=...)``) is always the start
+``user``, first in the list. ``starts: N`` (a count) takes ``linear``, ``rest``, ``coarse``, then the mirrored branches
 of the joints in order, then ``detour:1``, ``detour:2``, ... until N; ``auto`` (the
 default) is ``[user]`` when ``plan.guess`` names a file (a warm start is one start) and
 ``[linear, rest]`` otherwise: on the shipped and benchmark problems neither of those two
@@ -68,6 +69,8 @@ def parse_starts(spec, nq: int, has_user_guess: bool, guess_kind: str = "linear"
         for s in spec:
             check_strategy(s, nq, has_user_guess)
             out.append(str(s))
+        if has_user_guess and "user" not in out:
+            out.insert(0, "user")         # a guess given is never ignored
         return out
     raise ConfigError(f"expected 'auto', a count or a list of strategies, got {spec!r}",
                       "plan.starts")
@@ -182,9 +185,9 @@ def same_optimum(a: dict, b: dict, rtol: float = 1e-5, qtol: float = 1e-2) -> bo
 
 
 def distinct_optima(results: list[dict]) -> list[dict]:
-    """Group the feasible results into distinct local optima, best first: each with its
-    objective, how many starts reached it, which start reached it first (in the fewest
-    iterations) and that start's iterations."""
+    """Group the feasible results (in the family's order) into distinct local optima, best
+    first: each with its objective, how many starts reached it, the first start of the
+    family that reached it (the one that wins when it is the best) and its iterations."""
     groups: list[dict] = []
     for r in results:
         if not r.get("success"):
@@ -192,8 +195,6 @@ def distinct_optima(results: list[dict]) -> list[dict]:
         for g in groups:
             if same_optimum(g["rep"], r):
                 g["starts"].append(r["start"])
-                if r["iterations"] < g["iterations"]:
-                    g["iterations"], g["best_start"] = r["iterations"], r["start"]
                 break
         else:
             groups.append({"rep": r, "objective": r["objective"], "starts": [r["start"]],

@@ -203,13 +203,15 @@ CAPTIONS = {
                         "the chosen ṡ coloured by the active constraint",
     "tracking": "tracking error of the simulation against its reference",
     "ee_force": "simulated tool force and its Jᵀ estimate against the limit",
+    "optima": "the joint paths of the distinct local optima the starts reached; the plan "
+              "is the best (solid)",
 }
 
 
 def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, plan_info=None,
                 checks=None, phase=None, metrics=None, plots: Iterable[str] | None = None,
                 formats: Iterable[str] = ("png",), animation: bool = False,
-                strict: bool = False) -> dict[str, Path]:
+                strict: bool = False, optima=None) -> dict[str, Path]:
     """Write the plots, the animation and ``report.html`` under ``out_dir``.
 
     Files: ``plots/<name>.<fmt>`` for each plot that has something to show and each
@@ -225,14 +227,19 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
     out_dir.mkdir(parents=True, exist_ok=True)
     trajs = {k: v for k, v in dict(trajs or {}).items() if v is not None}
     plot_names = list(_plots.PLOT_FUNCTIONS) if plots is None else list(plots)
+    if optima is not None and len(optima) > 1 and "optima" not in plot_names:
+        plot_names.append("optima")           # the starts found other optima: show them
     formats = [f.lower().lstrip(".") for f in formats] or ["png"]
     lim = _limits_of(problem, model)
     ctx = dict(problem=problem, phase=phase, limits=lim)
+    if optima is not None:
+        ctx["optima"] = optima
     written: dict[str, Path] = {}
     figures, skipped = [], {}
     plot_dir = out_dir / "plots"
     for pname in plot_names:
-        fn = _plots.PLOT_FUNCTIONS.get(pname)
+        # "optima" is drawn only when the starts found several (not a plot one asks for)
+        fn = _plots.optima if pname == "optima" else _plots.PLOT_FUNCTIONS.get(pname)
         if fn is None:
             skipped[pname] = "unknown plot"
             continue

@@ -211,3 +211,27 @@ def velocity_profile(trajs: dict, model, *, phase=None, problem=None, **_) -> Fi
                       if c != "none" else "profile, no constraint active") for c in cats]
     _legend(fig, [ax], handles, ncol=3)
     return fig
+
+
+def optima(trajs: dict, model, *, optima=None, problem=None, **_) -> Figure | None:
+    """The joint paths of the distinct local optima that ``plan.starts`` found (best first,
+    labelled with objective and how many starts reached it); nothing with fewer than two."""
+    if not optima or len(optima) < 2:
+        return None
+    nq = int(model.nq)
+    fig, axes = _new_figure(nq, 1, 10.0, 1.7, sharex="col", max_height=18)
+    axes = np.asarray(axes).reshape(nq, -1)[:, 0]
+    for k, o in enumerate(optima[:8]):
+        t, q = np.asarray(o["t"]), np.asarray(o["q"])
+        label = (f"J = {o['objective']:.5g} ({o['count']} start{'s' if o['count'] != 1 else ''}"
+                 f", {o['best_start']})" + (" - the plan" if k == 0 else ""))
+        for i in range(nq):
+            axes[i].plot(t, q[i], lw=2.0 if k == 0 else 1.2, ls="-" if k == 0 else "--",
+                         label=label if i == 0 else None)
+    for i in range(nq):
+        axes[i].set_ylabel(f"{_joint_name(model, i)}\nq [{_unit(model, i)}]")
+        axes[i].grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    _title(fig, "Distinct local optima found by the starts", problem)
+    _legend(fig, list(axes))
+    return fig

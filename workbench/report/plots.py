@@ -26,7 +26,7 @@ from typing import Callable
 
 from matplotlib.figure import Figure
 
-from .joint_plots import joints, phase, torques, velocity_profile
+from .joint_plots import joints, optima, phase, torques, velocity_profile  # noqa: F401
 from .scene import draw_scene_2d, draw_scene_3d, points_at, scene_points, tool_positions
 from .styling import LIMIT_COLOR, MAX_POINTS, STYLES, WHY_EMPTY, style
 from .task_plots import ee_force, ee_path, tracking

@@ -90,6 +90,27 @@ _PLAN_ORDER = ("method", "solver", "status", "success", "iterations", "objective
                "intervals", "n_vars", "n_constraints", "build_s", "solve_s", "max_defect")
 
 
+def _starts_table(plan_info) -> str:
+    """What the starts found: the distinct local optima, or that there was one start."""
+    starts = plan_info.get("starts") or []
+    optima = plan_info.get("optima") or []
+    if len(starts) <= 1:
+        which = starts[0]["start"] if starts else "linear"
+        return (f'<p class="muted">one start ({esc(which)}): other local optima were not '
+                "searched; <code>plan.starts: 8</code> tries a family of starts</p>")
+    failed = sum(1 for r in starts if not r.get("success"))
+    head = (f"<p>{len(starts)} starts, {len(optima)} distinct local "
+            f"optim{'um' if len(optima) == 1 else 'a'}"
+            + (f", {failed} start{'s' if failed != 1 else ''} failed" if failed else "")
+            + f"; the plan is the best, from <code>{esc(plan_info.get('best_start'))}</code>.</p>")
+    rows = "".join(
+        f"<tr><td>{esc(readable(o.get('objective')))}</td><td>{o.get('count')}</td>"
+        f"<td>{esc(o.get('best_start'))}</td><td>{o.get('iterations')}</td>"
+        f"<td>{esc(', '.join(o.get('starts', [])[:8]))}</td></tr>" for o in optima)
+    return (head + "<table><tr><th>objective</th><th>starts reaching it</th>"
+            "<th>first start</th><th>its iterations</th><th>starts</th></tr>" + rows + "</table>")
+
+
 def _plan_section(plan_info) -> str:
     if not plan_info:
         return '<p class="muted">no plan statistics</p>'
@@ -104,7 +125,9 @@ def _plan_section(plan_info) -> str:
         good = bool(ok) if ok is not None else str(status).lower().startswith(("solve_succeeded", "success", "optimal"))
         badge = (f'<p><span class="badge {"pass" if good else "fail"}">'
                  f'{esc(status if status is not None else ("success" if good else "failed"))}</span></p>')
-    out = badge + _kv_table(flat, _PLAN_ORDER)
+    rest.pop("starts", None), rest.pop("optima", None)
+    flat.pop("starts", None), flat.pop("optima", None)
+    out = badge + _kv_table(flat, _PLAN_ORDER) + _starts_table(plan_info)
     if rest:
         out += "<details><summary>more solver output</summary><pre>" + esc(_json(rest)) + "</pre></details>"
     return out

@@ -24,6 +24,7 @@ WHY_EMPTY = {
     "velocity_profile": "no phase plane: the run has no toppra retiming",
     "tracking": "no tracked trajectory with a reference",
     "ee_force": "no trajectory carries a nonzero tool force",
+    "optima": "the starts found one local optimum (or the plan had one start)",
 }
 
 
