@@ -135,8 +135,10 @@ def test_compiled_batch_reads_any_layout_and_writes_rows():
 
 @pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson", "radau"])
 def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
-    """A trapezoidal or Hermite-Simpson plan as polynomial pieces gives the plan's own q,
-    q̇, q̈ (its interpolants) and their inverse dynamics; Radau's are not cubics: None."""
+    """A trapezoidal or Hermite-Simpson plan as polynomial pieces gives the plan's own q
+    (its position interpolant), p' and p'' its derivatives (one curve: not the plan's
+    separate q̇, q̈ interpolants), equal to the plan's q̇ at the knots, and their inverse
+    dynamics; Radau's are not cubics: None."""
     from workbench.plan import plan
     from workbench.retime.dynamics import eval_piecewise_motion, eval_tau_gen
     from workbench.retime.path import TrajectoryPath
@@ -153,12 +155,39 @@ def test_planned_path_pieces_equal_the_plan_interpolant(method, problems_dir):
     model = p.build_model()
     sd, sdd = rng.uniform(0, 2, 200), rng.normal(size=200)
     smp = pl.trajectory.sample(s)                     # the plan's dense interpolant itself
-    for a, b in zip(path.derivs(s), (smp.q, smp.dq, smp.ddq)):
-        assert np.allclose(a, b, rtol=1e-11, atol=1e-11)
-    q, dq, ddq = smp.q, smp.dq * sd, smp.dq * sdd + smp.ddq * sd**2
+    P, dP, ddP = path.derivs(s)
+    assert np.allclose(P, smp.q, rtol=1e-11, atol=1e-11)
+    tk = pl.trajectory.t
+    assert np.allclose(path.derivs(tk)[1], pl.trajectory.dq, rtol=1e-9, atol=1e-9)
+    q, dq, ddq = P, dP * sd, dP * sdd + ddP * sd**2
     ref = (q, dq, ddq, eval_tau_gen(model, q, dq, ddq))
     for a, b in zip(eval_piecewise_motion(model, *got, sd, sdd), ref):
         assert np.allclose(a, b, rtol=1e-11, atol=1e-10)
+
+
+@pytest.mark.parametrize("method", ["trapezoidal", "hermite_simpson"])
+def test_planned_path_is_one_curve(method, problems_dir):
+    """p' is the derivative of p and p'' that of p' (central differences, to round-off),
+    on a planned path: the retimed velocity is the change of the retimed position."""
+    from workbench.plan import plan
+    from workbench.retime.path import TrajectoryPath
+    p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
+                        overrides={"plan.method": method, "plan.intervals": 15})
+    pl = plan(p)
+    path = TrajectoryPath(pl.trajectory)
+    tk = pl.trajectory.t
+    h = 1e-6 * (path.s1 - path.s0)
+    # inside the pieces (p'' jumps at the knots: keep clear of them by more than h)
+    s = np.sort(np.concatenate([tk[:-1] + f * np.diff(tk) for f in (0.13, 0.37, 0.5, 0.81)]))
+    P, dP, ddP = path.derivs(s)
+    fd1 = (path.derivs(s + h)[0] - path.derivs(s - h)[0]) / (2 * h)
+    fd2 = (path.derivs(s + h)[1] - path.derivs(s - h)[1]) / (2 * h)
+    assert np.max(np.abs(fd1 - dP)) <= 1e-6 * (1 + np.max(np.abs(dP)))
+    assert np.max(np.abs(fd2 - ddP)) <= 1e-6 * (1 + np.max(np.abs(ddP)))
+    # the plan's own q̇ interpolant is another polynomial: it is not what the path uses
+    if method == "hermite_simpson":
+        assert np.max(np.abs(pl.trajectory.sample(s).dq - dP)) > 1e-6
+    assert np.allclose(path.velocity(s), dP, rtol=0, atol=1e-12)
 
 
 def test_compiled_batch_picks_table_columns_per_point():

@@ -331,3 +331,53 @@ def test_position_overshoot_names_the_joint_and_sample():
     q[0, 30] = 1.01                                 # 0.01 past a range of 2: 0.5 %
     over, j, i = position_overshoot(model, q)
     assert over == pytest.approx(0.01) and (j, i) == (1, 17)
+
+
+def _swingup_plan(problems_dir, **over):
+    from workbench.plan import plan
+    over = {"retime.constraints": "[dq, tau]", "retime.margin": 0.85, "plan.intervals": 40,
+            **over}
+    p = wb.load_problem(problems_dir / "two_link_swingup.yaml", overrides=over)
+    return p, plan(p)
+
+
+def test_a_plans_own_position_excursion_is_retimed_and_reported_not_refused(problems_dir):
+    """A plan riding a position limit overshoots it between its knots; the retimer keeps
+    that path (the planner's verified output) and reports the excursion."""
+    from dataclasses import replace as dc_replace
+    p, pl = _swingup_plan(problems_dir)
+    model = p.build_model()
+    tr = pl.trajectory
+    t = np.linspace(tr.t[0], tr.t[-1], 4001)
+    q = tr.sample(t).q
+    # the joint whose interpolant rises most above its highest knot (a knot-only bound)
+    excess = q.max(axis=1) - tr.q.max(axis=1)
+    j = int(np.argmax(excess))
+    hi = float(tr.q[j].max())                 # the knots stay inside, the interpolant not
+    assert excess[j] > 1e-6
+    lim = model.limits
+    upper = np.array(lim.q_upper, float)
+    upper[j] = hi
+    tight = model.with_limits(dc_replace(lim, q_upper=upper))
+    r = retime(p, model=tight, path=tr)
+    assert 0 < r.max_violation["q"] < 1e-2
+    assert f"q[{j}]" in r.stats["q_excursion"] and "upper" in r.stats["q_excursion"]
+    # a trajectory that is not the planner's is still refused beyond the tolerance
+    other = Trajectory(tr.t, tr.q, tr.dq, ddq=tr.ddq, tau=tr.tau, meta={"source": "user"})
+    other.dense = tr.dense
+    upper[j] = hi - 0.05
+    with pytest.raises(InfeasiblePathError, match=rf"q\[{j}\]"):
+        retime(p, model=model.with_limits(dc_replace(lim, q_upper=upper.copy())), path=other)
+
+
+def test_planned_path_respects_every_limit_on_the_dense_check(problems_dir):
+    """The plan's knots are grid points (p'' jumps there) and the speed rows sit at nine
+    fractions of every interval: every limit holds on the dense samples to 0.1 %."""
+    for method in METHODS:
+        p, pl = _swingup_plan(problems_dir, **{"retime.method": method,
+                                                "retime.gridpoints": 400})
+        r = retime(p, path=pl.trajectory)
+        assert max(r.max_violation.values()) <= 1e-3, (method, r.max_violation)
+        knots = pl.trajectory.t[1:-1]
+        assert np.all(np.isin(knots, r.phase["s"]))
+        assert r.stats["gridpoints_used"] == r.phase["s"].size > 400

@@ -24,8 +24,9 @@ from ..models.model import Model
 from .dynamics import actuation_inverse, damping_kind, eval_path_dynamics
 from .path import GeometricPath
 
-#: where inside every grid interval the speed limits also hold (fractions of the interval)
-INNER_FRACTIONS = (1 / 3, 2 / 3)
+#: where inside every grid interval the speed limits also hold (fractions of the interval;
+#: empty: at the grid points alone)
+INNER_FRACTIONS = tuple(np.arange(1, 9) / 9)
 
 
 # ---------------------------------------------------------------------------------------
@@ -143,9 +144,9 @@ def build_constraints(model: Model, path: GeometricPath, s: np.ndarray, which, m
         frac = np.asarray(INNER_FRACTIONS, float)
         si = (s[:-1, None] + np.diff(s)[:, None] * frac[None, :]).reshape(-1)
         dpi = path.velocity(si)                                   # (nq, (n-1)·K)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(np.isfinite(vmax)[:, None], np.abs(dpi) / vmax[:, None], 0.0)
-        rmax = r.max(axis=0).reshape(n - 1, frac.size)
+        fin = np.isfinite(vmax)
+        inv = np.where(fin, 1.0 / np.where(fin, vmax, 1.0), 0.0)
+        rmax = (np.abs(dpi) * inv[:, None]).max(axis=0).reshape(n - 1, frac.size)
         with np.errstate(divide="ignore"):
             x_inner = np.where(rmax > 0, 1.0 / np.maximum(rmax, 1e-300) ** 2, np.inf)
 
@@ -207,6 +208,16 @@ def position_overshoot(model: Model, q: np.ndarray) -> tuple[float, int, int]:
         return 0.0, j, 0
     i = int(np.argmax(q[j] - hi[j])) if qmax[j] - hi[j] >= lo[j] - qmin[j] else int(np.argmin(q[j]))
     return float(over[j]), j, i
+
+
+def describe_overshoot(model: Model, q: np.ndarray, j: int, i: int, s: float,
+                       time_label: str) -> str:
+    """'q[j] = … past its lower|upper limit … by … at s = …' for a sample of q (nq, n)."""
+    lo, hi = float(model.limits.q_lower[j]), float(model.limits.q_upper[j])
+    v = float(q[j, i])
+    side, by = ("upper", v - hi) if v > hi else ("lower", lo - v)
+    return (f"q[{j}] = {v:.6g} past its {side} limit ({lo:.6g}, {hi:.6g}) by {by:.3g} at "
+            f"s = {s:.6g} ({time_label}): the path's own excursion, not changed by retiming")
 
 
 def check_positions(model: Model, pc: PathConstraints, time_label: str,

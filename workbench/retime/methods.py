@@ -10,7 +10,7 @@ JSON-friendly figures for ``Retimed.stats``.  toppra is imported only when it ru
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -20,12 +20,18 @@ from .constraints import PathConstraints, build_constraints, describe_point
 from .feasible import FeasibleSets
 from .jerk import jerk_rows
 from .path import GeometricPath
+from .scale import Scale
 from .timelaw import TimeLaw
 
 
 @dataclass
 class PathProblem:
-    """What a method solves: the limits along the path on its grid and the end speeds."""
+    """What a method solves: the limits along the path on its grid and the end speeds.
+
+    ``pc``, ``fs``, ``sd_start``, ``sd_end`` are in the path's own units (messages, reports);
+    the methods solve the same problem in normalised units (``scale``, ``npc``, ``nfs``: see
+    :mod:`.scale`) and map the time law back.
+    """
 
     model: object
     path: GeometricPath
@@ -36,47 +42,63 @@ class PathProblem:
     which: list                    # the constraint names retime.constraints lists
     margin: float
     time_label: str                # "plan time" | "nominal time", for messages
+    scale: Scale | None = None     # None: solve in the path's own units
+    npc: PathConstraints | None = None   # pc in normalised units
+    nfs: FeasibleSets | None = None      # fs in normalised units
+
+    def normalised(self):
+        """(scale, pc, fs, sd_start, sd_end) as the methods solve them."""
+        if self.scale is None:
+            one = Scale(float(self.pc.s[0]), 1.0, 1.0)
+            return one, replace(self.pc, s=self.pc.s - self.pc.s[0]), self.fs, self.sd_start, self.sd_end
+        sc = self.scale
+        return sc, self.npc, self.nfs, sc.speed(self.sd_start), sc.speed(self.sd_end)
 
 
 def run_toppra(prob: PathProblem):
     from .toppra_method import solve_toppra
-    pc = prob.pc
+    sc, pc, _, sd0, sd1 = prob.normalised()
     # linear damping enters as d ṡ (not d ṡ²): pass 1 without it, pass 2 with its tangent
     # about the pass-1 profile (see PathConstraints.with_damping_about)
     passes = [pc] if pc.d is None else [pc.without_damping(), None]
     res, solve_s = None, 0.0
     for pck in passes:
         pck = pck if pck is not None else pc.with_damping_about(res.x)
-        res = solve_toppra(pck, prob.sd_start, prob.sd_end)
+        res = solve_toppra(pck, sd0, sd1)
         solve_s += res.solve_s
         if not res.ok:
-            _raise_uncontrollable(prob, res.K, res.fail_index)
-    law = TimeLaw(pc.s, res.x, res.u, kind="const_accel")
-    return law, res.K, solve_s, {"toppra_return_code": res.code,
-                                 "damping": "tangent about pass 1" if pc.d is not None else "none",
-                                 "discretization": "interpolation", "solver_wrapper": "seidel"}
+            _raise_uncontrollable(prob, sc.to_x(res.K), res.fail_index)
+    law = TimeLaw(prob.pc.s, sc.to_x(res.x), sc.to_u(res.u), kind="const_accel")
+    return law, sc.to_x(res.K), solve_s, {
+        "toppra_return_code": res.code,
+        "damping": "tangent about pass 1" if pc.d is not None else "none",
+        "discretization": "interpolation", "solver_wrapper": "seidel",
+        "time_unit_s": float(sc.T0)}
 
 
 def run_ocp(prob: PathProblem):
     from .ocp_method import solve_ocp
     from .toppra_method import controllable_sets
-    pc, path = prob.pc, prob.path
+    sc, pc, fs, sd0, sd1 = prob.normalised()
+    path = prob.path
     jerk = mid = None
     if "dddq" in prob.which:
         jl = prob.margin * np.asarray(prob.model.limits.dddq_max, float)
         if np.any(np.isfinite(jl)):
-            jerk = jerk_rows(path, pc.s, jl)
-            s_mid = 0.5 * (pc.s[:-1] + pc.s[1:])
-            mid = build_constraints(prob.model, path, s_mid, prob.which, prob.margin)
-    res = solve_ocp(pc, prob.fs, prob.sd_start, prob.sd_end, jerk=jerk, mid=mid)
-    law = TimeLaw(pc.s, res.sd**2, res.u, kind=res.kind)
+            s = prob.pc.s
+            jerk = sc.jerk_rows(jerk_rows(path, s, jl))
+            s_mid = 0.5 * (s[:-1] + s[1:])
+            mid = sc.constraints(build_constraints(prob.model, path, s_mid, prob.which,
+                                                   prob.margin))
+    res = solve_ocp(pc, fs, sd0, sd1, jerk=jerk, mid=mid)
+    law = TimeLaw(prob.pc.s, sc.to_x(res.sd**2), sc.to_u(res.u), kind=res.kind)
     try:   # the controllable sets (under dq, ddq, tau; not jerk) for the phase-plane report
-        K = controllable_sets(pc.with_damping_about(law.x), prob.sd_end)
+        K = sc.to_x(controllable_sets(pc.with_damping_about(res.sd**2), sd1))
     except Exception:  # noqa: BLE001 - a report aid only; never fails the stage
         K = np.full((pc.n, 2), np.nan)
     return law, K, res.solve_s, {"ipopt_status": res.status, "iterations": res.iterations,
                                  "build_s": res.build_s, "time_law": res.kind,
-                                 "jerk_limited": jerk is not None}
+                                 "jerk_limited": jerk is not None, "time_unit_s": float(sc.T0)}
 
 
 METHODS: dict[str, Callable] = {"toppra": run_toppra, "ocp": run_ocp}
@@ -92,7 +114,12 @@ def _raise_uncontrollable(prob: PathProblem, K, i):
             f"[{np.sqrt(max(lo, 0)):.6g}, {np.sqrt(max(hi, 0)):.6g}] (from there the goal "
             "cannot be reached within the limits)")
     binding = fs.hi_by[i] or "the limits"
+    kinds = sorted({b.split("[")[0] for b in str(binding).split("+") if "[" in b})
+    what = (f"relax {' or '.join('limits.' + k for k in kinds)} ({binding}) there" if kinds
+            else "relax the limits there")
     raise InfeasiblePathError(
         f"path infeasible at {describe_point(pc, i, prob.time_label)}: no speed there can be "
         f"brought to the goal within the limits (controllable set empty; bound by {binding}, "
-        f"max ṡ = {np.sqrt(max(fs.hi[i], 0)):.6g})")
+        f"max ṡ = {np.sqrt(max(fs.hi[i], 0)):.6g}); to change: {what}, raise retime.margin "
+        f"(now {prob.margin:g}) or retime.gridpoints (now {pc.n} points on the path), or "
+        "give a path that slows down there")

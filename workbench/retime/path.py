@@ -50,15 +50,31 @@ class GeometricPath:
         """(tip_dim, n) force the world applies to the tool, or None when there is none."""
         return None
 
+    def breaks(self) -> np.ndarray:
+        """Interior s where p'' (so the acceleration and torque rows) may jump: the grid
+        takes them as points of its own (:func:`grid`).  None here."""
+        return np.zeros(0)
+
 
 class TrajectoryPath(GeometricPath):
-    """The path of a planned trajectory, ``s`` = plan time: p = q, p' = q̇, p'' = q̈.
+    """The path of a planned trajectory, ``s`` = plan time: p = the plan's q(t), and p', p''
+    its derivatives (one geometric curve).
 
-    ``Trajectory.sample`` is exact for a plan (the transcription's own polynomials), so the
-    path is the one the planner optimised, not a re-interpolation of it.
+    For a plan of polynomial pieces (trapezoidal, Hermite-Simpson) p is the transcription's
+    own position polynomial, and p', p'' are *its* derivatives, not the plan's separate q̇
+    and q̈ interpolants: those are other polynomials (the velocity state's), which differ
+    from dq/dt of the position one between the knots (by rad/s on a coarse arm plan), and a
+    retimed reference built from them would move at a velocity its own positions do not
+    have.  Without pieces (Radau of degree > 3, multiple shooting) p, p', p'' come from
+    ``Trajectory.sample``.
     """
 
-    def __init__(self, traj: Trajectory, f_env_fn=None):
+    def __init__(self, traj: Trajectory, f_env_fn=None, geometric: bool = True):
+        # geometric=False: p', p'' from the plan's q̇ state polynomial and its derivative
+        # (the old path: p' is not dp/ds).  Only for jerk limits: the position polynomial
+        # of a Hermite-Simpson plan is C¹, its p'' jumps at every knot, and no time law
+        # with ṡ > 0 there keeps the jerk bounded; the q̇ polynomial's is continuous.
+        self.geometric = geometric
         if traj.ddq is None and traj.dense is None:
             raise ConfigError("retime path: the trajectory has no ddq (needed for p'')")
         self.traj = traj
@@ -101,11 +117,31 @@ class TrajectoryPath(GeometricPath):
         return _horner(pc, self.nq, 1) if pc is not None else super().velocity(s)
 
     def pieces(self, s):
-        """(table (11 nq, pieces), piece (n,), d (n,)) of the plan's own piecewise
-        polynomials under each s (see ``DenseInterpolant.pieces``), or None when the
-        trajectory has none."""
+        """(table (11 nq, pieces), piece (n,), d (n,)) under each s, in the layout of
+        ``DenseInterpolant.pieces`` (rows [p: c3 c2 c1 c0 | p': c3 c2 c1 c0 | p'': c2 c1 c0]),
+        p being the plan's position polynomials and p', p'' their derivatives
+        (:func:`geometric_table`); None when the trajectory has no polynomial pieces."""
         fn = getattr(self.traj.dense, "pieces", None)
-        return None if fn is None else fn(np.asarray(s, float))
+        if fn is None:
+            return None
+        got = fn(np.asarray(s, float))
+        if got is None:
+            return None
+        tab, j, d = got
+        if not self.geometric:
+            return got
+        cached = getattr(self, "_geo", None)
+        if cached is None or cached[0] is not tab:
+            cached = self._geo = (tab, geometric_table(tab, self.nq))
+        return cached[1], j, d
+
+    def breaks(self):
+        """The plan's interior knots: its position polynomials' p'' jumps there (none for
+        ``geometric=False``, whose p'' is continuous)."""
+        if not self.geometric:
+            return np.zeros(0)
+        t = np.asarray(self.traj.t, float)
+        return t[(t > self.s0) & (t < self.s1)]
 
     def f_env(self, s):
         if self._has_f:
@@ -119,17 +155,27 @@ class TrajectoryPath(GeometricPath):
 class SplinePath(GeometricPath):
     """A C² cubic spline through knots (s_k, q_k) (scipy ``CubicSpline``).
 
-    End conditions: clamped to the task's end velocity where it is given and non-zero (then
-    ṡ = 1 there, the parameter being time-like), natural (p'' = 0) otherwise, which keeps a
-    non-zero tangent at an end where the motion starts or stops (ṡ = 0 there).  Two knots
-    with natural ends give the straight line.
+    End conditions (``ends``): ``natural``: clamped to the task's end velocity where it is
+    given and non-zero (then ṡ = 1 there, the parameter being time-like), natural (p'' = 0)
+    otherwise, which keeps a non-zero tangent at an end where the motion starts or stops
+    (ṡ = 0 there); two knots give the straight line.  ``clamped``: p' = 0 at both ends
+    (toppra's ``SplineInterpolator(..., bc_type="clamped")``), a path that leaves and reaches
+    its ends at rest whatever ṡ does there.
     """
 
-    def __init__(self, s_knots, q_knots, dq_start=None, dq_end=None, f_env_fn=None):
+    def __init__(self, s_knots, q_knots, dq_start=None, dq_end=None, f_env_fn=None,
+                 ends: str = "natural"):
         s_knots = np.asarray(s_knots, float)
         q_knots = np.asarray(q_knots, float)            # (nq, n_knots)
-        bc0 = (1, np.asarray(dq_start, float)) if _nonzero(dq_start) else (2, np.zeros(q_knots.shape[0]))
-        bc1 = (1, np.asarray(dq_end, float)) if _nonzero(dq_end) else (2, np.zeros(q_knots.shape[0]))
+        zero = np.zeros(q_knots.shape[0])
+        if ends == "clamped":
+            bc0 = bc1 = (1, zero)
+        elif ends == "natural":
+            bc0 = (1, np.asarray(dq_start, float)) if _nonzero(dq_start) else (2, zero)
+            bc1 = (1, np.asarray(dq_end, float)) if _nonzero(dq_end) else (2, zero)
+        else:
+            raise ConfigError(f"path_ends must be natural or clamped, got {ends!r}",
+                              "retime.path_ends")
         self.spline = CubicSpline(s_knots, q_knots, axis=1, bc_type=(bc0, bc1))
         self.s0, self.s1 = float(s_knots[0]), float(s_knots[-1])
         self.nq = q_knots.shape[0]
@@ -165,6 +211,17 @@ class SplinePath(GeometricPath):
         return None if self._f_env_fn is None else self._f_env_fn(np.asarray(s, float))
 
 
+def geometric_table(tab: np.ndarray, nq: int) -> np.ndarray:
+    """The piece table (11 nq, pieces) of the curve given by ``tab``'s position rows: p' and
+    p'' rows replaced by the derivatives of p = c3 d³ + c2 d² + c1 d + c0, i.e.
+    p' = 3 c3 d² + 2 c2 d + c1, p'' = 6 c3 d + 2 c2 (same layout, so the batched evaluators
+    read it unchanged; a (pieces, 11 nq) C-ordered array viewed transposed, as the plan's)."""
+    c3, c2, c1, c0 = (np.asarray(tab[k * nq:(k + 1) * nq]) for k in range(4))
+    z = np.zeros_like(c3)
+    out = np.vstack([c3, c2, c1, c0, z, 3 * c3, 2 * c2, c1, z, 6 * c3, 2 * c2])
+    return np.ascontiguousarray(out.T).T
+
+
 def _horner(pieces, nq: int, which: int) -> np.ndarray:
     """p (which 0), p' (1) or p'' (2) (nq, n) from ``pieces`` = (table (11 nq, pieces),
     piece of each sample (n,), d (n,)) as laid out by ``pieces()``."""
@@ -177,6 +234,30 @@ def _horner(pieces, nq: int, which: int) -> np.ndarray:
     for k in range(1, deg + 1):
         out = out * d + c[start + k * nq:start + (k + 1) * nq]
     return out
+
+
+def grid(path: GeometricPath, gridpoints: int) -> np.ndarray:
+    """The retime grid: ``gridpoints`` equally spaced points on [s0, s1], and every break of
+    the path (:meth:`GeometricPath.breaks`) with a point just before it.
+
+    Where p'' jumps, a row evaluated at a grid point sees only one side of the jump; with a
+    break b on the grid and a point at b − ε (ε = 10⁻⁶ of the grid spacing) the rows hold
+    on both sides (the interval [b − ε, b] is in the left piece but for its end).  An equally
+    spaced point closer than a quarter spacing to a break gives way to it.
+    """
+    s0, s1 = path.s0, path.s1
+    s = np.linspace(s0, s1, gridpoints)
+    br = np.unique(np.asarray(path.breaks(), float))
+    if br.size == 0:
+        return s
+    h = (s1 - s0) / (gridpoints - 1)
+    eps = 1e-6 * h
+    br = br[(br > s0 + 10 * eps) & (br < s1 - 10 * eps)]
+    if br.size == 0:
+        return s
+    near = np.abs(s[1:-1, None] - br[None, :]).min(axis=1) < 0.25 * h
+    keep = np.concatenate([[True], ~near, [True]])
+    return np.unique(np.concatenate([s[keep], br, br - eps]))
 
 
 def _nonzero(v) -> bool:
@@ -227,8 +308,9 @@ def waypoint_path(problem, model) -> SplinePath:
     if np.any(np.diff(s) <= 0):
         raise ConfigError(f"path: waypoints needs increasing knot times 0 < t_k < duration, got {s}",
                           "retime.path")
+    ends = getattr(problem.retime, "path_ends", None) or "natural"
     return SplinePath(s, np.column_stack(qs), task.start.dq, task.goal.dq,
-                      f_env_fn=task_force_fn(problem, model))
+                      f_env_fn=task_force_fn(problem, model), ends=ends)
 
 
 def end_speeds(problem, path: GeometricPath, rtol: float = 1e-3) -> tuple[float, float]:

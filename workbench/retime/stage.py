@@ -15,12 +15,14 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..trajectory import Trajectory
-from .constraints import active_names, build_constraints, check_positions, position_overshoot
+from .constraints import (Q_OVERSHOOT_TOL, active_names, build_constraints, check_positions,
+                          describe_overshoot, position_overshoot)
 from .dynamics import actuation_inverse
 from .feasible import feasible_sets, raise_if_infeasible
 from .methods import METHODS, PathProblem
-from .path import GeometricPath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
+from .path import GeometricPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
 from .samples import limit_ratios, motion_at
+from .scale import Scale
 from .timelaw import TimeLaw, check_times
 
 DENSE_FACTOR = 10     # check samples per grid interval
@@ -88,7 +90,8 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
                               "path=plan.trajectory))", "retime.path")
         traj = _as_trajectory(path)
         f_fn = None if "f_env" in traj.extra else task_force_fn(problem, model)
-        gpath: GeometricPath = TrajectoryPath(traj, f_env_fn=f_fn)
+        gpath: GeometricPath = TrajectoryPath(traj, f_env_fn=f_fn,
+                                              geometric="dddq" not in spec.constraints)
         time_label = "plan time"
     else:
         gpath = waypoint_path(problem, model)
@@ -96,7 +99,7 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     if gpath.nq != model.nq:
         raise ConfigError(f"retime path has {gpath.nq} joints, the model {model.nq}")
     sd_start, sd_end = end_speeds(problem, gpath)
-    s = np.linspace(gpath.s0, gpath.s1, spec.gridpoints)
+    s = grid(gpath, spec.gridpoints)
     timings["path_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -105,13 +108,21 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
         raise ConfigError(f"nothing bounds the speed: constraints {which} have no finite "
                           "limits on this model", "retime.constraints")
-    check_positions(model, pc, time_label)
-    fs = feasible_sets(pc)
+    from_plan = (spec.path == "plan"
+                 and (getattr(gpath.traj, "meta", None) or {}).get("source") == "plan")
+    # the planner's own path may leave a position limit between its knots by what it
+    # reports (max_bound_violation): retimed, not refused; the excursion is reported below
+    check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
+    scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
+    npc = scale.constraints(pc)
+    nfs = feasible_sets(npc)
+    fs = scale.sets(nfs)
     raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
     Binv = actuation_inverse(model) if model.nu == model.nq else None
     timings["constraints_s"] = time.perf_counter() - t0
 
-    prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin, time_label)
+    prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin, time_label,
+                       scale=scale, npc=npc, nfs=nfs)
     t0 = time.perf_counter()
     law, K, solve_s, method_stats = METHODS[spec.method](prob)
     timings["method_s"] = time.perf_counter() - t0
@@ -133,9 +144,12 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     t0 = time.perf_counter()
     ratios = limit_ratios(model, which, spec.margin, dense)
     max_violation = {k: max(0.0, r - 1.0) for k, r in ratios.items()}
-    q_over = position_overshoot(model, dense["q"])[0]
+    q_over, qj, qi = position_overshoot(model, dense["q"])
+    q_note = None
     if q_over > 0:       # the path's own excursion past a position limit, × the joint's range
         max_violation["q"] = q_over
+        q_note = describe_overshoot(model, dense["q"], qj, qi, float(dense["s"][0, qi]),
+                                    time_label)
     x = law.x
     if law.kind == "const_accel":
         u_l = np.append(law.u, law.u[-1])
@@ -171,7 +185,10 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
              "rate": float(rate), "samples": int(t_out.size),
              "dense_samples": int(dense["q"].shape[1]),
              "max_ratio": ratios, "max_violation": max_violation,
-             "active_counts": counts, "time_law": law.kind}
+             "active_counts": counts, "time_law": law.kind,
+             "gridpoints_used": int(s.size)}
+    if q_note:
+        stats["q_excursion"] = q_note
     stats.update({k: (v if isinstance(v, (int, float, str, bool)) else str(v))
                   for k, v in method_stats.items()})
     return Retimed(trajectory=traj, duration=T, method=spec.method, solve_s=float(solve_s),
