@@ -4,6 +4,10 @@
                                                           when, detail}}
 
 * ``max_tracking_error``: max over ticks and joints of |q − q_ref| (rad or m);
+* ``max_final_error``: max over joints of |q − q_ref| at the last tick (rad or m): the end
+  of ``track.settle``, the final reference held; ``when`` is that tick's time, ``detail``
+  gives each joint's error there, the joint speeds and whether the error still grew over
+  the last tenth of the settle;
 * ``max_tau_ratio``: max over ticks and actuators of |τ_cmd,i| / τ_max,i, τ_cmd being what the
   controller asked for before the actuator saturated it;
 * ``max_ee_force``: the largest tool force in simulation, max over ticks of the larger of
@@ -22,7 +26,7 @@ import numpy as np
 
 from .track.simulate import SV_EPS
 
-CHECKS = ("max_tracking_error", "max_tau_ratio", "max_ee_force", "max_defect")
+CHECKS = ("max_tracking_error", "max_final_error", "max_tau_ratio", "max_ee_force", "max_defect")
 
 
 def _verdict(value, limit, where="", when=math.nan, detail="") -> dict:
@@ -63,6 +67,37 @@ def check_tracking_error(limit, tracked, model) -> dict:
     if not np.isfinite(v):
         detail = "the simulation diverged; " + detail
     return _verdict(v, limit, names[i], traj.t[k], detail)
+
+
+def check_final_error(limit, tracked, model) -> dict:
+    traj = _traj(tracked)
+    if traj is None:
+        return _not_evaluated(limit, "no tracking simulation (no track: section)")
+    if "q_ref" not in traj.extra:
+        return _not_evaluated(limit, "the tracked trajectory has no q_ref")
+    err = np.abs(traj.q - traj.extra["q_ref"])
+    names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(traj.nq)]
+    last = err[:, -1]
+    t_end = float(traj.t[-1])
+    settle = float(traj.meta.get("settle_s", 0.0) or 0.0)
+    if not np.all(np.isfinite(last)):
+        return _verdict(math.inf, limit, "", t_end,
+                        "the simulation diverged before the end of the settle")
+    i = int(np.argmax(last))
+    v = float(last[i])
+    detail = (f"|q - q_ref| of {names[i]} = {v:.4g} at t = {t_end:.4g} s, after "
+              f"{settle:.3g} s holding the final reference; per joint: "
+              + ", ".join(f"{n} {e:.3g}" for n, e in zip(names, last)))
+    speed = np.abs(traj.dq[:, -1])
+    detail += f"; max |dq| there {float(speed.max()):.3g}"
+    # still growing? compare with the error a tenth of the settle (or 10 ticks) before
+    k0 = int(np.searchsorted(traj.t, t_end - max(0.1 * settle, 0.0), side="left"))
+    k0 = min(k0, traj.t.size - 2) if traj.t.size > 1 else 0
+    k0 = max(0, min(k0, traj.t.size - 11)) if settle <= 0 else k0
+    before = float(err[i, k0])
+    if traj.t.size > 1 and v > before * (1 + 1e-6) and v > 1e-12:
+        detail += (f"; still growing ({before:.3g} at t = {traj.t[k0]:.4g} s)")
+    return _verdict(v, limit, names[i], t_end, detail)
 
 
 def check_tau_ratio(limit, tracked, model, bounds) -> dict:
@@ -141,6 +176,8 @@ def evaluate_checks(problem, plan=None, tracked=None, model=None) -> dict:
             continue
         if name == "max_tracking_error":
             out[name] = check_tracking_error(limit, tracked, model)
+        elif name == "max_final_error":
+            out[name] = check_final_error(limit, tracked, model)
         elif name == "max_tau_ratio":
             out[name] = check_tau_ratio(limit, tracked, model, problem.bounds)
         elif name == "max_ee_force":

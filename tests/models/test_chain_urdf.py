@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from workbench.errors import ConfigError
-from workbench.models.chain import (Chain, Inertia, Joint, _rpy, chain_model, crba,
+from workbench.models.chain import (FRICTION_EPS, Chain, Inertia, Joint, _rpy, chain_model, crba,
                                     frame_pose, generalized_gravity, n_link_planar, rnea)
 from workbench.models.urdf import load_urdf
 
@@ -60,13 +60,15 @@ def test_urdf_matches_pinocchio(robot):
     assert m.joint_names == [pm.names[i] for i in range(1, pm.njoints)]
     fid = pm.getFrameId(tip)
     for q, dq, ddq in _states(m.nq):
+        # pinocchio's rnea leaves out the URDF's <dynamics>: ∂F/∂q̇ added by hand
+        dFddq = pm.damping * dq + pm.friction * np.tanh(dq / FRICTION_EPS)
         np.testing.assert_allclose(_a(m.inverse_dynamics(q, dq, ddq)),
-                                   pin.rnea(pm, pd, q, dq, ddq), atol=TOL, rtol=0)
+                                   pin.rnea(pm, pd, q, dq, ddq) + dFddq, atol=TOL, rtol=0)
         np.testing.assert_allclose(_a(m.M(q)), pin.crba(pm, pd, q), atol=TOL, rtol=0)
         np.testing.assert_allclose(_a(m.g(q)), pin.computeGeneralizedGravity(pm, pd, q),
                                    atol=TOL, rtol=0)
-        np.testing.assert_allclose(_a(m.bias(q, dq)), pin.nonLinearEffects(pm, pd, q, dq),
-                                   atol=TOL, rtol=0)
+        np.testing.assert_allclose(_a(m.bias(q, dq)),
+                                   pin.nonLinearEffects(pm, pd, q, dq) + dFddq, atol=TOL, rtol=0)
         pin.framesForwardKinematics(pm, pd, q)
         np.testing.assert_allclose(_a(m.fk(q)), pd.oMf[fid].translation, atol=TOL, rtol=0)
         R = ca.Function("R", [m.q], [m.tip_R_expr])(q)
@@ -87,7 +89,7 @@ def test_structure_M_spd_skew_and_christoffel(robot):
         N = _a(Mdot(q, dq)) - 2 * _a(m.C(q, dq))
         np.testing.assert_allclose(N, -N.T, atol=1e-9)
         # the Christoffel C agrees with RNEA
-        lhs = M @ ddq + _a(m.C(q, dq)) @ dq + _a(m.g(q))
+        lhs = M @ ddq + _a(m.C(q, dq)) @ dq + _a(m.g(q)) + _a(m.damping(dq)) + _a(m.friction(dq))
         np.testing.assert_allclose(_a(m.inverse_dynamics(q, dq, ddq)), lhs, atol=1e-9)
         # forward dynamics inverts inverse dynamics
         tau = _a(m.inverse_dynamics(q, dq, ddq))

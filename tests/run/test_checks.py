@@ -113,3 +113,42 @@ def test_every_example_passes_its_own_checks(problems_dir, name):
     assert set(checks) == {k for k, v in prob.checks.model_dump().items() if v is not None}
     failed = {k: v for k, v in checks.items() if not v["passed"]}
     assert not failed, failed
+
+
+def _settled(final_err, growing: bool):
+    """2 s of motion and 1 s of settle at 10 Hz; theta1's error at the end is final_err."""
+    t = np.linspace(0.0, 3.0, 31)
+    K = t.size
+    q_ref = np.zeros((2, K))
+    q = q_ref.copy()
+    q[1, 15] = 0.04                                  # the largest error, mid-motion
+    q[0, :] = np.linspace(0, 1, K) * final_err if growing else final_err
+    T = Trajectory(t, q, np.zeros((2, K)), np.zeros((2, K)), np.zeros((2, K)),
+                   extra={"q_ref": q_ref, "tau_cmd": np.zeros((2, K))},
+                   meta={"settle_s": 1.0, "reference_end": 2.0})
+    return Tracked(T, {}, "pd")
+
+
+def test_final_error_at_the_end_of_the_settle():
+    raw = dict(RAW, checks={"max_tracking_error": 0.05, "max_final_error": 0.01})
+    prob = problem_from_dict(raw)
+    c = evaluate_checks(prob, tracked=_settled(0.02, growing=True))
+    assert list(c) == ["max_tracking_error", "max_final_error"]
+    f = c["max_final_error"]
+    assert f["value"] == pytest.approx(0.02) and f["limit"] == 0.01 and not f["passed"]
+    assert f["where"] == "theta1" and f["when"] == pytest.approx(3.0)
+    assert "still growing" in f["detail"] and "1 s holding" in f["detail"]
+    assert c["max_tracking_error"]["value"] == pytest.approx(0.04)
+    ok = evaluate_checks(prob, tracked=_settled(0.005, growing=False))["max_final_error"]
+    assert ok["passed"] and "still growing" not in ok["detail"]
+    json.dumps(c)
+
+
+def test_final_error_not_evaluated_or_diverged():
+    prob = problem_from_dict(dict(RAW, checks={"max_final_error": 0.01}))
+    c = evaluate_checks(prob, tracked=None)["max_final_error"]
+    assert not c["passed"] and c["detail"].startswith("not evaluated")
+    tr = _settled(0.0, growing=False)
+    tr.trajectory.q[:, -3:] = np.nan
+    c = evaluate_checks(prob, tracked=tr)["max_final_error"]
+    assert not c["passed"] and "diverged" in c["detail"] and math.isinf(c["value"])

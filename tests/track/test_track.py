@@ -56,7 +56,9 @@ def test_tracked_trajectory_has_the_logged_series(problems_dir, press_plan):
     tr = track(prob, press_plan.trajectory)
     T = tr.trajectory
     K = T.t.size
-    assert K == 2001 and np.allclose(np.diff(T.t), 1e-3)
+    # 2 s of reference and the default 0.5 s settle, at 1 kHz
+    assert K == 2501 and np.allclose(np.diff(T.t), 1e-3)
+    assert T.meta["settle_s"] == 0.5 and T.meta["reference_end"] == pytest.approx(2.0)
     for key in ("q_ref", "dq_ref", "tau_cmd", "tau_applied", "sv", "osqp_status"):
         assert key in T.extra and T.extra[key].shape[1] == K, key
     assert T.f_ee.shape == (2, K) and T.f_ee_hat.shape == (2, K)
@@ -289,3 +291,104 @@ def test_ee_load_is_felt_and_read_back():
     assert np.allclose(T.f_ee, f[:, :1], atol=1e-12)
     assert np.allclose(T.f_ee_hat, T.f_ee, atol=1e-6)
     assert np.max(np.abs(T.q - q[:, :1])) < 1e-9
+
+
+# -- settle: the final reference held after it ends ----------------------------------------
+def test_settle_holds_the_final_reference(problems_dir, swingup_plan):
+    ref = swingup_plan.trajectory
+    t_end = float(ref.t[-1])
+    none = track(_load(problems_dir, "two_link_swingup", **{"track.settle": 0.0}), ref)
+    T0 = none.trajectory
+    assert T0.t[-1] == pytest.approx(t_end) and T0.meta["settle_s"] == 0.0
+    prob = _load(problems_dir, "two_link_swingup", **{"track.settle": 0.3})
+    tr = track(prob, ref)
+    T = tr.trajectory
+    assert T.t.size == T0.t.size + 300 and T.t[-1] == pytest.approx(t_end + 0.3)
+    assert np.allclose(np.diff(T.t), 1e-3) and tr.stats["settle_s"] == 0.3
+    after = T.t > t_end + 1e-9
+    q_end = ref.sample(np.array([t_end])).q[:, 0]
+    assert np.allclose(T.extra["q_ref"][:, after], q_end[:, None], atol=0)
+    assert np.all(T.extra["dq_ref"][:, after] == 0.0)
+    # the motion part is the same simulation as without the settle
+    n = T0.t.size
+    np.testing.assert_array_equal(T.q[:, :n], T0.q)
+    # the holding torque: gravity at the final pose (the controller's model, plus feedback)
+    m = prob.build_model()
+    g_end = np.asarray(m.g(q_end)).ravel()
+    assert np.allclose(T.extra["tau_cmd"][:, -1], g_end, atol=2.0)
+    # with the 10 % mass error the end-of-motion error decays while the pose is held
+    err = np.abs(T.q - T.extra["q_ref"]).max(axis=0)
+    assert err[-1] < 0.5 * err[n - 1], (err[n - 1], err[-1])
+    assert tr.stats["final_error"] == pytest.approx(err[-1])
+
+
+def test_settle_is_bounded():
+    from workbench.errors import ConfigError
+    raw = {"model": {"builtin": "two_link_planar"},
+           "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [0.1, 0.0]}, "duration": 1.0},
+           "track": {"settle": -0.1}}
+    with pytest.raises(ConfigError, match="settle"):
+        problem_from_dict(raw)
+    raw["track"]["settle"] = 1e9
+    with pytest.raises(ConfigError, match="settle"):
+        problem_from_dict(raw)
+    raw["track"] = {}
+    assert problem_from_dict(raw).track.settle == 0.5
+
+
+def test_urdf_damping_in_plan_model_and_plant_tracks_and_settles():
+    """The Panda (URDF damping 0.003 N·m·s/rad a joint): controller model and plant both carry
+    D q̇; a short move is tracked and the held end pose settles."""
+    from pathlib import Path
+    urdf = Path(__file__).resolve().parents[2] / "robots" / "panda.urdf"
+    q0 = [0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8]
+    q1 = [0.2, -0.5, 0.1, -2.0, 0.1, 1.7, 0.6]
+    raw = {"model": {"urdf": str(urdf), "tip": "panda_hand_tcp",
+                     "lock": {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}},
+           "task": {"start": {"q": q0}, "goal": {"q": q1}, "duration": 0.4},
+           "track": {"controller": "computed_torque", "settle": 0.3,
+                     "model_error": {"mass_scale": 1.05}}}
+    prob = problem_from_dict(raw)
+    m = prob.build_model()
+    assert np.allclose(np.asarray(m.damping(np.ones(7))).ravel(), 0.003)
+    K = 41
+    t = np.linspace(0, 0.4, K)
+    s = t / 0.4
+    p, dp = 10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / 0.4
+    ddp = (60 * s - 180 * s**2 + 120 * s**3) / 0.16
+    d = np.subtract(q1, q0)[:, None]
+    q, dq, ddq = np.asarray(q0)[:, None] + d * p, d * dp, d * ddp
+    tau = np.asarray(m.inverse_dynamics.map(K)(q, dq, ddq))
+    tr = track(prob, Trajectory(t, q, dq, ddq, tau))
+    assert not tr.stats["diverged"] and tr.stats["plant_substeps"] == 4
+    err = np.abs(tr.trajectory.q - tr.trajectory.extra["q_ref"]).max(axis=0)
+    assert err.max() < 1e-2
+    # held, computed torque without integral action settles at the static offset
+    # e = M̂⁻¹ (g − ĝ) / kp: the plant's gravity is 5 % larger than the model's
+    qe = np.asarray(q1, float)
+    e_ss = np.linalg.solve(np.asarray(m.M(qe)), 0.05 * np.asarray(m.g(qe)).ravel()) / 400.0
+    e_end = tr.trajectory.extra["q_ref"][:, -1] - tr.trajectory.q[:, -1]
+    np.testing.assert_allclose(e_end, e_ss, atol=0.05 * np.abs(e_ss).max())
+    assert tr.stats["final_error"] == pytest.approx(np.abs(e_end).max())
+
+
+def test_stiff_urdf_damping_raises_the_plant_substeps():
+    """xArm7: d = 2 N·m·s/rad on a 1e-4 kg·m² wrist is λ ≈ 1.5e4 s⁻¹, beyond RK4 at 4
+    substeps of a 1 kHz tick; the plant takes enough substeps to stay stable."""
+    from pathlib import Path
+    from workbench.models.urdf import load_urdf
+    from workbench.track.simulate import DAMPING_H_LAMBDA, stable_substeps
+    urdf = Path(__file__).resolve().parents[2] / "robots" / "example-robot-data" / "xarm7.urdf"
+    m = load_urdf(urdf, "link_eef")
+    qs = np.array([[0.0, 0.3, 0.0, 0.8, 0.0, 0.5, 0.0]]).T
+    n = stable_substeps(m, 1e-3, qs)
+    assert n > 4
+    plant = Plant(m, 1e-3, 4, q_samples=qs)
+    assert plant.substeps == n
+    M = np.asarray(m.M(qs[:, 0]))
+    lam = np.linalg.eigvals(np.linalg.solve(M, m.viscous_matrix)).real.max()
+    assert 1e-3 / n * lam <= DAMPING_H_LAMBDA
+    x = np.concatenate([qs[:, 0], np.full(7, 0.5)])
+    for _ in range(200):                             # unforced: the energy only decays
+        x = np.asarray(plant.fn(x, np.asarray(m.g(x[:7])).ravel(), np.zeros(3))[0]).ravel()
+    assert np.all(np.isfinite(x)) and np.abs(x[7:]).max() < 0.1      # from 0.5 rad/s

@@ -109,7 +109,9 @@ class Joint:
     joint/child frame.  ``parent``: index (into the list given to :class:`Chain`) of the
     parent joint, ``-1`` for the base, ``None`` for "the previous joint" (serial chain).
     ``child``: the child link's name (a frame for tips).  Limits: position ``lower``/``upper``,
-    ``velocity``, ``effort`` (inf = unlimited).
+    ``velocity``, ``effort`` (inf = unlimited).  Dissipation (URDF ``<dynamics>``):
+    ``damping`` d (viscous, N·m·s/rad or N·s/m: F ∋ ½ d q̇²) and ``friction`` f_c (Coulomb,
+    N·m or N: the friction force f_c sign(q̇)); both ≥ 0, 0 = none.
     """
 
     name: str
@@ -124,6 +126,8 @@ class Joint:
     upper: float = np.inf
     velocity: float = np.inf
     effort: float = np.inf
+    damping: float = 0.0
+    friction: float = 0.0
 
     def __post_init__(self):
         if self.type not in JOINT_TYPES:
@@ -136,6 +140,12 @@ class Joint:
         self.axis = _clean(a / na) if na > 0 else a
         self.R = _clean(np.asarray(self.R, float).reshape(3, 3))
         self.p = _clean(np.asarray(self.p, float).reshape(3))
+        for key in ("damping", "friction"):
+            v = float(getattr(self, key))
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"joint '{self.name}': {key} must be a finite number >= 0, "
+                                  f"got {v}")
+            setattr(self, key, v)
 
 
 class Chain:
@@ -173,11 +183,12 @@ class Chain:
                     old = self.joints[body]
                     self.joints[body] = Joint(old.name, old.type, old.axis, old.R, old.p,
                                               old.inertia + inert, old.parent, old.child,
-                                              old.lower, old.upper, old.velocity, old.effort)
+                                              old.lower, old.upper, old.velocity, old.effort,
+                                              old.damping, old.friction)
             else:
                 self.joints.append(Joint(jt.name, jt.type, jt.axis, Rk, pk, jt.inertia, body,
                                          jt.child, jt.lower, jt.upper, jt.velocity,
-                                         jt.effort))
+                                         jt.effort, jt.damping, jt.friction))
                 self.parents.append(body)
                 where.append((len(self.joints) - 1, np.eye(3), np.zeros(3)))
             b, Rf, pf = where[-1]
@@ -201,6 +212,16 @@ class Chain:
     def joint_types(self) -> list[str]:
         return [j.type for j in self.joints]
 
+    @property
+    def damping(self) -> np.ndarray:
+        """(n,) viscous coefficients d_i of the moving joints."""
+        return np.array([j.damping for j in self.joints], float)
+
+    @property
+    def friction(self) -> np.ndarray:
+        """(n,) Coulomb friction forces f_c,i of the moving joints."""
+        return np.array([j.friction for j in self.joints], float)
+
     def limits(self) -> Limits:
         """Limits from the joints (continuous: ±inf position); ddq, dddq unlimited."""
         lo = np.array([(-np.inf if j.type == "continuous" else j.lower) for j in self.joints])
@@ -212,7 +233,8 @@ class Chain:
     def scaled(self, k: float) -> "Chain":
         """The same chain with every mass and rotational inertia times ``k``."""
         js = [Joint(j.name, j.type, j.axis, j.R, j.p, j.inertia.scaled(k), j.parent, j.child,
-                    j.lower, j.upper, j.velocity, j.effort) for j in self.joints]
+                    j.lower, j.upper, j.velocity, j.effort, j.damping, j.friction)
+              for j in self.joints]
         c = Chain(js, self.base_name)
         c.frames = dict(self.frames)
         c.base_inertia = self.base_inertia.scaled(k)

@@ -19,7 +19,12 @@ from .model import Limits, Model
 from .spatial import (_apply_inertia, _body_inertias, _cross, _dm, _is_zero, _S_dot, _S_times,
                       _stages, _subspace, _sxv)
 
-__all__ = ["JOINT_TYPES", "Chain", "Inertia", "Joint", "chain_model", "crba", "frame_pose",
+#: ε (rad/s, or m/s for a prismatic joint) of the smooth Coulomb friction f_c tanh(q̇ / ε):
+#: at |q̇| = 3ε it is within 0.5 % of f_c sign(q̇); the slope at rest, f_c / ε, stays small
+#: enough for the planner's Newton steps through q̇ = 0 (a rest-to-rest plan crosses it)
+FRICTION_EPS = 0.01
+
+__all__ = ["FRICTION_EPS", "JOINT_TYPES", "Chain", "Inertia", "Joint", "chain_model", "crba", "frame_pose",
            "generalized_gravity", "joint_positions", "n_link_planar", "rnea", "_rpy"]
 
 
@@ -210,16 +215,21 @@ def chain_model(chain: Chain, name: str, joint_names: Sequence[str] | None = Non
                 limits: Limits | None = None, tip=None, tip_offset=None,
                 gravity=(0.0, 0.0, -9.81), damping=None, tip_axes: Sequence[int] | None = None,
                 params: dict | None = None, source: dict | None = None,
-                cse: bool = True) -> Model:
+                cse: bool = True, friction=None, friction_eps: float = FRICTION_EPS) -> Model:
     """Build a :class:`Model` from a chain.
 
     M from CRBA; g = rnea(q, 0, 0); C from the Christoffel symbols of M (in Model);
-    inverse dynamics (O(n)) = rnea(q, q̇, q̈) + ∂F/∂q̇ with ``ddq_sym``;
+    inverse dynamics (O(n)) = rnea(q, q̇, q̈) + ∂F/∂q̇ with ``ddq_sym``,
+    ∂F/∂q̇ = d ⊙ q̇ + f_c ⊙ tanh(q̇ / ε) (viscous damping and smooth Coulomb friction);
     tip = position of the tool frame (``tip`` frame name or body index, plus ``tip_offset``),
     tip_R its rotation; T = ½ q̇ᵀ M q̇; V = −g_vecᵀ Σ m_i p_com,i (moving bodies).
 
-    ``gravity`` (3,) in the base frame.  ``damping``: viscous coefficients b (scalar or (n,)),
-    ∂F/∂q̇ = b ⊙ q̇.  ``tip_axes``: keep only these base axes in the tool coordinates
+    ``gravity`` (3,) in the base frame.  ``damping``: viscous coefficients d (scalar or (n,)),
+    the Rayleigh dissipation F = ½ Σ dᵢ q̇ᵢ², ∂F/∂q̇ = d ⊙ q̇ (None: the joints' own
+    ``Joint.damping``).  ``friction``: Coulomb forces f_c (scalar or (n,); None: the joints'
+    ``Joint.friction``) as f_c ⊙ tanh(q̇ / ``friction_eps``) (see :data:`FRICTION_EPS`; the
+    model keeps f_c and ε, ``Model.coulomb`` / ``friction_eps``, for the exact sign form).
+    Zero coefficients add no term.  ``tip_axes``: keep only these base axes in the tool coordinates
     (e.g. (0, 1) for a planar arm: tip (2,), tip_R (2, 2), Model.gravity (2,)).
     ``cse``: run CasADi's common-subexpression elimination on the expressions.
     """
@@ -235,11 +245,20 @@ def chain_model(chain: Chain, name: str, joint_names: Sequence[str] | None = Non
     M = _crba(chain, st, Ic)
     g = _rnea(chain, st, 0, 0, gravity)
     tau = _rnea(chain, st, dq, ddq, gravity)
-    D = None
-    if damping is not None:
-        b = np.broadcast_to(np.asarray(damping, float), (n,))
+    D = Ff = fc = None
+    b = chain.damping if damping is None else np.broadcast_to(np.asarray(damping, float), (n,))
+    if np.any(b != 0):
         D = ca.DM(b) * dq
         tau = tau + D
+    fc_all = (chain.friction if friction is None
+              else np.broadcast_to(np.asarray(friction, float), (n,)).copy())
+    if np.any(fc_all != 0):
+        friction_eps = float(friction_eps)
+        if not (np.isfinite(friction_eps) and friction_eps > 0):
+            raise ConfigError(f"friction_eps must be > 0, got {friction_eps}")
+        fc = fc_all
+        Ff = ca.DM(fc) * ca.tanh(dq / friction_eps)
+        tau = tau + Ff
     tip_p = tip_R = None
     if tip is not None:
         body, R_off, p_off = _resolve_tip(chain, tip, tip_offset)
@@ -263,7 +282,8 @@ def chain_model(chain: Chain, name: str, joint_names: Sequence[str] | None = Non
                  limits=limits if limits is not None else chain.limits(),
                  T_expr=T, V_expr=V, id_expr=tau, ddq_sym=ddq, gravity=grav_out,
                  tip_R_expr=tip_R, params=dict(params or {}), joint_types=chain.joint_types,
-                 source=dict(source or {"chain": name}))
+                 source=dict(source or {"chain": name}), friction_expr=Ff, coulomb=fc,
+                 friction_eps=friction_eps if fc is not None else None)
 
 
 def n_link_planar(n: int, masses, lengths, lcs=None, inertias=None, g: float = 9.81,

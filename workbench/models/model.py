@@ -71,8 +71,16 @@ class Model:
     Build one with :func:`workbench.build_model`, :func:`from_energies` or the URDF reader;
     the constructor takes the SX expressions in the symbols ``q`` and ``dq`` (each (nq, 1)).
 
+    The dissipation ∂F/∂q̇ has two parts: ``damping(dq)``, the viscous (linear) one, D q̇
+    from F = ½ Σ dᵢ q̇ᵢ² (or a Lagrangian model's own ``dissipation``), and ``friction(dq)``,
+    joint Coulomb friction in a smooth form, f_c ⊙ tanh(q̇ / ε) (the derivative of
+    F_c = Σ f_c,i ε log cosh(q̇ᵢ / ε); ``coulomb`` (nq,) holds f_c and ``friction_eps`` ε, so
+    that a simulator can use the exact f_c sign(q̇) instead).  Both are in ``bias``, the
+    inverse and the forward dynamics (so in planning); the retimer's torque rows take
+    ``damping`` as the coefficient of ṡ.
+
     Functions (all SX, named inputs and outputs):
-      M(q) (nq, nq); C(q, dq) (nq, nq); g(q) (nq,); damping(dq) = ∂F/∂q̇ (nq,);
+      M(q) (nq, nq); C(q, dq) (nq, nq); g(q) (nq,); damping(dq) (nq,); friction(dq) (nq,);
       bias(q, dq) = C q̇ + g + ∂F/∂q̇; fk(q) (dim,); J(q) (dim, nq);
       inverse_dynamics(q, dq, ddq) = M q̈ + C q̇ + g + ∂F/∂q̇   (generalized force, nq);
       inverse_dynamics_ext(q, dq, ddq, f_env) = inverse_dynamics − Jᵀ f_env;
@@ -103,6 +111,9 @@ class Model:
                                            # zero-argument callable giving them, run on first read)
     joint_types: list[str] | None = None   # revolute | continuous | prismatic
     source: dict = field(default_factory=dict)  # how it was built, for reports
+    friction_expr: ca.SX | None = None     # smooth Coulomb friction in dq (nq, 1), in ∂F/∂q̇
+    coulomb: np.ndarray | None = None      # (nq,) f_c of friction_expr (None: no friction)
+    friction_eps: float | None = None      # ε of friction_expr's tanh(q̇ / ε)
     #: optional q (SX) -> (dim, k) positions of the base and the joints, from a builder that
     #: knows the linkage (the URDF reader); :attr:`link_points` adds the tool
     joint_positions: ClassVar[Callable[[ca.SX], ca.SX] | None] = None
@@ -124,6 +135,10 @@ class Model:
             self.limits = Limits.unlimited(self.nq, self.nu)
         if self.damping_expr is None:
             self.damping_expr = ca.SX.zeros(self.nq, 1)
+        if self.friction_expr is None:
+            self.friction_expr = ca.SX.zeros(self.nq, 1)
+        if self.coulomb is not None:
+            self.coulomb = np.asarray(self.coulomb, float).reshape(self.nq)
         if self.C_expr is None:
             self.C_expr = christoffel_C(self.M_expr, q, dq)
         self.tip_dim = 0 if self.tip_expr is None else int(self.tip_expr.shape[0])
@@ -135,7 +150,9 @@ class Model:
         self.C = ca.Function("C", [q, dq], [C], ["q", "dq"], ["C"])
         self.g = ca.Function("g", [q], [g], ["q"], ["g"])
         self.damping = ca.Function("damping", [dq], [D], ["dq"], ["dFddq"])
-        bias = ca.mtimes(C, dq) + g + D
+        Ff = self.friction_expr
+        self.friction = ca.Function("friction", [dq], [Ff], ["dq"], ["f_fric"])
+        bias = ca.mtimes(C, dq) + g + D + Ff
         self.bias = ca.Function("bias", [q, dq], [bias], ["q", "dq"], ["h"])
         tau_id = self.id_expr if self.id_expr is not None else ca.mtimes(M, ddq) + bias
         self.inverse_dynamics = ca.Function("inverse_dynamics", [q, dq, ddq], [tau_id],
@@ -172,6 +189,24 @@ class Model:
             return points_function(self)
         except Exception:  # noqa: BLE001 - a drawing aid; the model works without it
             return None
+
+    @cached_property
+    def viscous_matrix(self) -> np.ndarray | None:
+        """D (nq, nq) when ∂F/∂q̇'s viscous part is D q̇ with a constant D (else None; None
+        too without damping)."""
+        Dx = self.damping_expr
+        if Dx.is_zero() or ca.depends_on(Dx, self.q):
+            return None
+        J = ca.jacobian(Dx, self.dq)
+        if ca.depends_on(J, self.dq):
+            return None
+        D = np.asarray(ca.evalf(J), float)
+        return D if np.any(D != 0) else None
+
+    @property
+    def has_friction(self) -> bool:
+        """Whether the model has joint Coulomb friction (``coulomb`` not all zero)."""
+        return self.coulomb is not None and bool(np.any(self.coulomb != 0))
 
     @property
     def nx(self) -> int:
@@ -226,7 +261,9 @@ class Model:
                      damping_expr=self.damping_expr, B=self.B, tip_expr=self.tip_expr,
                      joint_names=self.joint_names, limits=self.limits, T_expr=T2, V_expr=V2,
                      gravity=self.gravity, tip_R_expr=self.tip_R_expr, params=self.params,
-                     joint_types=self.joint_types, source=self.source)
+                     joint_types=self.joint_types, source=self.source,
+                     friction_expr=self.friction_expr, coulomb=self.coulomb,
+                     friction_eps=self.friction_eps)
         if self.joint_positions is not None:
             loaded.joint_positions = self.joint_positions
         return loaded

@@ -1,5 +1,9 @@
 """The ``model:`` section of a problem file: one of ``builtin``, ``urdf`` or ``lagrangian``.
 
+A URDF model also takes ``base``, ``tip``, ``lock``, ``gravity`` and the switches ``damping``
+and ``friction`` (default true: the joints' ``<dynamics damping="" friction="">`` enter the
+model as viscous damping and Coulomb friction; false leaves the term out).
+
 :func:`~workbench.models.library.build_model` checks a plain dict against it, so it lives with
 the models (the problem schema, :mod:`workbench.problem.schema`, includes it from here).
 """
@@ -7,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, StrictBool, field_validator, model_validator
 
 from ..fields import Num, Strict, Vector
 
@@ -46,6 +50,11 @@ class ModelSpec(Strict):
     lock: dict[str, Num] | None = None
     gravity: Vector | None = None
     lagrangian: LagrangianSpec | None = None
+    #: a URDF's ``<dynamics damping>``: viscous damping, F = ½ Σ dᵢ q̇ᵢ² (default true)
+    damping: StrictBool | None = None
+    #: a URDF's ``<dynamics friction>``: Coulomb friction, smooth f_c tanh(q̇/ε) in planning
+    #: and retiming, exact f_c sign(q̇) in the tracking plant (default true)
+    friction: StrictBool | None = None
 
     @model_validator(mode="after")
     def _one_form(self):
@@ -56,7 +65,7 @@ class ModelSpec(Strict):
         if self.params is not None and self.builtin is None:
             raise ValueError("'params' goes with 'builtin' (a lagrangian model has its own params)")
         if self.urdf is None:
-            for key in ("base", "tip", "lock", "gravity"):
+            for key in ("base", "tip", "lock", "gravity", "damping", "friction"):
                 if getattr(self, key) is not None:
                     raise ValueError(f"'{key}' goes with 'urdf'")
         elif self.gravity is not None and len(self.gravity) != 3:

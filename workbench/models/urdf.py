@@ -7,6 +7,12 @@ type, and the limits.  Each joint becomes a :class:`~.chain.Joint`; the motion s
 (axis) is read from pinocchio's local joint Jacobian, so aligned (RX/RY/RZ, PX/PY/PZ,
 RUBX/…) and unaligned joints are handled alike.  Continuous joints (pinocchio's
 ``RevoluteUnbounded*``, nq = 2 as (cos θ, sin θ)) become one angle θ.
+
+``<dynamics damping="d" friction="f_c">`` (pinocchio's ``model.damping`` / ``friction``) is the
+joint's dissipation: viscous damping as the Rayleigh function F = ½ Σ dᵢ q̇ᵢ² (∂F/∂q̇ = D q̇)
+and Coulomb friction f_c sign(q̇), smooth (f_c tanh(q̇ / ε), ε = :data:`~.chain.FRICTION_EPS`)
+in the model's Functions; see :func:`load_urdf`.  pinocchio's own algorithms (rnea, aba)
+leave both out.
 """
 from __future__ import annotations
 
@@ -18,7 +24,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .bodies import Chain, Inertia, Joint
-from .chain import chain_model, joint_positions
+from .chain import FRICTION_EPS, chain_model, joint_positions
 from .model import Model
 from .sanity import check_model, link_inertia_problems
 
@@ -96,8 +102,12 @@ def _lock(pm, lock: Mapping[str, float]):
     return pin.buildReducedModel(pm, sorted(ids), qref)
 
 
-def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0) -> Chain:
+def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0, damping: bool = True,
+               friction: bool = True) -> Chain:
     """Convert a (reduced) pinocchio model into a :class:`Chain`.
+
+    ``damping`` / ``friction``: keep the URDF's ``<dynamics>`` values on the joints (False:
+    0).  Not scaled by ``mass_scale``.
 
     Frames of the chain: every pinocchio frame, as (body, R, p) in its parent joint's frame.
     With ``base`` (a link fixed to the URDF root), all placements on the root are expressed
@@ -141,16 +151,26 @@ def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0) -> Chain:
         else:
             lo = _finite_or_inf(pm.lowerPositionLimit[iq], -1.0)
             hi = _finite_or_inf(pm.upperPositionLimit[iq], 1.0)
+        d = _dissipation(pm.damping[iv], pm.names[i], "damping") if damping else 0.0
+        fc = _dissipation(pm.friction[iv], pm.names[i], "friction") if friction else 0.0
         joints.append(Joint(pm.names[i], kind, axis, np.asarray(X.rotation),
                             np.asarray(X.translation), inert, parent=pm.parents[i] - 1,
                             lower=lo, upper=hi, velocity=_rate_limit(pm.velocityLimit[iv]),
-                            effort=_rate_limit(pm.effortLimit[iv])))
+                            effort=_rate_limit(pm.effortLimit[iv]), damping=d, friction=fc))
     chain = Chain(joints, base_name=base_name)
     for f in pm.frames:
         Xf = f.placement if f.parentJoint != 0 else bMo * f.placement
         chain.frames.setdefault(f.name, (int(f.parentJoint) - 1, np.asarray(Xf.rotation),
                                          np.asarray(Xf.translation)))
     return chain
+
+
+def _dissipation(x, joint: str, key: str) -> float:
+    x = float(x)
+    if not (np.isfinite(x) and x >= 0):
+        raise ConfigError(f"joint '{joint}': <dynamics {key}=\"{x:g}\"> must be a finite "
+                          "number >= 0 (dissipation takes energy out)", "urdf")
+    return x
 
 
 def _few_frames(pm, k: int = 12) -> str:
@@ -165,7 +185,8 @@ def _few_frames(pm, k: int = 12) -> str:
 
 def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float] | None = None,
               gravity=(0.0, 0.0, -9.81), mass_scale: float = 1.0,
-              name: str | None = None) -> Model:
+              name: str | None = None, damping: bool = True, friction: bool = True,
+              friction_eps: float = FRICTION_EPS) -> Model:
     """Read a URDF into a :class:`Model` (CasADi SX dynamics of the moving joints).
 
     ``tip``: link or frame name of the tool (its origin is the model's fk, its rotation
@@ -177,6 +198,14 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
     Limits: URDF lower/upper (continuous: ±inf) → q bounds, velocity → dq_max, effort →
     tau_max (0 or missing → inf); ddq, dddq unlimited.  Joint types: revolute, continuous,
     prismatic (any axis); any other raises ConfigError naming the joint.
+
+    Dissipation from ``<dynamics damping="d" friction="f_c">`` (per joint, default 0):
+    ``damping`` (default True) adds the Rayleigh dissipation F = ½ Σ dᵢ q̇ᵢ², ∂F/∂q̇ = D q̇;
+    ``friction`` (default True) adds Coulomb friction as f_c tanh(q̇ / ε) with ε =
+    ``friction_eps`` rad/s (m/s for prismatic joints; default :data:`~.chain.FRICTION_EPS`
+    = 0.01) in the model's Functions, and keeps f_c (``Model.coulomb``) for the tracking
+    plant, which applies the exact f_c sign(q̇).  False leaves the term out (the problem
+    file's ``model.damping`` / ``model.friction``).
     """
     path = os.fspath(path)
     pm = pin_model(path)
@@ -189,7 +218,7 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
                  " (the symbolic dynamics grow as the cube of the count)")
     if not isinstance(tip, str) or not pm.existFrame(tip):
         raise ConfigError(f"unknown tip frame '{tip}' in {path} ({_few_frames(pm)})", "tip")
-    chain = urdf_chain(pm, base=base, mass_scale=mass_scale)
+    chain = urdf_chain(pm, base=base, mass_scale=mass_scale, damping=damping, friction=friction)
     import pinocchio as pin
     links = {}
     for f in pm.frames:
@@ -206,8 +235,18 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
         src["lock"] = {k: float(v) for k, v in lock.items()}
     if mass_scale != 1.0:
         src["mass_scale"] = float(mass_scale)
+    params = {"mass_scale": float(mass_scale)}
+    if not damping:
+        src["damping"] = False
+    elif np.any(chain.damping != 0):
+        params["damping"] = chain.damping.tolist()
+    if not friction:
+        src["friction"] = False
+    elif np.any(chain.friction != 0):
+        params["friction"] = chain.friction.tolist()
+        params["friction_eps"] = float(friction_eps)
     model = chain_model(chain, robot, joint_names=chain.joint_names, tip=tip,
-                        gravity=gravity, source=src, params={"mass_scale": float(mass_scale)})
+                        gravity=gravity, source=src, params=params, friction_eps=friction_eps)
     model.joint_positions = partial(joint_positions, chain)     # for drawings
     check_model(model, paths={"model": "urdf"},
                 blame=lambda: link_inertia_problems(chain, links, include_massless=True))

@@ -382,6 +382,16 @@ class Noise(Strict):
 
 
 class TrackSpec(Strict):
+    """The ``track:`` section: a controller at ``rate`` Hz on the simulated plant.
+
+    ``settle`` (s, default 0.5, at most 60): after the reference ends the simulation goes on
+    holding its final point (q held, q̇ = q̈ = 0, the holding torque) for this long, so that
+    the state the motion leaves behind is simulated (``checks.max_final_error`` reads the
+    joint error at its end).  0.5 s is 10 / ω_n for the default gains (kp = 400 s⁻², kd =
+    40 s⁻¹: ω_n = 20 rad/s, critically damped), where the error dynamics e'' + kd e' + kp e = 0
+    have decayed to (1 + 10) e⁻¹⁰ ≈ 5·10⁻⁴ of the error left at the end; 0 stops at the end.
+    """
+
     trajectory: Literal["plan", "retimed"] | None = None
     controller: Literal["pd", "computed_torque", "qp", "tvlqr"] = "computed_torque"
     rate: Num = 1000.0
@@ -390,6 +400,14 @@ class TrackSpec(Strict):
     noise: Noise = Field(default_factory=Noise)
     seed: Int = Field(0, ge=0)
     substeps: Int = Field(4, ge=1)   # RK4 plant steps per controller tick
+    settle: Num = 0.5                 # s of holding the final reference after it ends
+
+    @field_validator("settle")
+    @classmethod
+    def _settle(cls, v):
+        if not (0 <= v <= 60):
+            raise ValueError(f"settle must be between 0 and 60 s, got {v}")
+        return v
 
     @field_validator("rate")
     @classmethod
@@ -415,7 +433,16 @@ class TrackSpec(Strict):
 
 
 class ChecksSpec(Strict):
+    """The ``checks:`` section: each named check against its limit (see :mod:`workbench.checks`).
+
+    ``max_tracking_error`` (rad or m): max over ticks and joints of |q − q_ref|;
+    ``max_final_error`` (rad or m): max over joints of |q − q_ref| at the last tick, the end of
+    ``track.settle``; ``max_tau_ratio``: max |τ_cmd| / τ_max; ``max_ee_force`` (N); and
+    ``max_defect``: the plan's collocation defect.
+    """
+
     max_tracking_error: Num | None = None
+    max_final_error: Num | None = None
     max_tau_ratio: Num | None = None
     max_ee_force: Num | None = None
     max_defect: Num | None = None

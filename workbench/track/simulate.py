@@ -7,8 +7,16 @@ between ticks by RK4 substeps (one CasADi Function per tick), with
     M(q) q̈ + C q̇ + g + ∂F/∂q̇ = B sat(τ) + J(q)ᵀ f_env,
     f_env = f_contact + f_load,   f_contact = max(0, k d + c ḋ) n   for penetration d > 0,
 
-d = n·(p_surface − p_tool), f_load = −ee_load.force(t). Measurement noise (seeded) is added
-to what the controller sees, never to the plant.
+d = n·(p_surface − p_tool), f_load = −ee_load.force(t). ∂F/∂q̇ is the model's damping plus,
+for a model with joint Coulomb friction, f_c sign(q̇) exactly for |q̇| ≥ v_s (the planner and
+the controllers' model use the smooth f_c tanh(q̇/ε)); below v_s, the speed friction removes
+in two substeps (:func:`stick_speed`), the linear f_c q̇ / v_s, which stops a joint where an
+explicit step of the sign form would reverse it (no static friction beyond that). Measurement
+noise (seeded) is added to what the controller sees, never to the plant.
+
+After the reference ends the simulation goes on for ``track.settle`` seconds holding its
+final point (q held, q̇ = q̈ = 0, the torque that holds it, the final tool force), so that the
+state the motion leaves behind is simulated and checked (``checks.max_final_error``).
 
 Logged per tick k (t_k = t_0 + k/rate): the plant state, its q̈ at t_k, the reference, τ
 commanded and applied, the true tool force and the tool force read back from the torques,
@@ -22,6 +30,7 @@ world applies to the tool) and can be compared component by component.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -85,15 +94,56 @@ def plant_model(problem, model_error=None) -> Model:
     return model
 
 
+#: h λ_max(M⁻¹ D) allowed in a plant substep (RK4 is stable on the negative real axis up
+#: to 2.785; the margin covers the configurations between the samples)
+DAMPING_H_LAMBDA = 2.0
+
+
+def stable_substeps(model: Model, dt: float, q_samples: np.ndarray | None) -> int:
+    """The fewest RK4 substeps of a tick ``dt`` for which the viscous damping is stable at
+    the configurations ``q_samples`` (nq, n): ⌈dt λ_max / DAMPING_H_LAMBDA⌉, λ_max the
+    largest eigenvalue of M(q)⁻¹ D over them (1 without damping or samples)."""
+    if q_samples is None or model.viscous_matrix is None:
+        return 1
+    D = model.viscous_matrix
+    qs = np.asarray(q_samples, float).reshape(model.nq, -1)
+    lam = 0.0
+    for k in range(qs.shape[1]):
+        M = np.asarray(model.M(qs[:, k]), float)
+        ev = np.linalg.eigvals(np.linalg.solve(M, D)).real
+        lam = max(lam, float(ev.max()))
+    if not np.isfinite(lam) or lam <= 0:
+        return 1
+    return int(min(np.ceil(dt * lam / DAMPING_H_LAMBDA), 1000))
+
+
+def stick_speed(model: Model, h: float, q_samples: np.ndarray | None) -> np.ndarray:
+    """(nq,) v_s = 2 h f_c,i μ_i, μ_i = max (M⁻¹)_ii over ``q_samples`` (the neutral pose
+    without): the speed friction alone removes in two substeps.  Below it the plant's
+    friction is f_c q̇ / v_s (it stops the joint instead of reversing it: the plain sign
+    form in an explicit step chatters at ±h f_c μ_i, 0.9 rad/s on the xArm7's wrist)."""
+    qs = (np.zeros((model.nq, 1)) if q_samples is None
+          else np.asarray(q_samples, float).reshape(model.nq, -1))
+    mu = np.zeros(model.nq)
+    for k in range(qs.shape[1]):
+        mu = np.maximum(mu, np.diag(np.linalg.inv(np.asarray(model.M(qs[:, k]), float))))
+    return 2.0 * h * np.asarray(model.coulomb, float) * mu
+
+
 class Plant:
     """One tick of the plant: ``(x, τ, f_load) -> (x_next, f_env(t_k), q̈(t_k))``.
 
     RK4 with ``substeps`` steps of dt/substeps, τ and f_load held (zero-order hold); the
-    contact force is evaluated inside every stage.
+    contact force is evaluated inside every stage.  With ``q_samples`` (nq, n) the substeps
+    are raised, where needed, until the viscous damping is inside RK4's stability region at
+    those configurations: h λ_max(M⁻¹ D) ≤ :data:`DAMPING_H_LAMBDA` (a URDF's damping on a
+    light distal link is stiff: the xArm7's reaches λ ≈ 1.5·10⁴ s⁻¹); ``substeps`` then
+    says how many were used.
     """
 
     def __init__(self, model: Model, dt: float, substeps: int = 4,
-                 surface: Surface | None = None):
+                 surface: Surface | None = None, q_samples: np.ndarray | None = None):
+        substeps = max(int(substeps), stable_substeps(model, dt, q_samples))
         self.model, self.dt, self.substeps, self.surface = model, float(dt), int(substeps), surface
         nq, nu = model.nq, model.nu
         dim = model.tip_dim
@@ -110,9 +160,17 @@ class Plant:
                 out = out + surface.force_expr(model, q, dq)
             return out
 
+        fc = vs = None
+        if model.has_friction:
+            fc = np.asarray(model.coulomb, float)
+            vs = ca.DM(np.maximum(stick_speed(model, self.dt / self.substeps, q_samples), 1e-12))
+            fc = ca.DM(fc)
+
         def rhs(xx):
             q, dq = xx[:nq], xx[nq:]
             gen = ca.mtimes(B, u) - model.bias(q, dq)
+            if fc is not None:    # the exact Coulomb friction instead of its smooth form
+                gen = gen + model.friction(dq) - fc * ca.fmin(1, ca.fmax(-1, dq / vs))
             if dim:
                 gen = gen + ca.mtimes(model.J(q).T, f_env(q, dq))
             return ca.vertcat(dq, ca.solve(model.M(q), gen))
@@ -196,18 +254,26 @@ def _blend(y: np.ndarray, dt: float, width_s: float) -> np.ndarray:
     return out
 
 
-def tick_times(reference: Trajectory, rate: float) -> np.ndarray:
-    """(K,) t_k = t_0 + k/rate over the reference's span."""
-    t0, t1 = float(reference.t[0]), float(reference.t[-1])
+def tick_times(reference: Trajectory, rate: float, settle: float = 0.0) -> np.ndarray:
+    """(K,) t_k = t_0 + k/rate over the reference's span and ``settle`` seconds after it."""
+    t0, t1 = float(reference.t[0]), float(reference.t[-1]) + float(settle)
     K = int(np.floor((t1 - t0) * rate + 1e-9)) + 1
     return t0 + np.arange(K) / rate
 
 
 def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
-                   surface: Surface | None, shift: float = 0.0) -> TickReference:
-    """The reference at t_k + shift (clipped to its span), with the press targets."""
+                   surface: Surface | None, shift: float = 0.0,
+                   settle: float = 0.0) -> TickReference:
+    """The reference at t_k + shift, with the press targets.
+
+    With ``settle`` > 0 the ticks go on ``settle`` s past the reference's end, and there
+    the reference is its final point held: q(t_end), q̇ = q̈ = 0, f_env(t_end), and the torque
+    that holds it, B τ = ID(q, 0, 0) − Jᵀ f.  Without, times are clipped to the span."""
     dt = 1.0 / rate
-    t = np.minimum(tick_times(reference, rate) + shift, float(reference.t[-1]))
+    t_end = float(reference.t[-1])
+    t_all = np.minimum(tick_times(reference, rate, settle) + shift, t_end + float(settle))
+    hold = (t_all > t_end + 1e-12) if settle > 0 else np.zeros(t_all.size, bool)
+    t = np.minimum(t_all, t_end)
     K = t.size
     s = reference.sample(t)
     nq, nu, dim = model.nq, model.nu, model.tip_dim
@@ -222,16 +288,28 @@ def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
         f = s.extra["f_env"]
     else:
         f = _planned_force(problem, t, dim)
+    if np.any(hold):
+        q, dq, ddq = q.copy(), dq.copy(), ddq.copy()
+        dq[:, hold] = 0.0
+        ddq[:, hold] = 0.0
+
+    def least_squares_tau(q, dq, ddq, f):     # B τ = ID − Jᵀ f
+        n = q.shape[1]
+        gen = np.asarray(model.inverse_dynamics_ext.map(n)(q, dq, ddq, f) if dim
+                         else model.inverse_dynamics.map(n)(q, dq, ddq))
+        return np.linalg.lstsq(model.B, gen, rcond=None)[0]
+
     if s.tau is not None:
-        tau = s.tau
-    else:  # least squares B τ = ID − Jᵀ f
-        gen = np.asarray(model.inverse_dynamics_ext.map(K)(q, dq, ddq, f) if dim
-                         else model.inverse_dynamics.map(K)(q, dq, ddq))
-        tau = np.linalg.lstsq(model.B, gen, rcond=None)[0]
+        tau = np.array(s.tau, float)
+        if np.any(hold):
+            h = np.flatnonzero(hold)
+            tau[:, h] = least_squares_tau(q[:, h], dq[:, h], ddq[:, h], f[:, h])
+    else:
+        tau = least_squares_tau(q, dq, ddq, f)
     # a time profile of ee_load belongs to the point of the path the plan reaches at that
     # time: a retimed reference carries its path parameter s (= plan time) in extra["s"]
     t_load = s.extra["s"][0] if "s" in s.extra and s.extra["s"].shape[0] == 1 else t
-    ref = TickReference(t, q, dq, ddq, tau, f, _load_force(problem, t_load, dim))
+    ref = TickReference(t_all, q, dq, ddq, tau, f, _load_force(problem, t_load, dim))
     if surface is None or dim == 0:
         return ref
     # the press: blended force reference and the target inside the compliant surface
@@ -338,8 +416,10 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     rate = float(spec.rate)
     dt = 1.0 / rate
     surface = Surface.from_problem(problem) if dim else None
-    ref = tick_reference(problem, reference, model, rate, surface)
-    ref_mid = tick_reference(problem, reference, model, rate, surface, shift=0.5 * dt)
+    settle = float(spec.settle)
+    ref = tick_reference(problem, reference, model, rate, surface, settle=settle)
+    ref_mid = tick_reference(problem, reference, model, rate, surface, shift=0.5 * dt,
+                             settle=settle)
     K = ref.K
 
     def gains(v):
@@ -350,7 +430,9 @@ def track(problem, reference: Trajectory, model: Model | None = None,
                        compile=(name == "qp") if compile is None else bool(compile))
     t_build = time.perf_counter()
     ctrl = CONTROLLERS[name](ctx)
-    plant = Plant(plant_model(problem, spec.model_error), dt, spec.substeps, surface)
+    pm = plant_model(problem, spec.model_error)
+    qs = ref.q[:, np.unique(np.linspace(0, K - 1, min(K, 25)).astype(int))]
+    plant = Plant(pm, dt, spec.substeps, surface, q_samples=qs)
     build_s = time.perf_counter() - t_build
 
     rng = np.random.default_rng(spec.seed)
@@ -416,7 +498,9 @@ def track(problem, reference: Trajectory, model: Model | None = None,
         extra["osqp_status"] = np.asarray(status, float)
     traj = Trajectory(ref.t, q, dq, DDQ.T.copy(), tau_app, f_ee=f_ee, f_ee_hat=f_hat,
                       extra=extra, meta={"source": "tracked", "controller": name,
-                                         "rate": rate, "reference": reference.meta.get("source")})
+                                         "rate": rate, "reference": reference.meta.get("source"),
+                                         "settle_s": settle,
+                                         "reference_end": float(reference.t[-1])})
     sat = np.any(np.abs(tau_cmd) > tmax[:, None] * (1 + 1e-12), axis=0)
     med, p99 = _percentile_us(t_ctrl[np.isfinite(t_ctrl)])
     stats = {
@@ -425,6 +509,10 @@ def track(problem, reference: Trajectory, model: Model | None = None,
         "loop_us_per_tick": float(loop_s / K * 1e6), "saturated_ticks": int(sat.sum()),
         "diverged": bool(not np.all(np.isfinite(q))),
         "plant": plant.model.name, "mass_scale": float(spec.model_error.mass_scale),
+        "plant_substeps": int(plant.substeps),
+        "settle_s": settle, "plant_friction": "sign" if plant.model.has_friction else "none",
     }
+    err_end = np.abs(q[:, -1] - ref.q[:, -1])
+    stats["final_error"] = float(err_end.max()) if np.all(np.isfinite(err_end)) else math.inf
     stats.update(getattr(ctrl, "stats", lambda: {})())
     return Tracked(traj, stats, name)
