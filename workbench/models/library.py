@@ -302,7 +302,9 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
             return load_urdf(str(path), tip=spec["tip"], base=spec.get("base"),
                              lock=spec.get("lock"),
                              gravity=spec.get("gravity", (0.0, 0.0, -9.81)),
-                             mass_scale=mass_scale)
+                             mass_scale=mass_scale,
+                             damping=spec.get("damping") is not False,
+                             friction=spec.get("friction") is not False)
         except ConfigError as exc:
             # the reader names its own arguments (tip, base, lock); name the problem-file keys
             if exc.path not in _URDF_PATHS:
