@@ -3,13 +3,15 @@
     workbench validate FILE [--set key=value ...]
     workbench model FILE [--q ...] [--dq ...] [--latex]
     workbench run FILE [--set key=value ...] [--out DIR] [--quiet] [--json]
-    workbench runs [--problem NAME] [--out DIR]
+    workbench runs [--problem NAME] [--out DIR] [--rebuild-index]
     workbench compare RUN RUN [--out DIR]
     workbench report RUN [--out DIR]
-    workbench bench SUITE.yaml [--jobs N] [--dask ADDRESS] [--resume]
+    workbench bench SUITE.yaml [--jobs N] [--dask ADDRESS] [--resume] [--allow-custom-stages]
     workbench sweep FILE --grid key=v1,v2 [--grid ...] [--jobs N] [--dask ADDRESS]
 
-Exit codes: 0 every check passed, 1 a check failed, 2 an invalid file or a solver failure.
+Exit codes: 0 every check passed, 1 a check failed, 2 an invalid file or a solver failure;
+bench and sweep: 0 every case or point ran, 1 one did not (error, timeout, crash), 2 a bad
+file; 130 Ctrl-C, 143 SIGTERM.
 """
 from __future__ import annotations
 
@@ -22,14 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, WorkbenchError
-from .text import number
+from .text import number, safe
 
 DEFAULT_RESULTS = Path("results")
 
 
 def _err(msg: str) -> int:
-    print(f"error: {msg}", file=sys.stderr)
+    print(f"error: {safe(msg, lines=True)}", file=sys.stderr)
     return 2
+
+
+def _warn(msg: str) -> None:
+    print(f"warning: {safe(msg, lines=True)}", file=sys.stderr)
 
 
 def _fmt(v) -> str:
@@ -37,7 +43,7 @@ def _fmt(v) -> str:
 
 
 def _table(rows: list[list], header: list[str]) -> str:
-    cells = [header] + [[_fmt(c) for c in r] for r in rows]
+    cells = [header] + [[safe(_fmt(c)) for c in r] for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
     line = lambda r: "  ".join(c.ljust(w) for c, w in zip(r, widths))  # noqa: E731
     return "\n".join([line(cells[0]), line(["-" * w for w in widths])] + [line(r) for r in cells[1:]])
@@ -54,7 +60,7 @@ def cmd_validate(args) -> int:
     model = prob.build_model()
     stages = ["plan"] + [s for s in ("retime", "track", "checks", "report")
                          if getattr(prob, s) is not None]
-    print(f"ok: {args.file}: model '{model.name}' (nq={model.nq}, nu={model.nu}), "
+    print(f"ok: {safe(args.file)}: model '{safe(model.name)}' (nq={model.nq}, nu={model.nu}), "
           f"stages: {' -> '.join(stages)}")
     return 0
 
@@ -166,17 +172,34 @@ def _checks_table(checks: dict) -> str:
     return _table(rows, ["check", "value", "limit", "verdict", "where", "t [s]"])
 
 
+def _starts_line(p) -> str:
+    """What plan.starts found, in one line."""
+    starts = getattr(p, "starts", None) or []
+    optima = getattr(p, "optima", None) or []
+    if len(starts) <= 1:
+        which = starts[0]["start"] if starts else "linear"
+        return (f"one start ({which}): other local optima not searched "
+                "(--set plan.starts=8 tries a family)")
+    others = ", ".join(f"{_fmt(o['objective'])} x{o['count']}" for o in optima[1:4])
+    failed = sum(1 for r in starts if not r.get("success"))
+    return (f"{len(starts)} starts, {len(optima)} distinct optima; best {_fmt(p.objective)} "
+            f"from {p.best_start}" + (f"; others {others}" if others else "")
+            + (f"; {failed} failed" if failed else ""))
+
+
 def cmd_run(args) -> int:
     from .pipeline import run
     prob = _load(args)
     out = None if args.no_save else Path(args.out)
     prog = _Progress(enabled=not (args.quiet or args.json))
     try:
-        res = run(prob, out=out, progress=prog)
-    except KeyboardInterrupt:
-        where = "" if args.no_save else ": the run folder is kept, marked interrupted"
-        print(f"\ninterrupted{where}", file=sys.stderr)
-        return 130
+        res = run(prob, out=out, progress=prog, dask=getattr(args, "dask", None))
+    except KeyboardInterrupt as exc:
+        from .pipeline import Terminated
+        what = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        where = "" if args.no_save else f": the run folder is kept, marked FAILED ({what})"
+        print(f"\n{what}{where}", file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, Terminated) else 130
     if args.json:
         from .plain import to_plain
         print(json.dumps(to_plain(res.metrics, strict_json=True), indent=2))
@@ -187,6 +210,7 @@ def cmd_run(args) -> int:
             print(f"plan     {p.method}: {p.status}, objective {_fmt(p.objective)}, "
                   f"{p.iterations} iterations, T = {_fmt(p.T)} s, build {p.build_s:.3f} s, "
                   f"solve {p.solve_s:.3f} s, max defect {_fmt(p.max_defect)}")
+            print("starts   " + _starts_line(p))
         if res.retime_result is not None:
             r = res.retime_result
             print(f"retime   {r.method}: duration {_fmt(r.duration)} s "
@@ -201,29 +225,42 @@ def cmd_run(args) -> int:
             print()
             print(_checks_table(res.checks))
     for w in res.metrics.get("warnings", []):
-        print(f"warning: {w}", file=sys.stderr)
+        _warn(w)
     if res.status == "error":
-        print(f"error: {res.error}", file=sys.stderr)
+        print(f"error: {safe(res.error, lines=True)}", file=sys.stderr)
+        if res.run_dir is not None:
+            print(f"the run folder is kept, marked FAILED: {safe(res.run_dir)}",
+                  file=sys.stderr)
     elif res.status == "failed":
         worst = ", ".join(
             f"{k}: {c.get('detail')}" if str(c.get("detail", "")).startswith("not evaluated")
             else f"{k} = {_fmt(c.get('value'))} > {_fmt(c.get('limit'))}"
             for k, c in res.failed_checks.items())
-        print(f"FAILED checks: {worst}", file=sys.stderr)
+        print(f"FAILED checks: {safe(worst)}", file=sys.stderr)
+    elif res.status == "passed":
+        n = len(res.checks)
+        print(f"passed: {safe(prob.name)}: "
+              + (f"all {n} check(s) passed" if n else "every stage succeeded (no checks)")
+              + (f" ({safe(res.run_dir)})" if res.run_dir is not None and args.quiet else ""))
     if res.run_dir is not None and not args.quiet:
-        print(f"\nwrote {res.run_dir}")
+        print(f"\nwrote {safe(res.run_dir)}")
         if (res.run_dir / "report.html").exists():
-            print(f"report {res.run_dir / 'report.html'}")
+            print(f"report {safe(res.run_dir / 'report.html')}")
         if res.metrics.get("report_error"):
-            print(f"report error: {res.metrics['report_error']}", file=sys.stderr)
+            print(f"report error: {safe(res.metrics['report_error'], lines=True)}",
+                  file=sys.stderr)
     return res.exit_code
 
 
 def cmd_runs(args) -> int:
-    from .results import list_runs
-    runs = list_runs(Path(args.out), problem=args.problem, limit=args.limit)
+    from .results import list_runs, rebuild_index
+    if args.rebuild_index:
+        n = rebuild_index(Path(args.out), warn=_warn)
+        print(f"rebuilt the index {safe(Path(args.out) / 'index.sqlite')} from {n} run "
+              "folder(s)")
+    runs = list_runs(Path(args.out), problem=args.problem, limit=args.limit, warn=_warn)
     if not runs:
-        print(f"no runs in {args.out}")
+        print(f"no runs in {safe(args.out)}")
         return 0
     rows = []
     for r in runs:
@@ -248,10 +285,40 @@ def _flat(d, prefix=""):
     return out
 
 
+def _optimum_verdict(dirs, mets) -> str | None:
+    """Whether two successful plans of the same problem ended in the same local optimum
+    (objectives within 1e-5 and knot paths within 0.01 rad, as plan.starts groups them)."""
+    from .plan.starts import same_optimum
+    from .trajectory import Trajectory
+    plans = [m.get("plan") or {} for m in mets]
+    if len(dirs) != 2 or not all(p.get("success") for p in plans):
+        return None
+    if mets[0].get("problem") != mets[1].get("problem"):
+        return None
+    recs = []
+    for d, p in zip(dirs, plans):
+        f = d / "plan.npz"
+        traj = Trajectory.load(f) if f.exists() else None
+        q = None
+        if traj is not None:
+            q = traj.sample(np.linspace(traj.t[0], traj.t[-1], 101)).q
+        recs.append({"objective": float(p.get("objective", float("nan"))), "q": q})
+    same = same_optimum(recs[0], recs[1])
+    a, b = recs[0]["objective"], recs[1]["objective"]
+    if same:
+        return f"optimum: both plans ended in the same local optimum (objective {_fmt(a)})"
+    dq = ""
+    if recs[0]["q"] is not None and recs[1]["q"] is not None and \
+            recs[0]["q"].shape == recs[1]["q"].shape:
+        dq = f", paths up to {_fmt(float(np.max(np.abs(recs[0]['q'] - recs[1]['q']))))} rad apart"
+    return (f"optimum: the two plans ended in different local optima (objective {_fmt(a)} vs "
+            f"{_fmt(b)}{dq}); plan.starts searches several")
+
+
 def cmd_compare(args) -> int:
     from .results import find_run, load_metrics
     root = Path(args.out)
-    dirs = [find_run(root, r) for r in args.runs]
+    dirs = [find_run(root, r, warn=_warn) for r in args.runs]
     mets = [load_metrics(d) for d in dirs]
     keys = ["status", "plan.method", "plan.status", "plan.objective", "plan.iterations",
             "plan.T", "plan.solve_s", "plan.max_defect", "retime.duration", "track.controller",
@@ -264,6 +331,9 @@ def cmd_compare(args) -> int:
             f"{_fmt(f.get(f'checks.{c}.value'))} ({'pass' if f.get(f'checks.{c}.passed') else 'FAIL'})"
             for f in flats])
     print(_table(rows, ["metric"] + [d.name for d in dirs]))
+    verdict = _optimum_verdict(dirs, mets)
+    if verdict:
+        print("\n" + verdict)
     from .report import compare_plot
     from .trajectory import Trajectory
     trajs = {}
@@ -275,48 +345,80 @@ def cmd_compare(args) -> int:
     out = root / "compare" / ("_vs_".join(d.name for d in dirs) + ".png")
     out.parent.mkdir(parents=True, exist_ok=True)
     compare_plot(trajs, out)
-    print(f"\nwrote {out}")
+    print(f"\nwrote {safe(out)}")
     return 0
 
 
 def cmd_report(args) -> int:
     from .pipeline import rebuild_report
     from .results import find_run
-    d = find_run(Path(args.out), args.run)
+    d = find_run(Path(args.out), args.run, warn=_warn)
     paths = rebuild_report(d)
-    print(f"wrote {paths.get('report.html', d / 'report.html')}")
+    print(f"wrote {safe(paths.get('report.html', d / 'report.html'))}")
     return 0
+
+
+#: case and point statuses that ran to an outcome (a solver that did not converge, a check
+#: that failed: the case ran); anything else (error, timeout, crashed) did not
+_RAN = {"ok", "failed", "passed"}
+
+
+def _not_ran(records: list[dict], expected: int, what: str) -> int:
+    """Exit 1 (with a line saying which) when a case or point did not run, else 0."""
+    bad = [r for r in records if r.get("status") not in _RAN]
+    missing = max(0, expected - len(records))
+    if not bad and not missing:
+        return 0
+    counts: dict = {}
+    for r in bad:
+        counts[r.get("status", "?")] = counts.get(r.get("status", "?"), 0) + 1
+    parts = [f"{n} {s}" for s, n in sorted(counts.items())]
+    if missing:
+        parts.append(f"{missing} not recorded")
+    print(f"{what}: {len(bad) + missing} of {expected} did not run ({', '.join(parts)})",
+          file=sys.stderr)
+    return 1
+
+
+def _log(m: str) -> None:
+    print(safe(m, lines=True), file=sys.stderr)
 
 
 def cmd_bench(args) -> int:
     from .bench import run_suite
+    from .bench.summary import load_records
     out = run_suite(args.suite, jobs=args.jobs, dask=args.dask, resume=args.resume,
-                    results_root=Path(args.out), log=lambda m: print(m, file=sys.stderr),
-                    timeout_s=args.timeout)
+                    results_root=Path(args.out), log=_log, timeout_s=args.timeout,
+                    allow_custom_stages=args.allow_custom_stages)
     summary = Path(out) / "summary.md"
     if summary.exists():
-        print(summary.read_text())
-    print(f"wrote {out}")
+        print(safe(summary.read_text(), lines=True))
+    print(f"wrote {safe(out)}")
     if args.publish:
         from .bench import publish
-        print(f"published {publish(out)}")
-    return 0
+        print(f"published {safe(publish(out))}")
+    meta = json.loads((Path(out) / "run.json").read_text())
+    return _not_ran(load_records(Path(out) / "cases.jsonl"), int(meta.get("cases", 0)),
+                    "cases")
 
 
 def cmd_sweep(args) -> int:
     from .bench import run_sweep
     from .problem import parse_set_args
+    from .bench.summary import load_records
     out = run_sweep(args.file, args.grid, jobs=args.jobs, dask=args.dask,
-                    results_root=Path(args.out), log=lambda m: print(m, file=sys.stderr),
+                    results_root=Path(args.out), log=_log,
                     overrides=parse_set_args(args.set), timeout_s=args.timeout,
                     pareto=args.pareto.split(",") if args.pareto else None,
                     metrics=args.metrics.split(",") if args.metrics else None,
                     report=args.report)
     table = Path(out) / "sweep.md"
     if table.exists():
-        print(table.read_text())
-    print(f"wrote {out}")
-    return 0
+        print(safe(table.read_text(), lines=True))
+    print(f"wrote {safe(out)}")
+    meta = json.loads((Path(out) / "sweep.json").read_text())
+    return _not_ran(load_records(Path(out) / "sweep.jsonl"), int(meta.get("points", 0)),
+                    "points")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -347,11 +449,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-save", action="store_true", help="write nothing")
     p.add_argument("--quiet", action="store_true", help="no progress, only the verdict")
     p.add_argument("--json", action="store_true", help="print metrics.json on stdout")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="solve the starts of plan.starts on this Dask scheduler")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("runs", help="list past runs")
     p.add_argument("--out", default=str(DEFAULT_RESULTS))
     p.add_argument("--problem")
     p.add_argument("--limit", type=int, default=50)
+    p.add_argument("--rebuild-index", action="store_true",
+                   help="rebuild index.sqlite from the run folders (metrics.json, FAILED)")
     p.set_defaults(func=cmd_runs)
     p = sub.add_parser("compare", help="two runs' metrics side by side, and an overlay plot")
     p.add_argument("runs", nargs=2, metavar="RUN")
@@ -366,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None)
     p.add_argument("--dask", default=None, metavar="ADDRESS")
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--allow-custom-stages", action="store_true",
+                   help="let the suite's 'stage: module:function' import and run Python code "
+                        "(a suite is then code, not data)")
     p.add_argument("--timeout", type=float, default=None, help="seconds per case")
     p.add_argument("--publish", action="store_true",
                    help="copy the summary and figures to results/bench/published/<suite>/")
@@ -400,9 +509,13 @@ def main(argv=None) -> int:
         return _err(str(exc))
     except WorkbenchError as exc:
         return _err(f"{type(exc).__name__}: {exc}")
-    except KeyboardInterrupt:
-        print("\ninterrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", None)
+        print("\nterminated" if signum else "\ninterrupted", file=sys.stderr)
+        return 128 + signum if signum else 130
+    except OSError as exc:
+        from .results import _os_error
+        return _err(f"could not read or write a file: {_os_error(exc)}")
     except Exception as exc:  # noqa: BLE001 - never a bare stack trace for the user
         logging.getLogger(__name__).debug("unexpected error", exc_info=True)
         return _err(f"unexpected {type(exc).__name__}: {exc} (run with -v for the traceback)")

@@ -10,8 +10,13 @@ through :mod:`workbench.results` (the only module that writes run folders).
 from __future__ import annotations
 
 import datetime as _dt
+import errno
+import functools
+import signal
+import threading
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -27,6 +32,62 @@ from .trajectory import Trajectory
 Progress = Callable[..., None]
 #: a retimed limit exceeded by more than this (relative) on the dense check is a warning
 RETIME_TOLERANCE = 0.01
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, ``timeout``, a scheduler) during a run: handled like Ctrl-C, the
+    run folder is marked ``FAILED`` ("terminated") and indexed."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(f"signal {signum} ({signal.Signals(signum).name})")
+        self.signum = signum
+
+
+@contextmanager
+def sigterm_as_interrupt():
+    """While the block runs, SIGTERM raises :class:`Terminated` (only in the main thread;
+    elsewhere, or when the caller installed its own handler, nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    try:
+        old = signal.getsignal(signal.SIGTERM)
+    except (ValueError, OSError):
+        old = None
+    if old is not signal.SIG_DFL:       # the caller handles SIGTERM itself
+        yield
+        return
+
+    def handler(signum, frame):
+        _TERM["signum"] = signum        # raised again at the next progress event, since
+        raise Terminated(signum)        # a solver may swallow this one (CasADi does)
+    _TERM["signum"] = None
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        _TERM["signum"] = None
+
+
+_TERM: dict = {"signum": None}
+
+
+def _check_terminated() -> None:
+    """Raise :class:`Terminated` if SIGTERM came during this run (and was swallowed)."""
+    if _TERM["signum"] is not None:
+        raise Terminated(_TERM["signum"])
+
+
+#: OSError numbers that mean the run folder cannot be written (full disk, quota, ...)
+_WRITE_ERRNOS = {errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC), errno.EROFS, errno.EIO,
+                 errno.EFBIG}
+
+
+def _interrupt_reason(exc: BaseException, while_: str = "") -> str:
+    if isinstance(exc, Terminated):
+        return f"terminated by {exc}{while_}"
+    return f"interrupted by the user (KeyboardInterrupt){while_}"
 
 
 @dataclass
@@ -72,7 +133,47 @@ def _plan_info(p) -> dict:
     info["intervals"] = None if getattr(p, "mesh", None) is None else int(len(p.mesh) - 1)
     info["solver"] = (getattr(p, "stats", None) or {}).get("solver")
     info["stats"] = getattr(p, "stats", None)
+    # plan.starts: every start's record and the distinct local optima (their paths are in
+    # optima.npz), so that a review sees whether a better motion was found or looked for
+    info["best_start"] = getattr(p, "best_start", None)
+    info["starts"] = [dict(r) for r in getattr(p, "starts", None) or []]
+    info["optima"] = [{k: v for k, v in o.items() if k not in ("q", "t")}
+                      for o in getattr(p, "optima", None) or []]
     return info
+
+
+def save_optima(path: Path, optima) -> None:
+    """The distinct optima's knot paths (``optima.npz``: t_k, q_k, objective_k)."""
+    arrays = {}
+    for k, o in enumerate(optima or []):
+        if o.get("q") is not None:
+            arrays[f"t_{k}"], arrays[f"q_{k}"] = np.asarray(o["t"]), np.asarray(o["q"])
+            arrays[f"objective_{k}"] = np.asarray(o["objective"])
+    if arrays:
+        np.savez_compressed(path, **arrays)
+
+
+def load_optima(path: Path, infos) -> list | None:
+    """The optima of ``optima.npz`` merged with their metrics.json records."""
+    if not Path(path).exists():
+        return None
+    out = []
+    with np.load(path) as z:
+        for k, info in enumerate(infos or []):
+            if f"q_{k}" in z.files:
+                out.append({**info, "t": z[f"t_{k}"], "q": z[f"q_{k}"]})
+    return out
+
+
+def _sigterm_safe(fn):
+    """``fn`` with SIGTERM raising :class:`Terminated` while it runs (see
+    :func:`sigterm_as_interrupt`): a killed run ends like an interrupted one. A run folder
+    that cannot be written (a full disk) ends the run as an ``error`` that says so."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with sigterm_as_interrupt():
+            return fn(*args, **kwargs)
+    return wrapper
 
 
 def _resolved_yaml(problem: Problem) -> str:
@@ -83,15 +184,16 @@ def _resolved_yaml(problem: Problem) -> str:
     return yaml.safe_dump(raw, sort_keys=False, default_flow_style=None)
 
 
-def run(problem: Problem | str | Path, *, out: str | Path | None = None,
+def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
         progress: Progress | None = None, overrides: dict | None = None,
-        run_id: str | None = None) -> RunResult:
+        run_id: str | None = None, dask=None) -> RunResult:
     """Run every stage the problem names and return a :class:`RunResult`.
 
     ``out``: a results root (``results/``); the run then gets a folder
     ``<out>/<problem>/<run-id>/`` and a row in ``<out>/index.sqlite``. ``progress`` is
     called as ``progress(event, **info)`` with events ``stage`` (name), ``plan_iter``
-    (iteration, objective, inf_pr), ``track`` (fraction) and ``done``.
+    (iteration, objective, inf_pr), ``track`` (fraction) and ``done``. ``dask``: a
+    scheduler address (or Client) on which the starts of ``plan.starts`` are solved.
     """
     from .results import RunFolder
     if not isinstance(problem, Problem):
@@ -100,7 +202,11 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
         from .problem import problem_from_dict
         problem = problem_from_dict(problem.raw, name=problem.name, path=problem.path,
                                     overrides=overrides)
-    emit = progress or (lambda *a, **k: None)
+    report_progress = progress or (lambda *a, **k: None)
+
+    def emit(event, **info):
+        _check_terminated()
+        report_progress(event, **info)
     folder = RunFolder.create(out, problem.name, run_id) if out is not None else None
     res = RunResult(problem=problem)
     created = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
@@ -142,12 +248,14 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             from .plan.solve import toppra_guess
             guess, note = toppra_guess(problem, model)
             metrics["plan_guess"] = note
-        p = make_plan(problem, model=model, guess=guess, progress=on_iter)
+        p = make_plan(problem, model=model, guess=guess, progress=on_iter, dask=dask)
         res.plan = p
         metrics["plan"] = _plan_info(p)
         done("plan", t0)
         if folder:
             folder.save_trajectory("plan", p.trajectory, model.joint_names)
+            if len(getattr(p, "optima", None) or []) > 1:
+                save_optima(folder.path("optima.npz"), p.optima)
             try:
                 p.save(folder.path("plan_solution.npz"))
             except Exception as exc:  # noqa: BLE001 - the csv/npz trajectory is already saved
@@ -199,19 +307,24 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
             res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model)
             metrics["checks"] = res.checks
             done("checks", t0)
+        _check_terminated()
         res.status = "passed" if all(c.get("passed") for c in res.checks.values()) else "failed"
-    except KeyboardInterrupt:
-        res.status, res.error = "interrupted", "interrupted by the user (KeyboardInterrupt)"
+    except KeyboardInterrupt as exc:
+        res.status, res.error = "interrupted", _interrupt_reason(exc)
         metrics["status"], metrics["error"] = res.status, res.error
         if folder:
-            res.run_dir = folder.close(res.status, metrics, reason=res.error)
+            res.run_dir = _close(folder, res, metrics)
         raise
     except _StageFailed as exc:
         res.status, res.error = "error", str(exc)
     except Exception as exc:  # noqa: BLE001 - any stage failure is an outcome, recorded
         res.status = "error"
-        res.error = f"{metrics['stages'][-1] if metrics['stages'] else 'setup'} stage: " \
-                    f"{type(exc).__name__}: {exc}"
+        where = f"{metrics['stages'][-1] if metrics['stages'] else 'setup'} stage"
+        if isinstance(exc, OSError) and exc.errno in _WRITE_ERRNOS:
+            from .results import _os_error
+            res.error = f"{where}: the run folder could not be written: {_os_error(exc)}"
+        else:
+            res.error = f"{where}: {type(exc).__name__}: {exc}"
         metrics["traceback"] = traceback.format_exc()
 
     metrics["status"] = res.status
@@ -221,20 +334,37 @@ def run(problem: Problem | str | Path, *, out: str | Path | None = None,
         t0 = stage("report")
         try:
             _write_report(folder.dir, problem, res, phase)
-        except KeyboardInterrupt:
-            res.status, res.error = "interrupted", "interrupted by the user while reporting"
+        except KeyboardInterrupt as exc:
+            res.status, res.error = "interrupted", _interrupt_reason(exc, " while reporting")
             metrics["status"], metrics["error"] = res.status, res.error
-            res.run_dir = folder.close(res.status, metrics, reason=res.error)
+            res.run_dir = _close(folder, res, metrics)
             raise
         except Exception as exc:  # noqa: BLE001 - the run's data is saved; note and go on
             metrics["report_error"] = f"{type(exc).__name__}: {exc}"
             metrics["report_traceback"] = traceback.format_exc()
         done("report", t0)
     if folder:
-        reason = res.error if res.status == "error" else None
-        res.run_dir = folder.close(res.status, metrics, reason=reason)
-    emit("done", status=res.status)
+        res.run_dir = _close(folder, res, metrics)
+    report_progress("done", status=res.status)
     return res
+
+
+run = _sigterm_safe(_run)
+
+
+def _close(folder, res: RunResult, metrics: dict) -> Path:
+    """Close the run folder; what could not be written becomes warnings, and a run whose
+    metrics.json could not be written is an error (its outcome is not saved)."""
+    reason = res.error if res.status in ("error", "interrupted") else None
+    run_dir = folder.close(res.status, metrics, reason=reason)
+    if folder.warnings:
+        metrics.setdefault("warnings", []).extend(folder.warnings)
+    if folder.unsaved and res.status != "interrupted":
+        res.status = "error"
+        res.error = (f"{res.error}; " if res.error else "") + \
+            f"the run's outcome is not saved ({folder.unsaved})"
+        metrics["status"], metrics["error"] = res.status, res.error
+    return run_dir
 
 
 class _StageFailed(WorkbenchError):
@@ -252,7 +382,7 @@ def _write_report(out_dir: Path, problem: Problem, res: RunResult, phase) -> dic
     return make_report(Path(out_dir), problem=problem, model=res.model, trajs=trajs,
                        plan_info=res.metrics.get("plan", {}), checks=res.checks, phase=phase,
                        metrics=res.metrics, plots=list(rep.plots), formats=list(rep.formats),
-                       animation=bool(rep.animation))
+                       animation=bool(rep.animation), optima=getattr(res.plan, "optima", None))
 
 
 def rebuild_report(run_dir: str | Path) -> dict:
@@ -283,4 +413,6 @@ def rebuild_report(run_dir: str | Path) -> dict:
     return make_report(run_dir, problem=problem, model=model, trajs=trajs,
                        plan_info=metrics.get("plan", {}), checks=metrics.get("checks", {}),
                        phase=phase, metrics=metrics, plots=list(rep.plots),
-                       formats=list(rep.formats), animation=bool(rep.animation))
+                       formats=list(rep.formats), animation=bool(rep.animation),
+                       optima=load_optima(run_dir / "optima.npz",
+                                          (metrics.get("plan") or {}).get("optima")))

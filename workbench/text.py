@@ -6,11 +6,14 @@
   values in exponent form, lists (first 12 entries) and paths (their name).
 * :func:`compact` — a grid or parameter value as a label: mappings and lists as compact JSON.
 * :func:`short_key` — a dotted key by its last part (``plan.solver`` -> ``solver``).
+* :func:`safe` — text for a terminal: control characters (escape sequences from a file
+  name, a problem name or a message) written as ``\\xNN``.
 """
 from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -84,3 +87,21 @@ def short_key(key: str) -> str:
     if len(parts) > 2 and parts[-1] in GENERIC_LEAVES:
         return ".".join(parts[-2:])
     return parts[-1]
+
+
+# C0 controls, DEL and the C1 controls (the 8-bit CSI/OSC introducers); with lines=True,
+# newlines and tabs are kept
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+_CONTROL_BUT_LINES = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def _escape(m: re.Match) -> str:
+    c = m.group()
+    return {"\n": "\\n", "\t": "\\t", "\r": "\\r"}.get(c, f"\\x{ord(c):02x}")
+
+
+def safe(text, *, lines: bool = False) -> str:
+    """``str(text)`` with every control character escaped (``\\x1b``, ``\\n``, ...), so
+    that a name or message cannot move the cursor, retitle the terminal or hide text.
+    ``lines``: newlines and tabs are kept (a multi-line message)."""
+    return (_CONTROL_BUT_LINES if lines else _CONTROL).sub(_escape, str(text))

@@ -36,6 +36,9 @@ TIMING_FIELDS = frozenset({
 VOLATILE_FIELDS = TIMING_FIELDS | {"run_dir", "traceback", "env", "env_id", "host", "stderr"}
 
 _PKG_ROOT = str(Path(__file__).resolve().parents[2])
+#: seconds a case process gets after SIGTERM (its run folder closed, marked FAILED) before
+#: it is killed
+TERM_GRACE_S = 5.0
 _LIVE: set = set()          # case processes running now (killed if the runner is interrupted)
 _LIVE_LOCK = threading.Lock()
 
@@ -45,9 +48,29 @@ def _kill_live() -> None:
         procs = list(_LIVE)
     for p in procs:
         try:
+            p.terminate()
+        except OSError:
+            pass
+    deadline = time.monotonic() + min(TERM_GRACE_S, 2.0)
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+        try:
             p.kill()
         except OSError:
             pass
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """SIGTERM, a grace period (the case closes its run folder, marked FAILED), then kill."""
+    try:
+        proc.terminate()
+        proc.communicate(timeout=TERM_GRACE_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
 
 
 def _child_env() -> dict:
@@ -92,8 +115,7 @@ def execute_case(spec: dict) -> dict:
             try:
                 _, err = proc.communicate(timeout=timeout)
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.communicate()
+                _stop(proc)
                 rec.update(status="timeout", success=False,
                            error=f"exceeded its time limit of {timeout:g} s")
             except BaseException:
@@ -211,9 +233,44 @@ def _latest_run(folder: Path) -> Path | None:
     return runs[-1] if runs else None
 
 
+def repair_jsonl(path: Path, log: Callable[[str], None] | None = None) -> bool:
+    """Drop a torn last line (a runner killed mid-write) of a records file: truncate it to
+    its last full line, so that the case runs again and its record starts on a line of its
+    own. True when something was dropped."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data or data.endswith(b"\n"):
+            return False
+        keep = data.rfind(b"\n") + 1
+        fh.truncate(keep)
+        fh.flush()
+        os.fsync(fh.fileno())
+    if log is not None:
+        log(f"warning: {path.name}: dropped a torn last line ({len(data) - keep} bytes, a "
+            "runner killed while writing it); its case runs again")
+    return True
+
+
+def _append_line(path: Path, line: str) -> None:
+    """One full line, written in one call and fsync'd before the next."""
+    data = (line.rstrip("\n") + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        view = memoryview(data)
+        while view:
+            n = os.write(fd, view)
+            view = view[n:]
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 class _Recorder:
-    """Appends each record to ``cases.jsonl`` as it arrives (so a killed runner loses
-    nothing finished) and keeps the environments in ``env.json``."""
+    """Appends each record to ``cases.jsonl`` as it arrives (one fsync'd full line each, so
+    a killed runner loses nothing finished) and keeps the environments in ``env.json``."""
 
     def __init__(self, out_dir: Path, log):
         self.out_dir = out_dir
@@ -231,9 +288,10 @@ class _Recorder:
             rec["env_id"] = eid
             if eid not in self.envs:
                 self.envs[eid] = env
-                self.env_path.write_text(json.dumps(self.envs, indent=1, sort_keys=True))
-        with open(self.jsonl, "a") as fh:
-            fh.write(json.dumps(rec) + "\n")
+                tmp = self.env_path.with_suffix(".json.tmp")
+                tmp.write_text(json.dumps(self.envs, indent=1, sort_keys=True))
+                os.replace(tmp, self.env_path)
+        _append_line(self.jsonl, json.dumps(rec))
         self.count += 1
         if self.log is not None:
             self.log(describe(rec, self.count, self.total))
@@ -256,22 +314,29 @@ def describe(rec: dict, i: int | None = None, n: int | None = None) -> str:
 def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = False,
               results_root: Path = Path("results"), run_id: str | None = None,
               log: Callable[[str], None] | None = None, timeout_s: float | None = None,
-              plots: bool = True, command: str | None = None) -> Path:
+              plots: bool = True, command: str | None = None,
+              allow_custom_stages: bool = False) -> Path:
     """Run a benchmark suite; return its folder ``results_root/bench/<suite>/<run-id>/``.
 
     Writes there, as cases finish, ``cases.jsonl`` (one record per case) and ``env.json``;
     at the end ``cases.csv``, ``summary.md`` and the plots. ``resume``: continue the run
     ``run_id`` (default: the latest run of this suite), skipping every case already recorded
-    (whatever its status). ``timeout_s`` replaces every case's time limit. Never prints;
-    ``log`` receives one line per finished case.
+    (whatever its status; a torn last record is dropped, so its case runs again).
+    ``timeout_s`` replaces every case's time limit. ``allow_custom_stages``: a suite whose
+    ``stage`` is ``module:function`` imports and runs that code; it is refused unless this
+    is set (``--allow-custom-stages``). Never prints; ``log`` receives one line per finished
+    case.
     """
     from datetime import datetime, timezone
 
     from .suite import load_suite
     from .summary import load_records, write_csv, write_summary
 
+    from .suite import check_stage_allowed
     suite = load_suite(suite_path)
-    folder = Path(results_root) / "bench" / suite.name
+    check_stage_allowed(suite, allow_custom_stages)
+    from ..results import safe_name
+    folder = Path(results_root) / "bench" / safe_name(suite.name, "suite")
     out_dir = None
     if resume:
         out_dir = folder / run_id if run_id else _latest_run(folder)
@@ -282,6 +347,8 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
     if out_dir is None:
         out_dir = folder / (run_id or new_run_id())
     out_dir.mkdir(parents=True, exist_ok=True)
+    if resume:
+        repair_jsonl(out_dir / "cases.jsonl", log)
     specs = suite.cases()
     if timeout_s is not None:
         for s in specs:

@@ -8,7 +8,8 @@ Format (one YAML mapping; unknown keys are an error that names the key)::
 
     name: solvers                  # default: the file's stem; results go to results/bench/<name>/
     description: Ipopt vs ...      # optional, copied into summary.md
-    stage: plan                    # plan (default) | retime | module:function (a custom body)
+    stage: plan                    # plan (default) | retime | module:function (a custom body:
+                                   #   Python code, run only with --allow-custom-stages)
     repeats: 3                     # timed repeats (default 3); solve_s is their median
     warmup: 1                      # untimed runs before them (default 1)
     repeat_budget_s: 10            # optional: stop repeating (after at least one) once the
@@ -258,6 +259,15 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
     if not suite.cases():
         raise ConfigError("the grid and excludes leave no case to run", "grid")
     return suite
+
+
+def check_stage_allowed(suite: Suite, allow_custom_stages: bool = False) -> None:
+    """Refuse a ``stage: module:function`` (it imports and runs Python code, from the
+    current folder too: such a suite is code, not data) unless the user allowed it."""
+    if suite.stage not in BUILTIN_STAGES and not allow_custom_stages:
+        raise ConfigError(f"'{suite.stage}' is a custom stage: it imports and runs Python code "
+                          f"(from the current folder too); pass --allow-custom-stages to run "
+                          f"it (built-in stages: {', '.join(BUILTIN_STAGES)})", "stage")
 
 
 def varying_keys(cases: list[dict]) -> list[str]:
