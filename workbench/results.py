@@ -320,17 +320,28 @@ def index_add(root: str | Path, run_id: str, problem: str, path: Path, status: s
     except (TypeError, ValueError) as exc:
         warn(f"the run was not added to the index ({exc})")
         return False
+    moved = False
     for attempt in range(20):
         try:
             with closing(_connect(root, warn)) as con, con:
                 con.execute("INSERT OR REPLACE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?)", row)
             return True
-        except sqlite3.OperationalError as exc:
-            if attempt == 19 or "locked" not in str(exc).lower() and "busy" not in str(exc).lower():
-                warn(f"the run was not added to the index {root / INDEX_NAME} ({exc}); "
-                     "'workbench runs --rebuild-index' adds it from its folder")
-                return False
-            time.sleep(0.05 * (attempt + 1))
+        except sqlite3.DatabaseError as exc:
+            if _is_corrupt(exc) and not moved:     # damage the check on opening missed
+                moved = True
+                _move_aside(root, warn, str(exc))
+                try:
+                    rebuild_index(root, warn)
+                except (sqlite3.Error, OSError):
+                    pass
+                continue
+            if isinstance(exc, sqlite3.OperationalError) and attempt < 19 and (
+                    "locked" in str(exc).lower() or "busy" in str(exc).lower()):
+                time.sleep(0.05 * (attempt + 1))
+                continue
+            warn(f"the run was not added to the index {root / INDEX_NAME} ({exc}); "
+                 "'workbench runs --rebuild-index' adds it from its folder")
+            return False
         except (sqlite3.Error, OSError) as exc:
             warn(f"the run was not added to the index {root / INDEX_NAME} ({exc}); "
                  "'workbench runs --rebuild-index' adds it from its folder")

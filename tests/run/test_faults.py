@@ -260,3 +260,40 @@ def test_quiet_prints_the_verdict_on_a_pass(tmp_path, capsys):
     assert main(["run", str(MSD), "--out", str(tmp_path), "--quiet", *FAST]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert len(out) == 1 and out[0].startswith("passed: mass_spring_damper: all ")
+
+
+def test_damage_found_only_when_writing_is_repaired_too(tmp_path, monkeypatch):
+    """An INSERT that reports a malformed database: moved aside, rebuilt, the row added."""
+    import workbench.results as results
+    ids = _fake_runs(tmp_path, 2)
+    real = results._open
+    calls = {"n": 0}
+
+    class Broken:
+        def __init__(self, con):
+            self.con = con
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            return False
+
+        def execute(self, *a):
+            raise sqlite3.DatabaseError("database disk image is malformed")
+
+        def close(self):
+            self.con.close()
+
+    def flaky(root):
+        calls["n"] += 1
+        con = real(root)
+        return Broken(con) if calls["n"] == 1 else con
+    monkeypatch.setattr(results, "_open", flaky)
+    d = tmp_path / "msd" / "20250102T000000-000-0000"
+    d.mkdir()
+    warnings: list[str] = []
+    assert index_add(tmp_path, d.name, "msd", d, "passed", {"status": "passed"},
+                     warn=warnings.append)
+    assert any("damaged" in w for w in warnings)
+    assert {r["run_id"] for r in list_runs(tmp_path)} == set(ids) | {d.name}
