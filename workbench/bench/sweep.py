@@ -36,6 +36,7 @@ import numpy as np
 from ..environment import new_run_id
 from ..errors import ConfigError
 from ..problem import limits, load_problem, yaml_load
+from ..results import safe_name
 from ..text import number, short_key
 from .runner import _Recorder, run_cases
 from .summary import _cell, _md_table, load_records
@@ -227,7 +228,7 @@ def run_sweep(problem_path, grid: list[str], *, jobs: int | None = None, dask=No
     keys = [k for k, _ in axes]
     results_root = Path(results_root).resolve()
     text = json.dumps({"problem": str(problem_path.resolve()), "grid": axes, "base": base})
-    out_dir = results_root / "sweep" / problem_path.stem / (run_id or new_run_id())
+    out_dir = results_root / "sweep" / safe_name(problem_path.stem) / (run_id or new_run_id())
     out_dir.mkdir(parents=True, exist_ok=True)
 
     specs, invalid, first_error = [], [], None
