@@ -4,6 +4,7 @@ iterations and objective per case, with the plain CasADi Opti Hermite-Simpson sc
 
     python benchmarks/plan_bench.py            # every case
     python benchmarks/plan_bench.py --quick    # N = 100, 200 only
+    python benchmarks/plan_bench.py --whole    # only the whole plan() call vs plain
 
 Cases: the two-link arm (both joints driven, m = l = 1), hanging at rest -> upright at rest,
 T = 2 s, |tau| <= 20, minimum effort, Ipopt tol 1e-8, from the "swing-back" guess
@@ -80,10 +81,67 @@ def plain(N):
     return float(out[0]), float(out[1]), int(out[2])
 
 
+def whole_call(N=100, rounds=3, reps=5):
+    """The whole ``plan()`` call (two-link HS, the swing-back guess given: one start) less
+    its build (``build_s``: the transcription and the solver), ÷ the plain script's solve,
+    each round beside a fresh run of the plain script; and the share of the solve that the
+    verification after it takes (``PlanSolver._make_plan``: the constraint values, the
+    interval errors, the bounds on the 10× grid; ``hold_bounds``: the limits between the
+    knots). Medians over the rounds."""
+    from workbench.plan import dense_bounds
+    from workbench.plan import solve as solve_mod
+    pr, g = two_link(N), swing_guess()
+    model = pr.build_model()
+    spent = []
+    make, hold = solve_mod.PlanSolver._make_plan, solve_mod.hold_bounds
+
+    def timed(fn):
+        def run(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent.append(time.perf_counter() - t0)
+        return run
+
+    ratios, shares, walls, plains = [], [], [], []
+    solve_mod.PlanSolver._make_plan = timed(make)
+    solve_mod.hold_bounds = timed(hold)
+    try:
+        solve_mod.plan(pr, model=model, guess=g)                 # warm-up
+        for _ in range(rounds):
+            ps = plain(N)[0]
+            rows = []
+            for _ in range(reps):
+                spent.clear()
+                t0 = time.perf_counter()
+                p = solve_mod.plan(pr, model=model, guess=g)
+                wall = time.perf_counter() - t0
+                rows.append((wall - p.build_s, sum(spent) / p.solve_s))
+            w = statistics.median(r[0] for r in rows)
+            ratios.append(w / ps)
+            shares.append(statistics.median(r[1] for r in rows))
+            walls.append(w)
+            plains.append(ps)
+    finally:
+        solve_mod.PlanSolver._make_plan, solve_mod.hold_bounds = make, hold
+    assert dense_bounds.hold_bounds is hold
+    return (statistics.median(walls), statistics.median(plains), statistics.median(ratios),
+            statistics.median(shares), p)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--whole", action="store_true",
+                    help="only the whole plan() call ÷ the plain solve, and the verification")
     a = ap.parse_args(argv)
+    if a.whole:
+        w, ps, ratio, share, p = whole_call()
+        print(f"whole plan() two-link HS N=100 (swing guess), build excluded: {w:.4f} s; "
+              f"plain solve {ps:.4f} s; ratio {ratio:.2f}x (target <= 0.8x); verification "
+              f"{100 * share:.1f} % of the solve (target <= 10 %)")
+        return
     Ns = (100, 200) if a.quick else (50, 100, 200, 400, 800)
     g = swing_guess()
     # load the Ipopt plugin once (a per-process cost, not part of building a problem)
@@ -125,6 +183,11 @@ def main(argv=None):
     ocp = OCP(pr, pr.build_model())
     Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(100), pr.plan)
     print(f"  panda build again (new OCP, library cached): {time.perf_counter() - t0:.3f} s")
+    w, ps, ratio, share, p = whole_call()
+    print(f"  whole plan() two-link HS N=100 (swing guess, one start), build excluded: "
+          f"{w:.4f} s = {ratio:.2f}x the plain solve ({ps:.4f} s, same run; target <= 0.8x); "
+          f"verification after the solve {100 * share:.1f} % of the solve ({p.iterations} "
+          f"iterations; target <= 10 %)")
     # limits between the knots (workbench.plan.dense_bounds): plan() re-solves only where
     # the interpolant leaves them; bound_passes 0 means the plan above is the one shipped
     from workbench.plan import plan

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .layout import Block
+from .transcriptions import Interp
 
 if TYPE_CHECKING:
     from .nlp import TranscribedNLP
@@ -98,8 +99,11 @@ def _sample(dense, s: np.ndarray) -> dict:
     """kind -> (n, N, S) the interpolant at local times s of every interval."""
     tk, m, nq = dense.tk, dense.m, dense.nq
     N, S = tk.size - 1, s.size
-    sch = dense.scheme
-    if sch.vectorized_interpolant:
+    if hasattr(dense, "on_grid"):
+        it = dense.on_grid(s, exact=True)     # kept on the interpolant for its next caller
+        x, xd, u = it.x, it.xdot, it.u
+    elif dense.scheme.vectorized_interpolant:
+        sch = dense.scheme
         k = np.repeat(np.arange(N), S)
         ss = np.tile(s, N)
         h = np.diff(tk)[k]
@@ -122,13 +126,33 @@ def _sample(dense, s: np.ndarray) -> dict:
 def dense_check(dense, ocp: "OCP", tol: float = BOUND_TOL, samples: int = SAMPLES,
                 T: float | None = None) -> list[DenseViolation]:
     """Every (quantity, joint, interval, side) whose interpolant leaves its limits by more
-    than ``tol`` × the limit's scale, at its worst point, worst first. ``tol=0``: all."""
+    than ``tol`` × the limit's scale, at its worst point, worst first. ``tol=0``: all.
+
+    The candidates (every excess above min(tol, 0), located between the samples) are found
+    once per interpolant and kept on it: the calls with other tolerances only filter them."""
     dense = getattr(dense, "dense", dense)          # a plan's _WithForce wraps it
+    base = min(float(tol), 0.0)
+    cache = dense.__dict__.setdefault("_dense_check_cache", {}) if hasattr(dense, "__dict__") else {}
+    key = (int(samples), base, id(ocp))
+    hit = cache.get(key)
+    if hit is None or hit[0] is not ocp:
+        hit = cache[key] = (ocp, _candidates(dense, ocp, base, int(samples)))
+    found = [v for v, worst, scale in hit[1] if worst > tol * scale * 0.5 and v.relative > tol]
+    found.sort(key=lambda v: -v.relative)
+    return found
+
+
+def _candidates(dense, ocp: "OCP", tol: float, samples: int) -> list:
+    """(violation, its worst sample's excess, scale) for every (quantity, joint, interval,
+    side) whose worst sample exceeds ``tol`` × scale / 2, in the order of the kinds."""
     tk = dense.tk
     s = np.linspace(0.0, 1.0, samples + 1)
-    vals = _sample(dense, s)
     lims = _limits(ocp)
+    if _clear(dense, s, lims, tol):
+        return []
+    vals = _sample(dense, s)
     found = []
+    ds_step = s[1] - s[0]
     for kind in KINDS:
         lo, hi, scale = lims[kind]
         v = vals[kind]
@@ -142,25 +166,93 @@ def dense_check(dense, ocp: "OCP", tol: float = BOUND_TOL, samples: int = SAMPLE
             ex[~fin] = -np.inf
             j = np.argmax(ex, axis=2)                           # (n, N)
             worst = np.take_along_axis(ex, j[..., None], axis=2)[..., 0]
-            for i, k in zip(*np.nonzero(worst > tol * scale[:, None] * 0.5)):
-                jj = int(j[i, k])
-                s_best, e_best = s[jj], float(worst[i, k])
-                if 0 < jj < samples:                          # locate the max between samples
-                    y0, y1, y2 = ex[i, k, jj - 1], ex[i, k, jj], ex[i, k, jj + 1]
-                    den = y0 - 2 * y1 + y2
-                    if den < 0:
-                        ds = 0.5 * (y0 - y2) / den
-                        s_new = float(np.clip(s[jj] + ds * (s[1] - s[0]), s[jj - 1], s[jj + 1]))
-                        e_new = float(sign * (_at(dense, kind, i, k, s_new) - bound[i]))
-                        if e_new > e_best:
-                            s_best, e_best = s_new, e_new
-                rel = e_best / scale[i]
-                if rel > tol:
-                    t = tk[k] + s_best * (tk[k + 1] - tk[k])
-                    found.append(DenseViolation(kind, int(i), int(k), float(s_best), float(t),
-                                                side, e_best, float(rel)))
-    found.sort(key=lambda v: -v.relative)
+            ii, kk = np.nonzero(worst > tol * scale[:, None] * 0.5)
+            if not ii.size:
+                continue
+            jj = j[ii, kk]
+            w = worst[ii, kk]
+            s_best, e_best = s[jj].copy(), w.copy()
+            # locate the max between samples (a parabola through the three around it)
+            inner = (jj > 0) & (jj < samples)
+            if np.any(inner):
+                sel = np.flatnonzero(inner)
+                i_, k_, j_ = ii[sel], kk[sel], jj[sel]
+                y0, y1, y2 = ex[i_, k_, j_ - 1], ex[i_, k_, j_], ex[i_, k_, j_ + 1]
+                den = y0 - 2 * y1 + y2
+                ok = den < 0
+                if np.any(ok):
+                    sel, i_, k_, j_ = sel[ok], i_[ok], k_[ok], j_[ok]
+                    d = 0.5 * (y0[ok] - y2[ok]) / den[ok]
+                    s_new = np.clip(s[j_] + d * ds_step, s[j_ - 1], s[j_ + 1])
+                    e_new = sign * (_at_many(dense, kind, i_, k_, s_new) - bound[i_])
+                    better = e_new > e_best[sel]
+                    s_best[sel[better]] = s_new[better]
+                    e_best[sel[better]] = e_new[better]
+            rel = e_best / scale[ii]
+            keep = rel > tol
+            h = tk[kk + 1] - tk[kk]
+            t = tk[kk] + s_best * h
+            for n in np.flatnonzero(keep):
+                i, k = int(ii[n]), int(kk[n])
+                found.append((DenseViolation(kind, i, k, float(s_best[n]), float(t[n]), side,
+                                             float(e_best[n]), float(rel[n])),
+                              float(w[n]), float(scale[i])))
     return found
+
+
+#: the screen's margin, relative to the larger of a limit's scale and its value: far above
+#: the rounding by which the fast samples differ from the scheme's own formula
+_SCREEN_MARGIN = 1e-10
+
+
+def _clear(dense, s, lims, tol: float) -> bool:
+    """True when every sample of the interpolant (its fixed-weight form, ``on_grid``) is
+    inside every limit by a margin: then the exact samples find no candidate either, and
+    are not computed. False (look exactly) otherwise or where there is no such form."""
+    if not hasattr(dense, "on_grid") or dense.tk.size < 2:
+        return False
+    from .interpolant import grid_coefficients
+    if grid_coefficients(dense.scheme, s) is None:
+        return False
+    it = dense.on_grid(s)
+    nq = dense.nq
+    vals = {"q": it.x[:nq], "dq": it.x[nq:], "dq_of_q": it.xdot[:nq], "ddq": it.xdot[nq:],
+            "tau": it.u}
+    for kind in KINDS:
+        lo, hi, scale = lims[kind]
+        v = vals[kind]
+        if not v.size:
+            continue
+        for sign, bound in ((1.0, hi), (-1.0, lo)):
+            fin = np.isfinite(bound)
+            if not np.any(fin):
+                continue
+            b, sc = bound[fin], scale[fin]
+            ex = np.max(sign * (v[fin] - b[:, None]), axis=1)          # (n,)
+            margin = _SCREEN_MARGIN * np.maximum(sc, np.abs(b))
+            if np.any(ex > tol * sc * 0.5 - margin) or not np.all(np.isfinite(ex)):
+                return False
+    return True
+
+
+def _at_many(dense, kind, i, k, s) -> np.ndarray:
+    """The interpolant's ``kind`` of joint i[j] at local time s[j] of interval k[j]."""
+    nq = dense.nq
+    if getattr(dense, "_substep_nodes", None) is not None:
+        it = dense.sample(k, s)               # multiple shooting: the integrated nodes, kept
+    else:                                     # one point each, as the scheme gives it
+        parts = [dense.interval(int(kk), np.array([ss])) for kk, ss in zip(k, s)]
+        it = Interp(*(np.hstack([getattr(p, a) for p in parts]) for a in ("x", "xdot", "u")))
+    cols = np.arange(len(s))
+    if kind == "q":
+        return it.x[i, cols]
+    if kind == "dq":
+        return it.x[nq + i, cols]
+    if kind == "dq_of_q":
+        return it.xdot[i, cols]
+    if kind == "ddq":
+        return it.xdot[nq + i, cols]
+    return it.u[i, cols]
 
 
 def _at(dense, kind, i, k, s):
@@ -344,7 +436,7 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
     build_s, solve_s = result.build_s, result.solve_s
     first_iters = int(result.iterations)
     iters = []
-    by_rows = supports_rows(scheme)
+    by_rows = supports_rows(scheme) if viol else False     # only when passes run
     while viol and passes < max_passes:
         if by_rows:
             have = set(rows)

@@ -22,45 +22,66 @@ _GL_W = 0.5 * _GL_W
 
 def interval_errors(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP, scheme) -> tuple[np.ndarray, float]:
     """(N,) η_k = max_i ∫_k |ẋ_i − f_i(x, τ)| dt (8-point Gauss–Legendre), and the largest
-    pointwise residual |ẋ − f| seen."""
+    pointwise residual |ẋ − f| seen.  Every interval at once: the interpolant's samples
+    (``dense.on_grid``, kept for the bound checks), one call of the model's dynamics."""
     N = tk.size - 1
     nq = ocp.nq
-    ss = np.concatenate([_GL_S, [0.5]])
-    Xs, XDs, Us, H = [], [], [], []
-    for k in range(N):
-        it = dense.interval(k, ss)
-        Xs.append(it.x), XDs.append(it.xdot), Us.append(it.u)
-        H.append(tk[k + 1] - tk[k])
-    X, XD, U = (np.hstack(a) for a in (Xs, XDs, Us))
+    ss = _GL_SS
+    if hasattr(dense, "on_grid"):
+        it = dense.on_grid(ss)
+        X, XD, U = it.x, it.xdot, it.u
+    else:                                   # another interpolant: interval by interval
+        parts = [dense.interval(k, ss) for k in range(N)]
+        X, XD, U = (np.hstack([getattr(p, a) for p in parts]) for a in ("x", "xdot", "u"))
+    H = np.diff(tk)
     # forces: use the planned (piecewise) values at the interval's own points, so that the
     # step at a window edge is not counted as an error of the interpolant
     E = _interval_force(dense, tk, ss) if ocp.ne else np.zeros((0, X.shape[1]))
     a = ocp.dyn.acceleration_num(X[:nq], X[nq:], U, E)
     r = np.abs(XD - np.vstack([X[nq:], a]))             # (nx, N*S)
     r = r.reshape(r.shape[0], N, ss.size)
-    eta = np.max(np.einsum("ikj,j->ik", r[:, :, :-1], _GL_W) * np.array(H)[None, :], axis=0)
+    eta = np.max(np.einsum("ikj,j->ik", r[:, :, :-1], _GL_W) * H[None, :], axis=0)
     return eta, float(np.max(r))
 
 
+_GL_SS = np.concatenate([_GL_S, [0.5]])
+
+
 def _interval_force(dense, tk, ss):
-    """f_env inside each interval: linear between the values at its own end points."""
+    """f_env inside each interval: linear between the values at its own end points (all
+    intervals at once)."""
     m = dense.m
     E = dense.E
-    out = []
-    for k in range(tk.size - 1):
-        e0, e1 = E[:, k * m], E[:, k * m + m]
-        if m > 1 and np.allclose(E[:, k * m:k * m + m], e0[:, None]) and not np.allclose(e0, e1):
-            # the step is at the interval's end knot: hold the interior value
-            e1 = e0
-        out.append(e0[:, None] + (e1 - e0)[:, None] * ss[None, :])
-    return np.hstack(out)
+    N = tk.size - 1
+    k0 = np.arange(N) * m
+    e0, e1 = E[:, k0], E[:, k0 + m]                                  # (ne, N)
+    if m > 1:
+        # the step is at the interval's end knot: hold the interior value
+        inner = E[:, k0[:, None] + np.arange(m)[None, :]]            # (ne, N, m)
+        flat = np.all(np.isclose(inner, e0[:, :, None]), axis=(0, 2))
+        step = ~np.all(np.isclose(e0, e1), axis=0)
+        e1 = np.where((flat & step)[None, :], e0, e1)
+    out = e0[:, :, None] + (e1 - e0)[:, :, None] * ss[None, None, :]  # (ne, N, S)
+    return out.reshape(E.shape[0], N * ss.size)
 
 
 def bound_violations(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP) -> tuple[float, list[str]]:
     """Worst violation of the q, q̇, q̈, τ bounds on a grid 10× denser than the knots."""
-    t = np.concatenate([np.linspace(tk[k], tk[k + 1], 10, endpoint=False)
-                        for k in range(tk.size - 1)] + [tk[-1:]])
-    d = dense(t)
+    if hasattr(dense, "on_grid") and tk.size > 1:
+        # the same grid (s = j/10 in every interval, and the last knot) from the samples
+        # kept on the interpolant
+        N, sg = tk.size - 1, np.arange(10) / 10.0
+        it = dense.on_grid(sg)
+        nq = dense.nq
+        last = dense.sample(np.array([N - 1]), np.array([1.0]))
+        x, xd, u = (np.hstack([getattr(it, a), getattr(last, a)]) for a in ("x", "xdot", "u"))
+        d = {"q": x[:nq], "dq": x[nq:], "ddq": xd[nq:], "tau": u}
+        t = np.concatenate([(tk[:-1, None] + np.diff(tk)[:, None] * sg[None, :]).reshape(-1),
+                            tk[-1:]])
+    else:
+        t = np.concatenate([np.linspace(tk[:-1], tk[1:], 10, endpoint=False, axis=1)
+                            .reshape(-1), tk[-1:]])
+        d = dense(t)
     lim = ocp.limits
     worst, names = 0.0, []
     items = [("q", d["q"], lim.q_lower, lim.q_upper), ("dq", d["dq"], -lim.dq_max, lim.dq_max),

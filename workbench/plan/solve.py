@@ -195,6 +195,19 @@ class PlanSolver:
         p.violations = names + p.violations
         return p
 
+    def _constraint_values(self, w) -> np.ndarray:
+        """g(w): through the solver's own constraint Function where it has one (built with
+        the solver, an SX graph when expanded), else the NLP's (built on first use)."""
+        get = getattr(self.solver, "get_function", None)
+        if get is not None and self.nlp.stage is None:
+            try:
+                fn = get("nlp_g")
+            except RuntimeError:
+                fn = None
+            if fn is not None and fn.n_in() == 2 and fn.nnz_in(0) == w.size:
+                return np.array(fn(w, np.zeros(fn.nnz_in(1)))).reshape(-1)
+        return np.array(self.nlp.g_function()(w)).reshape(-1)
+
     def _make_plan(self, w, f, status, success, iters, solve_s, stats, error) -> Plan:
         nlp, ocp, sch = self.nlp, self.ocp, self.scheme
         pts, Z, T = nlp.unpack(w)
@@ -216,7 +229,7 @@ class PlanSolver:
         # the dense callable also gives f_env (piecewise as planned)
         traj.dense = _WithForce(dense, ocp) if ocp.ne else dense
         # error estimates
-        g = np.array(nlp.g_function()(w)).reshape(-1) if nlp.g.shape[0] else np.zeros(0)
+        g = self._constraint_values(w) if nlp.g.shape[0] else np.zeros(0)
         try:
             eta, res_pt = interval_errors(dense, tk, ocp, sch)
         except Exception:                      # NaN trajectories from a failed solve
@@ -257,6 +270,7 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
     (:func:`.dense_bounds.hold_bounds`); 0 only checks (and reports) them.
     """
     model = model if model is not None else problem.build_model()
+    model = model.friction_reserve()     # Coulomb friction as a torque reserve (see there)
     spec = problem.plan
     ocp = OCP(problem, model)
     scheme = make_transcription(spec)
