@@ -12,7 +12,19 @@
   controller asked for before the actuator saturated it;
 * ``max_ee_force``: the largest tool force in simulation, max over ticks of the larger of
   |f_ee| (true) and |f̂| (the Jᵀ read-back); ``where`` says which;
-* ``max_defect``: the plan's collocation defect after the solve.
+* ``max_defect``: the plan's collocation defect after the solve;
+* ``min_position_margin`` (rad or m, at least): the smallest distance to a position limit
+  (lower or upper) over the tracked, else the retimed, else the planned trajectory;
+* ``max_dq_ratio``: max over samples and joints of |q̇_i| / q̇_max,i (same trajectory);
+* ``press_force_tolerance`` (N): max |f·n − target| over the press window of
+  ``task.contact.press`` from ``start + checks.press_settle`` to ``end`` (f the true tool
+  force where simulated, else its Jᵀ estimate; n the surface normal);
+* ``min_clearance`` (m, at least): the smallest distance of the tool point to every obstacle
+  (to its surface) and to the contact surface outside the press window (widened by
+  ``press_settle`` either side, for the approach and the lift-off).
+
+:func:`margins` measures every trajectory's margins to its limits for the report and
+``metrics["margins"]``.
 
 A check whose input is missing (no plan, no tracking run, no tool) is reported as not
 evaluated: ``passed`` False, ``value`` NaN and a ``detail`` saying why. Values are plain
@@ -26,7 +38,8 @@ import numpy as np
 
 from .track.simulate import SV_EPS
 
-CHECKS = ("max_tracking_error", "max_final_error", "max_tau_ratio", "max_ee_force", "max_defect")
+CHECKS = ("max_tracking_error", "max_final_error", "max_tau_ratio", "max_ee_force", "max_defect",
+          "min_position_margin", "max_dq_ratio", "press_force_tolerance", "min_clearance")
 
 
 def _verdict(value, limit, where="", when=math.nan, detail="") -> dict:
@@ -162,7 +175,7 @@ def check_defect(limit, plan) -> dict:
                     f"{getattr(plan, 'status', '?')})")
 
 
-def evaluate_checks(problem, plan=None, tracked=None, model=None) -> dict:
+def evaluate_checks(problem, plan=None, tracked=None, model=None, retimed=None) -> dict:
     """name -> verdict, for the checks named in ``problem.checks`` (in the spec's order)."""
     spec = problem.checks
     if spec is None:
@@ -171,7 +184,7 @@ def evaluate_checks(problem, plan=None, tracked=None, model=None) -> dict:
         model = problem.build_model()
     out = {}
     for name in CHECKS:
-        limit = getattr(spec, name)
+        limit = getattr(spec, name, None)
         if limit is None:
             continue
         if name == "max_tracking_error":
@@ -182,6 +195,312 @@ def evaluate_checks(problem, plan=None, tracked=None, model=None) -> dict:
             out[name] = check_tau_ratio(limit, tracked, model, problem.bounds)
         elif name == "max_ee_force":
             out[name] = check_ee_force(limit, tracked)
-        else:
+        elif name == "max_defect":
             out[name] = check_defect(limit, plan)
+        else:
+            trajs = {"plan": getattr(plan, "trajectory", None), "retimed": retimed,
+                     "tracked": tracked}
+            settle = getattr(spec, "press_settle", None)
+            settle = PRESS_SETTLE if settle is None else float(settle)
+            if name == "min_position_margin":
+                out[name] = check_position_margin(limit, trajs, model, problem.bounds)
+            elif name == "max_dq_ratio":
+                out[name] = check_dq_ratio(limit, trajs, model, problem.bounds)
+            elif name == "press_force_tolerance":
+                out[name] = check_press_force(limit, trajs, problem, settle)
+            else:
+                out[name] = check_clearance(limit, trajs, problem, model, settle)
     return out
+
+
+# -- margins: how close each trajectory comes to each limit ------------------------------
+#: a limit counts as active where the trajectory is within this fraction of it (1 %)
+ACTIVE_FRACTION = 0.01
+#: the trajectories margins and the trajectory-based checks look at, most faithful first
+TRAJ_ORDER = ("tracked", "retimed", "plan")
+#: the default ``checks.press_settle`` (s): the force settles this long into the press window
+PRESS_SETTLE = 0.1
+
+
+def _finite_or_none(x):
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _sample_weights(t: np.ndarray) -> np.ndarray:
+    """Each sample's share of the time (trapezoid weights; they sum to the duration)."""
+    t = np.asarray(t, float)
+    if t.size < 2:
+        return np.zeros_like(t)
+    d = np.diff(t)
+    w = np.zeros_like(t)
+    w[:-1] += 0.5 * d
+    w[1:] += 0.5 * d
+    return w
+
+
+def _unit_of(model, i):
+    types = getattr(model, "joint_types", None) or []
+    return "m" if i < len(types) and types[i] == "prismatic" else "rad"
+
+
+def _joint_names(model, n):
+    names = list(getattr(model, "joint_names", None) or [])
+    return [names[i] if i < len(names) else f"q{i + 1}" for i in range(n)]
+
+
+def _actuator_joint(model, nu):
+    """joint index driven by each actuator (None where B does not say)."""
+    B = getattr(model, "B", None)
+    if B is None:
+        return [None] * nu
+    B = np.abs(np.asarray(B, float))
+    if B.ndim != 2 or B.shape[1] != nu:
+        return [None] * nu
+    return [int(np.argmax(B[:, j])) if B[:, j].max() > 0 else None for j in range(nu)]
+
+
+def trajectory_margins(traj, model, bounds) -> dict:
+    """One trajectory's margins to its limits, per joint (see :func:`margins`)."""
+    t = np.asarray(traj.t, float)
+    w = _sample_weights(t)
+    nq = traj.nq
+    names = _joint_names(model, nq)
+    lo = np.asarray(bounds.q_lower, float)
+    hi = np.asarray(bounds.q_upper, float)
+    dqm = np.asarray(bounds.dq_max, float)
+    rows = []
+    for i in range(nq):
+        q, dq = traj.q[i], traj.dq[i]
+        rng = hi[i] - lo[i]
+        band = ACTIVE_FRACTION * rng if np.isfinite(rng) else np.nan
+        row = {"joint": names[i], "unit": _unit_of(model, i),
+               "q_lower": _finite_or_none(lo[i]), "q_upper": _finite_or_none(hi[i])}
+        for side, dist in (("lower", q - lo[i]), ("upper", hi[i] - q)):
+            k = int(np.nanargmin(dist)) if np.isfinite(dist).any() else 0
+            d = float(dist[k]) if np.isfinite(dist).any() else math.inf
+            row[f"to_{side}"] = _finite_or_none(d)
+            row[f"to_{side}_t"] = float(t[k]) if np.isfinite(d) else None
+            row[f"to_{side}_pct"] = _finite_or_none(100.0 * d / rng) if np.isfinite(rng) and rng > 0 else None
+            row[f"at_{side}_s"] = float(np.sum(w[dist <= band])) if np.isfinite(band) else None
+        if np.isfinite(dqm[i]) and dqm[i] > 0:
+            r = np.abs(dq) / dqm[i]
+            k = int(np.nanargmax(r))
+            row.update(dq_ratio=float(r[k]), dq_ratio_t=float(t[k]),
+                       at_dq_s=float(np.sum(w[r >= 1 - ACTIVE_FRACTION])))
+        else:
+            row.update(dq_ratio=None, dq_ratio_t=None, at_dq_s=None)
+        row.update(dq_peak=float(np.nanmax(np.abs(dq))), tau_ratio=None, tau_ratio_t=None,
+                   at_tau_s=None, tau_rms=None, tau_peak=None, actuator=None)
+        rows.append(row)
+    tau_peak = traj.extra.get("tau_cmd", traj.tau)       # what was asked, before saturation
+    tau_app = traj.extra.get("tau_applied", traj.tau)    # what the motors gave
+    if tau_peak is not None and tau_peak.size:
+        nu = tau_peak.shape[0]
+        tmax = np.asarray(bounds.tau_max, float)
+        joint_of = _actuator_joint(model, nu)
+        T = float(np.sum(w)) or 1.0
+        for j in range(nu):
+            i = joint_of[j] if joint_of[j] is not None else (j if j < nq else None)
+            if i is None:
+                continue
+            row = rows[i]
+            a = np.abs(tau_peak[j])
+            app = tau_app[j] if tau_app is not None and j < tau_app.shape[0] else tau_peak[j]
+            row["actuator"] = j
+            row["tau_peak"] = float(np.nanmax(a))
+            row["tau_rms"] = (float(np.sqrt(np.sum(w * app ** 2) / T)) if t.size > 1
+                              else float(abs(app[0])))
+            if j < tmax.size and np.isfinite(tmax[j]) and tmax[j] > 0:
+                r = a / tmax[j]
+                k = int(np.nanargmax(r))
+                row.update(tau_ratio=float(r[k]), tau_ratio_t=float(t[k]),
+                           tau_max=float(tmax[j]),
+                           at_tau_s=float(np.sum(w[r >= 1 - ACTIVE_FRACTION])))
+    out = {"duration": float(traj.duration), "samples": int(t.size), "joints": rows}
+    # the summary: the closest approach to each kind of limit
+    pos = [(r[f"to_{s}"], r["joint"], s, r[f"to_{s}_t"]) for r in rows for s in ("lower", "upper")
+           if r[f"to_{s}"] is not None]
+    if pos:
+        d, j, s, when = min(pos, key=lambda x: x[0])
+        out["min_position_margin"] = {"value": d, "joint": j, "side": s, "t": when}
+    for key in ("dq_ratio", "tau_ratio"):
+        vals = [(r[key], r["joint"], r[f"{key}_t"]) for r in rows if r[key] is not None]
+        if vals:
+            v, j, when = max(vals, key=lambda x: x[0])
+            out[f"max_{key}"] = {"value": v, "joint": j, "t": when}
+    out["limits_active"] = [
+        f"{r['joint']} {what} {r[key]:.3g} s" for r in rows
+        for key, what in (("at_lower_s", "at its lower limit"), ("at_upper_s", "at its upper limit"),
+                          ("at_dq_s", "at its speed limit"), ("at_tau_s", "at its torque limit"))
+        if r.get(key)]
+    return out
+
+
+def margins(trajs, model, bounds) -> dict:
+    """name -> margins of each trajectory of ``trajs`` (plan, retimed, tracked; ``None``s
+    skipped), per joint: the peak |τ|/τ_max (τ_cmd where the controller saturated) and
+    |q̇|/q̇_max with their times, the smallest distance to the lower and the upper
+    position limit (in the joint's unit and as % of its range) with its time, the RMS
+    applied torque, and how long each limit is active (``at_*_s``: the time within 1 % of
+    it — of the range for positions, of the limit for speeds and torques). Plain floats,
+    ``None`` where a limit is infinite."""
+    if bounds is None:
+        bounds = getattr(model, "limits", None)
+    out = {}
+    if bounds is None:
+        return out
+    for name in ("plan", "retimed", "tracked"):
+        traj = trajs.get(name) if trajs else None
+        traj = _traj(traj)
+        if traj is not None:
+            out[name] = trajectory_margins(traj, model, bounds)
+    return out
+
+
+def _pick(trajs: dict):
+    """(name, trajectory) of the most faithful trajectory there is: tracked, else retimed,
+    else the plan; (None, None) without any."""
+    for name in TRAJ_ORDER:
+        traj = _traj(trajs.get(name))
+        if traj is not None:
+            return name, traj
+    return None, None
+
+
+def _verdict_min(value, limit, where="", when=math.nan, detail="") -> dict:
+    """A verdict whose value must stay at or above its limit (a margin, a clearance)."""
+    value = float(value)
+    return {"value": value, "limit": float(limit),
+            "passed": bool(np.isfinite(value) and value >= limit),
+            "where": str(where), "when": float(when), "detail": detail}
+
+
+def check_position_margin(limit, trajs, model, bounds) -> dict:
+    name, traj = _pick(trajs)
+    if traj is None:
+        return _not_evaluated(limit, "no trajectory")
+    m = trajectory_margins(traj, model, bounds)
+    mp = m.get("min_position_margin")
+    if mp is None:
+        return _verdict_min(math.inf, limit, "", math.nan,
+                            f"{name}: no finite position limits, so no margin to them")
+    if not np.all(np.isfinite(traj.q)):
+        return _verdict_min(-math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
+    per = "; ".join(f"{r['joint']} {r['to_lower']:.3g} / {r['to_upper']:.3g} {r['unit']}"
+                    for r in m["joints"] if r["to_lower"] is not None and r["to_upper"] is not None)
+    row = next(r for r in m["joints"] if r["joint"] == mp["joint"])
+    pct = row[f"to_{mp['side']}_pct"]
+    held = row[f"at_{mp['side']}_s"]
+    detail = (f"{name} trajectory: {mp['joint']} comes within {mp['value']:.4g} {row['unit']}"
+              + (f" ({pct:.3g} % of its range)" if pct is not None else "")
+              + f" of its {mp['side']} limit at t = {mp['t']:.4g} s"
+              + (f", within 1 % of it for {held:.3g} s" if held else "")
+              + (f"; lower / upper margin per joint: {per}" if per else ""))
+    return _verdict_min(mp["value"], limit, f"{mp['joint']} ({mp['side']})", mp["t"], detail)
+
+
+def check_dq_ratio(limit, trajs, model, bounds) -> dict:
+    name, traj = _pick(trajs)
+    if traj is None:
+        return _not_evaluated(limit, "no trajectory")
+    m = trajectory_margins(traj, model, bounds)
+    mx = m.get("max_dq_ratio")
+    if mx is None:
+        return _verdict(0.0, limit, "", math.nan, f"{name}: no speed limits: every ratio is 0")
+    if not np.all(np.isfinite(traj.dq)):
+        return _verdict(math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
+    at = [f"{r['joint']} {r['at_dq_s']:.3g} s" for r in m["joints"] if r.get("at_dq_s")]
+    detail = (f"{name} trajectory: |dq| / dq_max of {mx['joint']} = {mx['value']:.4g} at t = "
+              f"{mx['t']:.4g} s; per joint: " + ", ".join(
+                  f"{r['joint']} {r['dq_ratio']:.3g}" for r in m["joints"]
+                  if r["dq_ratio"] is not None)
+              + (f"; at the speed limit (within 1 %): {', '.join(at)}" if at else ""))
+    return _verdict(mx["value"], limit, mx["joint"], mx["t"], detail)
+
+
+def check_press_force(limit, trajs, problem, settle) -> dict:
+    contact = getattr(problem.task, "contact", None)
+    press = getattr(contact, "press", None)
+    if press is None:
+        return _not_evaluated(limit, "the task has no contact.press")
+    name = traj = None
+    for n in TRAJ_ORDER:
+        tr = _traj(trajs.get(n))
+        if tr is not None and (tr.f_ee is not None or tr.f_ee_hat is not None):
+            name, traj = n, tr
+            break
+    if traj is None:
+        return _not_evaluated(limit, "no trajectory carries a tool force")
+    f = traj.f_ee if traj.f_ee is not None else traj.f_ee_hat
+    normal = np.asarray(contact.surface.normal, float)
+    fn = normal[: f.shape[0]] @ f                # the surface pushes back along +normal
+    t0, t1 = float(press.start) + float(settle), float(press.end)
+    inside = (traj.t >= t0 - 1e-12) & (traj.t <= t1 + 1e-12)
+    if t0 >= t1 or not inside.any():
+        return _not_evaluated(limit, f"no sample of the {name} trajectory in the press window "
+                                     f"[{t0:.4g}, {t1:.4g}] s (start + settle {settle:g} s)")
+    err = np.abs(fn[inside] - float(press.force))
+    k = int(np.nanargmax(np.where(np.isfinite(err), err, np.inf)))
+    v = float(err[k]) if np.all(np.isfinite(err)) else math.inf
+    fin = fn[inside]
+    detail = (f"{name} trajectory, {'true f_ee' if traj.f_ee is not None else 'J^T estimate'} "
+              f"along the surface normal in [{t0:.4g}, {t1:.4g}] s (press from {press.start:g} s "
+              f"after {settle:g} s settling): target {press.force:g} N, range "
+              f"{np.nanmin(fin):.4g} to {np.nanmax(fin):.4g} N, mean {np.nanmean(fin):.4g} N")
+    return _verdict(v, limit, name, float(traj.t[inside][k]), detail)
+
+
+def check_clearance(limit, trajs, problem, model, settle) -> dict:
+    task = problem.task
+    obstacles = list(getattr(task, "obstacles", None) or [])
+    contact = getattr(task, "contact", None)
+    if not obstacles and contact is None:
+        return _not_evaluated(limit, "the task has no obstacles and no contact surface")
+    if model is None or getattr(model, "fk", None) is None:
+        return _not_evaluated(limit, "the model has no tool (tip), so no tool point")
+    name, traj = _pick(trajs)
+    if traj is None:
+        return _not_evaluated(limit, "no trajectory")
+    q = traj.q
+    try:
+        p = np.asarray(model.fk.map(q.shape[1])(q), float).reshape(-1, q.shape[1])
+    except AttributeError:
+        p = np.column_stack([np.asarray(model.fk(q[:, k]), float).reshape(-1)
+                             for k in range(q.shape[1])])
+    dim = p.shape[0]
+    cands = []            # (clearance, where, k)
+    parts = []
+    for n, ob in enumerate(obstacles):
+        b = ob.ball
+        c = np.asarray(b.center, float)
+        if c.size != dim:
+            parts.append(f"obstacle {n + 1} skipped ({c.size}-D, the tool is {dim}-D)")
+            continue
+        d = np.linalg.norm(p - c[:, None], axis=0) - float(b.radius)
+        k = int(np.nanargmin(d))
+        cands.append((float(d[k]), f"obstacle {n + 1}", k))
+        parts.append(f"obstacle {n + 1}: {d[k]:.4g} m at t = {traj.t[k]:.4g} s")
+    if contact is not None:
+        pt = np.asarray(contact.surface.point, float)[:dim]
+        nrm = np.asarray(contact.surface.normal, float)[:dim]
+        d = nrm @ (p - pt[:, None])
+        press = contact.press
+        mask = np.ones(traj.t.size, bool)
+        if press is not None:       # the press window, and the approach to it and the leaving
+            mask = (traj.t < float(press.start) - settle) | (traj.t > float(press.end) + settle)
+        if mask.any():
+            idx = np.flatnonzero(mask)
+            k = int(idx[np.nanargmin(d[idx])])
+            cands.append((float(d[k]), "contact surface", k))
+            parts.append(f"contact surface: {d[k]:.4g} m at t = {traj.t[k]:.4g} s"
+                         + (f" (outside the press window ± {settle:g} s)" if press else ""))
+        else:
+            parts.append("contact surface: the whole trajectory is within the press window")
+    if not cands:
+        return _not_evaluated(limit, "; ".join(parts) or "nothing to measure")
+    v, where, k = min(cands, key=lambda x: x[0] if np.isfinite(x[0]) else -np.inf)
+    if not np.all(np.isfinite(p)):
+        v = -math.inf
+    return _verdict_min(v, limit, where, float(traj.t[k]),
+                        f"{name} trajectory, tool point: " + "; ".join(parts))

@@ -304,7 +304,8 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
         if problem.checks is not None:
             from .checks import evaluate_checks
             t0 = stage("checks")
-            res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model)
+            res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model,
+                                         retimed=res.retimed)
             metrics["checks"] = res.checks
             done("checks", t0)
         _check_terminated()
@@ -329,6 +330,7 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
 
     metrics["status"] = res.status
     metrics["error"] = res.error
+    _add_margins(metrics, problem, res)
     # -- report (also after a failure: a review wants to see what went wrong) --------------
     if folder and problem.report is not None and res.model is not None and res.plan is not None:
         t0 = stage("report")
@@ -365,6 +367,20 @@ def _close(folder, res: RunResult, metrics: dict) -> Path:
             f"the run's outcome is not saved ({folder.unsaved})"
         metrics["status"], metrics["error"] = res.status, res.error
     return run_dir
+
+
+def _add_margins(metrics: dict, problem: Problem, res: RunResult) -> None:
+    """``metrics["margins"]``: each trajectory's margins to its limits (also after a failed
+    stage, for what there is); a failure here is a warning, never the run's outcome."""
+    if res.model is None or res.plan is None or getattr(res.plan, "trajectory", None) is None:
+        return
+    try:
+        from .checks import margins
+        metrics["margins"] = margins({"plan": res.plan.trajectory, "retimed": res.retimed,
+                                      "tracked": res.tracked}, res.model, problem.bounds)
+    except Exception as exc:  # noqa: BLE001 - the margins are a summary; note and go on
+        metrics.setdefault("warnings", []).append(
+            f"margins not computed ({type(exc).__name__}: {exc})")
 
 
 class _StageFailed(WorkbenchError):

@@ -376,3 +376,113 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
         assert colours is None or len(colours) > 1, "the page rendered blank"
         # the header band is dark, the page body light: the CSS was applied
         assert sum(rgb.getpixel((20, 20))) < 200 and sum(rgb.getpixel((5, 1900))) > 600
+
+
+# -- the design review: margins, checks not evaluated, time axes, limit lines ---------------
+def test_margins_section_sits_high_and_marks_active_limits(report_dir):
+    out, _ = report_dir
+    text = (out / "report.html").read_text(encoding="utf-8")
+    assert 'id="margins"' in text
+    assert text.index('id="checks"') < text.index('id="margins"') < text.index('id="plots"')
+    sec = text[text.index('id="margins"'):text.index('id="plots"')]
+    for name in ("plan", "retimed", "tracked"):
+        assert f"<h3>{name} " in sec
+    assert "theta1" in sec and "% of range" in sec and "RMS τ" in sec
+    # the test trajectories command 1.05 × their torque: not at the limit (80 N·m) unless
+    # they are; every peak ratio is printed with its time
+    assert re.search(r"\d\.\d{3} @ [\d.]+ s", sec)
+
+
+def test_margins_flag_a_joint_held_at_its_limit(tmp_path, press):
+    prob, model, trajs = press
+    plan = trajs["plan"]
+    q = plan.q.copy()
+    q[1, 20:50] = prob.bounds.q_upper[1] - 1e-3         # theta2 held at its upper limit
+    held = Trajectory(plan.t, q, plan.dq, plan.ddq, plan.tau)
+    paths = make_report(tmp_path, problem=prob, model=model, trajs={"plan": held},
+                        plan_info=PLAN_INFO, checks={}, metrics={}, plots=[], strict=True)
+    text = paths["report.html"].read_text(encoding="utf-8")
+    sec = text[text.index('id="margins"'):text.index('id="plots"')]
+    assert "Limits active" in sec and "theta2 at its upper limit" in sec
+    assert 'class="num hot"' in sec
+
+
+def test_a_failed_plan_says_its_checks_were_not_evaluated(tmp_path, press):
+    prob, model, trajs = press
+    info = dict(PLAN_INFO, success=False, status="Infeasible_Problem_Detected")
+    metrics = {"status": "error", "error": "plan failed: Infeasible_Problem_Detected"}
+    paths = make_report(tmp_path, problem=prob, model=model, trajs={"plan": trajs["plan"]},
+                        plan_info=info, checks={}, metrics=metrics, plots=["joints"],
+                        strict=True)
+    text = paths["report.html"].read_text(encoding="utf-8")
+    assert "no checks were asked for" not in text and ">no checks<" not in text
+    assert "3 checks not evaluated" in text
+    assert "not evaluated because the plan failed" in text
+    for name in PRESS["checks"]:
+        assert name in text
+
+
+def test_plan_and_retimed_on_normalised_time_when_they_last_differently(press):
+    prob, model, trajs = press
+    fig = plots.joints(trajs, model, problem=prob)
+    assert fig.axes[-1].get_xlabel().startswith("t / T")
+    xmax = [line.get_xdata()[-1] for line in fig.axes[0].get_lines() if line.get_label() == "plan"]
+    assert xmax and xmax[0] == pytest.approx(1.0)
+    same = {"plan": trajs["plan"]}
+    assert plots.joints(same, model, problem=prob).axes[-1].get_xlabel() == "t [s]"
+    assert plots.torques(trajs, model, problem=prob).axes[-1].get_xlabel().startswith("t / T")
+
+
+def test_torque_plot_draws_the_retime_margin(press):
+    prob, model, trajs = press
+    raw = dict(PRESS, retime={"gridpoints": 100, "margin": 0.85, "constraints": ["dq", "tau"]})
+    prob2 = problem_from_dict(raw, name="press_margin")
+    fig = plots.torques(trajs, model, problem=prob2)
+    labels = [l.get_label() for l in fig.axes[0].get_lines()]
+    assert "retime margin 0.85 × τ max" in labels
+    ys = {round(abs(l.get_ydata()[0]), 6) for l in fig.axes[0].get_lines()
+          if l.get_label() in ("retime margin 0.85 × τ max", "_child")}
+    assert round(0.85 * 80.0, 6) in ys
+    fig = plots.torques(trajs, model, problem=prob)         # margin 1: no margin line
+    assert not any("margin" in l.get_label() for l in fig.axes[0].get_lines())
+
+
+def test_force_plot_shades_the_press_window(press):
+    prob, model, trajs = press
+    fig = plots.ee_force(trajs, model, problem=prob)
+    labels = [p.get_label() for p in fig.axes[0].patches]
+    assert "press window" in labels
+    xs = [p for p in fig.axes[0].patches if p.get_label() == "press window"][0].get_x()
+    assert xs == pytest.approx(1.2)
+
+
+def test_lower_half_is_tables_with_units_and_one_raw_block(tmp_path, press):
+    prob, model, trajs = press
+    metrics = dict(METRICS, times={"model": 0.01, "plan": 1.5, "retime": 0.2},
+                   stages=["model", "plan", "retime"], status="passed",
+                   versions={"casadi": "3.8", "numpy": "2.4"},
+                   track={"controller": "qp", "reference": "retimed",
+                          "stats": {"rate_hz": 1000.0, "ticks": 1401, "tick_us_median": 30.0}})
+    paths = make_report(tmp_path, problem=prob, model=model, trajs=trajs, plan_info=PLAN_INFO,
+                        checks=CHECKS, phase=make_phase(), metrics=metrics, plots=[],
+                        strict=True)
+    text = paths["report.html"].read_text(encoding="utf-8")
+    assert text.count('<details class="raw">') == 1        # (besides: the LaTeX source)
+    raw = text[text.index('<details class="raw">'):]
+    before = text[:text.index('<details class="raw">')]
+    assert 'class="yaml"' not in before and 'class="json"' not in before
+    assert "metrics.json" in raw and "hermite_simpson" in raw and "ee_force" in raw
+    assert 'class="kv inner"' not in text                  # no nested key dumps
+    lower = text[text.index('id="plan"'):text.index('<details class="raw">')]
+    assert "<pre" not in lower
+    # solver statistics, retime summary, stage times and tracking as quantity/value/unit
+    plan = text[text.index('id="plan"'):text.index('id="retime"')]
+    assert "solve time" in plan and '<td class="unit">s</td>' in plan
+    ret = text[text.index('id="retime"'):text.index('id="trajectories"')]
+    assert "retimed duration" in ret and "plan / retimed duration" in ret
+    run = text[text.index('id="metrics"'):]
+    assert "Stage times" in run and "<th>plan</th>" in run and "total" in run
+    assert "controller tick, median" in run and "µs" in run
+    # the limits and the checks carry units
+    assert "q lower [u]" in text and "N·m" in text
+    assert '<td class="unit">rad or m</td>' in text and "≤ 0.02" in text

@@ -152,3 +152,110 @@ def test_final_error_not_evaluated_or_diverged():
     tr.trajectory.q[:, -3:] = np.nan
     c = evaluate_checks(prob, tracked=tr)["max_final_error"]
     assert not c["passed"] and "diverged" in c["detail"] and math.isinf(c["value"])
+
+
+# -- margins and the checks that go with them ---------------------------------------------
+from workbench.checks import margins  # noqa: E402
+
+MRAW = {"model": {"builtin": "two_link_planar"},
+        "limits": {"q": {"lower": [-1.0, -2.0], "upper": [1.0, 2.0]}, "dq": {"max": [2.0, 4.0]},
+                   "tau": {"max": [40.0, 20.0]}},
+        "task": {"start": {"q": [0.0, 0.5]}, "goal": {"q": [0.5, 0.5]}, "duration": 1.0,
+                 "obstacles": [{"circle": {"center": [0.0, 3.0], "radius": 0.5}}],
+                 "contact": {"surface": {"point": [0.0, -3.0], "normal": [0.0, 1.0]},
+                             "press": {"start": 0.5, "end": 1.0, "force": 40.0}}},
+        "checks": {"min_position_margin": 0.05, "max_dq_ratio": 1.0,
+                   "press_force_tolerance": 5.0, "min_clearance": 0.1, "press_settle": 0.1}}
+
+
+def _mtraj(K=101):
+    """theta1 held at its lower limit for 0.3 s; theta2 at its speed limit for 0.2 s."""
+    t = np.linspace(0.0, 1.0, K)
+    q = np.zeros((2, K))
+    q[0] = np.where((t >= 0.2) & (t <= 0.5), -0.995, 0.0)     # within 1 % of the range 2
+    dq = np.zeros((2, K))
+    dq[1] = np.where((t >= 0.6) & (t <= 0.8), -4.0, 0.0)
+    tau = np.zeros((2, K))
+    tau[0] = 10.0
+    tau[1, 30] = 19.9
+    f = np.zeros((2, K))
+    f[1] = np.where(t >= 0.55, 40.0, 0.0)
+    f[1, 80] = 43.0                                          # 3 N off at t = 0.8
+    return Trajectory(t, q, dq, np.zeros((2, K)), tau, f_ee=f, f_ee_hat=f.copy())
+
+
+def test_margins_per_joint():
+    prob = problem_from_dict(MRAW)
+    m = margins({"plan": _mtraj(), "retimed": None}, prob.build_model(), prob.bounds)
+    assert list(m) == ["plan"]
+    j1, j2 = m["plan"]["joints"]
+    assert j1["joint"] == "theta1" and j1["unit"] == "rad"
+    assert j1["to_lower"] == pytest.approx(0.005) and j1["to_lower_pct"] == pytest.approx(0.25)
+    assert j1["to_lower_t"] == pytest.approx(0.2)
+    assert j1["at_lower_s"] == pytest.approx(0.3, abs=0.011)
+    assert j1["to_upper"] == pytest.approx(1.0) and j1["at_upper_s"] == 0.0
+    assert j2["dq_ratio"] == pytest.approx(1.0) and j2["at_dq_s"] == pytest.approx(0.2, abs=0.011)
+    assert j1["tau_rms"] == pytest.approx(10.0) and j1["tau_ratio"] == pytest.approx(0.25)
+    assert j2["tau_ratio"] == pytest.approx(19.9 / 20) and j2["tau_ratio_t"] == pytest.approx(0.3)
+    assert j2["at_tau_s"] > 0
+    assert m["plan"]["min_position_margin"]["joint"] == "theta1"
+    assert any("theta1 at its lower limit" in s for s in m["plan"]["limits_active"])
+    json.dumps(m)
+
+
+def test_position_margin_and_dq_ratio_checks():
+    prob = problem_from_dict(MRAW)
+    c = evaluate_checks(prob, plan=SimpleNamespace(trajectory=_mtraj()))
+    pm = c["min_position_margin"]
+    assert pm["value"] == pytest.approx(0.005) and pm["limit"] == 0.05 and not pm["passed"]
+    assert pm["where"] == "theta1 (lower)" and pm["when"] == pytest.approx(0.2)
+    assert "plan trajectory" in pm["detail"] and "%" in pm["detail"]
+    dq = c["max_dq_ratio"]
+    assert dq["value"] == pytest.approx(1.0) and dq["passed"] and dq["where"] == "theta2"
+    assert dq["when"] == pytest.approx(0.6)
+    # the tracked trajectory, where there is one, is what is judged
+    tr = _mtraj()
+    tr.q[0] = 0.0
+    c = evaluate_checks(prob, plan=SimpleNamespace(trajectory=_mtraj()), tracked=tr)
+    assert c["min_position_margin"]["passed"] and "tracked" in c["min_position_margin"]["detail"]
+    json.dumps(c)
+
+
+def test_press_force_tolerance():
+    prob = problem_from_dict(MRAW)
+    c = evaluate_checks(prob, tracked=_mtraj())["press_force_tolerance"]
+    # from 0.5 + 0.1 s settling: the ramp at 0.55 s is not counted, the 3 N bump is
+    assert c["value"] == pytest.approx(3.0) and c["passed"] and c["when"] == pytest.approx(0.8)
+    raw = dict(MRAW, checks={"press_force_tolerance": 5.0, "press_settle": 0.0})
+    c = evaluate_checks(problem_from_dict(raw), tracked=_mtraj())["press_force_tolerance"]
+    assert c["value"] == pytest.approx(40.0) and not c["passed"]
+    task = {k: v for k, v in MRAW["task"].items() if k != "contact"}
+    c = evaluate_checks(problem_from_dict(dict(MRAW, task=task)),
+                        tracked=_mtraj())["press_force_tolerance"]
+    assert not c["passed"] and "not evaluated" in c["detail"]
+
+
+def test_min_clearance_obstacles_and_surface():
+    prob = problem_from_dict(MRAW)
+    model = prob.build_model()
+    tr = _mtraj()
+    c = evaluate_checks(prob, tracked=tr)["min_clearance"]
+    p = np.asarray(model.fk.map(tr.q.shape[1])(tr.q))
+    d_obs = np.min(np.linalg.norm(p - np.array([[0.0], [3.0]]), axis=0)) - 0.5
+    d_surf = np.min((p[1] + 3.0)[(tr.t < 0.4) | (tr.t > 1.1)])
+    assert c["value"] == pytest.approx(min(d_obs, d_surf))
+    assert c["where"] in ("obstacle 1", "contact surface") and "obstacle 1" in c["detail"]
+    assert c["passed"] == (min(d_obs, d_surf) >= 0.1)
+    # an obstacle on the tool's path fails it
+    task = dict(MRAW["task"], obstacles=[{"circle": {"center": p[:, 50].tolist(), "radius": 0.2}}])
+    c = evaluate_checks(problem_from_dict(dict(MRAW, task=task)), tracked=tr)["min_clearance"]
+    assert c["value"] == pytest.approx(-0.2, abs=1e-6) and not c["passed"]
+    k = int(np.argmin(np.abs(tr.t - c["when"])))
+    assert c["where"] == "obstacle 1" and np.allclose(p[:, k], p[:, 50])   # the first such tick
+    json.dumps(c)
+
+
+def test_new_check_keys_are_in_the_schema():
+    with pytest.raises(Exception):
+        problem_from_dict(dict(MRAW, checks={"press_settle": -1.0}))
+    assert problem_from_dict(MRAW).checks.min_clearance == 0.1

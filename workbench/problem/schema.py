@@ -438,7 +438,11 @@ class ChecksSpec(Strict):
     ``max_tracking_error`` (rad or m): max over ticks and joints of |q − q_ref|;
     ``max_final_error`` (rad or m): max over joints of |q − q_ref| at the last tick, the end of
     ``track.settle``; ``max_tau_ratio``: max |τ_cmd| / τ_max; ``max_ee_force`` (N); and
-    ``max_defect``: the plan's collocation defect.
+    ``max_defect``: the plan's collocation defect; ``min_position_margin`` (rad or m, at
+    least): the smallest distance to a position limit; ``max_dq_ratio``: max |q̇| / q̇_max;
+    ``press_force_tolerance`` (N): max |f − target| in the press window after
+    ``press_settle`` (s, default 0.1); ``min_clearance`` (m, at least): the tool point to
+    every obstacle and to the contact surface outside the press window.
     """
 
     max_tracking_error: Num | None = None
@@ -446,6 +450,18 @@ class ChecksSpec(Strict):
     max_tau_ratio: Num | None = None
     max_ee_force: Num | None = None
     max_defect: Num | None = None
+    min_position_margin: Num | None = None
+    max_dq_ratio: Num | None = None
+    press_force_tolerance: Num | None = None
+    min_clearance: Num | None = None
+    press_settle: Num | None = None     # s; None: 0.1 s
+
+    @field_validator("press_settle")
+    @classmethod
+    def _settle(cls, v):
+        if v is not None and v < 0:
+            raise ValueError(f"press_settle must be >= 0 s, got {v}")
+        return v
 
 
 PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force")

@@ -2,9 +2,11 @@
 
 The page holds everything inline — CSS in a ``<style>`` block, every image a base64 data
 URI, no script, no external link — so it can be mailed, archived or opened offline.
-Sections follow the pipeline: summary, problem (as written and as resolved), model
-(dimensions, limits, equations of motion), plan solver statistics, retiming, trajectories,
-checks (green/red), plots, animation, all metrics.
+Sections: summary, checks (green/red; "not evaluated" where the run stopped before them),
+margins to the limits (per trajectory and joint), plots, animation, then the problem (a
+task table), model (dimensions, limits with units, equations of motion), plan solver
+statistics, retiming, trajectories, and the run (stage times, tracking) with the raw
+problem file and metrics.json in one ``<details>`` block.
 """
 from __future__ import annotations
 
@@ -16,9 +18,11 @@ from typing import Iterable, Mapping
 
 from . import animation as _animation
 from . import plots as _plots
-from .markup import PNG_DPI, _kv_table, data_uri, esc, figure_png
+from .markup import PNG_DPI, data_uri, esc, figure_png
+from .margins import margins_section
 from .sections import (_checks_section, _limits_of, _model_section, _plan_section,
-                       _problem_section, _retime_section, _trajectories_section, checks_summary)
+                       _problem_section, _retime_section, _run_section, _trajectories_section,
+                       asked_checks, checks_summary)
 
 log = logging.getLogger(__name__)
 
@@ -53,19 +57,24 @@ table.grid.narrow { width:auto; min-width:260px; }
 table.grid th, table.grid td { border:1px solid var(--line); padding:5px 9px; text-align:left;
                                vertical-align:top; }
 table.grid thead th { background:#eef1f5; font-weight:600; }
-table.grid tbody traj:nth-child(even) { background:#fafbfc; }
+table.grid tbody tr:nth-child(even) { background:#fafbfc; }
 table.kv th { text-align:left; padding:3px 14px 3px 0; color:var(--muted); font-weight:500;
               vertical-align:top; white-space:nowrap; }
 table.kv td { padding:3px 0; vertical-align:top; }
 table.kv.inner th { font-size:13px; }
 table.matrix td { border:1px solid var(--line); padding:3px 10px; text-align:right; }
 td.num { text-align:right; font-variant-numeric: tabular-nums; white-space:nowrap; }
-traj.pass td { background:var(--passbg) !important; }
-traj.fail td { background:var(--failbg) !important; }
-traj.pass td.verdict { color:var(--pass); font-weight:700; }
-traj.fail td.verdict { color:var(--fail); font-weight:700; }
-traj.na td.verdict { color:var(--muted); }
+tr.pass td { background:var(--passbg) !important; }
+tr.fail td { background:var(--failbg) !important; }
+tr.pass td.verdict { color:var(--pass); font-weight:700; }
+tr.fail td.verdict { color:var(--fail); font-weight:700; }
+tr.na td.verdict { color:var(--muted); }
 td.detail { font-size:13px; color:#3b4556; }
+td.hot { background:#fff1d6; color:#8a4b00; font-weight:650; }
+.warnline { background:#fff6e5; border:1px solid #f3d19e; border-radius:6px; padding:6px 10px; }
+table.margins th { font-size:13px; }
+table.margins thead th { text-align:center; }
+table.grid td.unit, table.grid th.unit { color:var(--muted); white-space:nowrap; }
 .badge { display:inline-block; padding:3px 12px; border-radius:12px; font-weight:700; font-size:14px; }
 .badge.pass { background:var(--passbg); color:var(--pass); border:1px solid #a8d5b5; }
 .badge.fail { background:var(--failbg); color:var(--fail); border:1px solid #f1b0aa; }
@@ -90,6 +99,9 @@ figure img { width:100%; height:auto; display:block; }
 figcaption { font-size:13px; color:var(--muted); padding:6px 4px 0; }
 figure.anim { max-width:480px; }
 details summary { cursor:pointer; color:var(--accent); margin:6px 0; }
+table.qty th { text-align:left; font-weight:500; color:#3b4556; background:#fbfcfd; }
+table.qty thead th { font-weight:600; background:#eef1f5; }
+details.raw { margin-top:14px; border-top:1px solid var(--line); padding-top:6px; }
 footer { color:var(--muted); font-size:12px; text-align:center; padding:10px; }
 @media (max-width: 900px) { .cols { grid-template-columns: 1fr; } .plots { grid-template-columns: 1fr; } }
 """
@@ -117,10 +129,16 @@ def _status_html(metrics: Mapping) -> str:
 def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, figures,
                 skipped, animation_gif: bytes | None, created: str | None = None) -> str:
     """The page. ``figures``: [(name, caption, png bytes, wide)]; ``skipped``: {name: why}."""
+    margins = (metrics or {}).get("margins") or _margins_of(trajs, model, problem)
     name = getattr(problem, "name", None) or getattr(model, "name", "run")
     lim = _limits_of(problem, model)
     p, f, n = checks_summary(checks)
-    if not checks:
+    asked = asked_checks(problem)
+    metrics = metrics or {}
+    if not checks and asked:
+        verdict = (f'<span class="badge fail">{len(asked)} check'
+                   f'{"s" if len(asked) != 1 else ""} not evaluated</span>')
+    elif not checks:
         verdict = '<span class="badge na">no checks</span>'
     elif f:
         verdict = f'<span class="badge fail">{f} of {p + f + n} checks FAILED</span>'
@@ -161,13 +179,13 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
                      f"{esc(_animation.pick_trajectory(trajs)[0])} trajectory (stick figure where "
                      "the model gives its joint positions, else the tool and its trace)"
                      "</figcaption></figure></section>")
-    nav = [("summary", "Summary"), ("checks", "Checks"), ("plots", "Plots")]
+    nav = [("summary", "Summary"), ("checks", "Checks"), ("margins", "Margins"), ("plots", "Plots")]
     if anim_html:
         nav.append(("animation", "Animation"))
     nav += [("problem", "Problem"), ("model", "Model"), ("plan", "Plan"), ("retime", "Retime"),
-            ("trajectories", "Trajectories"), ("metrics", "Metrics")]
+            ("trajectories", "Trajectories"), ("metrics", "Run"), ("raw", "Raw data")]
     nav_html = "".join(f'<a href="#{a}">{esc(t)}</a>' for a, t in nav)
-    metrics_html = _kv_table(metrics or {})
+    metrics_html = _run_section(problem, metrics or {})
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
@@ -179,7 +197,8 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
 <nav>{nav_html}</nav>
 <main>
 <section id="summary"><h2>Summary</h2>{_status_html(metrics or {})}<div class="cards">{cards_html}</div></section>
-<section id="checks"><h2>Checks</h2><p>{verdict}</p>{_checks_section(checks)}</section>
+<section id="checks"><h2>Checks</h2><p>{verdict}</p>{_checks_section(checks, asked, metrics, plan_info)}</section>
+<section id="margins"><h2>Margins to the limits</h2>{margins_section(margins)}</section>
 <section id="plots"><h2>Plots</h2>{plots_html}</section>
 {anim_html}
 <section id="problem"><h2>Problem</h2>{_problem_section(problem)}</section>
@@ -187,11 +206,21 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
 <section id="plan"><h2>Plan — solver statistics</h2>{_plan_section(plan_info)}</section>
 <section id="retime"><h2>Retime</h2>{_retime_section(trajs, phase, metrics or {})}</section>
 <section id="trajectories"><h2>Trajectories</h2>{_trajectories_section(trajs, lim)}</section>
-<section id="metrics"><h2>Metrics</h2>{metrics_html}</section>
+<section id="metrics"><h2>Run, stage times and raw data</h2>{metrics_html}</section>
 </main>
 <footer>generated by workbench · self-contained file: no scripts, no external resources</footer>
 </body></html>
 """
+
+
+def _margins_of(trajs, model, problem):
+    """The margins of ``trajs`` where the metrics carry none (a report made from Python)."""
+    from ..checks import margins
+    try:
+        return margins(trajs, model, _limits_of(problem, model))
+    except Exception as exc:  # noqa: BLE001 - a summary; the page says why it is missing
+        log.warning("margins failed: %s", exc, exc_info=True)
+        return {}
 
 
 CAPTIONS = {

@@ -8,8 +8,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from .styling import (_actuator_names, _band, _joint_name, _legend, _limits, _new_figure, _stride,
-                      _styled, _title, _unit)
+from .styling import (LIMIT_COLOR, _actuator_names, _band, _joint_name, _legend, _limits,
+                      _new_figure, _stride, _styled, _title, _unit, time_axis)
 
 
 def joints(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | None:
@@ -20,13 +20,15 @@ def joints(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | No
         return None
     lim = _limits(model, limits)
     nq = int(model.nq)
+    scale, xlabel = time_axis(items)
     fig, axes = _new_figure(nq, 2, 10.0, 1.9, sharex="col", max_height=18)
     for i in range(nq):
         axq, axd = axes[i]
         for name, traj, st in items:
             s = _stride(len(traj))
-            axq.plot(traj.t[::s], traj.q[i, ::s], **st)
-            axd.plot(traj.t[::s], traj.dq[i, ::s], **st)
+            x = traj.t[::s] / scale[name]
+            axq.plot(x, traj.q[i, ::s], **st)
+            axd.plot(x, traj.dq[i, ::s], **st)
         u = _unit(model, i)
         axq.set_ylabel(f"{_joint_name(model, i)}\nq [{u}]")
         axd.set_ylabel(f"q̇ [{u}/s]")
@@ -35,8 +37,8 @@ def joints(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | No
             _band(axd, -lim.dq_max[i], lim.dq_max[i], label="limit")
         for ax in (axq, axd):
             ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel("t [s]")
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[-1, 1].set_xlabel(xlabel)
     axes[0, 0].set_title("position", fontsize="small")
     axes[0, 1].set_title("velocity", fontsize="small")
     _title(fig, "Joint positions and velocities", problem)
@@ -68,11 +70,14 @@ def torques(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | N
     lim = _limits(model, limits)
     nu = max(s[1].shape[0] for it in items for s in it[3])
     labels = _actuator_names(model)
+    scale, xlabel = time_axis([it[:3] for it in items])
+    margin = _retime_margin(problem)
     fig, axes = _new_figure(nu, 1, 7.5, 2.0, sharex=True)
     for j in range(nu):
         ax = axes[j, 0]
         for name, traj, st, series in items:
             s = _stride(len(traj))
+            x = traj.t[::s] / scale[name]
             for suffix, arr, applied in series:
                 if j >= arr.shape[0]:
                     continue
@@ -82,16 +87,31 @@ def torques(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | N
                     kw.update(ls=":", lw=1.1, color="#17becf")
                 elif suffix == "applied" or applied:
                     kw.update(ls="-")
-                ax.plot(traj.t[::s], arr[j, ::s], **kw)
+                ax.plot(x, arr[j, ::s], **kw)
         if lim is not None and j < len(lim.tau_max):
             _band(ax, -lim.tau_max[j], lim.tau_max[j], label="limit")
+            if margin is not None and np.isfinite(lim.tau_max[j]):
+                for sign in (-1, 1):
+                    ax.axhline(sign * margin * lim.tau_max[j], color=LIMIT_COLOR, lw=0.9,
+                               ls=(0, (4, 3)), alpha=0.8,
+                               label=f"retime margin {margin:g} × τ max" if sign > 0 else None)
         unit = "N" if j < len(labels) and _is_prismatic_actuator(model, j) else "N·m"
         ax.set_ylabel(f"{labels[j] if j < len(labels) else f'u{j + 1}'}\nτ [{unit}]")
         ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("t [s]")
+    axes[-1, 0].set_xlabel(xlabel)
     _title(fig, "Actuator torques", problem)
     _legend(fig, axes.ravel())
     return fig
+
+
+def _retime_margin(problem):
+    """The retimer's torque margin (``retime.margin`` < 1, with torque among its
+    constraints): the fraction of τ_max the retimed trajectory was held to; else None."""
+    rt = getattr(problem, "retime", None) if problem is not None else None
+    m = getattr(rt, "margin", None)
+    if m is None or not 0 < float(m) < 1 or "tau" not in (getattr(rt, "constraints", None) or ()):
+        return None
+    return float(m)
 
 
 def _is_prismatic_actuator(model, j):

@@ -2,12 +2,14 @@
 retiming, trajectories and checks, each as an HTML fragment."""
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
 from ..text import readable
-from .markup import _equations_html, _json, _kv_table, _yaml, esc
+from .markup import _equations_html, _kv_table, esc
+from .tables import (plan_table, raw_details, retime_table, run_table, stage_times_table,
+                     task_table, track_table)
 from .styling import _actuator_names, _joint_name, _styled
 
 
@@ -26,25 +28,38 @@ def _limits_table(model, lim) -> str:
     nq = int(model.nq)
     types = getattr(model, "joint_types", None) or ["revolute"] * nq
     act = _actuator_names(model)
-    head = ("<tr><th>joint</th><th>type</th><th>q lower</th><th>q upper</th><th>|q̇| max</th>"
-            "<th>|q̈| max</th><th>|q⃛| max</th></tr>")
+    head = ("<tr><th>joint</th><th>type</th><th class=\"unit\">unit u</th><th>q lower [u]</th>"
+            "<th>q upper [u]</th><th>|q̇| max [u/s]</th><th>|q̈| max [u/s²]</th>"
+            "<th>|q⃛| max [u/s³]</th></tr>")
     rows = []
     for i in range(nq):
         rows.append("<tr>" + "".join(f"<td>{esc(x)}</td>" for x in (
-            _joint_name(model, i), types[i] if i < len(types) else "", readable(lim.q_lower[i]),
+            _joint_name(model, i), types[i] if i < len(types) else "",
+            "m" if i < len(types) and types[i] == "prismatic" else "rad", readable(lim.q_lower[i]),
             readable(lim.q_upper[i]), readable(lim.dq_max[i]), readable(lim.ddq_max[i]),
             readable(lim.dddq_max[i]))) + "</tr>")
     out = f'<table class="grid"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
     arow = "".join(f"<tr><td>{esc(act[j] if j < len(act) else j)}</td><td>{readable(lim.tau_max[j])}"
-                   "</td></tr>" for j in range(len(lim.tau_max)))
-    out += ('<table class="grid narrow"><thead><tr><th>actuator</th><th>|τ| max</th></tr>'
-            f"</thead><tbody>{arow}</tbody></table>")
+                   f"</td><td class=\"unit\">{_actuator_unit(model, j)}</td></tr>"
+                   for j in range(len(lim.tau_max)))
+    out += ('<table class="grid narrow"><thead><tr><th>actuator</th><th>|τ| max</th>'
+            f'<th class="unit">unit</th></tr></thead><tbody>{arow}</tbody></table>')
     if np.isfinite(lim.ee_force_max):
         out += f"<p>Tool force limit |f| ≤ {esc(readable(lim.ee_force_max))} N</p>"
     elif getattr(model, "tip_dim", 0):
         out += '<p class="muted">No tool force limit.</p>'
 
     return out
+
+
+def _actuator_unit(model, j) -> str:
+    B = getattr(model, "B", None)
+    types = getattr(model, "joint_types", None) or []
+    try:
+        i = int(np.argmax(np.abs(np.asarray(B, float))[:, j]))
+    except Exception:  # noqa: BLE001 - no B: a joint per actuator
+        i = j
+    return "N" if i < len(types) and types[i] == "prismatic" else "N·m"
 
 
 def _model_section(model, lim) -> str:
@@ -55,7 +70,8 @@ def _model_section(model, lim) -> str:
         "joints": ", ".join(getattr(model, "joint_names", []) or []),
         "joint types": ", ".join(getattr(model, "joint_types", []) or []),
         "tool dimension": getattr(model, "tip_dim", None) or "no tool",
-        "source": _json(getattr(model, "source", {}) or {}),
+        "source": ", ".join(f"{k}: {v}" for k, v in (getattr(model, "source", {}) or {}).items())
+        if isinstance(getattr(model, "source", None), Mapping) else str(getattr(model, "source", "")),
     }
     params = getattr(model, "params", None)
     if params:
@@ -73,16 +89,11 @@ def _problem_section(problem) -> str:
     if path is not None:
         out.append(f"<p>File: <code>{esc(path)}</code></p>")
     try:
-        raw = problem.raw
-        out.append(f"<h3>As written (overrides applied)</h3><pre class=\"yaml\">{esc(_yaml(raw))}</pre>")
-    except Exception as exc:  # pragma: no cover - a Problem always has raw
-        out.append(f'<p class="muted">(problem text unavailable: {esc(exc)})</p>')
-    try:
-        resolved = problem.model_dump(mode="python", exclude_none=True)
-        out.append("<details><summary>Resolved (defaults filled in, per-joint lists broadcast)"
-                   f"</summary><pre class=\"yaml\">{esc(_yaml(resolved))}</pre></details>")
-    except Exception:
-        pass
+        out.append(task_table(problem))
+    except Exception as exc:  # noqa: BLE001 - the raw file is in the details block below
+        out.append(f'<p class="muted">(task summary unavailable: {esc(exc)})</p>')
+    out.append('<p class="muted">The file itself, as written and resolved, is in '
+               '<a href="#raw">the raw data</a> at the end.</p>')
     return "".join(out)
 
 
@@ -114,10 +125,6 @@ def _starts_table(plan_info) -> str:
 def _plan_section(plan_info) -> str:
     if not plan_info:
         return '<p class="muted">no plan statistics</p>'
-    flat = {k: v for k, v in plan_info.items() if not isinstance(v, (Mapping, list, tuple,
-                                                                    np.ndarray)) or
-            (isinstance(v, (list, tuple, np.ndarray)) and np.size(v) <= 12)}
-    rest = {k: v for k, v in plan_info.items() if k not in flat}
     status = plan_info.get("status")
     ok = plan_info.get("success")
     badge = ""
@@ -125,45 +132,33 @@ def _plan_section(plan_info) -> str:
         good = bool(ok) if ok is not None else str(status).lower().startswith(("solve_succeeded", "success", "optimal"))
         badge = (f'<p><span class="badge {"pass" if good else "fail"}">'
                  f'{esc(status if status is not None else ("success" if good else "failed"))}</span></p>')
-    rest.pop("starts", None), rest.pop("optima", None)
-    flat.pop("starts", None), flat.pop("optima", None)
-    out = badge + _kv_table(flat, _PLAN_ORDER) + _starts_table(plan_info)
-    if rest:
-        out += "<details><summary>more solver output</summary><pre>" + esc(_json(rest)) + "</pre></details>"
-    return out
+    return badge + plan_table(plan_info) + _starts_table(plan_info)
 
 
 def _retime_section(trajs, phase, metrics) -> str:
-    rows: dict[str, Any] = {}
-    sub = metrics.get("retime") if isinstance(metrics, Mapping) else None
-    if isinstance(sub, Mapping):
-        rows.update(sub)
-    elif isinstance(metrics, Mapping):
-        rows.update({k: v for k, v in metrics.items() if not isinstance(v, Mapping)
-                     and ("retime" in k or "toppra" in k)})
-    plan, ret = trajs.get("plan"), trajs.get("retimed")
-    if plan is not None:
-        rows.setdefault("plan duration [s]", plan.duration)
-    if ret is not None:
-        rows.setdefault("retimed duration [s]", ret.duration)
-        if plan is not None and ret.duration > 0:
-            rows.setdefault("plan / retimed time", plan.duration / ret.duration)
-    if phase and phase.get("s") is not None:
-        s = np.asarray(phase["s"], float)
-        rows.setdefault("gridpoints", int(s.size))
-        act = phase.get("active")
-        if act is not None and len(act) == s.size and s.size > 1:
-            ds = np.diff(s)
-            share: dict[str, float] = {}
-            for a, d in zip(act[:-1], ds):
-                key = str(a) if str(a) else "none"
-                share[key] = share.get(key, 0.0) + float(d)
-            total = float(s[-1] - s[0]) or 1.0
-            rows["active constraint (share of path)"] = ", ".join(
-                f"{k}: {100 * v / total:.0f}%" for k, v in sorted(share.items(), key=lambda kv: -kv[1]))
-    if ret is None and not rows:
+    table = retime_table(trajs, phase, metrics if isinstance(metrics, Mapping) else {})
+    if table is None:
         return '<p class="muted">no retiming stage</p>'
-    return _kv_table(rows)
+    return table
+
+
+def _run_section(problem, metrics) -> str:
+    """The run: what and where, the stage times, the tracking run, warnings, and the raw
+    problem and metrics.json in one ``<details>`` block."""
+    metrics = metrics if isinstance(metrics, Mapping) else {}
+    out = ['<div class="cols"><div><h3>Run</h3>' + run_table(metrics) + "</div><div>"]
+    st = stage_times_table(metrics)
+    out.append("<h3>Stage times</h3>" + (st or '<p class="muted">no stage times</p>'))
+    out.append("</div></div>")
+    tt = track_table(metrics)
+    if tt:
+        out.append("<h3>Tracking simulation</h3>" + tt)
+    warns = metrics.get("warnings") or []
+    if warns:
+        out.append("<h3>Warnings</h3><ul>" + "".join(f"<li>{esc(w)}</li>" for w in warns)
+                   + "</ul>")
+    out.append('<div id="raw">' + raw_details(problem, metrics) + "</div>")
+    return "".join(out)
 
 
 def _ratio(arr, lim):
@@ -208,11 +203,44 @@ def checks_summary(checks: Mapping) -> tuple[int, int, int]:
     return p, f, n
 
 
-def _checks_section(checks) -> str:
+#: the unit of each check's value and limit (and whether the limit is a maximum or a minimum)
+CHECK_UNITS = {"max_tracking_error": "rad or m", "max_final_error": "rad or m",
+               "max_tau_ratio": "(ratio)", "max_ee_force": "N", "max_defect": "",
+               "min_position_margin": "rad or m", "max_dq_ratio": "(ratio)",
+               "press_force_tolerance": "N", "min_clearance": "m"}
+
+
+def asked_checks(problem) -> dict:
+    """name -> limit of the checks the problem file names (in the order they are evaluated)."""
+    spec = getattr(problem, "checks", None) if problem is not None else None
+    if spec is None:
+        return {}
+    from ..checks import CHECKS
+    return {n: getattr(spec, n) for n in CHECKS if getattr(spec, n, None) is not None}
+
+
+def _checks_section(checks, asked=(), metrics=None, plan_info=None) -> str:
+    if not checks and asked:
+        metrics = metrics or {}
+        plan_info = plan_info or {}
+        if plan_info.get("success") is False:
+            why = f"the plan failed ({plan_info.get('status', '?')})"
+        elif metrics.get("error"):
+            why = f"the run stopped before them ({metrics['error']})"
+        else:
+            why = "the run did not reach the checks stage"
+        rows = "".join(f'<tr class="na"><td><b>{esc(n)}</b></td><td class="num">'
+                       f'{esc(readable(lim))} {esc(CHECK_UNITS.get(n, ""))}</td>'
+                       '<td class="verdict">not evaluated</td></tr>' for n, lim in asked.items())
+        return (f'<p class="error">The problem asks for {len(asked)} check'
+                f'{"s" if len(asked) != 1 else ""}; they were not evaluated because '
+                f"{esc(why)}.</p>"
+                '<table class="grid narrow checks"><thead><tr><th>check</th><th>limit</th>'
+                f"<th>verdict</th></tr></thead><tbody>{rows}</tbody></table>")
     if not checks:
         return '<p class="muted">no checks were asked for</p>'
-    head = ("<tr><th>check</th><th>value</th><th>limit</th><th>verdict</th><th>where</th>"
-            "<th>when</th><th>detail</th></tr>")
+    head = ("<tr><th>check</th><th>value</th><th>limit</th><th class=\"unit\">unit</th>"
+            "<th>verdict</th><th>where</th><th>when</th><th>detail</th></tr>")
     rows = []
     for name, c in checks.items():
         c = c if isinstance(c, Mapping) else {"value": c}
@@ -225,7 +253,9 @@ def _checks_section(checks) -> str:
         else:
             when = "—" if when is None or isinstance(when, (int, float, np.floating)) else readable(when)
         rows.append(f'<tr class="{cls}"><td><b>{esc(name)}</b></td><td class="num">'
-                    f'{esc(readable(c.get("value")))}</td><td class="num">{esc(readable(c.get("limit")))}</td>'
+                    f'{esc(readable(c.get("value")))}</td><td class="num">'
+                    f'{"≥" if name.startswith("min_") else "≤"} {esc(readable(c.get("limit")))}</td>'
+                    f'<td class="unit">{esc(CHECK_UNITS.get(name, ""))}</td>'
                     f'<td class="verdict">{verdict}</td><td>{esc(readable(c.get("where")))}</td>'
                     f'<td>{esc(when)}</td><td class="detail">{esc(readable(c.get("detail")) if c.get("detail") is not None else "")}</td></tr>')
     return f'<table class="grid checks"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'

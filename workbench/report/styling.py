@@ -43,6 +43,40 @@ def _styled(trajs: dict):
     return [(n, trajs[n], style(n, i)) for i, n in enumerate(names)]
 
 
+#: plan and retimed durations differing by more than this (relative) get normalised time
+TIME_SPLIT = 0.01
+
+
+def _reference_duration(name, traj) -> float:
+    """The duration a trajectory's time is measured against: its own, or for a tracked one
+    the end of the reference it followed (the settle after it runs past t/T = 1)."""
+    T = float(traj.duration)
+    if name == "tracked":
+        end = traj.meta.get("reference_end")
+        if end is None and traj.meta.get("settle_s") is not None:
+            end = T - float(traj.meta["settle_s"])
+        if end is not None and float(end) > 0:
+            T = float(end) - float(traj.t[0])
+    return T if T > 0 else 1.0
+
+
+def time_axis(items) -> tuple[dict, str]:
+    """(name -> time scale, x label) for overlaid trajectories (``_styled`` items).
+
+    Where the plan and the retimed trajectory last differently (toppra or a time-optimal
+    retiming shortens or stretches the same path) they are drawn against normalised time
+    t / T, each against its own duration (a tracked one against its reference's): the same
+    path then starts and ends at the same x, so the two can be compared point by point,
+    where on a common time axis one would be squeezed into part of the other's span.
+    Otherwise (one duration, the usual case) time stays in seconds."""
+    T = {n: _reference_duration(n, tr) for n, tr, _ in items}
+    if "plan" in T and "retimed" in T and abs(T["plan"] - T["retimed"]) > TIME_SPLIT * max(
+            T["plan"], T["retimed"]):
+        label = "t / T  (" + ", ".join(f"{n} T = {v:.3g} s" for n, v in T.items()) + ")"
+        return T, label
+    return {n: 1.0 for n in T}, "t [s]"
+
+
 def _stride(K: int) -> int:
     return max(1, int(math.ceil(K / MAX_POINTS)))
 

@@ -214,6 +214,15 @@ def ee_force(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | 
     if press is not None:
         axn.hlines(press.force, press.start, press.end, color="#7f7f7f", lw=1.0, ls=":",
                    label=f"press target {press.force:g} N")
+        settle = getattr(getattr(problem, "checks", None), "press_settle", None)
+        settle = 0.1 if settle is None else float(settle)
+        for k, ax in enumerate(axes[:, 0]):
+            ax.axvspan(press.start, press.end, color="#9aa5b1", alpha=0.16, lw=0, zorder=0,
+                       label="press window" if k == 0 else None)
+            if 0 < settle < press.end - press.start:
+                ax.axvspan(press.start, press.start + settle, color="#9aa5b1", alpha=0.14,
+                           lw=0, zorder=0, hatch="//",
+                           label=f"settling (press_settle {settle:g} s)" if k == 0 else None)
     axn.set_ylabel("|f| [N]")
     axc.set_ylabel("f components [N]")
     axc.axhline(0, color="k", lw=0.5)
