@@ -32,17 +32,17 @@ ROBOTS = {
     "xarm7": ("xarm7.urdf", "link_eef", {}),
     "kinova": ("kinova.urdf", "j2s6s200_end_effector", {}),
     "talos_left_arm": ("talos_left_arm.urdf", "gripper_left_base_link", {}),
-    "double_pendulum": ("double_pendulum.urdf", None, {}),
-    "double_pendulum_continuous": ("double_pendulum_continuous.urdf", None, {}),
-    "double_pendulum_simple": ("double_pendulum_simple.urdf", None, {}),
+    "double_pendulum": ("double_pendulum.urdf", "link2", {}),
+    "double_pendulum_continuous": ("double_pendulum_continuous.urdf", "link2", {}),
+    "double_pendulum_simple": ("double_pendulum_simple.urdf", "link3", {}),
     "finger_edu": ("finger_edu.urdf", "finger_tip_link", {}),
     "z1": ("z1.urdf", "link06", {}),
     "so100": ("so100.urdf", "gripper", {}),
-    "so101": ("so101.urdf", None, {}),
+    "so101": ("so101.urdf", "gripper_frame_link", {}),
     "panda": ("panda.urdf", "panda_hand_tcp",
               {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}),
     "panda9": ("panda.urdf", "panda_hand_tcp", {}),
-    "twodofs": ("TwoDofs.urdf", None, {}),
+    "twodofs": ("TwoDofs.urdf", "Tip", {}),
 }
 
 
@@ -92,7 +92,11 @@ def problem(name: str, N: int = 40, T: float = 2.0, extra: dict | None = None):
 def row(name: str, N: int) -> dict:
     import workbench as wb
     t0 = time.perf_counter()
-    r = wb.run(problem(name, N))
+    try:
+        r = wb.run(problem(name, N))
+    except wb.ConfigError as exc:            # refused at load: a row, not a crash
+        return {"robot": name, "N": N, "status": "refused", "error": str(exc),
+                "wall_s": time.perf_counter() - t0, "warnings": ""}
     out = {"robot": name, "N": N, "status": r.status, "error": r.error or "",
            "wall_s": time.perf_counter() - t0}
     p = r.plan

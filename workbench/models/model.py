@@ -226,6 +226,44 @@ class Model:
             raise ConfigError(f"{what} needs an end-effector: model '{self.name}' has no tip "
                               "(set model.tip, or model.lagrangian.tip)")
 
+    def without_friction(self) -> "Model":
+        """The same model without its Coulomb friction term (Functions rebuilt)."""
+        if not self.has_friction:
+            return self
+        idx = None if self.id_expr is None else self.id_expr - self.friction_expr
+        new = replace(self, friction_expr=None, coulomb=None, friction_eps=None, id_expr=idx)
+        if self.joint_positions is not None:
+            new.joint_positions = self.joint_positions
+        return new
+
+    def friction_reserve(self) -> "Model":
+        """The model the planner and the retimer optimise on when the joints have Coulomb
+        friction: no friction term, and each actuator's torque limit lowered by its joint's
+        f_c, so that |τ + f_c sign(q̇)| ≤ τ_max holds for any plan that keeps |τ| ≤ τ_max − f_c.
+
+        Why a reserve and not the smooth f_c tanh(q̇/ε) in the NLP: rest-to-rest plans cross
+        q̇ = 0 on every joint, where tanh(q̇/ε) turns in ε; Ipopt needed 299 iterations on the
+        xArm7 and 940 on the TALOS arm with it (ε = 0.01; 139-509 with ε = 0.05-0.2) against
+        19 and 47 without it. The tracking controller and the simulated plant keep the
+        friction (the plant in its exact sign form). Underactuated models keep the smooth
+        term (a reserve needs an actuator on the joint)."""
+        if not self.has_friction:
+            return self
+        B = np.asarray(self.B, float)
+        if B.shape != (self.nq, self.nq) or not np.allclose(B, np.eye(self.nq)):
+            return self
+        fc = np.asarray(self.coulomb, float)
+        lim = self.limits
+        left = np.asarray(lim.tau_max, float) - fc
+        bad = np.flatnonzero(left <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(f"joint '{self.joint_names[i]}': its Coulomb friction "
+                              f"f_c = {fc[i]:g} leaves nothing of its torque limit "
+                              f"{lim.tau_max[i]:g} (set model.friction: false, or raise "
+                              f"limits.tau.max)", "model.friction")
+        return self.without_friction().with_limits(replace(lim, tau_max=left))
+
     def with_limits(self, limits: Limits) -> "Model":
         """The same model with other limits (Functions are shared, not rebuilt)."""
         new = object.__new__(Model)

@@ -77,6 +77,7 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
         raise ConfigError(f"unknown method {spec.method!r}; known: {', '.join(METHODS)}",
                           "retime.method")
     model = model if model is not None else problem.build_model()
+    model = model.friction_reserve()     # Coulomb friction as a torque reserve, as the plan
     if rate is None:
         rate = float(problem.track.rate) if problem.track is not None else 1000.0
     if rate <= 0:
