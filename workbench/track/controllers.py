@@ -81,12 +81,24 @@ class ComputedTorque(_FunctionController):
         x, q, dq, nq, dim = _symbols(model)
         r = ca.SX.sym("r", 3 * nq + dim)
         q_r, dq_r, ddq_r, f_r = r[:nq], r[nq:2 * nq], r[2 * nq:3 * nq], r[3 * nq:]
+        q_now, dq_now = q, dq
         q, dq = predict_mid(q, dq, ddq_r, ctx.dt)
         a = ddq_r + ca.DM(ctx.kd) * (dq_r - dq) + ca.DM(ctx.kp) * (q_r - q)
         if dim:
             gen = model.inverse_dynamics_ext(q, dq, a, f_r)
         else:
             gen = model.inverse_dynamics(q, dq, a)
+        # viscous damping at the speed the tick should end with: a light link behind a large
+        # URDF damping (xArm7's wrist: d / m ~ 1e4 1/s) settles at D q̇ = τ - ... within a
+        # tick, so the damping torque, not M a, sets its speed; held at the mid-tick
+        # prediction it would swallow the feedback (0.96 rad tracking error on the xArm7).
+        # For a joint whose damping is slow against the tick this adds D Δ (a - q̈_ref / 2),
+        # a small term of the size of the error of the hold itself.
+        gen = gen + model.damping(dq_now + ctx.dt * a) - model.damping(dq)
+        # Coulomb friction compensated on the reference speed (friction feed-forward): on
+        # the measured one it flips sign with every crossing of q̇ = 0 inside a tick, and on
+        # a light joint (f_c / m ~ 7000 rad/s² on the xArm7's wrist) that chatter grows
+        gen = gen + model.friction(dq_r) - model.friction(dq)
         tau = ca.mtimes(ca.DM(np.linalg.pinv(model.B)), gen)
         fn = ca.Function("computed_torque", [x, r], [tau], ["x", "r"], ["tau"])
         ref = ctx.ref_mid
