@@ -2,7 +2,10 @@
 
 The plant is the controller's model with ``track.model_error`` applied (``mass_scale``
 multiplies every mass and inertia; ``payload`` adds a point mass at the tool), integrated
-between ticks by RK4 substeps (one CasADi Function per tick), with
+between ticks by RK4 substeps (one CasADi Function per tick; for a large model, ≥
+``codegen.MIN_INSTRUCTIONS`` in its right-hand side, that Function is RK4 around the
+right-hand side compiled to C, cached by the code's hash like the planner's: the same
+numbers, ~20× faster than the SX VM on the Panda), with
 
     M(q) q̈ + C q̇ + g + ∂F/∂q̇ = B sat(τ) + J(q)ᵀ f_env,
     f_env = f_contact + f_load,   f_contact = max(0, k d + c ḋ) n   for penetration d > 0,
@@ -42,6 +45,7 @@ from ..errors import ConfigError
 from ..models.model import Limits, Model
 from ..trajectory import Trajectory
 from .base import rk4
+from ..compute import codegen
 from ..compute.buffered import NumFn
 
 # selective damping of the Jᵀ pseudo-inverse: singular values below SV_EPS are damped
@@ -142,7 +146,8 @@ class Plant:
     """
 
     def __init__(self, model: Model, dt: float, substeps: int = 4,
-                 surface: Surface | None = None, q_samples: np.ndarray | None = None):
+                 surface: Surface | None = None, q_samples: np.ndarray | None = None,
+                 compile: bool | str = False):
         substeps = max(int(substeps), stable_substeps(model, dt, q_samples))
         self.model, self.dt, self.substeps, self.surface = model, float(dt), int(substeps), surface
         nq, nu = model.nq, model.nu
@@ -180,7 +185,36 @@ class Plant:
         self.fn = ca.Function("plant_tick", [x, u, fl],
                               [xk, f_env(q0, dq0), rhs(x)[nq:]],
                               ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
-        self.num = NumFn(self.fn)
+        #: the tick's Function that runs: ``fn`` in the SX VM, or (``compiled``) the same
+        #: RK4 around the right-hand side as generated C
+        self.compiled = False
+        tick = self.fn
+        if compile:
+            rhs_fn = ca.Function("plant_rhs", [x, u, fl], [rhs(x), f_env(q0, dq0)],
+                                 ["x", "tau", "f_load"], ["xdot", "f_env"])
+            if compile != "auto" or codegen.worth_compiling(rhs_fn):
+                tick = self._compiled_tick(rhs_fn, nq) or tick
+        self.tick_fn = tick
+        self.num = NumFn(tick)
+
+    def _compiled_tick(self, rhs_fn: ca.Function, nq: int) -> ca.Function | None:
+        """The tick as an MX graph: RK4 (the same arithmetic as :attr:`fn`, stage by stage)
+        calling the right-hand side compiled to C (:func:`.codegen.compiled`, cached by the
+        code's hash like the planner's); None without a compiler."""
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)      # a slower tick, not an error
+            ext = codegen.compiled(rhs_fn, flags=("-O2",))
+        if ext is None:
+            return None
+        X = ca.MX.sym("x", rhs_fn.size1_in(0))
+        U = ca.MX.sym("tau", rhs_fn.size1_in(1))
+        FL = ca.MX.sym("f_load", rhs_fn.size1_in(2))
+        x_dot0, fe0 = ext(X, U, FL)
+        xk = rk4(lambda xx: ext(xx, U, FL)[0], X, self.dt / self.substeps, self.substeps)
+        self.compiled = True
+        return ca.Function("plant_tick", [X, U, FL], [xk, fe0, x_dot0[nq:]],
+                           ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
 
 
 # ---------------------------------------------------------------------------------------
@@ -432,7 +466,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     ctrl = CONTROLLERS[name](ctx)
     pm = plant_model(problem, spec.model_error)
     qs = ref.q[:, np.unique(np.linspace(0, K - 1, min(K, 25)).astype(int))]
-    plant = Plant(pm, dt, spec.substeps, surface, q_samples=qs)
+    plant = Plant(pm, dt, spec.substeps, surface, q_samples=qs, compile="auto")
     build_s = time.perf_counter() - t_build
 
     rng = np.random.default_rng(spec.seed)
@@ -509,7 +543,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
         "loop_us_per_tick": float(loop_s / K * 1e6), "saturated_ticks": int(sat.sum()),
         "diverged": bool(not np.all(np.isfinite(q))),
         "plant": plant.model.name, "mass_scale": float(spec.model_error.mass_scale),
-        "plant_substeps": int(plant.substeps),
+        "plant_substeps": int(plant.substeps), "plant_compiled": bool(plant.compiled),
         "settle_s": settle, "plant_friction": "sign" if plant.model.has_friction else "none",
     }
     err_end = np.abs(q[:, -1] - ref.q[:, -1])
