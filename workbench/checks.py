@@ -488,7 +488,11 @@ def check_clearance(limit, trajs, problem, model, settle) -> dict:
         press = contact.press
         mask = np.ones(traj.t.size, bool)
         if press is not None:       # the press window, and the approach to it and the leaving
-            mask = (traj.t < float(press.start) - settle) | (traj.t > float(press.end) + settle)
+            end = float(press.end) + settle
+            ref_end = float(traj.meta.get("reference_end", traj.t[-1]) or traj.t[-1])
+            if float(press.end) >= ref_end - 1e-9:
+                end = math.inf      # pressing to the end: the settle holds the press
+            mask = (traj.t < float(press.start) - settle) | (traj.t > end)
         if mask.any():
             idx = np.flatnonzero(mask)
             k = int(idx[np.nanargmin(d[idx])])

@@ -259,3 +259,21 @@ def test_new_check_keys_are_in_the_schema():
     with pytest.raises(Exception):
         problem_from_dict(dict(MRAW, checks={"press_settle": -1.0}))
     assert problem_from_dict(MRAW).checks.min_clearance == 0.1
+
+
+def test_min_clearance_a_press_to_the_end_holds_through_the_settle():
+    prob = problem_from_dict(MRAW)
+    model = prob.build_model()
+    t = np.r_[np.linspace(0.0, 1.0, 101), 1.0 + np.linspace(0.01, 0.5, 50)]
+    q = np.zeros((2, t.size))
+    q[1] = 0.3 * np.clip(1 - t / 0.9, 0, None)     # the tool comes down onto y = 0 at 0.9 s
+    z = np.zeros((2, t.size))
+    held = Trajectory(t, q, z, z, z, meta={"reference_end": 1.0, "settle_s": 0.5})
+    task = dict(MRAW["task"], obstacles=[],
+                contact={"surface": {"point": [0.0, 0.0], "normal": [0.0, 1.0]},
+                         "press": {"start": 0.9, "end": 1.0, "force": 40.0}})
+    c = evaluate_checks(problem_from_dict(dict(MRAW, task=task)), tracked=held,
+                        model=model)["min_clearance"]
+    # the approach before 0.8 s counts; the settle after a press to the end does not
+    assert c["value"] > 0 and c["when"] == pytest.approx(0.79, abs=0.011), c
+    assert c["where"] == "contact surface"

@@ -230,7 +230,8 @@ def _checks_section(checks, asked=(), metrics=None, plan_info=None) -> str:
         else:
             why = "the run did not reach the checks stage"
         rows = "".join(f'<tr class="na"><td><b>{esc(n)}</b></td><td class="num">'
-                       f'{esc(readable(lim))} {esc(CHECK_UNITS.get(n, ""))}</td>'
+                       f'{"≥" if n.startswith("min_") else "≤"} {esc(readable(lim))} '
+                       f'{esc(CHECK_UNITS.get(n, ""))}</td>'
                        '<td class="verdict">not evaluated</td></tr>' for n, lim in asked.items())
         return (f'<p class="error">The problem asks for {len(asked)} check'
                 f'{"s" if len(asked) != 1 else ""}; they were not evaluated because '
