@@ -56,6 +56,26 @@ class PathProblem:
 
 
 def run_toppra(prob: PathProblem):
+    """toppra; when its controllable sets run empty inside the path although every grid
+    point alone is feasible (a discretisation artefact of its interpolation scheme seen on
+    real arms: an SO-101 plan failed at 547 grid points and solved at 1000), the same
+    problem goes to the path-following OCP, and only if that fails too is the path refused
+    (with toppra's message, which names the point and the limit)."""
+    try:
+        return _run_toppra(prob)
+    except InfeasiblePathError as exc:
+        if getattr(exc, "interior", False):
+            try:
+                law, K, solve_s, stats = run_ocp(prob)
+            except Exception:  # noqa: BLE001 - the OCP failed too: toppra's message stands
+                raise exc from None
+            stats = {**stats, "fallback": f"toppra: {str(exc).split(':')[0]}; solved by the "
+                                          "path-following OCP"}
+            return law, K, solve_s, stats
+        raise
+
+
+def _run_toppra(prob: PathProblem):
     from .toppra_method import solve_toppra
     sc, pc, _, sd0, sd1 = prob.normalised()
     # linear damping enters as d ṡ (not d ṡ²): pass 1 without it, pass 2 with its tangent
@@ -117,9 +137,11 @@ def _raise_uncontrollable(prob: PathProblem, K, i):
     kinds = sorted({b.split("[")[0] for b in str(binding).split("+") if "[" in b})
     what = (f"relax {' or '.join('limits.' + k for k in kinds)} ({binding}) there" if kinds
             else "relax the limits there")
-    raise InfeasiblePathError(
+    exc = InfeasiblePathError(
         f"path infeasible at {describe_point(pc, i, prob.time_label)}: no speed there can be "
         f"brought to the goal within the limits (controllable set empty; bound by {binding}, "
         f"max ṡ = {np.sqrt(max(fs.hi[i], 0)):.6g}); to change: {what}, raise retime.margin "
         f"(now {prob.margin:g}) or retime.gridpoints (now {pc.n} points on the path), or "
         "give a path that slows down there")
+    exc.interior = True
+    raise exc
