@@ -179,6 +179,29 @@ class DenseInterpolant:
                 cache[key] = self._from_coefficients(co, s.size)
         return cache[key]
 
+    def prefetch(self, grids) -> None:
+        """:meth:`on_grid` (not exact) for several grids at once: one evaluation of the
+        fixed weights on all their points, split into the grids' entries."""
+        grids = [np.asarray(g, float).reshape(-1) for g in grids]
+        cache = self.__dict__.setdefault("_grid_cache", {})
+        todo = [g for g in grids if (False, g.tobytes()) not in cache]
+        N = self.tk.size - 1
+        if not todo or not N:
+            return
+        allg = np.concatenate(todo)
+        co = grid_coefficients(self.scheme, allg)
+        if co is None:
+            return
+        it = self._from_coefficients(co, allg.size)
+        parts = [(a.reshape(a.shape[0], N, allg.size)) for a in (it.x, it.xdot, it.u)]
+        off = 0
+        for g in todo:
+            sl = slice(off, off + g.size)
+            off += g.size
+            cache[(False, g.tobytes())] = Interp(
+                *(np.ascontiguousarray(a[:, :, sl]).reshape(a.shape[0], N * g.size)
+                  for a in parts))
+
     def _from_coefficients(self, co, S: int):
         """On a common grid the collocation interpolants are linear in the point values:
         x = X a + h F b, ẋ = X c / h + F d, u = U e, (S, m+1) each, for all intervals."""

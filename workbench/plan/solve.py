@@ -33,7 +33,8 @@ from ..errors import ConfigError
 from ..plain import to_plain
 from ..trajectory import Trajectory
 from .dense_bounds import BOUND_PASSES, hold_bounds
-from .diagnostics import bound_violations, interval_errors, max_defect, worst_violations
+from .diagnostics import (VERIFY_GRIDS, bound_violations, interval_errors, max_defect,
+                          worst_violations)
 from .guess import guess_from, linear_guess, resolve_guess
 from .guess import toppra_guess  # noqa: F401 - workbench.pipeline imports it from here
 from .interpolant import DenseInterpolant, _WithForce
@@ -230,6 +231,8 @@ class PlanSolver:
         traj.dense = _WithForce(dense, ocp) if ocp.ne else dense
         # error estimates
         g = self._constraint_values(w) if nlp.g.shape[0] else np.zeros(0)
+        # the grids the checks below (and hold_bounds' screen) sample, in one evaluation
+        dense.prefetch(VERIFY_GRIDS)
         try:
             eta, res_pt = interval_errors(dense, tk, ocp, sch)
         except Exception:                      # NaN trajectories from a failed solve
