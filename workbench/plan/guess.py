@@ -13,14 +13,12 @@ from .nlp import TranscribedNLP
 from .result import Plan
 
 
-def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
-    """q linear from start to goal (a free end takes the other's value), q̇ its slope,
-    q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""
-    ocp = nlp.ocp
+def task_ends(ocp) -> tuple[np.ndarray, np.ndarray, list]:
+    """The start and goal positions (a free end takes the other's value; both free: the
+    middle of the position limits) and the joint-space waypoints [(t, q)], sorted."""
     lim, task = ocp.limits, ocp.task
-    nq = ocp.nq
     both = np.isfinite(lim.q_lower) & np.isfinite(lim.q_upper)
-    mid = np.zeros(nq)
+    mid = np.zeros(ocp.nq)
     mid[both] = 0.5 * (lim.q_lower[both] + lim.q_upper[both])
     qs = np.asarray(task.start.q, float) if task.start.q is not None else None
     qg = np.asarray(task.goal.q, float) if task.goal.q is not None else None
@@ -30,12 +28,21 @@ def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
         qs = qg
     elif qg is None:
         qg = qs
+    wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
+                 key=lambda a: a[0])
+    return qs, qg, wps
+
+
+def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
+    """q linear from start to goal (a free end takes the other's value), q̇ its slope,
+    q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""
+    ocp = nlp.ocp
+    nq = ocp.nq
+    qs, qg, wps = task_ends(ocp)
     T = ocp.T_guess
     s = nlp.s_points
     q = qs[:, None] + (qg - qs)[:, None] * s[None, :]
     # waypoints in q: piecewise linear through them
-    wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
-                 key=lambda a: a[0])
     if wps:
         tt = np.array([0.0] + [w[0] for w in wps] + [T])
         qq = np.column_stack([qs] + [w[1] for w in wps] + [qg])

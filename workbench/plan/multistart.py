@@ -26,21 +26,9 @@ LOCAL_BELOW = 4
 
 
 def _ends(ocp) -> Ends:
-    lim, task = ocp.limits, ocp.task
-    nq = ocp.nq
-    both = np.isfinite(lim.q_lower) & np.isfinite(lim.q_upper)
-    mid = np.zeros(nq)
-    mid[both] = 0.5 * (lim.q_lower[both] + lim.q_upper[both])
-    qs = np.asarray(task.start.q, float) if task.start.q is not None else None
-    qg = np.asarray(task.goal.q, float) if task.goal.q is not None else None
-    if qs is None and qg is None:
-        qs = qg = mid
-    elif qs is None:
-        qs = qg
-    elif qg is None:
-        qg = qs
-    wps = sorted([(w.t, np.asarray(w.q, float)) for w in task.waypoints if w.q is not None],
-                 key=lambda a: a[0])
+    from .guess import task_ends
+    qs, qg, wps = task_ends(ocp)
+    lim = ocp.limits
     return Ends(qs, qg, np.asarray(lim.q_lower, float), np.asarray(lim.q_upper, float),
                 float(ocp.T_guess), int(ocp.nu), wps)
 
