@@ -157,3 +157,14 @@ def test_refinement_stops_at_max_intervals_and_says_so():
                                                    "max_intervals": 40}))
     assert p.success and p.mesh.size - 1 <= 40
     assert any("plan.refine.max_intervals = 40" in v for v in p.violations)
+
+
+def test_sixteen_starts_find_the_whirling_optimum():
+    """The best known optimum of the swing-up (33.97: the forearm whirls a full turn and
+    unwinds) lies behind a full-turn start; 16 starts reach it, the default does not look."""
+    names = parse_starts(16, 2, False, ranges=[np.inf, np.inf])
+    assert names[7:11] == ["turn:0+", "turn:0-", "turn:1+", "turn:1-"]
+    assert not any(n.startswith("turn") for n in parse_starts(16, 2, False, ranges=[3.0, 3.0]))
+    p = plan(_problem(100, starts=16, workers=1))
+    assert p.objective == pytest.approx(33.968, rel=1e-3) and p.best_start == "turn:1+"
+    assert p.max_defect < 1e-8

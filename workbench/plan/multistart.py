@@ -33,14 +33,6 @@ def _ends(ocp) -> Ends:
                 float(ocp.T_guess), int(ocp.nu), wps)
 
 
-def start_names(problem, guess) -> list[str]:
-    """The named starts for this problem (``plan.starts``; ``user`` is the guess given)."""
-    spec = problem.plan
-    has_user = guess is not None
-    return parse_starts(getattr(spec, "starts", "auto"), problem.build_model().nq, has_user,
-                        spec.guess if spec.guess in ("linear", "toppra") else "linear")
-
-
 def _guess_for(name, solver, problem, user_guess, seed):
     """The guess a start hands to PlanSolver.solve (None = its linear guess)."""
     from .guess import toppra_guess
@@ -117,7 +109,9 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
     Plan's ``starts`` (records) and ``optima`` (distinct local optima) say what was found."""
     from .solve import PlanSolver
     names = parse_starts(getattr(spec, "starts", "auto"), ocp.nq, guess is not None,
-                         spec.guess if spec.guess in ("linear", "toppra") else "linear")
+                         spec.guess if spec.guess in ("linear", "toppra") else "linear",
+                         ranges=np.asarray(ocp.limits.q_upper, float)
+                         - np.asarray(ocp.limits.q_lower, float))
     seed = int(getattr(spec, "seed", 0) or 0)
     solver = PlanSolver(ocp, scheme, mesh, spec, progress)
     if len(names) == 1:

@@ -10,6 +10,9 @@ feasible one is the plan:
 ``mirror``      ``mirror:J+`` / ``mirror:J-``: the linear path with a half-sine detour of
                 joint J (a quarter of its range, or 1 rad unbounded) up or down: the elbow
                 and wrist branches of an arm
+``turn``        ``turn:J+`` / ``turn:J-``: a half-sine excursion of one full turn (2π) of
+                joint J, for a joint whose range allows it: a link that whirls round and
+                unwinds (the two-link swing-up's best optimum, 33.97, is one)
 ``detour``      ``detour:K``: the linear path plus a random smooth detour (three sine
                 modes a joint, seeded by ``plan.seed`` and K), inside the position limits
 ``coarse``      continuation: the problem solved on a quarter of the intervals from the
@@ -20,7 +23,8 @@ feasible one is the plan:
 
 A guess given (``plan.guess`` file, or ``plan(problem, guess=...)``) is always the start
 ``user``, first in the list. ``starts: N`` (a count) takes ``linear``, ``rest``, ``coarse``, then the mirrored branches
-of the joints in order, then ``detour:1``, ``detour:2``, ... until N; ``auto`` (the
+of the joints in order, the full turns of the joints whose range is over 2π, then
+``detour:1``, ``detour:2``, ... until N; ``auto`` (the
 default) is ``[user]`` when ``plan.guess`` names a file (a warm start is one start) and
 ``[linear, rest]`` otherwise: on the shipped and benchmark problems neither of those two
 alone reaches the best optimum on every one (see the README's multi-start table), and
@@ -38,8 +42,11 @@ from ..problem.plan_options import MAX_STARTS, START_STRATEGIES as STRATEGIES
 from ..trajectory import Trajectory
 
 
-def parse_starts(spec, nq: int, has_user_guess: bool, guess_kind: str = "linear") -> list[str]:
-    """The list of named starts for ``plan.starts`` (``auto``, a count or a list)."""
+def parse_starts(spec, nq: int, has_user_guess: bool, guess_kind: str = "linear",
+                 ranges=None) -> list[str]:
+    """The list of named starts for ``plan.starts`` (``auto``, a count or a list);
+    ``ranges`` (nq,): the joints' position ranges (inf unbounded) — a count offers the full
+    turns of the joints whose range exceeds 2π (none when not given)."""
     if spec is None or spec == "auto":
         if has_user_guess:
             return ["user"]
@@ -55,7 +62,9 @@ def parse_starts(spec, nq: int, has_user_guess: bool, guess_kind: str = "linear"
         first = ["user"] if has_user_guess else []
         first += ["linear", "rest", "coarse"]
         mirrors = [f"mirror:{j}{s}" for j in range(nq) for s in "+-"]
-        out = (first + mirrors)[:spec]
+        rng = np.full(nq, -1.0) if ranges is None else np.asarray(ranges, float)
+        turns = [f"turn:{j}{s}" for j in range(nq) if rng[j] > 2 * np.pi for s in "+-"]
+        out = (first + mirrors + turns)[:spec]
         k = 1
         while len(out) < spec:
             out.append(f"detour:{k}")
@@ -84,10 +93,10 @@ def check_strategy(s, nq: int, has_user_guess: bool = True) -> None:
     if head not in STRATEGIES:
         raise ConfigError(f"unknown start strategy {s!r}; known: {', '.join(STRATEGIES)} "
                           "(mirror:J+ / mirror:J- / detour:K take an argument)", "plan.starts")
-    if head == "mirror":
+    if head in ("mirror", "turn"):
         ok = len(arg) >= 2 and arg[-1] in "+-" and arg[:-1].isdigit() and int(arg[:-1]) < nq
         if not ok:
-            raise ConfigError(f"{s!r}: expected mirror:J+ or mirror:J- with J a joint index "
+            raise ConfigError(f"{s!r}: expected {head}:J+ or {head}:J- with J a joint index "
                               f"0..{nq - 1}", "plan.starts")
     elif head == "detour":
         if not (arg.isdigit() and int(arg) >= 0):
@@ -110,6 +119,9 @@ class Ends:
     T: float
     nu: int
     waypoints: list = field(default_factory=list)   # [(t, q)] in q
+
+
+DETOUR_SIZES = (1.0, 2.5, 4.0)
 
 
 def _span(e: Ends) -> np.ndarray:
@@ -151,12 +163,17 @@ def start_trajectory(name: str, e: Ends, seed: int = 0, K: int = 201) -> Traject
         return Trajectory(t, q, z, ddq=z.copy(), tau=np.zeros((e.nu, K)),
                           meta={"start": name})
     bump = np.zeros_like(q)
-    if head == "mirror":
+    if head in ("mirror", "turn"):
         j, sign = int(arg[:-1]), (1.0 if arg[-1] == "+" else -1.0)
-        bump[j] = sign * _span(e)[j] * np.sin(np.pi * s)
+        size = _span(e)[j] if head == "mirror" else 2 * np.pi
+        bump[j] = sign * size * np.sin(np.pi * s)
     elif head == "detour":
         rng = np.random.default_rng([int(seed), int(arg)])
-        amp = _span(e)[:, None] * rng.normal(0.0, 0.6, size=(nq, 3)) / np.arange(1, 4)[None, :]
+        # three sizes in turn (×1, ×2.5, ×4 the joint's span): some optima lie behind large
+        # excursions (the two-link swing-up's 34.45 needs a swing of ~4 rad)
+        size = DETOUR_SIZES[int(arg) % len(DETOUR_SIZES)]
+        amp = (size * _span(e))[:, None] * rng.normal(0.0, 0.6, size=(nq, 3)) \
+            / np.arange(1, 4)[None, :]
         for m in range(3):
             bump += amp[:, m:m + 1] * np.sin((m + 1) * np.pi * s)[None, :]
     else:

@@ -242,7 +242,7 @@ def _check_value(where: str, opt: Opt, value: Any) -> None:
 
 # ---------------------------------------------------------------------------------------
 # plan.starts (the strategies are built in workbench/plan/starts.py)
-START_STRATEGIES = ("linear", "rest", "mirror", "detour", "coarse", "toppra", "user")
+START_STRATEGIES = ("linear", "rest", "mirror", "turn", "detour", "coarse", "toppra", "user")
 MAX_STARTS = 256
 
 
@@ -265,6 +265,6 @@ def check_starts(v: Any):
             if head not in START_STRATEGIES:
                 raise ValueError(f"unknown start strategy {s!r}; known: "
                                  f"{', '.join(START_STRATEGIES)} (mirror:J+ / mirror:J- / "
-                                 "detour:K take an argument)")
+                                 "turn:J+ / turn:J- / detour:K take an argument)")
         return v
     raise ValueError(f"expected 'auto', a count or a list of strategies, got {v!r}")
