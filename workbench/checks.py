@@ -64,15 +64,23 @@ def _argmax2(a: np.ndarray) -> tuple[int, int]:
     return int(i), int(k)
 
 
-def check_tracking_error(limit, tracked, model) -> dict:
+def _tracking_errors(limit, tracked, model):
+    """(trajectory, |q - q_ref| (nq, K), joint names), or the not-evaluated verdict."""
     traj = _traj(tracked)
     if traj is None:
         return _not_evaluated(limit, "no tracking simulation (no track: section)")
     if "q_ref" not in traj.extra:
         return _not_evaluated(limit, "the tracked trajectory has no q_ref")
-    err = np.abs(traj.q - traj.extra["q_ref"])
-    i, k = _argmax2(err)
     names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(traj.nq)]
+    return traj, np.abs(traj.q - traj.extra["q_ref"]), names
+
+
+def check_tracking_error(limit, tracked, model) -> dict:
+    got = _tracking_errors(limit, tracked, model)
+    if isinstance(got, dict):
+        return got
+    traj, err, names = got
+    i, k = _argmax2(err)
     v = err[i, k] if np.all(np.isfinite(err)) else math.inf
     detail = (f"|q - q_ref| of {names[i]} = {v:.4g} at t = {traj.t[k]:.4g} s; "
               f"max per joint: " + ", ".join(f"{n} {e:.3g}" for n, e in
@@ -83,13 +91,10 @@ def check_tracking_error(limit, tracked, model) -> dict:
 
 
 def check_final_error(limit, tracked, model) -> dict:
-    traj = _traj(tracked)
-    if traj is None:
-        return _not_evaluated(limit, "no tracking simulation (no track: section)")
-    if "q_ref" not in traj.extra:
-        return _not_evaluated(limit, "the tracked trajectory has no q_ref")
-    err = np.abs(traj.q - traj.extra["q_ref"])
-    names = model.joint_names if model is not None else [f"q{j + 1}" for j in range(traj.nq)]
+    got = _tracking_errors(limit, tracked, model)
+    if isinstance(got, dict):
+        return got
+    traj, err, names = got
     last = err[:, -1]
     t_end = float(traj.t[-1])
     settle = float(traj.meta.get("settle_s", 0.0) or 0.0)

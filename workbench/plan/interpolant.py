@@ -124,18 +124,9 @@ class DenseInterpolant:
             e = E0 + (E1 - E0) * sl
             return np.concatenate([x[nq:], np.asarray(dyn(x[:nq], x[nq:], u, e)).reshape(nq, N)])
 
-        x = self.X[:, :N].copy()
-        xs, fs = [x], [f(x, 0.0)]
+        from .transcriptions import rk4_nodes
         dt = np.diff(self.tk) / S
-        for i in range(S):
-            s0 = i / S
-            k1 = fs[-1]
-            k2 = f(x + dt / 2 * k1, s0 + 0.5 / S)
-            k3 = f(x + dt / 2 * k2, s0 + 0.5 / S)
-            k4 = f(x + dt * k3, s0 + 1.0 / S)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            xs.append(x)
-            fs.append(f(x, (i + 1) / S))
+        xs, fs = rk4_nodes(f, self.X[:, :N].copy(), dt, S)
         return np.stack(xs, axis=1), np.stack(fs, axis=1), dt
 
     def _from_nodes(self, nodes, k, s, h):

@@ -54,6 +54,22 @@ def lagrange_matrix(nodes: np.ndarray, s: np.ndarray, derivative: int = 0) -> np
 
 
 @dataclass
+
+def rk4_nodes(f, x, dt, S: int) -> tuple[list, list]:
+    """The S + 1 nodes of S classical RK4 steps of size dt from x and f at each, f(x, s)
+    with s the fraction of the interval (x (nx,) or (nx, N) with dt (N,): all at once)."""
+    xs, fs = [x], [f(x, 0.0)]
+    for i in range(S):
+        s0 = i / S
+        k1 = fs[-1]
+        k2 = f(x + dt / 2 * k1, s0 + 0.5 / S)
+        k3 = f(x + dt / 2 * k2, s0 + 0.5 / S)
+        k4 = f(x + dt * k3, s0 + 1.0 / S)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        xs.append(x)
+        fs.append(f(x, (i + 1) / S))
+    return xs, fs
+
 class Interp:
     """The scheme's interpolant on one interval at local times s (all (n, len(s)))."""
 
@@ -388,19 +404,8 @@ class MultipleShooting(Transcription):
             e = E[:, 0] + (E[:, 1] - E[:, 0]) * sl
             return np.concatenate([x[nq:], dyn_num(x[:nq], x[nq:], u, e)])
 
-        xs = [X[:, 0].copy()]
-        fs = [f(xs[0], 0.0)]
         dt = h / S
-        x = xs[0]
-        for i in range(S):
-            s0 = i / S
-            k1 = fs[-1]
-            k2 = f(x + dt / 2 * k1, s0 + 0.5 / S)
-            k3 = f(x + dt / 2 * k2, s0 + 0.5 / S)
-            k4 = f(x + dt * k3, s0 + 1.0 / S)
-            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            xs.append(x)
-            fs.append(f(x, (i + 1) / S))
+        xs, fs = rk4_nodes(f, X[:, 0].copy(), dt, S)
         xs, fs = np.array(xs).T, np.array(fs).T            # (nx, S+1)
         i = np.clip((s * S).astype(int), 0, S - 1)
         r = s * S - i
