@@ -53,8 +53,6 @@ def lagrange_matrix(nodes: np.ndarray, s: np.ndarray, derivative: int = 0) -> np
     return V @ C.T
 
 
-@dataclass
-
 def rk4_nodes(f, x, dt, S: int) -> tuple[list, list]:
     """The S + 1 nodes of S classical RK4 steps of size dt from x and f at each, f(x, s)
     with s the fraction of the interval (x (nx,) or (nx, N) with dt (N,): all at once)."""
@@ -70,6 +68,8 @@ def rk4_nodes(f, x, dt, S: int) -> tuple[list, list]:
         fs.append(f(x, (i + 1) / S))
     return xs, fs
 
+
+@dataclass
 class Interp:
     """The scheme's interpolant on one interval at local times s (all (n, len(s)))."""
 
