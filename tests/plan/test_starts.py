@@ -168,3 +168,21 @@ def test_sixteen_starts_find_the_whirling_optimum():
     p = plan(_problem(100, starts=16, workers=1))
     assert p.objective == pytest.approx(33.968, rel=1e-3) and p.best_start == "turn:1+"
     assert p.max_defect < 1e-8
+
+
+def test_a_script_without_a_main_guard_loses_no_start(tmp_path):
+    """Spawned workers re-import the calling script; without `if __name__ == "__main__":`
+    they fail, and their starts are solved in the calling process instead."""
+    import subprocess
+    import sys
+    f = tmp_path / "noguard.py"
+    f.write_text(
+        "from workbench.problem import problem_from_dict\n"
+        "from workbench.plan import plan\n"
+        f"base = {BASE!r}\n"
+        "p = plan(problem_from_dict({**base, 'plan': {'intervals': 20, 'starts': 4, "
+        "'workers': 2}}))\n"
+        "print('RESULT', len(p.starts), sum(r['success'] for r in p.starts))\n")
+    out = subprocess.run([sys.executable, str(f)], capture_output=True, text=True, timeout=240,
+                         cwd=tmp_path).stdout
+    assert "RESULT 4 4" in out, out

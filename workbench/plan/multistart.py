@@ -154,14 +154,16 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
                 records.append(rec)
                 if p is not None:
                     plans[name] = p
-            for f in futs:
+            for f, chunk in zip(futs, chunks[1:]):
                 try:
                     records.extend(f.result())
-                except Exception as exc:            # a lost worker: its starts are errors
-                    records.append({"start": "(worker)", "objective": math.nan,
-                                    "iterations": -1, "success": False,
-                                    "status": f"worker failed: {type(exc).__name__}: {exc}"[:300],
-                                    "seconds": 0.0})
+                except Exception:       # a lost worker (e.g. a script without a __main__
+                    for name in chunk:  # guard under spawn): its starts are solved here
+                        rec, p = _solve_one(solver, problem, name, guess, seed)
+                        rec["status"] = rec["status"] + " (worker lost; solved in process)"
+                        records.append(rec)
+                        if p is not None:
+                            plans[name] = p
         finally:
             if dask is None:
                 ex.shutdown(wait=True, cancel_futures=True)
