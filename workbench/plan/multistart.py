@@ -142,7 +142,8 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
         port = _portable(problem)
         if dask is not None:
             from distributed import Client
-            client = Client(dask) if not hasattr(dask, "submit") else dask
+            own = not hasattr(dask, "submit")      # an address: this call's own client
+            client = Client(dask) if own else dask
             futs = [client.submit(_worker, port, c, guess, seed, pure=False) for c in chunks[1:]]
         else:
             ex = cf.ProcessPoolExecutor(max_workers=len(chunks) - 1,
@@ -167,6 +168,8 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
         finally:
             if dask is None:
                 ex.shutdown(wait=True, cancel_futures=True)
+            elif own:
+                client.close()
     order = {n: i for i, n in enumerate(names)}
     records.sort(key=lambda r: order.get(r["start"], len(order)))
     optima = distinct_optima(records)
