@@ -234,7 +234,8 @@ def cmd_run(args) -> int:
     elif res.status == "failed":
         worst = ", ".join(
             f"{k}: {c.get('detail')}" if str(c.get("detail", "")).startswith("not evaluated")
-            else f"{k} = {_fmt(c.get('value'))} > {_fmt(c.get('limit'))}"
+            else f"{k} = {_fmt(c.get('value'))} {'<' if k.startswith('min_') else '>'} "
+                 f"{_fmt(c.get('limit'))}"
             for k, c in res.failed_checks.items())
         print(f"FAILED checks: {safe(worst)}", file=sys.stderr)
     elif res.status == "passed":
@@ -285,9 +286,24 @@ def _flat(d, prefix=""):
     return out
 
 
+def _differing_settings(dirs) -> list[tuple[str, list]]:
+    """The problem-file keys (dotted) whose values differ between the runs' problem.yaml."""
+    from .problem import yaml_load
+    from .bench.sweep import flatten
+    flats = []
+    for d in dirs:
+        try:
+            flats.append(flatten(yaml_load((d / "problem.yaml").read_text()) or {}))
+        except Exception:  # noqa: BLE001 - a run without its problem file: nothing to say
+            return []
+    keys = sorted(set().union(*flats))
+    return [(k, [f.get(k) for f in flats]) for k in keys
+            if len({repr(f.get(k)) for f in flats}) > 1]
+
+
 def _optimum_verdict(dirs, mets) -> str | None:
     """Whether two successful plans of the same problem ended in the same local optimum
-    (objectives within 1e-5 and knot paths within 0.01 rad, as plan.starts groups them)."""
+    (paths within 0.05 rad on 101 common samples, objectives within 1 %)."""
     from .plan.starts import same_optimum
     from .trajectory import Trajectory
     plans = [m.get("plan") or {} for m in mets]
@@ -303,7 +319,9 @@ def _optimum_verdict(dirs, mets) -> str | None:
         if traj is not None:
             q = traj.sample(np.linspace(traj.t[0], traj.t[-1], 101)).q
         recs.append({"objective": float(p.get("objective", float("nan"))), "q": q})
-    same = same_optimum(recs[0], recs[1])
+    # runs of other settings (intervals, limits) differ in objective by their discretisation:
+    # the same optimum is the same path (within 0.05 rad) at objectives within 1 %
+    same = same_optimum(recs[0], recs[1], rtol=1e-2, qtol=0.05)
     a, b = recs[0]["objective"], recs[1]["objective"]
     if same:
         return f"optimum: both plans ended in the same local optimum (objective {_fmt(a)})"
@@ -328,9 +346,14 @@ def cmd_compare(args) -> int:
     rows = [[k] + [f.get(k) for f in flats] for k in keys if any(k in f for f in flats)]
     for c in checks:
         rows.append([f"check {c}"] + [
+            "not asked" if f"checks.{c}.passed" not in f else
             f"{_fmt(f.get(f'checks.{c}.value'))} ({'pass' if f.get(f'checks.{c}.passed') else 'FAIL'})"
             for f in flats])
     print(_table(rows, ["metric"] + [d.name for d in dirs]))
+    differ = _differing_settings(dirs)
+    if differ:
+        print("\nsettings that differ: " + "; ".join(
+            f"{k}: {' vs '.join(safe(_fmt(v)) for v in vals)}" for k, vals in differ))
     verdict = _optimum_verdict(dirs, mets)
     if verdict:
         print("\n" + verdict)

@@ -84,3 +84,19 @@ def test_sweep_of_a_dotted_file_name_stays_in_its_folder(tmp_path):
                     plots=False, follow=False)
     assert out.resolve().is_relative_to((tmp_path / "r" / "sweep").resolve())
     assert out.parent.name == "problem"
+
+
+def test_compare_lists_the_differing_settings_and_checks_not_asked(tmp_path, capsys):
+    src = Path(__file__).resolve().parents[2] / "problems" / "mass_spring_damper.yaml"
+    out = tmp_path / "r"
+    assert main(["run", str(src), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(src), "--out", str(out), "--quiet", "--set", "plan.intervals=30",
+                 "--set", "checks.max_defect=null"]) == 0
+    capsys.readouterr()
+    runs = sorted(p.name for p in (out / "mass_spring_damper").iterdir()
+                  if not p.name.startswith("."))
+    assert main(["compare", runs[0], runs[1], "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "not asked" in text and "(FAIL)" not in text
+    assert "settings that differ:" in text and "plan.intervals: 60 vs 30" in text
+    assert "the same local optimum" in text
