@@ -51,7 +51,24 @@ def _table(rows: list[list], header: list[str]) -> str:
 
 def _load(args):
     from .problem import load_problem, parse_set_args
+    _refuse_suite(args.file)
     return load_problem(args.file, overrides=parse_set_args(getattr(args, "set", None)))
+
+
+def _refuse_suite(path) -> None:
+    """A bench suite handed to validate/model/run: say what it is, not 13 unknown keys."""
+    from .problem import yaml_load
+    try:
+        p = Path(path)
+        if not p.is_file() or p.stat().st_size > 1_000_000:
+            return
+        raw = yaml_load(p.read_text())
+    except Exception:  # noqa: BLE001 - the problem loader reports unreadable files itself
+        return
+    if (isinstance(raw, dict) and ("problems" in raw or "cases" in raw)
+            and "task" not in raw and "model" not in raw):
+        raise ConfigError(f"{path} is a bench suite (it names 'problems', no 'model' or "
+                          f"'task'), not a problem file: run it with `workbench bench {path}`")
 
 
 # -- commands ------------------------------------------------------------------------------
@@ -192,6 +209,9 @@ def cmd_run(args) -> int:
     prob = _load(args)
     out = None if args.no_save else Path(args.out)
     prog = _Progress(enabled=not (args.quiet or args.json))
+    if prog.on:
+        from .compute import codegen
+        codegen.NOTICE = lambda text: print(f"  {text}", file=sys.stderr, flush=True)
     try:
         res = run(prob, out=out, progress=prog, dask=getattr(args, "dask", None))
     except KeyboardInterrupt as exc:

@@ -26,6 +26,9 @@ from pathlib import Path
 import casadi as ca
 
 log = logging.getLogger(__name__)
+#: called with a line of text before a library is compiled (not when it is cached); the
+#: command line prints it, so that a first run that compiles for seconds says so
+NOTICE = None
 
 #: where a Function is worth compiling: below this many SX instructions the interpreter
 #: (or an expanded SX graph) is as fast and costs no compile time
@@ -84,6 +87,8 @@ def compile_library(name: str, funcs: list[ca.Function], flags=("-O1",), extra_c
             return None
         hit = lib.is_file()
         if not hit:
+            if NOTICE is not None:          # the CLI says why the first run of a model waits
+                NOTICE(f"compiling {name} to C (once per model; cached in {cache_dir()})")
             try:
                 lib.parent.mkdir(parents=True, exist_ok=True)
                 out = Path(tmp, "wbcg.so")

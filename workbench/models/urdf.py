@@ -121,7 +121,7 @@ def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0, damping: bo
     base_name = pm.names[0]
     if base is not None:
         if not pm.existFrame(base):
-            raise ConfigError(f"unknown base link '{base}' ({_few_frames(pm)})", "base")
+            raise ConfigError(f"unknown base link '{base}' ({_few_frames(pm, base)})", "base")
         fb = pm.frames[pm.getFrameId(base)]
         if fb.parentJoint != 0:
             raise ConfigError(f"base link '{base}' moves with joint "
@@ -173,14 +173,20 @@ def _dissipation(x, joint: str, key: str) -> float:
     return x
 
 
-def _few_frames(pm, k: int = 12) -> str:
+def _few_frames(pm, wanted: str | None = None, k: int = 60) -> str:
+    """The frames a name may take: the closest matches to ``wanted`` first, then the links
+    and the other frames (up to ``k``, then a count)."""
+    import difflib
+
     import pinocchio as pin
 
     links = [f.name for f in pm.frames if f.type == pin.FrameType.BODY]
     rest = [f.name for f in pm.frames if f.type != pin.FrameType.BODY and f.name != "universe"]
-    names = links + rest
+    names = list(dict.fromkeys(links + rest))
+    close = difflib.get_close_matches(wanted, names, n=3, cutoff=0.5) if wanted else []
     more = f", ... ({len(names)} in all)" if len(names) > k else ""
-    return "available frames: " + ", ".join(names[:k]) + more
+    head = f"did you mean {', '.join(repr(c) for c in close)}? " if close else ""
+    return head + "available frames: " + ", ".join(names[:k]) + more
 
 
 def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float] | None = None,
@@ -217,7 +223,7 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
                  f"{os.path.basename(path)}: moving joints",
                  " (the symbolic dynamics grow as the cube of the count)")
     if not isinstance(tip, str) or not pm.existFrame(tip):
-        raise ConfigError(f"unknown tip frame '{tip}' in {path} ({_few_frames(pm)})", "tip")
+        raise ConfigError(f"unknown tip frame '{tip}' in {path} ({_few_frames(pm, tip)})", "tip")
     chain = urdf_chain(pm, base=base, mass_scale=mass_scale, damping=damping, friction=friction)
     import pinocchio as pin
     links = {}

@@ -1,0 +1,27 @@
+"""CLI messages a new user reads (issue 15): a suite handed to validate says it is a suite;
+an unknown tip frame names the closest frames first and lists them all."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from workbench.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_validate_on_a_suite_says_it_is_a_suite(capsys):
+    suite = ROOT / "problems" / "bench" / "solvers.yaml"
+    assert main(["validate", str(suite)]) == 2
+    err = capsys.readouterr().err
+    assert "is a bench suite" in err and "workbench bench" in err
+    assert "unknown key" not in err
+
+
+def test_unknown_tip_frame_suggests_the_closest(tmp_path, capsys):
+    f = tmp_path / "p.yaml"
+    f.write_text(f"model: {{urdf: {ROOT / 'robots' / 'panda.urdf'}, tip: panda_hand_tc, "
+                 "lock: {panda_finger_joint1: 0.0, panda_finger_joint2: 0.0}}\n"
+                 "task: {duration: 1.0}\n")
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean 'panda_hand_tcp'" in err and "model.tip" in err
