@@ -110,13 +110,23 @@ def cmd_model(args) -> int:
     print(f"nq      {m.nq}")
     print(f"nu      {m.nu}")
     print(f"joints  {', '.join(m.joint_names)}")
-    print(f"types   {', '.join(m.joint_types)}")
+    src = m.source or {}
+    known = "urdf" in src or "chain" in src or "builtin" in src
+    types = [t if known else "generalized" for t in m.joint_types]
+    units = ["m" if t == "prismatic" else "rad" if t in ("revolute", "continuous") else "-"
+             for t in types]
+    print(f"types   {', '.join(types)}")
     print(f"B       {np.array2string(m.B, prefix='        ')}")
     lim = m.limits
-    print(_table([[n, lim.q_lower[i], lim.q_upper[i], lim.dq_max[i], lim.ddq_max[i]]
-                  for i, n in enumerate(m.joint_names)],
-                 ["joint", "q lower", "q upper", "dq max", "ddq max"]))
-    print(f"tau max {lim.tau_max}")
+    print(_table([[n, types[i], units[i], lim.q_lower[i], lim.q_upper[i], lim.dq_max[i],
+                   lim.ddq_max[i]] for i, n in enumerate(m.joint_names)],
+                 ["joint", "type", "unit q", "q lower", "q upper", "dq max [unit/s]",
+                  "ddq max [unit/s²]"]))
+    tau_units = (["N" if u == "m" else "N·m" if u == "rad" else "-" for u in units]
+                 if m.nu == m.nq else ["-"] * m.nu)
+    print("tau max " + ", ".join(f"{v:g} {u}" for v, u in zip(lim.tau_max, tau_units)))
+    print("units: q in its unit (rad, m), M in kg·m² / kg, g and dF/ddq in N·m / N; "
+          "'generalized' coordinates (energies) carry the units the energies give them")
     print(f"\nat q = {q}, dq = {dq}:")
     print("M(q) =\n" + str(np.array(m.M(q))))
     print("C(q, dq) =\n" + str(np.array(m.C(q, dq))))

@@ -25,3 +25,12 @@ def test_unknown_tip_frame_suggests_the_closest(tmp_path, capsys):
     assert main(["validate", str(f)]) == 2
     err = capsys.readouterr().err
     assert "did you mean 'panda_hand_tcp'" in err and "model.tip" in err
+
+
+def test_model_prints_units_and_does_not_guess_a_type(capsys):
+    assert main(["model", str(ROOT / "problems" / "two_link_swingup.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "unit q" in out and "revolute  rad" in out and "N·m" in out
+    assert main(["model", str(ROOT / "problems" / "mass_spring_damper.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "generalized" in out and "revolute" not in out
