@@ -397,7 +397,16 @@ def cmd_compare(args) -> int:
                 break
     out = root / "compare" / ("_vs_".join(d.name for d in dirs) + ".png")
     out.parent.mkdir(parents=True, exist_ok=True)
-    compare_plot(trajs, out)
+    model = limits = None
+    try:       # joint names, units and limits from the first run's problem, when it loads
+        from .problem import problem_from_dict, yaml_load
+        pr = problem_from_dict(yaml_load((dirs[0] / "problem.yaml").read_text()),
+                               path=dirs[0] / "problem.yaml")
+        model, limits = pr.build_model(), pr.bounds
+    except Exception:  # noqa: BLE001 - the plot still draws, with q[i] labels
+        pass
+    compare_plot(trajs, out, model=model, limits=limits,
+                 title=f"{mets[0].get('problem', '')}: " + " vs ".join(d.name for d in dirs))
     print(f"\nwrote {safe(out)}")
     return 0
 

@@ -111,6 +111,8 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
         ax.set_box_aspect((1, 1, 1))
         ax.view_init(elev=25, azim=-60)
         ax.tick_params(labelsize="x-small")
+        for setter, axis in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
+            setter(f"{axis} [m]", fontsize="small", labelpad=-2)
     title = fig.text(0.03, 0.985, "", ha="left", va="top",
                     fontsize="small", family="monospace",
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from .joint_plots import joints, optima, phase, torques, velocity_profile  # noqa: F401
@@ -47,11 +48,15 @@ PLOT_FUNCTIONS: dict[str, Callable[..., Figure | None]] = {
 }
 
 
-def compare_plot(trajs: dict, out_path) -> "Path":
-    """Overlay of q and τ of several runs (label -> Trajectory), written to ``out_path``."""
+def compare_plot(trajs: dict, out_path, model=None, limits=None, title=None) -> "Path":
+    """Overlay of q and τ of several runs (label -> Trajectory), written to ``out_path``:
+    joint names and units from ``model``, the position and torque limits drawn when
+    ``limits`` (a Limits) is given."""
     from pathlib import Path
 
     from matplotlib.figure import Figure
+
+    from .styling import _joint_name, _unit
     trajs = {k: v for k, v in trajs.items() if v is not None}
     nq = max((t.q.shape[0] for t in trajs.values()), default=1)
     fig = Figure(figsize=(10, 2.4 * nq + 1), constrained_layout=True)
@@ -62,10 +67,24 @@ def compare_plot(trajs: dict, out_path) -> "Path":
             if traj.tau is not None and i < traj.tau.shape[0]:
                 axes[i, 1].plot(traj.t, traj.tau[i], label=label)
     for i in range(nq):
-        axes[i, 0].set_ylabel(f"q[{i}]")
-        axes[i, 1].set_ylabel(f"tau[{i}]")
+        name = _joint_name(model, i) if model is not None else f"q[{i}]"
+        u = _unit(model, i) if model is not None else "rad or m"
+        axes[i, 0].set_ylabel(f"{name}\nq [{u}]")
+        axes[i, 1].set_ylabel(f"τ [{'N' if u == 'm' else 'N·m' if u == 'rad' else '-'}]")
+        if limits is not None:
+            for v in (limits.q_lower[i], limits.q_upper[i]):
+                if np.isfinite(v):
+                    axes[i, 0].axhline(v, color=LIMIT_COLOR, lw=0.8, ls=":")
+            if i < len(limits.tau_max) and np.isfinite(limits.tau_max[i]):
+                for v in (-limits.tau_max[i], limits.tau_max[i]):
+                    axes[i, 1].axhline(v, color=LIMIT_COLOR, lw=0.8, ls=":")
+        for ax in axes[i]:
+            ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
+    axes[0, 0].set_title("joint positions", fontsize="small")
+    axes[0, 1].set_title("actuator torques (dotted: limits)", fontsize="small")
+    fig.suptitle(title or "Runs compared: " + " vs ".join(trajs), fontsize="medium")
     axes[0, 0].legend(fontsize=7)
     out_path = Path(out_path)
     fig.savefig(out_path, dpi=90)
