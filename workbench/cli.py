@@ -474,11 +474,13 @@ def cmd_sweep(args) -> int:
                     pareto=args.pareto.split(",") if args.pareto else None,
                     metrics=args.metrics.split(",") if args.metrics else None,
                     report=args.report)
-    table = Path(out) / "sweep.md"
-    if table.exists():
-        print(safe(table.read_text(), lines=True))
-    print(f"wrote {safe(out)}")
     meta = json.loads((Path(out) / "sweep.json").read_text())
+    recs = load_records(Path(out) / "sweep.jsonl")
+    passed = sum(1 for r in recs if r.get("passed"))
+    print(f"sweep: {meta.get('points', len(recs))} point(s), {passed} passed their checks")
+    for cid, note in (meta.get("off_neighbours") or {}).items():
+        print(f"  off its neighbours: {safe(cid)}: {safe(note)}")
+    print(f"wrote {safe(out)} (the table: sweep.md, sweep.csv)")
     return _not_ran(load_records(Path(out) / "sweep.jsonl"), int(meta.get("points", 0)),
                     "points")
 

@@ -100,3 +100,15 @@ def test_compare_lists_the_differing_settings_and_checks_not_asked(tmp_path, cap
     assert "not asked" in text and "(FAIL)" not in text
     assert "settings that differ:" in text and "plan.intervals: 60 vs 30" in text
     assert "the same local optimum" in text
+
+
+def test_sweep_prints_a_summary_and_its_default_front_is_input_against_objective(tmp_path,
+                                                                               capsys):
+    f = tmp_path / "sw.yaml"
+    f.write_text(PROBLEM)
+    assert main(["sweep", str(f), "--grid", "plan.intervals=10,12", "--grid",
+                 "task.duration=1.8,2.0", "--out", str(tmp_path / "r"), "--jobs", "1"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("sweep: 4 point(s)") and "| intervals" not in out
+    md = next((tmp_path / "r" / "sweep" / "sw").iterdir()) / "sweep.md"
+    assert "## Pareto front: `plan.intervals` and `plan.objective`" in md.read_text()

@@ -11,10 +11,10 @@ per point; local jobs or a Dask cluster), and writes to
   ``check.<name>.passed``);
 - ``metrics_vs_<key>.png``: each metric against each swept key (a line per setting of the
   other keys; points whose checks failed ringed);
-- ``pareto.png``: the Pareto front of two objectives, both minimized, over the points that
-  passed their checks (default: the first two swept keys, e.g. the shortest move against the
-  smallest torque limit that still passes; with one key, that key against the plan's
-  objective);
+- ``pareto.png``: the Pareto front of two quantities, both minimized, over the points that
+  passed their checks (default: the first numeric swept key against the plan's objective;
+  ``--pareto a,b`` for another pair, e.g. the shortest move against the smallest torque
+  limit that still passes);
 - ``sweep.md``: the table and the front.
 
 Grid items: ``key=v1,v2,...`` (each value read as YAML, as ``--set`` does; commas inside
@@ -190,9 +190,10 @@ def pareto_front(rows: list[dict], x: str, y: str) -> list[dict]:
 
 
 def default_pareto(rows: list[dict], keys: list[str]) -> tuple[str, str] | None:
+    """The design trade-off a sweep is read for: the first numeric swept key (an input)
+    against the plan's objective (the outcome); two inputs against each other say nothing
+    about the design, so they are only the front when asked for (``--pareto a,b``)."""
     numeric_keys = [k for k in keys if any(_is_num(r.get(k)) for r in rows)]
-    if len(numeric_keys) >= 2:
-        return numeric_keys[0], numeric_keys[1]
     metrics = numeric_metrics(rows, keys, limit=100)
     if numeric_keys and metrics:
         objective = [m for m in metrics if "objective" in m.lower()]
