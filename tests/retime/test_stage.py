@@ -232,12 +232,22 @@ def test_force_beyond_the_torque_limit_mid_path_names_the_grid_point():
 
 
 def test_underactuated_models_refuse_torque_limits():
-    p = problem_from_dict({
+    raw = {
         "model": {"builtin": "acrobot"}, "limits": {"tau": {"max": 10.0}, "dq": {"max": 3.0}},
         "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [0.5, 0.5]}, "duration": 1.0},
-        "retime": {"path": "waypoints", "constraints": ["dq", "tau"]}})
+        "retime": {"path": "waypoints", "constraints": ["dq", "tau"]}}
+    # refused when the file loads (before planning) ...
+    with pytest.raises(ConfigError, match="retime.*underactuated"):
+        problem_from_dict(raw)
+    # ... and by the retimer itself when it is handed such a model anyway
+    p = problem_from_dict({**raw, "retime": None})
+    p.retime = type(_stage_spec())(path="waypoints", constraints=["dq", "tau"])
     with pytest.raises(ConfigError, match="fully actuated"):
         retime(p)
+
+
+def _stage_spec():
+    return two_link().retime
 
 
 def test_plan_path_needs_a_trajectory():

@@ -176,6 +176,13 @@ def check_against_model(prob: Problem, model: Model) -> None:
             raise ConfigError(f"controller '{tr.controller}' needs every joint driven; model "
                               f"'{model.name}' is underactuated (nu = {model.nu} < nq = {nq}): "
                               "use tvlqr", "track.controller")
+    if prob.retime is not None and model.nu < nq and (
+            "tau" in prob.retime.constraints or prob.retime.path == "plan"):
+        # along a fixed path the unactuated rows are equality constraints no time law meets
+        # in general: refused here, before planning, not when the retimer reaches them
+        raise ConfigError(f"retime needs every joint driven; model '{model.name}' is "
+                          f"underactuated (nu = {model.nu} < nq = {nq}): leave out the "
+                          "retime: section (track the plan with tvlqr)", "retime")
     if prob.checks is not None and prob.checks.max_ee_force is not None:
         model.require_tip("checks.max_ee_force")
     if prob.checks is not None and prob.track is None:
