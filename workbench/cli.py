@@ -561,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "allow_large", False):
-        from .problem.limits import set_allow_large
+        from .limits import set_allow_large
         set_allow_large()           # through the environment: bench and sweep workers see it
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

@@ -9,7 +9,7 @@ import pytest
 from workbench.errors import ConfigError
 from workbench.models.lagrangian import energy_latex, expanded_terms
 from workbench.models.library import LIBRARY, build_model
-from workbench.problem.limits import ENV_ALLOW
+from workbench.limits import ENV_ALLOW
 
 
 @pytest.fixture(autouse=True)

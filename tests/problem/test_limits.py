@@ -9,8 +9,9 @@ import pytest
 
 from workbench.cli import main
 from workbench.errors import ConfigError
-from workbench.problem import limits, load_problem, problem_from_dict, yaml_load
-from workbench.problem.limits import ENV_ALLOW, LIMITS
+from workbench import limits
+from workbench.problem import load_problem, problem_from_dict, yaml_load
+from workbench.limits import ENV_ALLOW, LIMITS
 
 ROOT = Path(__file__).resolve().parents[2]
 PEND = ("model: {builtin: pendulum}\n"

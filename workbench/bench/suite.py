@@ -53,7 +53,7 @@ from typing import Any
 import yaml
 
 from ..errors import ConfigError
-from ..problem import limits
+from .. import limits
 from ..problem.yaml_io import read_yaml_file
 
 SUITE_KEYS = {"name", "description", "stage", "repeats", "warmup", "repeat_budget_s",

@@ -35,7 +35,8 @@ import numpy as np
 
 from ..environment import new_run_id
 from ..errors import ConfigError
-from ..problem import limits, load_problem, yaml_load
+from .. import limits
+from ..problem import load_problem, yaml_load
 from ..results import safe_name
 from ..text import number, short_key
 from .runner import _Recorder, run_cases

@@ -16,6 +16,7 @@ from typing import Mapping, NamedTuple, Sequence
 import casadi as ca
 import numpy as np
 
+from .. import limits
 from ..errors import ConfigError
 from .expressions import FUNCTIONS, parse_expression
 from .model import Limits, Model
@@ -246,7 +247,6 @@ def energy_equations(coordinates, kinetic, potential, dissipation=None,
 
 def latex_skipped(terms: int, bound: float) -> str:
     """The note printed instead of equations too large to derive and print."""
-    from ..problem import limits
     env = limits.LIMITS["latex.terms"].env
     return (r"\text{(equations of motion not printed: the energies expand to about "
             f"{terms:,} terms, over the limit latex.terms = {bound:g}; raise it with {env}"
@@ -260,7 +260,6 @@ def energy_latex(coordinates, kinetic, potential, dissipation=None, params=None,
         import sympy as sp
     except ImportError:  # pragma: no cover - sympy is a dependency
         return ""
-    from ..problem import limits      # here, not at the top: models do not import the problem
     bound = limits.bound("latex.terms")
     try:
         eq = energy_equations(coordinates, kinetic, potential, dissipation, params,

@@ -14,6 +14,7 @@ import casadi as ca
 import numpy as np
 from pydantic import ValidationError
 
+from .. import limits
 from ..errors import ConfigError, format_validation_error
 from .lagrangian import energy_latex, from_energies, from_lagrangian_spec
 from .model import Model
@@ -223,7 +224,6 @@ def n_link_planar(params=None, mass_scale=1.0) -> Model:
     n = int(n)
     if n < 1:
         raise ConfigError(f"n must be >= 1, got {n}", "model.params.n")
-    from ..problem import limits      # here, not at the top: models do not import the problem
     limits.check("model.joints", n, "model.params.n", "links",
                  " (the symbolic dynamics grow as the cube of it)")
     defaults = {"n": float(n), "masses": [1.0] * n, "lengths": [1.0] * n, "lcs": [],
@@ -314,7 +314,6 @@ def build_model(spec, base_dir: str | Path | None = None, *, mass_scale: float =
                 msg = msg.removeprefix(f"{exc.path}: ")
             raise ConfigError(msg, _URDF_PATHS[exc.path]) from None
     lag = spec["lagrangian"]
-    from ..problem import limits      # here, not at the top: models do not import the problem
     limits.check("model.joints", len(lag["coordinates"]), "model.lagrangian.coordinates",
                  "coordinates", " (the symbolic dynamics grow as the cube of it)")
     model = from_lagrangian_spec(lag["coordinates"], lag["kinetic"], lag.get("potential", "0"),

@@ -22,6 +22,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import limits
 from ..errors import ConfigError
 from .bodies import Chain, Inertia, Joint
 from .chain import FRICTION_EPS, chain_model, joint_positions
@@ -218,7 +219,6 @@ def load_urdf(path, tip: str, base: str | None = None, lock: Mapping[str, float]
     if mass_scale <= 0 or not np.isfinite(mass_scale):
         raise ConfigError(f"mass_scale must be positive, got {mass_scale}", "mass_scale")
     pm = _lock(pm, dict(lock or {}))
-    from ..problem import limits      # here, not at the top: models do not import the problem
     limits.check("model.joints", pm.nv, "model.urdf",
                  f"{os.path.basename(path)}: moving joints",
                  " (the symbolic dynamics grow as the cube of the count)")

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from ..errors import ConfigError, format_validation_error
 from .overrides import apply_overrides
 from .schema import Problem
-from .limits import check_problem
+from ..limits import check_problem
 from .yaml_io import read_yaml_file
 
 

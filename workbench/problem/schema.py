@@ -18,7 +18,7 @@ from pydantic import BeforeValidator, Field, PrivateAttr, field_validator, model
 from ..fields import (FiniteScalarOrList, Int, Num, NumOrInf, ScalarOrList, Strict, Vector,
                       to_finite, to_vector)
 from ..models.spec import LagrangianSpec, ModelSpec
-from . import limits
+from .. import limits
 from .plan_options import check_plan_options, check_starts
 from .resolve import build_model_cached, check_against_model, fill_from_model, resolve_limits
 

@@ -24,7 +24,7 @@ import yaml
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
 from ..errors import ConfigError
-from . import limits
+from .. import limits
 
 
 class _Yaml12Loader(yaml.SafeLoader):

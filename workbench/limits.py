@@ -22,10 +22,10 @@ import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..errors import ConfigError
+from .errors import ConfigError
 
 if TYPE_CHECKING:
-    from .schema import Problem
+    from .problem.schema import Problem
 
 ENV_ALLOW = "WORKBENCH_ALLOW_LARGE"
 ENV_PREFIX = "WORKBENCH_LIMIT_"
