@@ -245,7 +245,7 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
 
         guess = None
         if problem.plan.guess == "toppra":     # done here too, to record what it became
-            from .plan.solve import toppra_guess
+            from .plan.guess import toppra_guess
             guess, note = toppra_guess(problem, model)
             metrics["plan_guess"] = note
         p = make_plan(problem, model=model, guess=guess, progress=on_iter, dask=dask)

@@ -11,7 +11,8 @@ from .interpolant import DenseInterpolant
 from .nlp import Transcribed, TranscribedNLP
 from .ocp import OCP, Dynamics
 from .result import Plan
-from .solve import Built, PlanSolver, plan
+from .solve import Built, plan
+from .solver import PlanSolver
 from .solvers import SOLVERS
 from .transcriptions import TRANSCRIPTIONS, Transcription, make_transcription
 

@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from ..errors import ConfigError
+from .solver import PlanSolver
 from .starts import Ends, distinct_optima, parse_starts, start_trajectory
 
 #: below this many starts the family is solved in this process (a worker process costs an
@@ -36,7 +37,6 @@ def _ends(ocp) -> Ends:
 def _guess_for(name, solver, problem, user_guess, seed):
     """The guess a start hands to PlanSolver.solve (None = its linear guess)."""
     from .guess import toppra_guess
-    from .solve import PlanSolver
     head = name.partition(":")[0]
     if head == "user":
         return user_guess
@@ -76,7 +76,6 @@ def _worker(problem, names, user_guess, seed):
     """Solve ``names`` in a fresh process: the NLP built once, one record and the decision
     vector per start (the caller rebuilds the winner's Plan from it)."""
     from .ocp import OCP
-    from .solve import PlanSolver
     from .transcriptions import make_transcription
     model = problem.build_model()
     spec = problem.plan
@@ -107,7 +106,6 @@ def _chunks(names: list[str], k: int) -> list[list[str]]:
 def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=None):
     """The first mesh's Plan: from the one start, or the best of ``plan.starts``; the
     Plan's ``starts`` (records) and ``optima`` (distinct local optima) say what was found."""
-    from .solve import PlanSolver
     names = parse_starts(getattr(spec, "starts", "auto"), ocp.nq, guess is not None,
                          spec.guess if spec.guess in ("linear", "toppra") else "linear",
                          ranges=np.asarray(ocp.limits.q_upper, float)
