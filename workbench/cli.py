@@ -51,24 +51,7 @@ def _table(rows: list[list], header: list[str]) -> str:
 
 def _load(args):
     from .problem import load_problem, parse_set_args
-    _refuse_suite(args.file)
     return load_problem(args.file, overrides=parse_set_args(getattr(args, "set", None)))
-
-
-def _refuse_suite(path) -> None:
-    """A bench suite handed to validate/model/run: say what it is, not 13 unknown keys."""
-    from .problem import yaml_load
-    try:
-        p = Path(path)
-        if not p.is_file() or p.stat().st_size > 1_000_000:
-            return
-        raw = yaml_load(p.read_text())
-    except Exception:  # noqa: BLE001 - the problem loader reports unreadable files itself
-        return
-    if (isinstance(raw, dict) and ("problems" in raw or "cases" in raw)
-            and "task" not in raw and "model" not in raw):
-        raise ConfigError(f"{path} is a bench suite (it names 'problems', no 'model' or "
-                          f"'task'), not a problem file: run it with `workbench bench {path}`")
 
 
 # -- commands ------------------------------------------------------------------------------
@@ -110,11 +93,7 @@ def cmd_model(args) -> int:
     print(f"nq      {m.nq}")
     print(f"nu      {m.nu}")
     print(f"joints  {', '.join(m.joint_names)}")
-    src = m.source or {}
-    known = "urdf" in src or "chain" in src or "builtin" in src
-    types = [t if known else "generalized" for t in m.joint_types]
-    units = ["m" if t == "prismatic" else "rad" if t in ("revolute", "continuous") else "-"
-             for t in types]
+    types, units = m.coordinate_types, m.coordinate_units
     print(f"types   {', '.join(types)}")
     print(f"B       {np.array2string(m.B, prefix='        ')}")
     lim = m.limits

@@ -236,6 +236,21 @@ class Model:
             new.joint_positions = self.joint_positions
         return new
 
+    @property
+    def coordinate_types(self) -> list[str]:
+        """revolute / prismatic / continuous per coordinate for a URDF, chain or builtin
+        model; "generalized" for an energy-defined one (its energies say what q is)."""
+        src = self.source or {}
+        if any(k in src for k in ("urdf", "chain", "builtin")):
+            return list(self.joint_types)
+        return ["generalized"] * self.nq
+
+    @property
+    def coordinate_units(self) -> list[str]:
+        """The unit of each coordinate: m (prismatic), rad (revolute, continuous), "-"."""
+        return ["m" if t == "prismatic" else "rad" if t in ("revolute", "continuous") else "-"
+                for t in self.coordinate_types]
+
     def friction_reserve(self) -> "Model":
         """The model the planner and the retimer optimise on when the joints have Coulomb
         friction: no friction term, and each actuator's torque limit lowered by its joint's

@@ -79,4 +79,9 @@ def load_problem(path: str | Path, overrides: Mapping[str, Any] | None = None,
     raw = read_yaml_file(path, "problem file")
     if raw is None:
         raise ConfigError(f"{path}: the file is empty")
+    if (isinstance(raw, dict) and ("problems" in raw or "cases" in raw)
+            and "task" not in raw and "model" not in raw):
+        # a bench suite handed to validate/model/run: say what it is, not 13 unknown keys
+        raise ConfigError(f"{path} is a bench suite (it names 'problems', no 'model' or "
+                          f"'task'), not a problem file: run it with `workbench bench {path}`")
     return problem_from_dict(raw, name=path.stem, path=path, overrides=overrides, resolve=resolve)

@@ -94,13 +94,9 @@ def _limits(model, limits=None):
 
 
 def _unit(model, i: int) -> str:
-    """rad or m for the joints of a URDF, a chain or a builtin; "-" for the generalized
-    coordinates of an energy-defined model (its energies give them their units)."""
-    src = getattr(model, "source", None) or {}
-    if not any(k in src for k in ("urdf", "chain", "builtin")):
-        return "-"
-    types = getattr(model, "joint_types", None) or []
-    return "m" if i < len(types) and types[i] == "prismatic" else "rad"
+    """The unit of coordinate i (:attr:`Model.coordinate_units`; rad for a stand-in model)."""
+    units = getattr(model, "coordinate_units", None)
+    return units[i] if units is not None and i < len(units) else "rad"
 
 
 def _joint_name(model, i: int) -> str:
