@@ -7,17 +7,13 @@ Arms that do not pass yet are strict xfails with the reason measured (a fix show
 XPASS and must move them up); refusals at load are checked for a message naming the key."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 
 import pytest
 
 import workbench as wb
+from support import real_arms
 
-ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("real_arms", ROOT / "benchmarks" / "real_arms.py")
-arms = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(arms)
+arms = real_arms()
 
 PASSING = ["ur3", "ur5", "ur10", "panda", "panda9", "so100", "so101", "twodofs"]
 NOT_YET = {

@@ -9,13 +9,10 @@ import numpy as np
 import pytest
 import yaml
 
-import workbench as wb
 from workbench.errors import ConfigError
 from workbench.problem import Problem, load_problem, problem_from_dict, yaml_load
 
 PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
-HAVE_URDF = (Path(wb.__file__).parent / "models" / "urdf.py").exists()
-needs_urdf = pytest.mark.skipif(not HAVE_URDF, reason="workbench/models/urdf.py not written yet")
 
 
 def _swingup_raw():
@@ -35,8 +32,6 @@ def test_there_are_examples():
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_loads(path):
     raw = yaml_load(path.read_text())
-    if "urdf" in raw["model"] and not HAVE_URDF:
-        pytest.skip("needs the URDF reader (workbench/models/urdf.py)")
     prob = load_problem(path)
     assert isinstance(prob, Problem) and prob.name == path.stem and prob.path == path.resolve()
     model = prob.build_model()
@@ -67,7 +62,6 @@ def test_example_numbers_arrive_as_written():
     assert cp.track.controller == "tvlqr"
 
 
-@needs_urdf
 def test_urdf_limits_come_from_the_urdf_and_limits_override_them():
     p = load_problem(PROBLEMS / "arm3_min_time.yaml")
     np.testing.assert_array_equal(p.bounds.q_lower, [-3.0, -2.0, -2.6])
@@ -82,7 +76,6 @@ def test_urdf_limits_come_from_the_urdf_and_limits_override_them():
 
 
 # -- paths ------------------------------------------------------------------------------------
-@needs_urdf
 def test_paths_are_relative_to_the_problem_file(tmp_path, monkeypatch, problems_dir):
     (tmp_path / "robots").mkdir()
     shutil.copy(problems_dir / "robots" / "arm3.urdf", tmp_path / "robots" / "arm3.urdf")

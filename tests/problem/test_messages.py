@@ -1,33 +1,15 @@
 """Errors name the key path, the value and what was expected; several are all reported."""
 from __future__ import annotations
 
-import copy
 import shutil
-from pathlib import Path
 
 import pytest
 
-import workbench as wb
 from workbench.errors import ConfigError, ExpressionError
 from workbench.problem import problem_from_dict
 
-HAVE_URDF = (Path(wb.__file__).parent / "models" / "urdf.py").exists()
-needs_urdf = pytest.mark.skipif(not HAVE_URDF, reason="workbench/models/urdf.py not written yet")
 
-BASE = {"model": {"builtin": "two_link_planar"},
-        "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.0, 1.0]}, "duration": 2.0}}
-
-
-def make(**sections) -> dict:
-    """BASE with whole sections replaced (``task=...``) or merged (``task__goal={...}``)."""
-    d = copy.deepcopy(BASE)
-    for key, val in sections.items():
-        node = d
-        parts = key.split("__")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = val
-    return d
+from support import make  # noqa: E402
 
 
 ERRORS = {
@@ -126,7 +108,6 @@ def test_error_messages(case):
         problem_from_dict(raw)
 
 
-@needs_urdf
 @pytest.mark.parametrize("model, pattern", [
     ({"tip": "tool9"}, r"^model\.tip: unknown tip frame 'tool9' .*tool0"),
     ({}, r"^model\.tip: a URDF model needs 'tip'"),
@@ -144,7 +125,6 @@ def test_urdf_errors(tmp_path, model, pattern, problems_dir):
         problem_from_dict(raw, path=path)
 
 
-@needs_urdf
 def test_unreadable_urdf(tmp_path):
     (tmp_path / "bad.urdf").write_text("<robot name='x'><link name='a'></robot>")
     with pytest.raises(ConfigError, match=r"^model\.urdf: cannot read URDF"):

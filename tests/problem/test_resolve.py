@@ -2,7 +2,6 @@
 is built once and carries the resolved limits, and the checks that need the model."""
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 
 import numpy as np
@@ -14,23 +13,8 @@ from workbench.errors import ConfigError
 from workbench.problem import problem_from_dict
 
 PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
-HAVE_URDF = (Path(wb.__file__).parent / "models" / "urdf.py").exists()
-needs_urdf = pytest.mark.skipif(not HAVE_URDF, reason="workbench/models/urdf.py not written yet")
 
-BASE = {"model": {"builtin": "two_link_planar"},
-        "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.0, 1.0]}, "duration": 2.0}}
-
-
-def make(**sections) -> dict:
-    """BASE with whole sections replaced (``task=...``) or merged (``task__goal={...}``)."""
-    d = copy.deepcopy(BASE)
-    for key, val in sections.items():
-        node = d
-        parts = key.split("__")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = val
-    return d
+from support import BASE, make  # noqa: E402
 
 
 def _swingup_raw():
@@ -86,7 +70,6 @@ def test_build_model_lagrangian_potential_defaults_to_zero():
     assert float(m.g([3.0])) == 0.0
 
 
-@needs_urdf
 def test_build_model_resolves_a_relative_urdf_against_base_dir():
     m = wb.build_model({"urdf": "robots/arm3.urdf", "tip": "tool0"}, base_dir=PROBLEMS)
     assert m.nq == 3 and m.tip_dim == 3

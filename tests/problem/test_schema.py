@@ -1,26 +1,12 @@
 """The schema's defaults: of every section, of a stage given as {}, of a free duration."""
 from __future__ import annotations
 
-import copy
 
 import numpy as np
 
 from workbench.problem import problem_from_dict
 
-BASE = {"model": {"builtin": "two_link_planar"},
-        "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.0, 1.0]}, "duration": 2.0}}
-
-
-def make(**sections) -> dict:
-    """BASE with whole sections replaced (``task=...``) or merged (``task__goal={...}``)."""
-    d = copy.deepcopy(BASE)
-    for key, val in sections.items():
-        node = d
-        parts = key.split("__")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = val
-    return d
+from support import BASE, make  # noqa: E402
 
 
 def test_defaults_of_the_spec():

@@ -3,9 +3,7 @@ feasible (a discretisation artefact), the path-following OCP solves it instead; 
 OCP cannot retime either is refused with toppra's message."""
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
@@ -13,15 +11,12 @@ import workbench.retime.toppra_method as tm
 from workbench.errors import InfeasiblePathError
 from workbench.retime import retime
 
-_spec = importlib.util.spec_from_file_location(
-    "retime_stage_tests", Path(__file__).resolve().parent / "test_stage.py")
-_stage = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_stage)
+from support import two_link
 
 
 def test_interior_toppra_failure_falls_back_to_the_ocp(monkeypatch):
-    pr = _stage.two_link()
-    ref = retime(_stage.two_link(method="ocp"))
+    pr = two_link()
+    ref = retime(two_link(method="ocp"))
     real = tm.solve_toppra
 
     def empty_inside(pc, sd0, sd1, *a, **k):
@@ -34,7 +29,7 @@ def test_interior_toppra_failure_falls_back_to_the_ocp(monkeypatch):
 
 
 def test_a_path_the_ocp_cannot_retime_either_keeps_toppras_message(monkeypatch):
-    pr = _stage.two_link()
+    pr = two_link()
     real = tm.solve_toppra
 
     def empty_inside(pc, sd0, sd1, *a, **k):

@@ -18,20 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 METHODS = ["toppra", "ocp"]
 
 
-def two_link(method="toppra", constraints=("dq", "ddq", "tau"), gridpoints=300, margin=1.0,
-             limits=None, task=None, params=None):
-    lim = {"dq": {"max": [2.0, 3.0]}, "ddq": {"max": [8.0, 8.0]}, "tau": {"max": 30.0}}
-    lim.update(limits or {})
-    tk = {"start": {"q": [-0.5, 0.3], "dq": [0, 0]}, "goal": {"q": [1.5, -0.8], "dq": [0, 0]},
-          "duration": 1.0, "waypoints": [{"t": 0.5, "q": [0.6, 0.4]}]}
-    tk.update(task or {})
-    model = {"builtin": "two_link_planar"}
-    if params:
-        model["params"] = params
-    return problem_from_dict({
-        "model": model, "limits": lim, "task": tk,
-        "retime": {"method": method, "path": "waypoints", "gridpoints": gridpoints,
-                   "constraints": list(constraints), "margin": margin}})
+from support import two_link  # noqa: E402  (the shared two-link waypoint problem)
 
 
 def dense_times(r: "wb.retime.Retimed") -> np.ndarray:

@@ -5,23 +5,14 @@ and friction held at the mid-tick prediction of the measured speed, the same run
 to 0.96 rad."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
 
 import workbench as wb
+from support import real_arms
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _arms():
-    spec = importlib.util.spec_from_file_location("real_arms", ROOT / "benchmarks" / "real_arms.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_xarm7_with_its_urdf_damping_and_friction_tracks():
-    arms = _arms()
+    arms = real_arms()
     r = wb.run(arms.problem("xarm7", 30, extra={"plan": {"starts": ["linear"]}}))
     assert r.plan.success and r.track_result is not None
     err = r.checks["max_tracking_error"]["value"]
