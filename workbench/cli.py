@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError, WorkbenchError
+from .progress import Progress
 from .text import number, safe
 
 DEFAULT_RESULTS = Path("results")
@@ -124,52 +125,6 @@ def cmd_model(args) -> int:
     return 0
 
 
-class _Progress:
-    """Stage lines, Ipopt's iterations as they go, and a bar over the simulation."""
-
-    def __init__(self, stream=sys.stderr, enabled=True):
-        self.s = stream
-        self.on = enabled
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-        self.open_line = False
-        self.last_bar = -1
-
-    def _end_line(self):
-        if self.open_line:
-            self.s.write("\n")
-            self.open_line = False
-
-    def __call__(self, event, **info):
-        if not self.on:
-            return
-        if event == "stage":
-            self._end_line()
-            self.s.write(f"[{info['name']}]\n")
-        elif event == "plan_iter":
-            it, obj, inf = info.get("iteration"), info.get("objective"), info.get("inf_pr")
-            text = f"  ipopt iter {it:4d}  objective {obj: .6e}" + (
-                f"  inf_pr {inf:.1e}" if inf is not None else "")
-            if self.tty:
-                self.s.write("\r" + text)
-                self.open_line = True
-            elif it % 10 == 0:
-                self.s.write(text + "\n")
-        elif event == "track":
-            pct = int(100 * info.get("fraction", 0))
-            if pct == self.last_bar or (not self.tty and pct % 25):
-                return
-            self.last_bar = pct
-            bar = "#" * (pct // 4) + "." * (25 - pct // 4)
-            if self.tty:
-                self.s.write(f"\r  simulate [{bar}] {pct:3d}%")
-                self.open_line = True
-            else:
-                self.s.write(f"  simulate [{bar}] {pct:3d}%\n")
-        elif event == "done":
-            self._end_line()
-        self.s.flush()
-
-
 def _checks_table(checks: dict) -> str:
     def when(v):
         return None if v is None or (isinstance(v, float) and v != v) else v
@@ -197,7 +152,7 @@ def cmd_run(args) -> int:
     from .pipeline import run
     prob = _load(args)
     out = None if args.no_save else Path(args.out)
-    prog = _Progress(enabled=not (args.quiet or args.json))
+    prog = Progress(enabled=not (args.quiet or args.json))
     if prog.on:
         from .compute import codegen
         codegen.NOTICE = lambda text: print(f"  {text}", file=sys.stderr, flush=True)
@@ -295,54 +250,8 @@ def _flat(d, prefix=""):
     return out
 
 
-def _differing_settings(dirs) -> list[tuple[str, list]]:
-    """The problem-file keys (dotted) whose values differ between the runs' problem.yaml."""
-    from .problem import yaml_load
-    from .bench.sweep import flatten
-    flats = []
-    for d in dirs:
-        try:
-            flats.append(flatten(yaml_load((d / "problem.yaml").read_text()) or {}))
-        except Exception:  # noqa: BLE001 - a run without its problem file: nothing to say
-            return []
-    keys = sorted(set().union(*flats))
-    return [(k, [f.get(k) for f in flats]) for k in keys
-            if len({repr(f.get(k)) for f in flats}) > 1]
-
-
-def _optimum_verdict(dirs, mets) -> str | None:
-    """Whether two successful plans of the same problem ended in the same local optimum
-    (paths within 0.05 rad on 101 common samples, objectives within 1 %)."""
-    from .plan.starts import same_optimum
-    from .trajectory import Trajectory
-    plans = [m.get("plan") or {} for m in mets]
-    if len(dirs) != 2 or not all(p.get("success") for p in plans):
-        return None
-    if mets[0].get("problem") != mets[1].get("problem"):
-        return None
-    recs = []
-    for d, p in zip(dirs, plans):
-        f = d / "plan.npz"
-        traj = Trajectory.load(f) if f.exists() else None
-        q = None
-        if traj is not None:
-            q = traj.sample(np.linspace(traj.t[0], traj.t[-1], 101)).q
-        recs.append({"objective": float(p.get("objective", float("nan"))), "q": q})
-    # runs of other settings (intervals, limits) differ in objective by their discretisation:
-    # the same optimum is the same path (within 0.05 rad) at objectives within 1 %
-    same = same_optimum(recs[0], recs[1], rtol=1e-2, qtol=0.05)
-    a, b = recs[0]["objective"], recs[1]["objective"]
-    if same:
-        return f"optimum: both plans ended in the same local optimum (objective {_fmt(a)})"
-    dq = ""
-    if recs[0]["q"] is not None and recs[1]["q"] is not None and \
-            recs[0]["q"].shape == recs[1]["q"].shape:
-        dq = f", paths up to {_fmt(float(np.max(np.abs(recs[0]['q'] - recs[1]['q']))))} rad apart"
-    return (f"optimum: the two plans ended in different local optima (objective {_fmt(a)} vs "
-            f"{_fmt(b)}{dq}); plan.starts searches several")
-
-
 def cmd_compare(args) -> int:
+    from .compare import differing_settings, optimum_verdict
     from .results import find_run, load_metrics
     root = Path(args.out)
     dirs = [find_run(root, r, warn=_warn) for r in args.runs]
@@ -359,11 +268,11 @@ def cmd_compare(args) -> int:
             f"{_fmt(f.get(f'checks.{c}.value'))} ({'pass' if f.get(f'checks.{c}.passed') else 'FAIL'})"
             for f in flats])
     print(_table(rows, ["metric"] + [d.name for d in dirs]))
-    differ = _differing_settings(dirs)
+    differ = differing_settings(dirs)
     if differ:
         print("\nsettings that differ: " + "; ".join(
             f"{k}: {' vs '.join(safe(_fmt(v)) for v in vals)}" for k, vals in differ))
-    verdict = _optimum_verdict(dirs, mets)
+    verdict = optimum_verdict(dirs, mets, _fmt)
     if verdict:
         print("\n" + verdict)
     from .report import compare_plot
