@@ -1,0 +1,339 @@
+"""workbench.collision.distance against coal on random poses (fixed seeds): exact kinds to
+1e-9 when separated, the box / cylinder cover conservative and within its stated bound, the
+SX rows equal to the numbers, and gradients that push a capsule out of an obstacle."""
+from __future__ import annotations
+
+import casadi as ca
+import coal
+import numpy as np
+import pytest
+
+from workbench.collision import distance as D
+from workbench.collision.shapes import Shape, rotation_2d
+
+RNG_SEED = 1701
+
+
+# -- coal oracle ----------------------------------------------------------------------------
+def _tf(R=np.eye(3), p=np.zeros(3)):
+    return coal.Transform3s(np.asarray(R, float), np.asarray(p, float))
+
+
+def _coal_link(a, b, r):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    L = np.linalg.norm(b - a)
+    if L < 1e-12:
+        return coal.Sphere(r), _tf(p=a)
+    from workbench.collision.shapes import frame_from_axis
+    return coal.Capsule(r, L), _tf(frame_from_axis(b - a), 0.5 * (a + b))
+
+
+def _coal_shape(s: Shape):
+    if s.kind == "sphere":
+        return coal.Sphere(s.radius), _tf(p=s.center)
+    if s.kind == "box":
+        return coal.Box(*(2 * s.half)), _tf(s.R, s.center)
+    if s.kind == "cylinder":
+        return coal.Cylinder(s.radius, s.length), _tf(s.R, s.center)
+    if s.kind == "capsule":
+        return _coal_link(s.a, s.b, s.radius)
+    return coal.Halfspace(s.normal, s.offset), _tf()
+
+
+def coal_distance(a, b, r, s: Shape) -> float:
+    o1, t1 = _coal_link(a, b, r)
+    o2, t2 = _coal_shape(s)
+    req, res = coal.DistanceRequest(), coal.DistanceResult()
+    req.gjk_tolerance = req.epa_tolerance = 1e-12      # GJK pairs (box, cylinder) to 1e-12
+    req.gjk_max_iterations = req.epa_max_iterations = 1000
+    coal.distance(o1, t1, o2, t2, req, res)
+    if res.min_distance > -1e3:
+        return res.min_distance
+    res = coal.DistanceResult()                        # EPA gave up at that tolerance
+    coal.distance(o1, t1, o2, t2, coal.DistanceRequest(), res)
+    assert res.min_distance > -1e3
+    return res.min_distance
+
+
+# -- random poses ---------------------------------------------------------------------------
+def _rot(rng):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+def _links(rng, n, spread=1.5, max_len=0.8, points=0.15):
+    """n random link capsules near the origin; a fraction of them spheres (a = b)."""
+    a = rng.uniform(-spread, spread, (n, 3))
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    L = rng.uniform(0.0, max_len, n)
+    L[rng.uniform(size=n) < points] = 0.0
+    r = rng.uniform(0.01, 0.15, n)
+    return a, a + L[:, None] * u, r
+
+
+def _shape(kind, rng):
+    if kind == "sphere":
+        return Shape.sphere(rng.uniform(-0.3, 0.3, 3), rng.uniform(0.05, 0.5))
+    if kind == "box":
+        return Shape.box(rng.uniform(-0.3, 0.3, 3), rng.uniform(0.1, 1.0, 3), R=_rot(rng))
+    if kind == "cylinder":
+        return Shape.cylinder(rng.uniform(-0.3, 0.3, 3), rng.normal(size=3),
+                              rng.uniform(0.05, 0.5), rng.uniform(0.1, 1.0))
+    if kind == "capsule":
+        a = rng.uniform(-0.5, 0.5, 3)
+        return Shape.capsule(a, a + rng.uniform(-0.6, 0.6, 3), rng.uniform(0.02, 0.3))
+    return Shape.halfspace(rng.uniform(-0.5, 0.5, 3), rng.normal(size=3))
+
+
+def _cases(kind, n, seed, spread=1.5):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        s = _shape(kind, rng)
+        a, b, r = _links(rng, 1, spread=spread)
+        out.append((a[0], b[0], float(r[0]), s))
+    return out
+
+
+# -- exact kinds ----------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["sphere", "capsule", "halfspace"])
+def test_exact_kinds_match_coal_when_separated(kind):
+    cases = _cases(kind, 300, RNG_SEED)
+    ours = np.array([D.distance(a, b, r, s) for a, b, r, s in cases])
+    true = np.array([coal_distance(a, b, r, s) for a, b, r, s in cases])
+    sep = true > 1e-6
+    assert sep.sum() > 100
+    assert np.max(np.abs(ours[sep] - true[sep])) <= 1e-9
+    # overlap: the sign always
+    assert np.all(ours[~sep & (true < -1e-6)] < 0)
+
+
+def test_overlap_values_where_coal_depth_is_exact():
+    rng = np.random.default_rng(RNG_SEED + 1)
+    n_checked = {"sphere": 0, "halfspace": 0, "capsule": 0}
+    for _ in range(150):
+        # sphere link vs sphere, any link vs halfspace: penetration depth exact
+        c = Shape.sphere(rng.uniform(-0.2, 0.2, 3), rng.uniform(0.1, 0.4))
+        p = c.center + rng.uniform(-0.3, 0.3, 3)
+        r = rng.uniform(0.02, 0.2)
+        t = coal_distance(p, p, r, c)
+        if t < -1e-6:
+            assert D.distance(p, p, r, c) == pytest.approx(t, abs=1e-9)
+            n_checked["sphere"] += 1
+        h = _shape("halfspace", rng)
+        a, b, r = _links(rng, 1, spread=0.6)
+        t = coal_distance(a[0], b[0], r[0], h)
+        if t < -1e-6:
+            assert D.distance(a[0], b[0], r[0], h) == pytest.approx(t, abs=1e-9)
+            n_checked["halfspace"] += 1
+        # two capsules whose axes stay apart but whose hulls overlap
+        s = _shape("capsule", rng)
+        a, b, r = _links(rng, 1, spread=0.6)
+        a, b, r = a[0], b[0], float(r[0])
+        axes = D.capsule_distance(a, b, 0.0, s.a, s.b, 0.0)
+        t = coal_distance(a, b, r, s)
+        if t < -1e-6 and axes > 1e-3:
+            assert D.distance(a, b, r, s) == pytest.approx(t, abs=1e-7)
+            n_checked["capsule"] += 1
+    assert min(n_checked.values()) >= 10, n_checked
+
+
+def test_capsule_pair_matches_coal_and_rows():
+    rng = np.random.default_rng(RNG_SEED + 2)
+    a1, b1, r1 = _links(rng, 120, spread=0.6)
+    a2, b2, r2 = _links(rng, 120, spread=0.6)
+    for i in range(120):
+        d = D.capsule_distance(a1[i], b1[i], r1[i], a2[i], b2[i], r2[i])
+        t = coal_distance(a1[i], b1[i], r1[i], Shape.capsule(a2[i], b2[i], r2[i]))
+        if t > 1e-6:
+            assert abs(d - t) <= 1e-9
+        elif t < -1e-6:
+            assert d < 0
+        for margin in (0.0, 0.05):
+            g, lb = D.capsule_rows(a1[i], b1[i], r1[i], a2[i], b2[i], r2[i], margin)
+            if abs(d - margin) > 1e-9:
+                assert bool(np.all(np.asarray(g).ravel() >= lb)) == (d >= margin)
+
+
+def test_parallel_and_degenerate_segments():
+    # parallel axes, overlapping in projection and not; a point; two points; crossing axes
+    x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    cases = [((0, 0, 0), (1, 0, 0), 0.3 * y, 0.3 * y + 2 * x, 0.3),
+             ((0, 0, 0), (1, 0, 0), 2 * x + 0.3 * y, 3 * x + 0.3 * y, np.hypot(1, 0.3)),
+             ((0, 0, 0), (1, 0, 0), (0.5, 0.4, 0), (0.5, 0.4, 0), 0.4),
+             ((0, 0, 0), (0, 0, 0), (0, 0.5, 0), (0, 0.5, 0), 0.5),
+             ((0, 0, 0), (0, 0, 0), (-1, 0.5, 0), (1, 0.5, 0), 0.5),
+             ((-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, 1, 0), 0.0)]
+    for a1, b1, a2, b2, want in cases:
+        d = D.capsule_distance(np.array(a1, float), np.array(b1, float), 0.0,
+                               np.array(a2, float), np.array(b2, float), 0.0)
+        assert d == pytest.approx(want, abs=1e-12)
+
+
+# -- conservative kinds ---------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["box", "cylinder"])
+def test_cover_is_conservative_and_within_its_bound(kind):
+    cases = _cases(kind, 300, RNG_SEED + 3, spread=0.7)
+    ours = np.array([D.distance(a, b, r, s) for a, b, r, s in cases])
+    true = np.array([coal_distance(a, b, r, s) for a, b, r, s in cases])
+    bound = np.array([D.cover_bound(np.linalg.norm(b - a), r, kind=kind)
+                      for a, b, r, s in cases])
+    sep = true > 1e-6
+    assert sep.sum() > 100 and (true < -1e-6).sum() > 40
+    assert np.all(ours[sep] <= true[sep] + 1e-9)
+    assert np.all(true[sep] - ours[sep] <= bound[sep] + 1e-9)
+    assert np.all(ours[true < 1e-9] < 0)           # never clearance that is not there
+    # a sphere link is exact up to the smoothing outside, and inside where coal's depth is
+    # exact (sphere-box; coal's sphere-cylinder depth is not: there, an analytic depth)
+    pts = [(a, r, s) for a, b, r, s in cases]
+    ours_p = np.array([D.distance(a, a, r, s) for a, r, s in pts])
+    true_p = np.array([coal_distance(a, a, r, s) for a, r, s in pts])
+    if kind == "cylinder":
+        for i, (a, r, s) in enumerate(pts):
+            q = s.R.T @ (a - s.center)
+            e = np.array([np.hypot(q[0], q[1]) - s.radius, abs(q[2]) - 0.5 * s.length])
+            if e.max() < 0:
+                true_p[i] = e.max() - r
+    k = D._K_EPS[kind]
+    assert (true_p < 0).sum() > 10
+    assert np.all(ours_p <= true_p + 1e-9) and np.all(true_p - ours_p <= k * D.EPS + 1e-9)
+
+
+def test_more_pieces_tighten_the_box_cover():
+    rng = np.random.default_rng(RNG_SEED + 4)
+    s = _shape("box", rng)
+    a, b, r = np.array([-1.5, 0.9, 0.2]), np.array([1.5, 0.9, 0.1]), 0.05
+    t = coal_distance(a, b, r, s)
+    gaps = [t - D.distance(a, b, r, s, pieces=n) for n in (1, 4, 16)]
+    assert t > 0 and gaps[0] >= gaps[1] >= gaps[2] >= 0
+    for n, gap in zip((1, 4, 16), gaps):
+        assert gap <= D.cover_bound(np.linalg.norm(b - a), r, n) + 1e-9
+    n = D.pieces_for(3.0, 0.05, 0.002)
+    assert D.cover_bound(3.0, 0.05, n) - D.EPS <= 0.002 < D.cover_bound(3.0, 0.05, n - 1)
+
+
+def test_planar_box_gives_the_planar_distance():
+    """A rectangle lifted to a thick box: for segments in z = 0 the distance is the 2-D one
+    (oracle: point-rectangle distance in the plane, computed in 2-D, densely along the
+    segment)."""
+    rng = np.random.default_rng(RNG_SEED + 5)
+    for _ in range(60):
+        ang, c, size = rng.uniform(-3, 3), rng.uniform(-0.3, 0.3, 2), rng.uniform(0.2, 1.0, 2)
+        s = Shape.box(c, size, R=rotation_2d(ang))
+        a2, b2 = rng.uniform(-1.5, 1.5, 2), rng.uniform(-1.5, 1.5, 2)
+        r = rng.uniform(0.02, 0.1)
+        t = np.linspace(0, 1, 4001)
+        pts = a2[:, None] + t * (b2 - a2)[:, None]
+        c2, s2 = np.cos(ang), np.sin(ang)
+        q = np.array([[c2, s2], [-s2, c2]]) @ (pts - c[:, None])
+        e = np.abs(q) - 0.5 * size[:, None]
+        sd = np.linalg.norm(np.maximum(e, 0), axis=0) + np.minimum(e.max(axis=0), 0)
+        planar = sd.min() - r                              # >= the true planar distance
+        sample_err = 0.5 * np.linalg.norm(b2 - a2) / 4000
+        d = D.distance(np.r_[a2, 0], np.r_[b2, 0], r, s)
+        if planar > sample_err:
+            assert d <= planar + 1e-9
+            assert planar - d <= D.cover_bound(np.linalg.norm(b2 - a2), r) + sample_err
+        dp = D.distance(np.r_[a2, 0], np.r_[a2, 0], r, s)  # a disc: exact up to EPS
+        assert sd[0] - r - D.EPS - 1e-12 <= dp <= sd[0] - r + 1e-12
+
+
+# -- rows: SX = numbers, equivalence with distance, gradients -------------------------------
+KINDS = ["sphere", "capsule", "halfspace", "box", "cylinder"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_rows_sx_numbers_and_distance_agree(kind):
+    rng = np.random.default_rng(RNG_SEED + 6)
+    a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    A, B, Rr = _links(rng, 25)
+    for i in range(25):
+        s = _shape(kind, rng)
+        margin = [0.0, 0.03][i % 2]
+        g_sx, lb = D.clearance_rows(a_s, b_s, Rr[i], s, margin)
+        assert isinstance(g_sx, ca.SX) and g_sx.size2() == 1 and g_sx.numel() == lb.size
+        g_num, lb2 = D.clearance_rows(A[i], B[i], Rr[i], s, margin)
+        g_f = ca.Function("g", [a_s, b_s], [g_sx])(A[i], B[i])
+        assert np.allclose(np.asarray(g_f), np.asarray(g_num), rtol=0, atol=1e-14)
+        assert np.array_equal(lb, lb2)
+        d = D.distance(A[i], B[i], Rr[i], s)
+        if abs(d - margin) > 1e-9:
+            assert bool(np.all(np.asarray(g_num).ravel() >= lb)) == (d >= margin)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_vectorised_distance_equals_per_sample(kind):
+    rng = np.random.default_rng(RNG_SEED + 7)
+    s = _shape(kind, rng)
+    A, B, _ = _links(rng, 3000)
+    r = 0.07
+    many = D.distance(A.T, B.T, r, s)
+    assert many.shape == (3000,)
+    f, _ = D._distance_function(kind, D.DEFAULT_PIECES if kind in D._K_EPS else 0)
+    P = D._params(s)
+    for i in range(0, 3000, 97):
+        assert many[i] == pytest.approx(float(f(A[i], B[i], r, P)), abs=1e-12)
+        assert many[i] == D.distance(A[i], B[i], r, s)
+    a2, b2, r2 = _links(rng, 3000)
+    pair = D.capsule_distance(A.T, B.T, r, a2.T, b2.T, 0.04)
+    for i in range(0, 3000, 97):
+        assert pair[i] == pytest.approx(
+            D.capsule_distance(A[i], B[i], r, a2[i], b2[i], 0.04), abs=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["sphere", "box", "cylinder", "capsule"])
+def test_rows_push_a_capsule_out_from_inside(kind):
+    rng = np.random.default_rng(RNG_SEED + 8)
+    a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    x = ca.vertcat(a_s, b_s)
+    for _ in range(30):
+        s = _shape(kind, rng)
+        inside = {"sphere": s.center, "box": s.center, "cylinder": s.center,
+                  "capsule": 0.5 * (s.a + s.b)}[kind]
+        a = inside + 0.02 * rng.normal(size=3)
+        b = a + 0.1 * rng.normal(size=3)
+        assert D.distance(a, b, 0.05, s) < 0
+        g, lb = D.clearance_rows(a_s, b_s, 0.05, s, 0.01)
+        J = np.asarray(ca.Function("J", [x], [ca.jacobian(g, x)])(np.r_[a, b]))
+        G = np.asarray(ca.Function("G", [x], [g])(np.r_[a, b])).ravel()
+        assert np.all(np.isfinite(J))
+        viol = G < lb
+        assert viol.any()
+        assert np.all(np.linalg.norm(J[viol], axis=1) > 1e-3)
+        # a small step along the most violated row's gradient reduces its violation
+        k = int(np.argmin(G - lb))
+        step = 1e-4 * J[k] / np.linalg.norm(J[k])
+        G2 = np.asarray(ca.Function("G", [x], [g])(np.r_[a, b] + step)).ravel()
+        assert G2[k] > G[k]
+
+
+def test_halfspace_rows_are_linear_and_exact():
+    h = Shape.halfspace([0, 0, 0.2], [0, 0, 1])
+    a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    g, lb = D.clearance_rows(a_s, b_s, 0.05, h, 0.01)
+    x = ca.vertcat(a_s, b_s)
+    assert ca.depends_on(ca.jacobian(g, x), x) is False
+    assert np.allclose(lb, 0.06)
+    assert D.distance([0, 0, 0.5], [0, 0, 0.1], 0.05, h) == pytest.approx(-0.15)
+
+
+def test_sizes_stay_small():
+    counts = D.instruction_counts()
+    assert counts["halfspace"][0] == 2 and counts["halfspace"][1] <= 30
+    assert counts["sphere"] == (1, counts["sphere"][1]) and counts["sphere"][1] <= 60
+    assert counts["capsule"][1] <= 90 and counts["self"][1] <= 120
+    for kind in ("box", "cylinder"):
+        rows, n = counts[kind]
+        assert rows == D.DEFAULT_PIECES + 2 and n <= 60 * rows
+
+
+def test_bad_input_is_refused():
+    s = Shape.sphere([0, 0, 0], 1.0)
+    with pytest.raises(ValueError, match="pieces"):
+        D.clearance_rows([0, 0, 0], [1, 0, 0], 0.1, Shape.box([0, 0, 0], [1, 1, 1]), 0.0,
+                         pieces=0)
+    with pytest.raises(ValueError, match="shape"):
+        D.distance(np.zeros((2, 5)), np.zeros((2, 5)), 0.1, s)
+    with pytest.raises(ValueError, match="tol"):
+        D.pieces_for(1.0, 0.05, 0.0)
