@@ -4,7 +4,9 @@ The robot is drawn from the model's optional ``link_points`` (q -> (dim, n_point
 base, each joint and the tool) as a stick figure — in the plane for a planar model, as a
 3-D projection for a spatial one. A model without it (only ``fk``, the tool position) is
 shown honestly as the tool: a moving dot and its trace. The scene (obstacles, waypoints,
-contact surface) comes from the problem, drawn as in the ``ee_path`` plot.
+contact surface) comes from the problem, drawn as in the ``ee_path`` plot. Given a collision
+model, the arm's capsules move with it, each a translucent line as thick as the capsule
+(round ends: a stadium in the plane, about the capsule's silhouette in 3-D).
 """
 from __future__ import annotations
 
@@ -16,8 +18,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from .scene import (_equal_bounds, draw_scene_2d, draw_scene_3d, points_at, scene_points,
-                    tool_positions)
+from .scene import (LINK_COLOR, _equal_bounds, capsule_extent_points, draw_scene_2d, draw_scene_3d,
+                    link_capsules_at, points_at, points_per_meter, scene_points, tool_positions)
 from .styling import _stride, style
 
 MAX_FRAMES = 60
@@ -53,10 +55,12 @@ def _q_at(traj, times):
     return np.vstack([np.interp(times, traj.t, row) for row in traj.q])
 
 
-def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames: int = MAX_FRAMES,
-              size_px: int = 420, dpi: int = 70) -> Path | None:
+def write_gif(path: str | Path, trajs: dict, model, *, problem=None, collision=None,
+              max_frames: int = MAX_FRAMES, size_px: int = 420, dpi: int = 70) -> Path | None:
     """Write the animation to ``path`` and return it, or None when there is nothing to draw
-    (no trajectory, or a model with neither ``link_points`` nor a tool position)."""
+    (no trajectory, or a model with neither ``link_points`` nor a tool position).
+    ``collision``: a CollisionModel (``capsules`` q -> (A, B), ``radii``) whose capsules are
+    drawn on every frame."""
     name, traj = pick_trajectory(trajs)
     if traj is None:
         return None
@@ -76,7 +80,9 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
     trace = tool_positions(model, traj.q[:, ::s])
     if trace is None:
         trace = tool
-    pts = [trace, tool, scene_points(problem, model, dim)]
+    caps = link_capsules_at(collision, q)                # (A, B (F, 3, k), radii) or None
+    pts = [trace, tool, scene_points(problem, model, dim,
+                                     capsule_extent_points(*caps) if caps is not None else None)]
     if chain is not None:
         pts.append(chain.transpose(1, 0, 2).reshape(dim, -1))
     lo, hi = _equal_bounds(np.hstack(pts), pad=0.1)
@@ -113,14 +119,23 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
         ax.tick_params(labelsize="x-small")
         for setter, axis in ((ax.set_xlabel, "x"), (ax.set_ylabel, "y"), (ax.set_zlabel, "z")):
             setter(f"{axis} [m]", fontsize="small", labelpad=-2)
+    cap_lines = []
+    if caps is not None:
+        for _ in caps[2]:
+            cap_lines += ax.plot(*([[]] * dim), color=LINK_COLOR, alpha=0.3, lw=1.0,
+                                 solid_capstyle="round", zorder=2)
     title = fig.text(0.03, 0.985, "", ha="left", va="top",
                     fontsize="small", family="monospace",
                     bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.8))
-    moving = [path_line, arm, dot, title]
+    moving = cap_lines + [path_line, arm, dot, title]
     for a in moving:
         a.set_animated(True)
     # blitting: the static scene is rendered once, each frame only draws the moving artists
     canvas.draw()
+    if cap_lines:                       # the layout is settled: a capsule's width in points
+        ppm = points_per_meter(ax)
+        for line, r in zip(cap_lines, caps[2]):
+            line.set_linewidth(max(2.0 * r * ppm, 0.5))
     background = canvas.copy_from_bbox(fig.bbox)
     frames = []
     for k, t in enumerate(times):
@@ -129,11 +144,16 @@ def write_gif(path: str | Path, trajs: dict, model, *, problem=None, max_frames:
             dot.set_data([tool[0, k]], [tool[1, k]])
             if chain is not None:
                 arm.set_data(chain[k, 0], chain[k, 1])
+            for i, line in enumerate(cap_lines):
+                line.set_data([caps[0][k, 0, i], caps[1][k, 0, i]],
+                              [caps[0][k, 1, i], caps[1][k, 1, i]])
         else:
             path_line.set_data_3d(tool[0, :k + 1], tool[1, :k + 1], tool[2, :k + 1])
             dot.set_data_3d([tool[0, k]], [tool[1, k]], [tool[2, k]])
             if chain is not None:
                 arm.set_data_3d(chain[k, 0], chain[k, 1], chain[k, 2])
+            for i, line in enumerate(cap_lines):
+                line.set_data_3d(*([caps[0][k, c, i], caps[1][k, c, i]] for c in range(3)))
         title.set_text(f"{name}  t = {t:5.2f} s")
         canvas.restore_region(background)
         for a in moving:

@@ -5,17 +5,20 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from .scene import (_draw_scene_projection, _equal_bounds, _task, draw_scene_2d, draw_scene_3d,
-                    points_at, scene_points, tool_positions)
+from .scene import (_draw_scene_projection, _equal_bounds, _task, capsule_extent_points,
+                    draw_link_capsules, draw_scene_2d, draw_scene_3d, link_capsules_at, points_at,
+                    scene_points, tool_positions)
 from .styling import (LIMIT_COLOR, _band, _joint_name, _legend, _limits, _new_figure, _stride,
                       _styled, _title, _unit)
 
 
-def ee_path(trajs: dict, model, *, problem=None, **_) -> Figure | None:
+def ee_path(trajs: dict, model, *, problem=None, collision=None, **_) -> Figure | None:
     """The tool's path in the workspace (fk of each trajectory), with the obstacles,
     waypoints, contact surface and press point; the robot's start and end poses faint
-    where the model gives its joint positions (``link_points``). A spatial tool is shown
-    in 3-D and in its top (x–y) and side (x–z) views."""
+    where the model gives its joint positions (``link_points``), and its collision capsules
+    at those poses where ``collision`` (a CollisionModel: ``capsules`` q -> (A, B),
+    ``radii``) is given. A spatial tool is shown in 3-D and in its top (x–y) and side (x–z)
+    views."""
     items = _styled(trajs)
     if not items or getattr(model, "fk", None) is None:
         return None
@@ -34,7 +37,9 @@ def ee_path(trajs: dict, model, *, problem=None, **_) -> Figure | None:
     lp = points_at(model, ref.q[:, [0, -1]])
     if lp is not None and lp.shape[1] == dim:
         poses = [("start", lp[0]), ("end", lp[1])]
-    allpts = np.hstack([p for *_, p in paths] + [scene_points(problem, model, dim)]
+    caps = link_capsules_at(collision, ref.q[:, [0, -1]])      # (A, B (2, 3, k), radii)
+    cap_pts = capsule_extent_points(*caps) if caps is not None else None
+    allpts = np.hstack([p for *_, p in paths] + [scene_points(problem, model, dim, cap_pts)]
                        + [pp for _, pp in poses])
     lo, hi = _equal_bounds(allpts)
     if dim == 2:
@@ -44,6 +49,11 @@ def ee_path(trajs: dict, model, *, problem=None, **_) -> Figure | None:
             ax.plot(pts[0], pts[1], "-o", color="#555555", alpha=0.35 if label == "start" else 0.6,
                     lw=3, ms=4, label=f"robot at {label}", zorder=1)
         draw_scene_2d(ax, problem, model, (lo[0], hi[0], lo[1], hi[1]))
+        if caps is not None:
+            for j, label in enumerate(("start", "end")):
+                draw_link_capsules(ax, caps[0][j], caps[1][j], caps[2],
+                                   alpha=0.15 if j == 0 else 0.25,
+                                   label="link capsules" if j == 0 else None)
         for name, traj, st, p in paths:
             ax.plot(p[0], p[1], **st, zorder=3)
             ax.plot(p[0, 0], p[1, 0], "o", color=st["color"], mfc="none", ms=7)
@@ -67,8 +77,16 @@ def ee_path(trajs: dict, model, *, problem=None, **_) -> Figure | None:
             axt.plot(pts[0], pts[1], "-o", color="#555555", alpha=0.4, lw=2.5, ms=3)
             axs.plot(pts[0], pts[2], "-o", color="#555555", alpha=0.4, lw=2.5, ms=3)
         draw_scene_3d(ax3, problem, model, (lo, hi))
-        _draw_scene_projection(axt, problem, model, (0, 1))
-        _draw_scene_projection(axs, problem, model, (0, 2))
+        _draw_scene_projection(axt, problem, model, (0, 1), (lo, hi))
+        _draw_scene_projection(axs, problem, model, (0, 2), (lo, hi))
+        if caps is not None:
+            for j in range(2):
+                alpha = 0.15 if j == 0 else 0.25
+                draw_link_capsules(ax3, caps[0][j], caps[1][j], caps[2], alpha=alpha,
+                                   label="link capsules" if j == 0 else None)
+                for ax, ij in ((axt, (0, 1)), (axs, (0, 2))):
+                    draw_link_capsules(ax, caps[0][j], caps[1][j], caps[2], axes_ij=ij,
+                                       alpha=alpha)
         for name, traj, st, p in paths:
             ax3.plot(p[0], p[1], p[2], **st)
             ax3.scatter(*p[:, 0], marker="o", color=st["color"], s=20)
