@@ -1,0 +1,491 @@
+"""The exact check: coal distances between the links' true geometry and the obstacles, and
+between link pairs, on every sample of a motion.
+
+URDF models go through pinocchio: a ``pin.GeometryModel`` on the (reduced) model with one
+``GeometryObject`` per exact link shape (:attr:`LinkGeometry.exact
+<workbench.collision.geometry.LinkGeometry>`: URDF primitives as given, loaded meshes, or the
+capsule used when nothing better exists), the obstacles on the universe (given in the model's
+base frame, placed through the base link's placement), one collision pair per link shape and
+obstacle and per shape pair of every self pair; ``pin.computeDistances`` per sample. Builtin
+planar models use coal directly, the capsules placed from ``model.link_points`` (z = 0).
+
+Distances are signed: coal gives the penetration depth (negative) for convex shapes in
+contact; for a mesh (a BVH, for which coal's distance stops at 0) a pair at distance <= 0 is
+asked again with ``coal.collide`` and reports minus the penetration depth of its deepest
+contact.
+
+Cost: every shape pair on every sample gets a lower bound first, in numpy: the distance of
+enclosing capsules (:func:`segment_distances`; exact for capsules and spheres, a half-space
+in closed form). Per pair the samples are then asked of coal in the order of that bound
+until the bound passes the smallest distance found, so each pair's minimum is coal's, with
+a few queries where the bounds are tight. At most :data:`MAX_QUERIES` coal queries per
+call; past it the pairs left report their lower bound (conservative: never more clearance
+than there is) and ``Clearance.complete`` is False.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .geometry import (CollisionModel, _box_corners, _capsule_on_axis, enclosing_capsule,
+                       pin_configuration)
+from .shapes import Shape, frame_from_axis
+
+#: samples x shape pairs one clearance() may evaluate before it decimates the samples
+#: (about 2 s of coal queries); a limits.py row ``collision.queries`` is asked for
+MAX_QUERIES = 2_000_000
+
+#: a sample whose lower bound is within this (m) of a pair's smallest distance found is not
+#: asked of coal: the reported minimum is coal's, at most this above the true one
+BOUND_TOL = 1e-9
+
+__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "coal_shape"]
+
+
+def coal_shape(shape: Shape):
+    """(coal geometry, rotation, translation) of an obstacle, in the base frame."""
+    import coal
+    k = shape.kind
+    if k == "sphere":
+        return coal.Sphere(shape.radius), np.eye(3), shape.center
+    if k == "box":
+        return coal.Box(*(2 * shape.half)), shape.R, shape.center
+    if k == "cylinder":
+        return coal.Cylinder(shape.radius, shape.length), shape.R, shape.center
+    if k == "capsule":
+        L = float(np.linalg.norm(shape.b - shape.a))
+        mid = 0.5 * (shape.a + shape.b)
+        if L <= 1e-12:
+            return coal.Sphere(shape.radius), np.eye(3), mid
+        return coal.Capsule(shape.radius, L), frame_from_axis(shape.b - shape.a), mid
+    if k == "halfspace":
+        return coal.Halfspace(shape.normal, shape.offset), np.eye(3), np.zeros(3)
+    raise ValueError(f"unknown shape kind {k!r}")
+
+
+@dataclass
+class PairClearance:
+    """The closest approach of one pair over the samples.
+
+    ``a``: a link; ``b``: an obstacle or a link (``kind`` "obstacle" | "self"). ``d_min``:
+    the smallest signed distance (m), at time ``t_at``, sample ``k_at``; ``witness``: the
+    nearest points (on a, on b) there, in the base frame.
+    """
+
+    a: str
+    b: str
+    kind: str
+    d_min: float
+    t_at: float
+    k_at: int
+    witness: tuple = (None, None)
+
+
+@dataclass
+class Clearance:
+    """Distances of every pair over the samples.
+
+    ``pairs``: :class:`PairClearance` per pair (the scene's order); ``t`` (n,); ``D`` (pairs,
+    n): the coal distances where they were evaluated (nan elsewhere: a sample whose lower
+    bound could not beat the pair's minimum; :meth:`series` fills its pairs); ``complete``:
+    False when the query budget ran out (those pairs report a lower bound); ``queries``:
+    coal queries made; ``margin``: the margin asked for.
+    """
+
+    pairs: list
+    t: np.ndarray
+    D: np.ndarray
+    complete: bool = True
+    queries: int = 0
+    margin: float = 0.0
+    notes: list = field(default_factory=list)
+
+    @property
+    def minimum(self) -> PairClearance | None:
+        if not self.pairs:
+            return None
+        return min(self.pairs, key=lambda p: p.d_min)
+
+    def ok(self, margin: float | None = None) -> bool:
+        """Every pair keeps at least ``margin`` (default: the one asked for)."""
+        m = self.margin if margin is None else float(margin)
+        return all(p.d_min >= m for p in self.pairs)
+
+    def series(self, n: int = 3) -> dict:
+        """``{(a, b): distances over t}`` for the ``n`` pairs that come closest (every
+        sample evaluated with coal on first call)."""
+        order = sorted(range(len(self.pairs)), key=lambda k: self.pairs[k].d_min)[:n]
+        fill = getattr(self, "_fill", None)
+        out = {}
+        for k in order:
+            if fill is not None and np.any(np.isnan(self.D[k])):
+                self.D[k] = fill(k)
+            out[(self.pairs[k].a, self.pairs[k].b)] = self.D[k]
+        return out
+
+    def summary(self) -> str:
+        if not self.pairs:
+            return "no collision pairs"
+        m = self.minimum
+        head = (f"min clearance {m.d_min * 1e3:.1f} mm ({m.a} - {m.b}, t = {m.t_at:.3f} s) "
+                f"over {len(self.pairs)} pairs x {self.t.size} samples: "
+                f"{'ok' if self.ok() else 'VIOLATED'} (margin {self.margin * 1e3:g} mm)")
+        lines = [head]
+        for p in sorted(self.pairs, key=lambda p: p.d_min)[:5]:
+            lines.append(f"  {p.a} - {p.b} ({p.kind}): {p.d_min * 1e3:.1f} mm at t = "
+                         f"{p.t_at:.3f} s")
+        if not self.complete:
+            lines.append(f"  incomplete: the query budget ({MAX_QUERIES}) ran out; some pairs "
+                         "report a lower bound")
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+class ExactScene:
+    """The links of ``collision_model`` (of ``model``) against ``obstacles`` (base frame)
+    and each other (its self pairs)."""
+
+    def __init__(self, collision_model: CollisionModel, obstacles: Sequence[Shape], model):
+        self.cm = collision_model
+        self.model = model
+        self.obstacles = list(obstacles)
+        self.obstacle_names = [s.name or f"obstacle {k + 1}" for k, s in enumerate(self.obstacles)]
+        cm = collision_model
+        # groups: the reported pairs; each a list of (piece i, piece j) shape pairs
+        self.pieces = [(li, pc) for li, lk in enumerate(cm.links) for pc in lk.exact]
+        by_link = {}
+        for gi, (li, _) in enumerate(self.pieces):
+            by_link.setdefault(li, []).append(gi)
+        n_p = len(self.pieces)
+        self.groups = []          # (a, b, kind, [(gi, gj)]), gj >= n_p: obstacle gj - n_p
+        for li, lk in enumerate(cm.links):
+            for oi, name in enumerate(self.obstacle_names):
+                self.groups.append((lk.name, name, "obstacle",
+                                    [(g, n_p + oi) for g in by_link.get(li, [])]))
+        for i, j in cm.self_pairs:
+            self.groups.append((cm.links[i].name, cm.links[j].name, "self",
+                                [(gi, gj) for gi in by_link.get(i, []) for gj in by_link.get(j, [])]))
+        self.shape_pairs = [sp for g in self.groups for sp in g[3]]
+        self._group_of = np.concatenate([np.full(len(g[3]), k, int)
+                                         for k, g in enumerate(self.groups)]) \
+            if self.shape_pairs else np.zeros(0, int)
+        self._obs = [coal_shape(s) for s in self.obstacles]
+        self._is_mesh = [pc.kind == "mesh" for _, pc in self.pieces] + [False] * len(self._obs)
+        if cm.kind == "urdf":
+            self._build_pinocchio()
+
+    # -- pinocchio ---------------------------------------------------------------------
+    def _build_pinocchio(self):
+        import pinocchio as pin
+        pm, base_M = self.cm.pinocchio()
+        gm = pin.GeometryModel()
+        for gi, (li, pc) in enumerate(self.pieces):
+            lk = self.cm.links[li]
+            M = pin.SE3(pc.R, pc.p)
+            if lk.body < 0:
+                M = base_M * M
+            gm.addGeometryObject(pin.GeometryObject(f"{lk.name}#{gi}", lk.body + 1, M,
+                                                    pc.geometry()))
+        for oi, (g, R, p) in enumerate(self._obs):
+            gm.addGeometryObject(pin.GeometryObject(f"obstacle#{oi}", 0, base_M * pin.SE3(R, p),
+                                                    g))
+        for gi, gj in self.shape_pairs:
+            gm.addCollisionPair(pin.CollisionPair(gi, gj))
+        self.pm, self.base_M, self.gm = pm, base_M, gm
+        self.pdata, self.gdata = pm.createData(), gm.createData()
+        self._bMo = base_M.inverse()
+
+    def _placements_pin(self, qpin):
+        import pinocchio as pin
+        pin.forwardKinematics(self.pm, self.pdata, qpin)
+        pin.updateGeometryPlacements(self.pm, self.pdata, self.gm, self.gdata)
+
+    # -- coal directly (planar) --------------------------------------------------------
+    def _planar_poses(self, Q):
+        """Per sample, per piece: (geometry, R, p), from the capsules Function."""
+        n = Q.shape[1]
+        f = self.cm.capsules.map(n)
+        A, B = (np.array(x, float).reshape(3, -1, n, order="F") for x in f(Q))
+        return A, B
+
+    # -- bounds ------------------------------------------------------------------------
+    def _bound_ends(self, Q):
+        """Per sample, the enclosing capsule of every piece (A, B: (n, pieces, 3)) and of
+        every obstacle (halfspaces: None), base frame."""
+        n = Q.shape[1]
+        loc = [_enclosure(pc) for _, pc in self.pieces]
+        la = np.array([a for a, _, _ in loc]).reshape(-1, 3)
+        lb = np.array([b for _, b, _ in loc]).reshape(-1, 3)
+        self._piece_r = np.array([r for _, _, r in loc], float)
+        if self.cm.kind == "urdf":
+            import pinocchio as pin
+            Qp = pin_configuration(self.pm, Q)
+            nb = self.pm.njoints
+            Rb = np.empty((n, nb, 3, 3))
+            pb = np.empty((n, nb, 3))
+            bR, bp = np.asarray(self._bMo.rotation), np.asarray(self._bMo.translation)
+            for s_i in range(n):
+                pin.forwardKinematics(self.pm, self.pdata, Qp[:, s_i])
+                for j in range(nb):
+                    M = self.pdata.oMi[j]
+                    Rb[s_i, j] = bR @ M.rotation
+                    pb[s_i, j] = bR @ M.translation + bp
+            Rb[:, 0], pb[:, 0] = np.eye(3), 0.0          # base-body pieces: base frame
+            body = np.array([self.cm.links[li].body + 1 for li, _ in self.pieces])
+            A = np.einsum("nkij,kj->nki", Rb[:, body], la) + pb[:, body]
+            B = np.einsum("nkij,kj->nki", Rb[:, body], lb) + pb[:, body]
+            return A, B
+        Ac, Bc = self._planar_poses(Q)               # (3, k, n): the link segments
+        first = [self.cm.owner.index(li) for li, _ in self.pieces]
+        return Ac[:, first].transpose(2, 1, 0), Bc[:, first].transpose(2, 1, 0)
+
+    def _lower_bounds(self, Q):
+        """LB (P, n): a lower bound of each shape pair's distance on each sample (the
+        enclosing capsules' distance; exact for capsules and spheres)."""
+        A, B = self._bound_ends(Q)
+        n_p = len(self.pieces)
+        P = len(self.shape_pairs)
+        LB = np.empty((P, Q.shape[1]))
+        obs = [_enclosure_shape(s) for s in self.obstacles]
+        for r, (gi, gj) in enumerate(self.shape_pairs):
+            a1, b1, r1 = A[:, gi].T, B[:, gi].T, self._piece_r[gi]
+            if gj >= n_p:
+                o = obs[gj - n_p]
+                if o is None:                            # a half-space
+                    hs = self.obstacles[gj - n_p]
+                    LB[r] = np.minimum(hs.normal @ a1, hs.normal @ b1) - hs.offset - r1
+                    continue
+                a2, b2, r2 = (np.repeat(o[0][:, None], a1.shape[1], 1),
+                              np.repeat(o[1][:, None], a1.shape[1], 1), o[2])
+            else:
+                a2, b2, r2 = A[:, gj].T, B[:, gj].T, self._piece_r[gj]
+            LB[r] = segment_distances(a1, b1, a2, b2) - r1 - r2
+            if gj >= n_p and self.obstacles[gj - n_p].kind == "box":
+                # separating axes of the box: a gap g > 0 along one gives d >= g - r1
+                bx = self.obstacles[gj - n_p]
+                pa, pb = bx.R.T @ (a1 - bx.center[:, None]), bx.R.T @ (b1 - bx.center[:, None])
+                h = bx.half[:, None]
+                gap = np.maximum(np.minimum(pa, pb) - h, -h - np.maximum(pa, pb)).max(axis=0)
+                LB[r] = np.where(gap > 0, np.maximum(LB[r], gap - r1), LB[r])
+        return LB
+
+    # -- the query -----------------------------------------------------------------------
+    def clearance(self, t, q, margin: float = 0.0) -> Clearance:
+        """Signed distances of every pair on the samples ``q`` (nq, n) at times ``t`` (n,).
+
+        Each pair's minimum is exact (coal): the samples are visited in the order of a
+        lower bound (the distance of enclosing capsules) until the bound passes the
+        smallest distance found. Past :data:`MAX_QUERIES` coal queries the rest of a pair
+        reports its lower bound (conservative) and the result is marked incomplete.
+        """
+        t = np.asarray(t, float).reshape(-1)
+        Q = np.asarray(q, float).reshape(self.model.nq, -1)
+        n = Q.shape[1]
+        if t.size != n:
+            raise ValueError(f"{t.size} times for {n} samples")
+        P, G = len(self.shape_pairs), len(self.groups)
+        if P == 0 or n == 0:
+            return Clearance([], t, np.zeros((0, n)), margin=float(margin))
+        LB = self._lower_bounds(Q)
+        self._Q = Q
+        if self.cm.kind == "urdf":
+            self._Qp = pin_configuration(self.pm, Q)
+        self._placed = None
+        D = np.full((P, n), np.nan)
+        budget = MAX_QUERIES
+        queries, complete, notes = 0, True, []
+        pairs, keep = [], []
+        for g, (a, b, kind, sp) in enumerate(self.groups):
+            if not sp:
+                continue
+            rows = np.array([self.shape_pairs.index(x) for x in sp])
+            flat = LB[rows].ravel()
+            order = np.argsort(flat, kind="stable")
+            best, at = np.inf, None
+            for idx in order:
+                if flat[idx] >= best - BOUND_TOL:
+                    break
+                if budget <= 0:
+                    complete = False
+                    if flat[idx] < best:
+                        best, at = flat[idx], (rows[idx // n], idx % n)
+                    break
+                r, s_i = rows[idx // n], idx % n
+                d = self._query(r, s_i)
+                budget -= 1
+                queries += 1
+                D[r, s_i] = d
+                if d < best:
+                    best, at = d, (r, s_i)
+            r, k = at
+            pairs.append(PairClearance(a, b, kind, float(best), float(t[k]), int(k),
+                                       self._witness(Q[:, k], [self.shape_pairs[r]])))
+            keep.append(rows)
+        if not complete:
+            notes.append(f"over {MAX_QUERIES} coal queries: some pairs report the lower bound "
+                         "of their enclosing capsules (conservative)")
+        self._D, self._LB = D, LB
+        Dg = np.vstack([np.nanmin(np.where(np.isnan(D[rows]), np.inf, D[rows]), axis=0)
+                        for rows in keep])
+        Dg[~np.isfinite(Dg)] = np.nan
+        out = Clearance(pairs, t, Dg, complete=complete, queries=queries,
+                        margin=float(margin), notes=notes)
+        out._fill = lambda k: self._fill_series(keep[k])
+        return out
+
+    def _fill_series(self, rows) -> np.ndarray:
+        """The exact distance of one reported pair on every sample (coal)."""
+        n = self._Q.shape[1]
+        for r in rows:
+            for s_i in range(n):
+                if np.isnan(self._D[r, s_i]):
+                    self._D[r, s_i] = self._query(r, s_i)
+        return self._D[rows].min(axis=0)
+
+    def _query(self, r, s_i) -> float:
+        """coal's signed distance of shape pair ``r`` at sample ``s_i``."""
+        gi, gj = self.shape_pairs[r]
+        if self.cm.kind == "urdf":
+            import pinocchio as pin
+            if self._placed != s_i:
+                self._placements_pin(self._Qp[:, s_i])
+                self._placed = s_i
+            d = pin.computeDistance(self.gm, self.gdata, int(r)).min_distance
+            if d <= 0 and (self._is_mesh[gi] or self._is_mesh[gj]):
+                depth = self._pin_collide(r)
+                if depth is not None:
+                    d = min(d, -max(depth, 1e-12))
+            return float(d)
+        import coal
+        if self._placed != s_i:
+            A, B = self._planar_poses(self._Q[:, s_i:s_i + 1])
+            self._geo = self._planar_geometry(A[:, :, 0], B[:, :, 0])
+            self._placed = s_i
+        (g1, T1), (g2, T2) = self._geo[gi], self._geo[gj]
+        return float(coal.distance(g1, T1, g2, T2, coal.DistanceRequest(),
+                                   coal.DistanceResult()))
+
+    def _planar_geometry(self, A, B):
+        """coal (geometry, Transform3s) per piece then per obstacle, at one sample."""
+        import coal
+        geo = []
+        for gi, (li, pc) in enumerate(self.pieces):
+            k = [c for c, o in enumerate(self.cm.owner) if o == li][0]
+            cap = Shape.capsule(A[:, k], B[:, k], self.cm.radii[k])
+            g, R, p = coal_shape(cap)
+            geo.append((g, coal.Transform3s(R, p)))
+        for g, R, p in self._obs:
+            geo.append((g, coal.Transform3s(R, p)))
+        return geo
+
+    # -- meshes in contact, witnesses ------------------------------------------------------
+    def _pin_collide(self, r):
+        import coal
+        gi, gj = self.shape_pairs[r]
+        o1, o2 = self.gm.geometryObjects[gi], self.gm.geometryObjects[gj]
+        T1 = _transform(self.gdata.oMg[gi])
+        T2 = _transform(self.gdata.oMg[gj])
+        req = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, 1)
+        res = coal.CollisionResult()
+        if coal.collide(o1.geometry, T1, o2.geometry, T2, req, res) == 0:
+            return None
+        return max(res.getContact(k).penetration_depth for k in range(res.numContacts()))
+
+    def _witness(self, qk, shape_pairs):
+        """Nearest points (on a, on b) of the closest shape pair at one configuration."""
+        best = (np.inf, None, None)
+        self._placed = None                 # the placements below are not a sample's
+        if self.cm.kind == "urdf":
+            import pinocchio as pin
+            self._placements_pin(pin_configuration(self.pm, qk))
+            for sp in shape_pairs:
+                r = self.shape_pairs.index(sp)
+                res = pin.computeDistance(self.gm, self.gdata, r)
+                if res.min_distance < best[0]:
+                    p1 = self._bMo.act(np.asarray(res.getNearestPoint1()))
+                    p2 = self._bMo.act(np.asarray(res.getNearestPoint2()))
+                    best = (res.min_distance, p1, p2)
+            return best[1], best[2]
+        import coal
+        A, B = self._planar_poses(qk.reshape(-1, 1))
+        geo = self._planar_geometry(A[:, :, 0], B[:, :, 0])
+        req = coal.DistanceRequest()
+        for gi, gj in shape_pairs:
+            res = coal.DistanceResult()
+            (g1, T1), (g2, T2) = geo[gi], geo[gj]
+            d = coal.distance(g1, T1, g2, T2, req, res)
+            if d < best[0]:
+                best = (d, np.asarray(res.getNearestPoint1()), np.asarray(res.getNearestPoint2()))
+        return best[1], best[2]
+
+
+def _transform(M):
+    import coal
+    return coal.Transform3s(np.asarray(M.rotation), np.asarray(M.translation))
+
+
+def _enclosure(pc):
+    """(a, b, r) in the body frame: a capsule holding the piece (itself for a capsule or a
+    sphere)."""
+    z = pc.R[:, 2]
+    if pc.kind == "sphere":
+        return pc.p.copy(), pc.p.copy(), pc.radius
+    if pc.kind in ("capsule", "cylinder"):
+        return pc.p - z * pc.length / 2, pc.p + z * pc.length / 2, pc.radius
+    if pc.kind == "box":
+        u = np.zeros(3)
+        u[int(np.argmax(pc.half))] = 1.0
+        a, b, r = _capsule_on_axis(_box_corners(pc.half), np.zeros(3), u)
+        return pc.R @ a + pc.p, pc.R @ b + pc.p, r
+    V = np.array(pc.mesh.vertices(), float).reshape(-1, 3)
+    a, b, r = enclosing_capsule(V)
+    return pc.R @ a + pc.p, pc.R @ b + pc.p, r
+
+
+def _enclosure_shape(s: Shape):
+    """(a, b, r) holding an obstacle, base frame (None for a half-space)."""
+    if s.kind == "sphere":
+        return s.center, s.center, s.radius
+    if s.kind == "capsule":
+        return s.a, s.b, s.radius
+    if s.kind == "cylinder":
+        z = s.R[:, 2] * s.length / 2
+        return s.center - z, s.center + z, s.radius
+    if s.kind == "box":
+        u = np.zeros(3)
+        u[int(np.argmax(s.half))] = 1.0
+        a, b, r = _capsule_on_axis(_box_corners(s.half), np.zeros(3), u)
+        return s.R @ a + s.center, s.R @ b + s.center, r
+    return None
+
+
+def segment_distances(p1, q1, p2, q2) -> np.ndarray:
+    """Distances between segments [p1, q1] and [p2, q2], columnwise (3, n) -> (n,)
+    (Ericson, Real-Time Collision Detection 5.1.9, vectorised)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.einsum("ij,ij->j", d1, d1)
+    e = np.einsum("ij,ij->j", d2, d2)
+    f = np.einsum("ij,ij->j", d2, r)
+    c = np.einsum("ij,ij->j", d1, r)
+    b = np.einsum("ij,ij->j", d1, d2)
+    tiny = 1e-18
+    pa, pe = a <= tiny, e <= tiny                  # point segments
+    a_, e_ = np.where(pa, 1.0, a), np.where(pe, 1.0, e)
+    den = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(den > tiny * np.maximum(a * e, tiny), (b * f - c * e) / np.where(den > 0, den, 1.0), 0.0)
+        s = np.clip(s, 0.0, 1.0)
+        t = (b * s + f) / e_
+        s = np.where(t < 0, np.clip(-c / a_, 0, 1), np.where(t > 1, np.clip((b - c) / a_, 0, 1), s))
+        t = np.clip(t, 0.0, 1.0)
+    # the second a point: t = 0, s from the projection; the first a point: s = 0
+    s = np.where(pe, np.clip(-c / a_, 0, 1), s)
+    t = np.where(pe, 0.0, t)
+    t = np.where(pa, np.clip(f / e_, 0, 1), t)
+    s = np.where(pa, 0.0, s)
+    t = np.where(pa & pe, 0.0, t)
+    diff = (p1 + d1 * s) - (p2 + d2 * t)
+    return np.sqrt(np.einsum("ij,ij->j", diff, diff))
