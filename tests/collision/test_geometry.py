@@ -268,7 +268,7 @@ def test_bad_spec_names_the_key(arm, spec, path, hint):
     assert e.value.path == path and hint in str(e.value)
 
 
-def test_mesh_paths(tmp_path, monkeypatch):
+def test_mesh_paths(tmp_path, monkeypatch, arm):
     mesh = tmp_path / "pk" / "m" / "x.stl"
     mesh.parent.mkdir(parents=True)
     mesh.write_text("solid x\nendsolid x\n")
@@ -280,18 +280,17 @@ def test_mesh_paths(tmp_path, monkeypatch):
     assert resolve_mesh("package://pk/m/y.stl", "/", [str(tmp_path)])[0] is None
     # ROS_PACKAGE_PATH: the arm's package mesh found without package_dirs
     monkeypatch.setenv("ROS_PACKAGE_PATH", "/does/not/exist" + ":" + str(DATA / "pkgs"))
-    arm = load_urdf(ARM, tip="tcp")
     cm = collision_model(arm, {})
     assert cm.links[cm.link_index("link2")].source.startswith("mesh capsule")
     assert not any(n.startswith("link2:") for n in cm.notes)
 
 
-def test_unreadable_mesh_falls_back(tmp_path):
+def test_unreadable_mesh_falls_back(tmp_path, arm):
     text = ARM.read_text().replace("meshes/link1.stl", str(tmp_path / "bad.stl"))
     (tmp_path / "bad.stl").write_text("this is not an STL file")
     p = tmp_path / "arm.urdf"
     p.write_text(text)
-    cm = collision_model(load_urdf(p, tip="tcp"), {})
+    cm = collision_model(arm, {}, urdf_path=p)        # same kinematics, another mesh
     lk = cm.links[cm.link_index("link1")]
     assert "fallback capsule" in lk.source
     (note,) = [n for n in cm.notes if n.startswith("link1:")]
