@@ -1,6 +1,7 @@
-"""workbench.collision.distance against coal on random poses (fixed seeds): exact kinds to
-1e-9 when separated, the box / cylinder cover conservative and within its stated bound, the
-SX rows equal to the numbers, and gradients that push a capsule out of an obstacle."""
+"""workbench.collision.distance against coal on random poses (fixed seeds): exact kinds
+(sphere, capsule, halfspace, box, capsule pairs) to 1e-9 when separated, the cylinder cover
+conservative and within its stated bound, the SX rows equal to the numbers, and gradients
+that push a capsule out of an obstacle."""
 from __future__ import annotations
 
 import casadi as ca
@@ -97,7 +98,7 @@ def _cases(kind, n, seed, spread=1.5):
 
 
 # -- exact kinds ----------------------------------------------------------------------------
-@pytest.mark.parametrize("kind", ["sphere", "capsule", "halfspace"])
+@pytest.mark.parametrize("kind", ["sphere", "capsule", "halfspace", "box"])
 def test_exact_kinds_match_coal_when_separated(kind):
     cases = _cases(kind, 300, RNG_SEED)
     ours = np.array([D.distance(a, b, r, s) for a, b, r, s in cases])
@@ -107,11 +108,17 @@ def test_exact_kinds_match_coal_when_separated(kind):
     assert np.max(np.abs(ours[sep] - true[sep])) <= 1e-9
     # overlap: the sign always
     assert np.all(ours[~sep & (true < -1e-6)] < 0)
+    if kind == "box":   # an axis that meets the box: below -r (the chord midpoint's depth)
+        near = _cases(kind, 100, RNG_SEED + 9, spread=0.5)
+        axis = np.array([coal_distance(a, b, 0.0, s) for a, b, r, s in near])
+        ours = np.array([D.distance(a, b, r, s) + r for a, b, r, s in near])
+        assert (axis < -1e-6).sum() > 20
+        assert np.all(ours[axis < -1e-6] < 0)
 
 
 def test_overlap_values_where_coal_depth_is_exact():
     rng = np.random.default_rng(RNG_SEED + 1)
-    n_checked = {"sphere": 0, "halfspace": 0, "capsule": 0}
+    n_checked = {"sphere": 0, "halfspace": 0, "capsule": 0, "box": 0}
     for _ in range(150):
         # sphere link vs sphere, any link vs halfspace: penetration depth exact
         c = Shape.sphere(rng.uniform(-0.2, 0.2, 3), rng.uniform(0.1, 0.4))
@@ -136,6 +143,15 @@ def test_overlap_values_where_coal_depth_is_exact():
         if t < -1e-6 and axes > 1e-3:
             assert D.distance(a, b, r, s) == pytest.approx(t, abs=1e-7)
             n_checked["capsule"] += 1
+        # a capsule into a box whose axis stays outside: minus the depth (coal's EPA)
+        s = _shape("box", rng)
+        a, b, r = _links(rng, 1, spread=1.0)
+        a, b, r = a[0], b[0], 3 * float(r[0])
+        axis = D.distance(a, b, 0.0, s)
+        t = coal_distance(a, b, r, s)
+        if t < -1e-6 and axis > 1e-3:
+            assert D.distance(a, b, r, s) == pytest.approx(t, abs=1e-6)
+            n_checked["box"] += 1
     assert min(n_checked.values()) >= 10, n_checked
 
 
@@ -172,8 +188,8 @@ def test_parallel_and_degenerate_segments():
 
 
 # -- conservative kinds ---------------------------------------------------------------------
-@pytest.mark.parametrize("kind", ["box", "cylinder"])
-def test_cover_is_conservative_and_within_its_bound(kind):
+def test_cylinder_cover_is_conservative_and_within_its_bound():
+    kind = "cylinder"
     cases = _cases(kind, 300, RNG_SEED + 3, spread=0.7)
     ours = np.array([D.distance(a, b, r, s) for a, b, r, s in cases])
     true = np.array([coal_distance(a, b, r, s) for a, b, r, s in cases])
@@ -184,25 +200,22 @@ def test_cover_is_conservative_and_within_its_bound(kind):
     assert np.all(ours[sep] <= true[sep] + 1e-9)
     assert np.all(true[sep] - ours[sep] <= bound[sep] + 1e-9)
     assert np.all(ours[true < 1e-9] < 0)           # never clearance that is not there
-    # a sphere link is exact up to the smoothing outside, and inside where coal's depth is
-    # exact (sphere-box; coal's sphere-cylinder depth is not: there, an analytic depth)
+    # a sphere link is exact up to the smoothing outside, and inside (coal's sphere-cylinder
+    # depth is not exact: there, an analytic depth)
     pts = [(a, r, s) for a, b, r, s in cases]
     ours_p = np.array([D.distance(a, a, r, s) for a, r, s in pts])
     true_p = np.array([coal_distance(a, a, r, s) for a, r, s in pts])
-    if kind == "cylinder":
-        for i, (a, r, s) in enumerate(pts):
-            q = s.R.T @ (a - s.center)
-            e = np.array([np.hypot(q[0], q[1]) - s.radius, abs(q[2]) - 0.5 * s.length])
-            if e.max() < 0:
-                true_p[i] = e.max() - r
-    k = D._K_EPS[kind]
+    for i, (a, r, s) in enumerate(pts):
+        q = s.R.T @ (a - s.center)
+        e = np.array([np.hypot(q[0], q[1]) - s.radius, abs(q[2]) - 0.5 * s.length])
+        if e.max() < 0:
+            true_p[i] = e.max() - r
     assert (true_p < 0).sum() > 10
-    assert np.all(ours_p <= true_p + 1e-9) and np.all(true_p - ours_p <= k * D.EPS + 1e-9)
+    assert np.all(ours_p <= true_p + 1e-9) and np.all(true_p - ours_p <= 2 * D.EPS + 1e-9)
 
 
-def test_more_pieces_tighten_the_box_cover():
-    rng = np.random.default_rng(RNG_SEED + 4)
-    s = _shape("box", rng)
+def test_more_pieces_tighten_the_cylinder_cover():
+    s = Shape.cylinder([0, 0, 0], [1, 0.2, 0], 0.4, 4.0)
     a, b, r = np.array([-1.5, 0.9, 0.2]), np.array([1.5, 0.9, 0.1]), 0.05
     t = coal_distance(a, b, r, s)
     gaps = [t - D.distance(a, b, r, s, pieces=n) for n in (1, 4, 16)]
@@ -210,33 +223,45 @@ def test_more_pieces_tighten_the_box_cover():
     for n, gap in zip((1, 4, 16), gaps):
         assert gap <= D.cover_bound(np.linalg.norm(b - a), r, n) + 1e-9
     n = D.pieces_for(3.0, 0.05, 0.002)
-    assert D.cover_bound(3.0, 0.05, n) - D.EPS <= 0.002 < D.cover_bound(3.0, 0.05, n - 1)
+    assert D.cover_bound(3.0, 0.05, n) - 2 * D.EPS <= 0.002 < D.cover_bound(3.0, 0.05, n - 1)
+    assert D.cover_bound(3.0, 0.05, 4, kind="box") == 0.0
 
 
 def test_planar_box_gives_the_planar_distance():
     """A rectangle lifted to a thick box: for segments in z = 0 the distance is the 2-D one
-    (oracle: point-rectangle distance in the plane, computed in 2-D, densely along the
-    segment)."""
+    (oracle, in 2-D: the point-rectangle distance along the segment, a convex function of t,
+    sampled on 1001 points, then again around the smallest sample, five times: t to 1e-12)."""
     rng = np.random.default_rng(RNG_SEED + 5)
+    n_apart = n_cross = 0
     for _ in range(60):
         ang, c, size = rng.uniform(-3, 3), rng.uniform(-0.3, 0.3, 2), rng.uniform(0.2, 1.0, 2)
         s = Shape.box(c, size, R=rotation_2d(ang))
-        a2, b2 = rng.uniform(-1.5, 1.5, 2), rng.uniform(-1.5, 1.5, 2)
+        a2, b2 = rng.uniform(-1.2, 1.2, 2), rng.uniform(-1.2, 1.2, 2)
         r = rng.uniform(0.02, 0.1)
-        t = np.linspace(0, 1, 4001)
-        pts = a2[:, None] + t * (b2 - a2)[:, None]
         c2, s2 = np.cos(ang), np.sin(ang)
-        q = np.array([[c2, s2], [-s2, c2]]) @ (pts - c[:, None])
-        e = np.abs(q) - 0.5 * size[:, None]
-        sd = np.linalg.norm(np.maximum(e, 0), axis=0) + np.minimum(e.max(axis=0), 0)
-        planar = sd.min() - r                              # >= the true planar distance
-        sample_err = 0.5 * np.linalg.norm(b2 - a2) / 4000
+
+        def sd(t):
+            p = a2[:, None] + np.atleast_1d(t) * (b2 - a2)[:, None]
+            q = np.array([[c2, s2], [-s2, c2]]) @ (p - c[:, None])
+            e = np.abs(q) - 0.5 * size[:, None]
+            return np.linalg.norm(np.maximum(e, 0), axis=0) + np.minimum(e.max(axis=0), 0)
+
+        lo, hi = 0.0, 1.0
+        for _ in range(5):
+            ts = np.linspace(lo, hi, 1001)
+            k = int(np.argmin(sd(ts)))
+            lo, hi = ts[max(k - 1, 0)], ts[min(k + 1, 1000)]
+        planar = float(sd(ts[k])[0])
         d = D.distance(np.r_[a2, 0], np.r_[b2, 0], r, s)
-        if planar > sample_err:
-            assert d <= planar + 1e-9
-            assert planar - d <= D.cover_bound(np.linalg.norm(b2 - a2), r) + sample_err
-        dp = D.distance(np.r_[a2, 0], np.r_[a2, 0], r, s)  # a disc: exact up to EPS
-        assert sd[0] - r - D.EPS - 1e-12 <= dp <= sd[0] - r + 1e-12
+        if planar > 1e-6:
+            assert d == pytest.approx(planar - r, abs=1e-9)
+            n_apart += 1
+        elif planar < -1e-6:
+            assert d < -r
+            n_cross += 1
+        dp = D.distance(np.r_[a2, 0], np.r_[a2, 0], r, s)  # a disc: exact, inside too
+        assert dp == pytest.approx(sd(0.0)[0] - r, abs=1e-12)
+    assert n_apart > 20 and n_cross > 5
 
 
 # -- rows: SX = numbers, equivalence with distance, gradients -------------------------------
@@ -284,27 +309,35 @@ def test_vectorised_distance_equals_per_sample(kind):
 
 @pytest.mark.parametrize("kind", ["sphere", "box", "cylinder", "capsule"])
 def test_rows_push_a_capsule_out_from_inside(kind):
+    """A link inside the obstacle, or through it with both ends outside (a straight guess):
+    the violated rows have finite, nonzero gradients, and a step along one helps."""
     rng = np.random.default_rng(RNG_SEED + 8)
     a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
     x = ca.vertcat(a_s, b_s)
-    for _ in range(30):
+    for i in range(30):
         s = _shape(kind, rng)
         inside = {"sphere": s.center, "box": s.center, "cylinder": s.center,
-                  "capsule": 0.5 * (s.a + s.b)}[kind]
-        a = inside + 0.02 * rng.normal(size=3)
-        b = a + 0.1 * rng.normal(size=3)
+                  "capsule": 0.5 * (s.a + s.b)}[kind] + 0.02 * rng.normal(size=3)
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        if i % 2:
+            a, b = inside, inside + 0.1 * u
+        else:   # through: both ends beyond the obstacle's extent
+            reach = np.max(np.linalg.norm(s.extent_points() - inside[:, None], axis=0)) + 0.1
+            a, b = inside - reach * u, inside + reach * u
+            assert min(D.distance(a, a, 0.05, s), D.distance(b, b, 0.05, s)) > 0
         assert D.distance(a, b, 0.05, s) < 0
         g, lb = D.clearance_rows(a_s, b_s, 0.05, s, 0.01)
-        J = np.asarray(ca.Function("J", [x], [ca.jacobian(g, x)])(np.r_[a, b]))
-        G = np.asarray(ca.Function("G", [x], [g])(np.r_[a, b])).ravel()
+        f = ca.Function("f", [x], [g, ca.jacobian(g, x)])
+        G, J = (np.asarray(v) for v in f(np.r_[a, b]))
+        G = G.ravel()
         assert np.all(np.isfinite(J))
         viol = G < lb
         assert viol.any()
         assert np.all(np.linalg.norm(J[viol], axis=1) > 1e-3)
         # a small step along the most violated row's gradient reduces its violation
         k = int(np.argmin(G - lb))
-        step = 1e-4 * J[k] / np.linalg.norm(J[k])
-        G2 = np.asarray(ca.Function("G", [x], [g])(np.r_[a, b] + step)).ravel()
+        G2 = np.asarray(f(np.r_[a, b] + 1e-4 * J[k] / np.linalg.norm(J[k]))[0]).ravel()
         assert G2[k] > G[k]
 
 
@@ -323,9 +356,9 @@ def test_sizes_stay_small():
     assert counts["halfspace"][0] == 2 and counts["halfspace"][1] <= 30
     assert counts["sphere"] == (1, counts["sphere"][1]) and counts["sphere"][1] <= 60
     assert counts["capsule"][1] <= 90 and counts["self"][1] <= 120
-    for kind in ("box", "cylinder"):
-        rows, n = counts[kind]
-        assert rows == D.DEFAULT_PIECES + 2 and n <= 60 * rows
+    assert counts["box"][0] == 1 and counts["box"][1] <= 450
+    rows, n = counts["cylinder"]
+    assert rows == D.DEFAULT_PIECES + 2 and n <= 60 * rows
 
 
 def test_bad_input_is_refused():

@@ -3,60 +3,75 @@ and between two link capsules, written with CasADi operations: the same code giv
 expressions (the planner's constraint rows) and, with numbers, DM values.
 
 A link capsule is the segment ``a``-``b`` (base frame) with radius ``r`` (a sphere when
-``a = b``). ``p(t) = a + t (b - a)``, ``t`` in [0, 1]; ``clamp`` is ``min(max(x, 0), 1)``.
+``a = b``); ``p(t) = a + t (b - a)``, ``t`` in [0, 1]; ``clamp(x) = min(max(x, 0), 1)``.
+``d`` below is the signed distance :func:`distance` returns (negative: overlap). Every row
+compares a *squared* distance (or a linear one), so no sqrt is taken anywhere in the exact
+rows, and rows stay informative inside the obstacle.
 
-Formulas, per obstacle kind (``d`` = signed distance; negative = overlap):
+Exact pairs (equal to coal to 1e-12 on separated random poses, tests/collision):
 
-* **sphere** (centre ``c``, radius ``R``), exact: ``t* = clamp((c - a).(b - a) / |b - a|^2)``,
-  ``D2 = |p(t*) - c|^2``, ``d = sqrt(D2) - R - r``. Row ``D2 >= (R + r + margin)^2``.
-  Overlap: ``d = sqrt(D2) - R - r`` is minus the exact penetration depth.
-* **capsule** (``a2``-``b2``, ``R``) and self pairs, exact: segment-segment distance
-  (Ericson, Real-Time Collision Detection, 5.1.9): with ``d1 = b - a``, ``d2 = b2 - a2``,
+* **sphere** (centre ``c``, radius ``R``): ``t* = clamp((c - a).(b - a) / |b - a|^2)``,
+  ``D2 = |p(t*) - c|^2``. Row ``D2 >= (R + r + margin)^2``. ``d = sqrt(D2) - R - r``, also
+  when overlapping (minus the exact penetration depth).
+* **capsule** (``a2``-``b2``, ``R``), and self pairs (:func:`capsule_rows`): segment-segment
+  distance (Ericson, Real-Time Collision Detection, 5.1.9). ``d1 = b - a``, ``d2 = b2 - a2``,
   ``w = a - a2``, ``A = d1.d1, E = d2.d2, B = d1.d2, C = d1.w, F = d2.w``, ``den = AE - B^2``:
-  ``s = clamp((BF - CE) / den)`` (``s = 0`` when ``den <= 1e-14 A E``, the parallel case, by
-  ``if_else``), ``t = clamp((B s + F) / E)``, then ``s = clamp((B t - C) / A)`` (always
-  recomputed: that only lowers the distance of a feasible pair, and covers Ericson's branches
-  for ``t`` clamped and for ``E = 0``), ``D2 = |w + s d1 - t d2|^2``, ``d = sqrt(D2) - R - r``.
-  Row ``D2 >= (R + r + margin)^2``. Overlap: ``d = sqrt(D2) - R - r``, minus the penetration
-  depth unless the two axes themselves cross (then it is ``-(R + r)``, less deep than the true
-  depth, which the plan never needs: any overlap is infeasible).
-* **halfspace** (solid ``n.x <= offset``), exact and linear: rows ``n.a - offset`` and
-  ``n.b - offset >= r + margin``; ``d = min(n.a, n.b) - offset - r`` (overlap: minus the exact
-  penetration depth).
-* **box** (``center``, ``R``, ``half``) and **cylinder** (``center``, ``R``, axis = own z,
-  ``radius``, half length ``H``), *conservative*: an exact segment-box (or -cylinder) distance
-  has no compact closed form (the closest feature can be any of 12 edges, 6 faces or the
-  segment's ends, and inside the solid it is a 1-D min of a max), so the capsule is covered by
-  balls: radius ``r`` at ``a`` and at ``b``, and ``n = pieces`` balls at the midpoints
-  ``c_k = p((k + 1/2) / n)`` of ``n`` equal pieces with radius ``rho = sqrt(r^2 + (L/2n)^2)``
-  (``L = |b - a|``; a ball at the piece's midpoint holds every disc of the capsule's cylinder
-  over that piece, the end balls hold the caps). Each ball is checked against the exact signed
-  point distance of its centre:
-    - box: ``q = R^T (x - center)``, ``e = |q| - half`` (per axis),
-      ``sd(x) = |max(e, 0)| + min(max_i e_i, 0)`` (inside: ``max_i e_i``, the depth below the
-      nearest face, a nonzero unit gradient);
-    - cylinder: ``q = R^T (x - center)``, ``e = (|q_xy| - radius, |q_z| - H)``, same ``sd``.
-  The norms are smoothed, ``|v| -> sqrt(|v|^2 + EPS^2)`` (never a sqrt at 0, so every point
-  inside has finite, nonzero gradients), which overestimates ``sd`` by at most ``EPS`` per norm
-  (box 1, cylinder 2). Row ``sd_eps(c_j) - rho_j >= margin + k EPS`` (``k`` = 1 box, 2
-  cylinder); ``d = min_j (sd_eps(c_j) - rho_j) - k EPS`` is the value the plan constrains.
-  Bound (separated case): ``d <= d_true <= d + sqrt(r^2 + (L/2n)^2) - r + 2 EPS``
-  (:func:`cover_bound`); the ``rho`` expression carries ``+ TINY`` under its sqrt (<= 1e-9 m
-  more, conservative). With ``a = b`` (a sphere link) the pieces add nothing and the form is
-  exact up to ``k EPS``. Overlap: ``d < 0``; for a sphere link whose centre is inside a box,
-  ``d + k EPS`` is minus the exact penetration depth of that ball.
+  ``s = clamp((BF - CE) / den)``, or ``s = 0`` when ``den <= 1e-14 A E`` (parallel, by
+  ``if_else``); ``t = clamp((B s + F) / E)``; then ``s = clamp((B t - C) / A)``, always (it
+  only lowers a feasible pair's distance, and covers Ericson's branches for a clamped ``t``
+  and for ``E = 0``); ``D2 = |w + s d1 - t d2|^2``. Row ``D2 >= (R + r + margin)^2``.
+  ``d = sqrt(D2) - R - r``: minus the penetration depth while the axes stay apart, ``-(R + r)``
+  when they cross (a negative value, less deep than the true depth).
+* **halfspace** (solid ``n.x <= offset``): two linear rows ``n.a - offset >= r + margin`` and
+  ``n.b - offset >= r + margin``. ``d = min(n.a, n.b) - offset - r`` (overlap: minus the depth).
+* **box** (``center``, ``R``, ``half``): in the box frame ``p(t) = al + be t`` with
+  ``al = R^T (a - center)``, ``be = R^T (b - a)``; ``f(t) = sum_i max(|p_i(t)| - h_i, 0)^2`` is
+  convex with a nondecreasing, piecewise-linear ``f'``, whose kinks are ``tau = (+-h_i - al_i) /
+  be_i`` (clamped to [0, 1]). ``lo`` = the largest of {0, 1, taus} with ``f' <= 0`` (0 if none),
+  ``hi`` = the smallest with ``f' >= 0`` (1 if none); ``f'`` is linear on [lo, hi], so
+  ``t* = lo + (hi - lo) clamp(-f'(lo) / (f'(hi) - f'(lo)))`` is the exact minimiser and
+  ``D2 = f(t*)`` the exact squared segment-box distance. When the segment meets the box
+  (``f = 0`` on the chord) the row gets a negative term instead, ``m w``: ``m = min(max_i(
+  |p_i(tc)| - h_i), 0)``, minus the depth of the chord's midpoint ``tc`` (slab test: ``tc``
+  halves [max_i min(tau_i), min_i max(tau_i)] within [0, 1]; ``m = 0`` whenever apart,
+  whatever ``tc``), and ``w = min_i min(h_i - min(p_i(0), p_i(1)), h_i + max(p_i(0), p_i(1)))``,
+  the shortest move along a box axis that takes the whole segment out (> 0 when ``m < 0``).
+  ``m`` alone is flat for a link through a thin wall (the midpoint sits on the wall's
+  mid-plane), ``w`` never is. Row ``D2 + m w >= (r + margin)^2``: exact.
+  ``d = sign(g) sqrt(|g|) - r``: exact when the axis misses the box (overlap: minus the
+  penetration depth), ``-sqrt(|m| w) - r`` when it meets it (a negative value).
+
+Conservative pair:
+
+* **cylinder** (``center``, ``R``, axis = its z, ``radius``, half length ``H``): an exact
+  segment-cylinder distance needs the roots of a quartic (the radial part is the norm of a
+  moving 2-D point), so the capsule is covered by balls: radius ``r`` at ``a`` and ``b`` (the
+  caps) and ``n = pieces`` balls at the midpoints ``c_k = p((k + 1/2) / n)`` of ``n`` equal
+  pieces, radius ``rho = sqrt(r^2 + (L/2n)^2)`` (``L = |b - a|``: each holds every disc of the
+  capsule's cylinder over its piece). Each ball is checked against the exact signed
+  point-cylinder distance of its centre, ``q = R^T (x - center)``,
+  ``e = (|q_xy| - radius, |q_z| - H)``, ``sd = |max(e, 0)| + min(max(e), 0)`` (inside: the
+  depth below the nearest of side and caps), with both norms smoothed,
+  ``|v| -> sqrt(|v|^2 + EPS^2)``: no sqrt at 0, finite gradients on the axis, and ``sd`` is
+  overstated by at most ``2 EPS``. Rows ``sd_eps(c_j) - rho_j >= margin + 2 EPS`` (``n + 2``
+  rows); ``d = min_j(sd_eps(c_j) - rho_j) - 2 EPS`` is what the rows constrain
+  (``d >= margin`` <=> ``g >= lb``). Bound, tested against coal:
+  ``d <= d_true <= d + sqrt(r^2 + (L/2n)^2) - r + 2 EPS`` (:func:`cover_bound`; the ``rho``
+  expression carries ``+ TINY`` under its sqrt, 1e-9 m more, conservative). A sphere link
+  (``a = b``) is exact up to ``2 EPS``, inside too.
 
 Guards: squared lengths are divided with ``fmax(., TINY)`` (``TINY = 1e-18`` m^2): a segment
-shorter than 1e-9 m is read at some point of it, a distance error below 1e-9 m. Near-parallel
-capsules (``sin^2`` of the angle below 1e-14) use the parallel branch, which can overstate the
+shorter than 1e-9 m is read at some point of it (error below 1e-9 m). Nearly parallel capsules
+(``sin^2`` of their angle below 1e-14) take the parallel branch, which can overstate the
 distance by at most ``L * 1e-7`` (a 1 m link: 0.1 um).
 
-Sizes (SX instructions, one link capsule with symbolic ends against a rotated obstacle, from
-:func:`instruction_counts`): halfspace 2 rows, ~15 instructions; sphere 1 row, ~30; capsule
-1 row, ~75; box ``pieces + 2`` rows, ~40 per row; cylinder ~40 per row.
+Sizes, SX instructions of one pair with symbolic ends and a rotated obstacle
+(:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 69; self
+pair 1 row 95; box 1 row 385; cylinder (4 pieces) 6 rows 281.
 
 :func:`distance` and :func:`capsule_distance` evaluate the same SX graph vectorised over
-samples (numpy source generated from the instruction list, :mod:`workbench.compute.numpy_source`).
+samples (numpy statements generated from its instruction list,
+:mod:`workbench.compute.numpy_source`).
 """
 from __future__ import annotations
 
@@ -69,17 +84,17 @@ from workbench.compute.numpy_source import vectorize
 
 from .shapes import Shape
 
-#: smoothing length (m) of the norms in the box and cylinder rows (each overstates by <= EPS)
+#: smoothing length (m) of the norms in the cylinder rows (each overstates by <= EPS)
 EPS = 1.0e-4
 #: guard (m^2) for divisions by a squared length
 TINY = 1.0e-18
 #: relative threshold of Ericson's parallel branch (sin^2 of the angle between the axes)
 PARALLEL = 1.0e-14
-#: balls covering the cylinder part of a capsule against a box or a cylinder (default)
+#: balls covering the cylindrical part of a link capsule against a cylinder (default)
 DEFAULT_PIECES = 4
 
 _N_PARAMS = {"sphere": 4, "capsule": 7, "halfspace": 4, "box": 15, "cylinder": 14}
-_K_EPS = {"box": 1, "cylinder": 2}
+_K_EPS = {"cylinder": 2}
 
 
 # -- the pieces -----------------------------------------------------------------------------
@@ -120,12 +135,56 @@ def _vmax3(e):
     return ca.fmax(ca.fmax(e[0], e[1]), e[2])
 
 
-def _sd_box(x, center, R, half):
-    """Signed point-box distance with the outside norm smoothed (overstates by <= EPS)."""
-    q = ca.mtimes(R.T, x - center)
-    e = ca.fabs(q) - half
-    o = ca.fmax(e, 0)
-    return ca.sqrt(ca.dot(o, o) + EPS ** 2) + ca.fmin(_vmax3(e), 0)
+def _seg_box_signed_sq(a, b, center, R, half):
+    """Signed squared distance between segment a-b and a box: ``dist^2`` when apart (exact),
+    ``-depth * w < 0`` when the segment meets the box (see the module docstring)."""
+    al = ca.mtimes(R.T, a - center)            # p(t) = al + be t in the box frame
+    be = ca.mtimes(R.T, b - a)
+    al, be, h = [al[i] for i in range(3)], [be[i] for i in range(3)], [half[i] for i in range(3)]
+
+    def slope(t):                              # f'(t) / 2, f(t) = sum max(|p_i| - h_i, 0)^2
+        s = 0
+        for i in range(3):
+            x = al[i] + be[i] * t
+            s = s + be[i] * (x - ca.fmin(ca.fmax(x, -h[i]), h[i]))
+        return s
+
+    # f' is nondecreasing and piecewise linear, with kinks where p_i(t) = +-h_i: bracket its
+    # zero between the last kink with f' <= 0 and the first with f' >= 0 (0 and 1 included)
+    taus, enter, leave = [], 0, 1
+    for i in range(3):
+        w = be[i] / ca.fmax(be[i] * be[i], TINY)
+        up, down = (h[i] - al[i]) * w, (-h[i] - al[i]) * w
+        taus += [_clamp01(up), _clamp01(down)]
+        moving = be[i] * be[i] > TINY          # slab i bounds t (else it holds all or none)
+        enter = ca.fmax(enter, ca.if_else(moving, ca.fmin(up, down), 0))
+        leave = ca.fmin(leave, ca.if_else(moving, ca.fmax(up, down), 1))
+    lo = ca.if_else(slope(1.0) <= 0, 1, 0)
+    hi = ca.if_else(slope(0.0) >= 0, 0, 1)
+    for tau in taus:
+        d = slope(tau)
+        lo = ca.fmax(lo, ca.if_else(d <= 0, tau, 0))
+        hi = ca.fmin(hi, ca.if_else(d >= 0, tau, 1))
+    s_lo, s_hi = slope(lo), slope(hi)
+    t = lo + (hi - lo) * _clamp01(-s_lo / ca.fmax(s_hi - s_lo, TINY))
+    out = 0
+    for i in range(3):
+        o = ca.fmax(ca.fabs(al[i] + be[i] * t) - h[i], 0)
+        out = out + o * o
+    # overlap: m = -(depth of the inside chord's midpoint) (slab test), 0 whenever apart
+    # (every point of the segment is outside then, whatever tc is); times the face-axis
+    # overlap w (the shortest move along a box axis that takes the whole segment out, > 0
+    # when m < 0), whose gradient never vanishes: a link through a thin wall (m flat in the
+    # wall's plane) is still pushed towards the nearest way out
+    tc = _clamp01(0.5 * (enter + leave))
+    e = [ca.fabs(al[i] + be[i] * tc) - h[i] for i in range(3)]
+    m = ca.fmin(ca.fmax(ca.fmax(e[0], e[1]), e[2]), 0)
+    w = None
+    for i in range(3):
+        p1 = al[i] + be[i]
+        wi = ca.fmin(h[i] - ca.fmin(al[i], p1), h[i] + ca.fmax(al[i], p1))
+        w = wi if w is None else ca.fmin(w, wi)
+    return out + m * w
 
 
 def _sd_cylinder(x, center, R, radius, H):
@@ -170,14 +229,15 @@ def _core(kind, a, b, r, P, pieces):
         n = P[0:3]
         return [ca.dot(n, a) - P[3], ca.dot(n, b) - P[3]]
     R = ca.reshape(P[3:12], 3, 3)
-    centres, radii = _cover(a, b, r, pieces)
     if kind == "box":
-        return [_sd_box(c, P[0:3], R, P[12:15]) - rho for c, rho in zip(centres, radii)]
+        return [_seg_box_signed_sq(a, b, P[0:3], R, P[12:15])]
+    centres, radii = _cover(a, b, r, pieces)
     return [_sd_cylinder(c, P[0:3], R, P[12], P[13]) - rho for c, rho in zip(centres, radii)]
 
 
 def _sq_lb(s):
-    return s * s if s > 0 else -np.inf
+    """Bound of a squared-distance row for a needed distance s (none when s < 0)."""
+    return s * s if s >= 0 else -np.inf
 
 
 def _check_pieces(pieces):
@@ -190,20 +250,26 @@ def _check_pieces(pieces):
 # -- public ---------------------------------------------------------------------------------
 def clearance_rows(a, b, r, shape: Shape, margin, pieces=None):
     """``(g, lb)``: ``g >= lb`` (every row) <=> the capsule (a, b, r) keeps at least
-    ``margin`` from ``shape`` (exactly for sphere, capsule, halfspace; for box and cylinder a
-    conservative cover, see the module docstring and :func:`cover_bound`).
+    ``margin`` from ``shape``: exactly for sphere, capsule, halfspace and box; for a cylinder
+    a conservative cover (never claims clearance that is not there, see the module docstring
+    and :func:`cover_bound`).
 
     ``a``, ``b``: 3-vectors (SX for constraint rows, or numbers: then ``g`` is a DM);
-    ``r``, ``margin``: floats; ``pieces``: balls along the axis for box / cylinder
-    (default :data:`DEFAULT_PIECES`). ``g`` a column, ``lb`` a numpy vector of its length.
+    ``r``, ``margin``: floats; ``pieces``: balls along the axis for a cylinder (default
+    :data:`DEFAULT_PIECES`; other kinds ignore it). ``g`` a column, ``lb`` a numpy vector of
+    its length (``-inf`` where ``r + radius + margin < 0`` leaves nothing to keep).
+    Rows per kind: halfspace 2, sphere / capsule / box 1, cylinder ``pieces + 2``.
     """
     kind = shape.kind
     pieces = _check_pieces(pieces)
     r, margin = float(r), float(margin)
-    v = _core(kind, _col(a), _col(b), r, ca.DM(_params(shape)), pieces)
-    g = ca.vertcat(*v)
+    g = _rows_function(kind, pieces if kind in _K_EPS else 0)(_col(a), _col(b), r,
+                                                              _params(shape))
+    v = range(g.numel())
     if kind in ("sphere", "capsule"):
         lb = np.full(len(v), _sq_lb(shape.radius + r + margin))
+    elif kind == "box":
+        lb = np.full(len(v), _sq_lb(r + margin))
     elif kind == "halfspace":
         lb = np.full(len(v), r + margin)
     else:
@@ -214,14 +280,15 @@ def clearance_rows(a, b, r, shape: Shape, margin, pieces=None):
 def capsule_rows(a1, b1, r1, a2, b2, r2, margin):
     """``(g, lb)`` for two link capsules (self-collision): exact, one row,
     ``|closest points|^2 >= (r1 + r2 + margin)^2``."""
-    g = ca.vertcat(_seg_seg_sq(_col(a1), _col(b1), _col(a2), _col(b2)))
+    P = ca.vertcat(_col(a2), _col(b2), 0)
+    g = _rows_function("capsule", 0)(_col(a1), _col(b1), 0, P)
     return g, np.array([_sq_lb(float(r1) + float(r2) + float(margin))])
 
 
-def cover_bound(length, radius, pieces=None, kind="box") -> float:
-    """How much the box / cylinder form may understate the true distance (m), for a link
-    capsule of axis length ``length`` and radius ``radius``: ``sqrt(r^2 + (L/2n)^2) - r``
-    plus the smoothing ``k EPS`` (``k`` = 1 box, 2 cylinder). 0 for the exact kinds."""
+def cover_bound(length, radius, pieces=None, kind="cylinder") -> float:
+    """How much the cylinder cover may understate the true distance (m), for a link capsule
+    of axis length ``length`` and radius ``radius``: ``sqrt(r^2 + (L/2n)^2 + TINY) - r + 2 EPS``.
+    0 for the exact kinds."""
     if kind not in _K_EPS:
         return 0.0
     n = _check_pieces(pieces)
@@ -241,6 +308,16 @@ def pieces_for(length, radius, tol) -> int:
 
 
 @lru_cache(maxsize=None)
+def _rows_function(kind, pieces):
+    """The rows of one kind as a Function (a, b, r, P) -> g: built once, then called on SX,
+    MX or numbers (an SX call expands the graph, folding the shape's constants)."""
+    a, b, r = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r")
+    P = ca.SX.sym("P", _N_PARAMS[kind])
+    return ca.Function(f"rows_{kind}", [a, b, r, P], [ca.vertcat(*_core(kind, a, b, r, P,
+                                                                          pieces))])
+
+
+@lru_cache(maxsize=None)
 def _distance_function(kind, pieces):
     """Vectorised numpy twin of the distance value for one kind: (a, b, r, P) -> d."""
     a, b, r = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r")
@@ -252,6 +329,8 @@ def _distance_function(kind, pieces):
         d = ca.sqrt(v[0]) - P[6] - r
     elif kind == "halfspace":
         d = ca.fmin(v[0], v[1]) - r
+    elif kind == "box":
+        d = ca.sign(v[0]) * ca.sqrt(ca.fabs(v[0])) - r
     else:
         m = v[0]
         for x in v[1:]:
@@ -272,15 +351,18 @@ def _as_samples(x):
 
 def distance(a, b, r, shape: Shape, pieces=None):
     """Signed distance (m) the plan's geometry implies between the capsule (a, b, r) and
-    ``shape``: exact for sphere / capsule / halfspace, the conservative cover value for box /
-    cylinder (what :func:`clearance_rows` constrains: ``d >= margin`` <=> ``g >= lb``).
-    ``a``, ``b``: 3-vectors (a float back) or (3, n) arrays (an (n,) array back)."""
+    ``shape``: exact for sphere / capsule / halfspace / box when apart, the conservative cover
+    value for a cylinder; in every case ``d >= margin`` <=> :func:`clearance_rows` holds.
+    Overlap: negative (which value, per kind: the module docstring).
+    ``a``, ``b``: 3-vectors (a float back) or (3, n) arrays (an (n,) array back; one of them
+    may be a 3-vector)."""
     pieces = _check_pieces(pieces)
     A, one_a = _as_samples(a)
     B, one_b = _as_samples(b)
-    _, fast = _distance_function(shape.kind, pieces if shape.kind in _K_EPS else 0)
-    d = fast(A, B, np.array([float(r)]), _params(shape))[0][0]
-    return float(d[0]) if (one_a and one_b) else d
+    f, fast = _distance_function(shape.kind, pieces if shape.kind in _K_EPS else 0)
+    if one_a and one_b:                       # one sample: CasADi's own evaluation
+        return float(f(A, B, float(r), _params(shape)))
+    return fast(A, B, np.array([float(r)]), _params(shape))[0][0]
 
 
 def capsule_distance(a1, b1, r1, a2, b2, r2):
@@ -293,9 +375,10 @@ def capsule_distance(a1, b1, r1, a2, b2, r2):
     n = max(x.shape[1] for x in (A1, B1, A2, B2))
     P = np.vstack([np.broadcast_to(A2, (3, n)), np.broadcast_to(B2, (3, n)),
                    np.full((1, n), float(r2))])
-    _, fast = _distance_function("capsule", 0)
-    d = fast(A1, B1, np.array([float(r1)]), P)[0][0]
-    return float(d[0]) if (o1 and o2 and o3 and o4) else d
+    f, fast = _distance_function("capsule", 0)
+    if o1 and o2 and o3 and o4:
+        return float(f(A1, B1, float(r1), P))
+    return fast(A1, B1, np.array([float(r1)]), P)[0][0]
 
 
 def instruction_counts(pieces=None) -> dict:
