@@ -13,7 +13,13 @@ Stages (``spec["stage"]``):
   seconds, how many repeats were timed (``n_timed``) and the solver's figures of the last.
 - ``retime``: plans once (untimed) for the path, then ``retime(problem, path=plan)`` as above.
 - ``run``: one ordinary pipeline run, ``run(problem, out=results_root)`` (a sweep point).
+- ``peers``: the peer ``bench.peer`` (the workbench, a plain CasADi script, rockit, Drake)
+  on the problem, built once, solved ``warmup`` + ``repeats`` times
+  (:mod:`workbench.bench.peers`).
 - ``module:function``: ``function(problem, spec) -> dict`` of record fields (a custom body).
+
+Override keys under ``bench.`` are the case's own settings (``spec["settings"]``), not
+problem overrides.
 
 The record's ``status`` is ``ok`` (the stage succeeded), ``failed`` (it returned an
 unsuccessful outcome, e.g. a solver that did not converge) or ``error`` (it raised); the
@@ -159,7 +165,23 @@ def stage_run(problem, spec: dict) -> dict:
     }
 
 
-STAGES = {"plan": stage_plan, "retime": stage_retime, "run": stage_run}
+def stage_peers(problem, spec: dict) -> dict:
+    """The case's peer (``bench.peer``) on the problem: :mod:`workbench.bench.peers`."""
+    from .peers import stage_peers as run
+    return run(problem, spec)
+
+
+STAGES = {"plan": stage_plan, "retime": stage_retime, "run": stage_run, "peers": stage_peers}
+#: override keys under this prefix are the case's own settings (``spec["settings"]``), not
+#: problem overrides: ``bench.peer`` names the peer of a ``peers`` case
+SETTING_PREFIX = "bench."
+
+
+def split_settings(overrides: dict) -> tuple[dict, dict]:
+    """(problem overrides, case settings) of a case's overrides."""
+    ov = {k: v for k, v in overrides.items() if not str(k).startswith(SETTING_PREFIX)}
+    st = {k: v for k, v in overrides.items() if str(k).startswith(SETTING_PREFIX)}
+    return ov, st
 
 
 def _stage(name: str):
@@ -175,8 +197,9 @@ def run_case(spec: dict) -> dict:
     t0 = time.perf_counter()
     try:
         from workbench.problem import load_problem
-        problem = load_problem(spec["path"], overrides=spec.get("overrides") or {})
-        rec.update(_stage(spec["stage"])(problem, spec))
+        overrides, settings = split_settings(spec.get("overrides") or {})
+        problem = load_problem(spec["path"], overrides=overrides)
+        rec.update(_stage(spec["stage"])(problem, {**spec, "settings": settings}))
         rec.setdefault("status", "ok")
     except Exception as exc:   # a case that raises is a record, not a crash
         rec.update(status="error", success=False,

@@ -31,7 +31,7 @@ from ..environment import THREAD_VARS, new_run_id
 
 TIMING_FIELDS = frozenset({
     "build_s", "build_s_cold", "solve_s", "solve_s_min", "solve_s_max", "total_s", "wall_s",
-    "case_s", "plan_wall_s"})
+    "case_s", "plan_wall_s", "cold_s"})
 # fields that legitimately differ between two runs of the same case (where, when)
 VOLATILE_FIELDS = TIMING_FIELDS | {"run_dir", "traceback", "env", "env_id", "host", "stderr"}
 
@@ -349,7 +349,7 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
     out_dir.mkdir(parents=True, exist_ok=True)
     if resume:
         repair_jsonl(out_dir / "cases.jsonl", log)
-    specs = suite.cases()
+    specs, skipped = _skip_missing_peers(suite.cases())
     if timeout_s is not None:
         for s in specs:
             s["timeout_s"] = float(timeout_s)
@@ -367,10 +367,14 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
                 command=command or meta.get("command"))
     meta_path.write_text(json.dumps(meta, indent=1))
     (out_dir / "suite.yaml").write_text(suite.text)
+    meta["skipped"] = skipped
+    meta_path.write_text(json.dumps(meta, indent=1))
     if log is not None:
-        skipped = len(specs) - len(todo)
+        recorded = len(specs) - len(todo)
         log(f"suite {suite.name}: {len(todo)} case(s) to run"
-            + (f", {skipped} already recorded" if skipped else "") + f" -> {out_dir}")
+            + (f", {recorded} already recorded" if recorded else "") + f" -> {out_dir}")
+        for r in skipped:
+            log(f"skipped: {r['problem']} peer {r['peer']}: {r['error']}")
     rec = _Recorder(out_dir, log)
     rec.total = len(todo)
     run_cases(todo, jobs=n_jobs, dask=dask, on_record=rec)
@@ -383,6 +387,24 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
         else {}
     write_summary(suite, records, out_dir, meta=meta, envs=envs, plots=plots)
     return out_dir
+
+
+def _skip_missing_peers(specs: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(cases to run, skipped) of a ``peers`` suite: a case whose peer's package is not
+    installed here is not run (one ``skipped`` line each, in the log and the summary; not a
+    failure: the run's case count leaves it out)."""
+    from .case import split_settings
+    from .peers import PEER_KEY, missing
+    run, skipped = [], []
+    for s in specs:
+        peer = split_settings(s.get("overrides") or {})[1].get(PEER_KEY)
+        why = missing(str(peer)) if s.get("stage") == "peers" and peer is not None else None
+        if why is None:
+            run.append(s)
+        else:
+            skipped.append({**_base_record(s), "status": "skipped", "peer": str(peer),
+                            "error": why})
+    return run, skipped
 
 
 def _command(verb: str, path, *, extra: list[str] = (), **opts) -> str:

@@ -8,7 +8,8 @@ Format (one YAML mapping; unknown keys are an error that names the key)::
 
     name: solvers                  # default: the file's stem; results go to results/bench/<name>/
     description: Ipopt vs ...      # optional, copied into summary.md
-    stage: plan                    # plan (default) | retime | module:function (a custom body:
+    stage: plan                    # plan (default) | retime | run | peers (grid key bench.peer:
+                                   #   workbench.bench.peers) | module:function (a custom body:
                                    #   Python code, run only with --allow-custom-stages)
     repeats: 3                     # timed repeats (default 3); solve_s is their median
     warmup: 1                      # untimed runs before them (default 1)
@@ -60,7 +61,7 @@ SUITE_KEYS = {"name", "description", "stage", "repeats", "warmup", "repeat_budge
               "timeout_s", "overrides",
               "grid", "exclude", "compare", "scale", "metric", "best", "problems"}
 PROBLEM_KEYS = {"file", "name", "overrides", "grid", "exclude", "timeout_s"}
-BUILTIN_STAGES = ("plan", "retime", "run")
+BUILTIN_STAGES = ("plan", "retime", "run", "peers")
 DEFAULT_TIMEOUT_S = 300.0
 
 

@@ -341,6 +341,10 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
         plot_success(rates, out_dir / "success_rate.png", label=short_key(compare) if compare else "")
         md += ["## Success rate", "", "![success rate](success_rate.png)", ""]
 
+    if suite.stage == "peers":
+        from .peers import peer_section
+        md += peer_section(records, meta.get("skipped") or [])
+
     bad = [r for r in records if not _ok(r)]
     if bad:
         md += ["## Cases that did not succeed", ""]
