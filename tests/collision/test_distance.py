@@ -341,6 +341,41 @@ def test_rows_push_a_capsule_out_from_inside(kind):
         assert G2[k] > G[k]
 
 
+def test_crossed_planar_capsules_have_a_gradient():
+    """Two links crossed in the plane z = 0 (distance 0 on an open set of poses): the self
+    row and the capsule-obstacle row still have a gradient, and a step along it uncrosses
+    them at the nearer end."""
+    rng = np.random.default_rng(RNG_SEED + 10)
+    a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    x = ca.vertcat(a_s, b_s)
+    n_crossed = 0
+    for _ in range(10):
+        c = rng.uniform(-0.5, 0.5, 2)
+        u1, u2 = (np.r_[np.cos(th), np.sin(th)] for th in rng.uniform(0, np.pi, 2))
+        a2 = np.r_[c - rng.uniform(0.1, 0.5) * u2, 0]
+        b2 = np.r_[c + rng.uniform(0.1, 0.5) * u2, 0]
+        a = np.r_[c - rng.uniform(0.1, 0.5) * u1, 0]
+        b = np.r_[c + rng.uniform(0.1, 0.5) * u1, 0]
+        if abs(u1[0] * u2[1] - u1[1] * u2[0]) < 0.2:
+            continue                                      # nearly parallel: not crossed
+        assert D.capsule_distance(a, b, 0.0, a2, b2, 0.0) == pytest.approx(0, abs=1e-12)
+        for g, lb in (D.capsule_rows(a_s, b_s, 0.05, a2, b2, 0.04, 0.01),
+                      D.clearance_rows(a_s, b_s, 0.05, Shape.capsule(a2, b2, 0.04), 0.01)):
+            f = ca.Function("f", [x], [g, ca.jacobian(g, x)])
+            G, J = (np.asarray(v).ravel() for v in f(np.r_[a, b]))
+            assert G[0] < lb[0] and np.linalg.norm(J) > 1e-3
+            x1 = np.r_[a, b]
+            for _ in range(100):                          # gradient steps of 1 cm
+                G1, J1 = (np.asarray(v).ravel() for v in f(x1))
+                if G1[0] >= lb[0]:
+                    break
+                x1 = x1 + 0.01 * J1 / max(np.linalg.norm(J1), 1e-12)
+            assert G1[0] >= lb[0]
+            assert D.capsule_distance(x1[:3], x1[3:], 0.05, a2, b2, 0.04) >= 0.01 - 1e-9
+        n_crossed += 1
+    assert n_crossed >= 6
+
+
 def test_halfspace_rows_are_linear_and_exact():
     h = Shape.halfspace([0, 0, 0.2], [0, 0, 1])
     a_s, b_s = ca.SX.sym("a", 3), ca.SX.sym("b", 3)

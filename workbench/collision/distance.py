@@ -19,9 +19,13 @@ Exact pairs (equal to coal to 1e-12 on separated random poses, tests/collision):
   ``s = clamp((BF - CE) / den)``, or ``s = 0`` when ``den <= 1e-14 A E`` (parallel, by
   ``if_else``); ``t = clamp((B s + F) / E)``; then ``s = clamp((B t - C) / A)``, always (it
   only lowers a feasible pair's distance, and covers Ericson's branches for a clamped ``t``
-  and for ``E = 0``); ``D2 = |w + s d1 - t d2|^2``. Row ``D2 >= (R + r + margin)^2``.
-  ``d = sqrt(D2) - R - r``: minus the penetration depth while the axes stay apart, ``-(R + r)``
-  when they cross (a negative value, less deep than the true depth).
+  and for ``E = 0``); ``D2 = |w + s d1 - t d2|^2``. With ``lb = (R + r + margin)^2`` the row
+  is ``D2 - X2 max(1 - D2 / lb, 0) >= lb``, ``X2 = min(min(s, 1-s)^2 A, min(t, 1-t)^2 E)``
+  (squared distance from the closest points to the nearer end): unchanged where
+  ``D2 >= lb``, below ``lb`` wherever ``D2 < lb``, so exact; it gives crossed axes a
+  gradient, which matters in the plane, where ``D2 = 0`` on an open set of poses (with
+  ``lb = 0`` it refuses crossed axes). ``d = sqrt(D2) - R - r``: minus the penetration depth
+  while the axes stay apart, ``-(R + r)`` when they cross (a negative value).
 * **halfspace** (solid ``n.x <= offset``): two linear rows ``n.a - offset >= r + margin`` and
   ``n.b - offset >= r + margin``. ``d = min(n.a, n.b) - offset - r`` (overlap: minus the depth).
 * **box** (``center``, ``R``, ``half``): in the box frame ``p(t) = al + be t`` with
@@ -66,8 +70,8 @@ shorter than 1e-9 m is read at some point of it (error below 1e-9 m). Nearly par
 distance by at most ``L * 1e-7`` (a 1 m link: 0.1 um).
 
 Sizes, SX instructions of one pair with symbolic ends and a rotated obstacle
-(:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 69; self
-pair 1 row 95; box 1 row 385; cylinder (4 pieces) 6 rows 281.
+(:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 84; self
+pair 1 row 110; box 1 row 443; cylinder (4 pieces) 6 rows 281.
 
 :func:`distance` and :func:`capsule_distance` evaluate the same SX graph vectorised over
 samples (numpy statements generated from its instruction list,
@@ -118,7 +122,9 @@ def _seg_point_sq(a, b, c):
 
 
 def _seg_seg_sq(a1, b1, a2, b2):
-    """Squared distance between segments a1-b1 and a2-b2 (Ericson 5.1.9)."""
+    """Squared distance between segments a1-b1 and a2-b2 (Ericson 5.1.9), and X2, the
+    squared distance from the closest points to the nearest segment end (the smaller of the
+    two: how far the segments are crossed, when they meet)."""
     d1, d2, w = b1 - a1, b2 - a2, a1 - a2
     A, E, B = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d1, d2)
     C, F = ca.dot(d1, w), ca.dot(d2, w)
@@ -128,7 +134,15 @@ def _seg_seg_sq(a1, b1, a2, b2):
     t = _clamp01((B * s + F) / ca.fmax(E, TINY))
     s = _clamp01((B * t - C) / ca.fmax(A, TINY))
     e = w + s * d1 - t * d2
-    return ca.dot(e, e)
+    u, v = ca.fmin(s, 1 - s), ca.fmin(t, 1 - t)
+    return ca.dot(e, e), ca.fmin(u * u * A, v * v * E)
+
+
+def _crossed(D2, X2, need):
+    """The capsule row: D2, less X2 where D2 < need (so exact: rows with D2 >= need are
+    unchanged, the others stay below need), which gives crossed axes (D2 = 0 on an open set
+    of planar poses) a gradient: towards uncrossing at the nearer end."""
+    return D2 - X2 * ca.fmax(1 - D2 / ca.fmax(need, TINY), 0)
 
 
 def _vmax3(e):
@@ -219,12 +233,14 @@ def _params(shape: Shape) -> np.ndarray:
     return np.r_[shape.center, shape.R.flatten(order="F"), shape.radius, 0.5 * shape.length]
 
 
-def _core(kind, a, b, r, P, pieces):
-    """Row values v (list) for one kind; P the shape's parameters (DM or SX)."""
+def _core(kind, a, b, r, P, pieces, need=None):
+    """Row values v (list) for one kind; P the shape's parameters (DM or SX); ``need`` the
+    capsule row's bound (the rows), or None (the plain squared distance, for values)."""
     if kind == "sphere":
         return [_seg_point_sq(a, b, P[0:3])]
     if kind == "capsule":
-        return [_seg_seg_sq(a, b, P[0:3], P[3:6])]
+        D2, X2 = _seg_seg_sq(a, b, P[0:3], P[3:6])
+        return [D2 if need is None else _crossed(D2, X2, need)]
     if kind == "halfspace":
         n = P[0:3]
         return [ca.dot(n, a) - P[3], ca.dot(n, b) - P[3]]
@@ -263,26 +279,28 @@ def clearance_rows(a, b, r, shape: Shape, margin, pieces=None):
     kind = shape.kind
     pieces = _check_pieces(pieces)
     r, margin = float(r), float(margin)
-    g = _rows_function(kind, pieces if kind in _K_EPS else 0)(_col(a), _col(b), r,
-                                                              _params(shape))
-    v = range(g.numel())
+    n = {"halfspace": 2, "cylinder": pieces + 2}.get(kind, 1)
     if kind in ("sphere", "capsule"):
-        lb = np.full(len(v), _sq_lb(shape.radius + r + margin))
+        lb = np.full(n, _sq_lb(shape.radius + r + margin))
     elif kind == "box":
-        lb = np.full(len(v), _sq_lb(r + margin))
+        lb = np.full(n, _sq_lb(r + margin))
     elif kind == "halfspace":
-        lb = np.full(len(v), r + margin)
+        lb = np.full(n, r + margin)
     else:
-        lb = np.full(len(v), margin + _K_EPS[kind] * EPS)
+        lb = np.full(n, margin + _K_EPS[kind] * EPS)
+    g = _rows_function(kind, pieces if kind in _K_EPS else 0)(
+        _col(a), _col(b), r, _params(shape), float(lb[0]))
     return g, lb
 
 
 def capsule_rows(a1, b1, r1, a2, b2, r2, margin):
     """``(g, lb)`` for two link capsules (self-collision): exact, one row,
-    ``|closest points|^2 >= (r1 + r2 + margin)^2``."""
+    ``|closest points|^2 >= (r1 + r2 + margin)^2`` (with the crossing term of the module
+    docstring, which changes no row's verdict)."""
+    lb = np.array([_sq_lb(float(r1) + float(r2) + float(margin))])
     P = ca.vertcat(_col(a2), _col(b2), 0)
-    g = _rows_function("capsule", 0)(_col(a1), _col(b1), 0, P)
-    return g, np.array([_sq_lb(float(r1) + float(r2) + float(margin))])
+    g = _rows_function("capsule", 0)(_col(a1), _col(b1), 0, P, float(lb[0]))
+    return g, lb
 
 
 def cover_bound(length, radius, pieces=None, kind="cylinder") -> float:
@@ -311,10 +329,10 @@ def pieces_for(length, radius, tol) -> int:
 def _rows_function(kind, pieces):
     """The rows of one kind as a Function (a, b, r, P) -> g: built once, then called on SX,
     MX or numbers (an SX call expands the graph, folding the shape's constants)."""
-    a, b, r = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r")
+    a, b, r, need = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r"), ca.SX.sym("lb")
     P = ca.SX.sym("P", _N_PARAMS[kind])
-    return ca.Function(f"rows_{kind}", [a, b, r, P], [ca.vertcat(*_core(kind, a, b, r, P,
-                                                                          pieces))])
+    g = ca.vertcat(*_core(kind, a, b, r, P, pieces, need))
+    return ca.Function(f"rows_{kind}", [a, b, r, P, need], [g])
 
 
 @lru_cache(maxsize=None)
