@@ -187,6 +187,48 @@ def test_parallel_and_degenerate_segments():
         assert d == pytest.approx(want, abs=1e-12)
 
 
+def _segment_distance_ld(a1, b1, a2, b2):
+    """Oracle: min over s of the point-segment distance (convex in s), ternary search in
+    long double."""
+    a1, b1, a2, b2 = (np.asarray(x, dtype=np.longdouble) for x in (a1, b1, a2, b2))
+    d = b2 - a2
+
+    def f(s):
+        p = a1 + s * (b1 - a1)
+        t = np.clip(np.dot(p - a2, d) / np.dot(d, d), 0, 1)
+        e = p - a2 - t * d
+        return np.sqrt(np.dot(e, e))
+
+    lo, hi = np.longdouble(0), np.longdouble(1)
+    for _ in range(110):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        lo, hi = (lo, m2) if f(m1) < f(m2) else (m1, hi)
+    return float(min(f(lo), f(np.longdouble(0)), f(np.longdouble(1))))
+
+
+def test_nearly_parallel_capsules():
+    """The parallel branch (angle < 1e-7): exact where the axes stay apart, and off by at
+    most angle x length where they also cross."""
+    rng = np.random.default_rng(RNG_SEED + 11)
+    for th in (1e-6, 3e-8, 1e-9):
+        for off in (1e-3, 0.0):
+            for _ in range(5):
+                u = rng.normal(size=3)
+                u /= np.linalg.norm(u)
+                v = rng.normal(size=3)
+                v -= (v @ u) * u
+                v /= np.linalg.norm(v)
+                u2, n = np.cos(th) * u + np.sin(th) * v, np.cross(u, v)
+                c = rng.uniform(-1, 1, 3)
+                s1, s2, t1, t2 = rng.uniform(0.05, 1, 4)
+                a1, b1 = c - s1 * u, c + s2 * u
+                a2, b2 = c + off * n - t1 * u2, c + off * n + t2 * u2
+                d = D.capsule_distance(a1, b1, 0.0, a2, b2, 0.0)
+                true = _segment_distance_ld(a1, b1, a2, b2)
+                assert d >= true - 1e-15
+                assert d - true <= (1e-12 if off else th * (s1 + s2) + 1e-15)
+
+
 # -- conservative kinds ---------------------------------------------------------------------
 def test_cylinder_cover_is_conservative_and_within_its_bound():
     kind = "cylinder"
@@ -390,7 +432,7 @@ def test_sizes_stay_small():
     counts = D.instruction_counts()
     assert counts["halfspace"][0] == 2 and counts["halfspace"][1] <= 30
     assert counts["sphere"] == (1, counts["sphere"][1]) and counts["sphere"][1] <= 60
-    assert counts["capsule"][1] <= 90 and counts["self"][1] <= 120
+    assert counts["capsule"][1] <= 120 and counts["self"][1] <= 150
     assert counts["box"][0] == 1 and counts["box"][1] <= 450
     rows, n = counts["cylinder"]
     assert rows == D.DEFAULT_PIECES + 2 and n <= 60 * rows

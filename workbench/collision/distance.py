@@ -19,7 +19,11 @@ Exact pairs (equal to coal to 1e-12 on separated random poses, tests/collision):
   ``s = clamp((BF - CE) / den)``, or ``s = 0`` when ``den <= 1e-14 A E`` (parallel, by
   ``if_else``); ``t = clamp((B s + F) / E)``; then ``s = clamp((B t - C) / A)``, always (it
   only lowers a feasible pair's distance, and covers Ericson's branches for a clamped ``t``
-  and for ``E = 0``); ``D2 = |w + s d1 - t d2|^2``. With ``lb = (R + r + margin)^2`` the row
+  and for ``E = 0``); ``D2 = |w + s d1 - t d2|^2``, and the smaller of that and the same
+  two steps started from ``s = 1`` (a feasible pair, so never below the true distance; for
+  nearly parallel axes, whose distance runs linearly along their overlap, it covers the
+  other end: without it the error there was ~ angle x length). With
+  ``lb = (R + r + margin)^2`` the row
   is ``D2 - X2 max(1 - D2 / lb, 0) >= lb``, ``X2 = min(min(s, 1-s)^2 A, min(t, 1-t)^2 E)``
   (squared distance from the closest points to the nearer end): unchanged where
   ``D2 >= lb``, below ``lb`` wherever ``D2 < lb``, so exact; it gives crossed axes a
@@ -66,12 +70,14 @@ Conservative pair:
 
 Guards: squared lengths are divided with ``fmax(., TINY)`` (``TINY = 1e-18`` m^2): a segment
 shorter than 1e-9 m is read at some point of it (error below 1e-9 m). Nearly parallel capsules
-(``sin^2`` of their angle below 1e-14) take the parallel branch, which can overstate the
-distance by at most ``L * 1e-7`` (a 1 m link: 0.1 um).
+(angle ``theta`` below 1e-7) take the parallel branch: off by at most ``(theta L)^2 / (2 D)``
+(measured 1e-16 on random poses), and by at most ``theta L < 1e-7 L`` only where the axes
+also nearly cross (``D`` ~ 0: a deep overlap for any radius); measured in
+tests/collision against a long-double search.
 
 Sizes, SX instructions of one pair with symbolic ends and a rotated obstacle
-(:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 84; self
-pair 1 row 110; box 1 row 443; cylinder (4 pieces) 6 rows 281.
+(:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 107; self
+pair 1 row 137; box 1 row 443; cylinder (4 pieces) 6 rows 281.
 
 :func:`distance` and :func:`capsule_distance` evaluate the same SX graph vectorised over
 samples (numpy statements generated from its instruction list,
@@ -129,13 +135,21 @@ def _seg_seg_sq(a1, b1, a2, b2):
     A, E, B = ca.dot(d1, d1), ca.dot(d2, d2), ca.dot(d1, d2)
     C, F = ca.dot(d1, w), ca.dot(d2, w)
     den = A * E - B * B
-    s = ca.if_else(den > PARALLEL * A * E,
-                   _clamp01((B * F - C * E) / ca.fmax(den, TINY * TINY)), 0)
-    t = _clamp01((B * s + F) / ca.fmax(E, TINY))
-    s = _clamp01((B * t - C) / ca.fmax(A, TINY))
-    e = w + s * d1 - t * d2
+    iE, iA = 1 / ca.fmax(E, TINY), 1 / ca.fmax(A, TINY)
+
+    def pair(s):                        # t best for s, then s best for that t
+        t = _clamp01((B * s + F) * iE)
+        s = _clamp01((B * t - C) * iA)
+        e = w + s * d1 - t * d2
+        return ca.dot(e, e), s, t
+
+    D2, s, t = pair(ca.if_else(den > PARALLEL * A * E,
+                               _clamp01((B * F - C * E) / ca.fmax(den, TINY * TINY)), 0))
+    # nearly parallel axes: the distance runs linearly along the overlap, so the start at
+    # s = 0 can end at the wrong end of it; the start at s = 1 covers the other end (in any
+    # other case it is a feasible pair, no closer than the exact one: the min is unchanged)
     u, v = ca.fmin(s, 1 - s), ca.fmin(t, 1 - t)
-    return ca.dot(e, e), ca.fmin(u * u * A, v * v * E)
+    return ca.fmin(D2, pair(1)[0]), ca.fmin(u * u * A, v * v * E)
 
 
 def _crossed(D2, X2, need):
