@@ -20,13 +20,22 @@ def _tf(R=np.eye(3), p=np.zeros(3)):
     return coal.Transform3s(np.asarray(R, float), np.asarray(p, float))
 
 
+def _frame(z):
+    """A rotation whose third column is the unit vector z (np.cross is slow on 3-vectors)."""
+    x = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = x - (x @ z) * z
+    x /= np.sqrt(x @ x)
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2],
+                  z[0] * x[1] - z[1] * x[0]])
+    return np.column_stack([x, y, z])
+
+
 def _coal_link(a, b, r):
     a, b = np.asarray(a, float), np.asarray(b, float)
-    L = np.linalg.norm(b - a)
+    L = np.sqrt((b - a) @ (b - a))
     if L < 1e-12:
         return coal.Sphere(r), _tf(p=a)
-    from workbench.collision.shapes import frame_from_axis
-    return coal.Capsule(r, L), _tf(frame_from_axis(b - a), 0.5 * (a + b))
+    return coal.Capsule(r, L), _tf(_frame((b - a) / L), 0.5 * (a + b))
 
 
 def _coal_shape(s: Shape):
@@ -318,7 +327,9 @@ def test_rows_sx_numbers_and_distance_agree(kind):
     for i in range(25):
         s = _shape(kind, rng)
         margin = [0.0, 0.03][i % 2]
-        g_sx, lb = D.clearance_rows(a_s, b_s, Rr[i], s, margin)
+        # free symbols have no length: give the SX rows the count the numbers get
+        n = D._pieces(None, kind, A[i], B[i], Rr[i]) if kind == "cylinder" else None
+        g_sx, lb = D.clearance_rows(a_s, b_s, Rr[i], s, margin, pieces=n)
         assert isinstance(g_sx, ca.SX) and g_sx.size2() == 1 and g_sx.numel() == lb.size
         g_num, lb2 = D.clearance_rows(A[i], B[i], Rr[i], s, margin)
         g_f = ca.Function("g", [a_s, b_s], [g_sx])(A[i], B[i])
@@ -335,13 +346,13 @@ def test_vectorised_distance_equals_per_sample(kind):
     s = _shape(kind, rng)
     A, B, _ = _links(rng, 3000)
     r = 0.07
-    many = D.distance(A.T, B.T, r, s)
+    many = D.distance(A.T, B.T, r, s, pieces=5)      # random ends: the same count for all
     assert many.shape == (3000,)
-    f, _ = D._distance_function(kind, D.DEFAULT_PIECES if kind in D._K_EPS else 0)
+    f = D._distance_function(kind, 5 if kind in D._K_EPS else 0)
     P = D._params(s)
     for i in range(0, 3000, 97):
         assert many[i] == pytest.approx(float(f(A[i], B[i], r, P)), abs=1e-12)
-        assert many[i] == D.distance(A[i], B[i], r, s)
+        assert many[i] == D.distance(A[i], B[i], r, s, pieces=5)
     a2, b2, r2 = _links(rng, 3000)
     pair = D.capsule_distance(A.T, B.T, r, a2.T, b2.T, 0.04)
     for i in range(0, 3000, 97):
@@ -435,7 +446,25 @@ def test_sizes_stay_small():
     assert counts["capsule"][1] <= 120 and counts["self"][1] <= 150
     assert counts["box"][0] == 1 and counts["box"][1] <= 450
     rows, n = counts["cylinder"]
-    assert rows == D.DEFAULT_PIECES + 2 and n <= 60 * rows
+    assert rows == 4 + 2 and n <= 50 * rows
+
+
+def test_cylinder_pieces_follow_the_link_length():
+    """SX ends of a rigid link (here rotating with q): the automatic count comes from its
+    length, equals the one for numbers, and meets COVER_TOL."""
+    q = ca.SX.sym("q")
+    u = ca.vertcat(ca.cos(q), ca.sin(q), 0)
+    s = Shape.cylinder([1, 2, 3], [1, 2, 3], 0.3, 1.0)
+    for L, r in ((0.3, 0.05), (0.05, 0.05), (0.0, 0.05), (2.0, 0.01)):
+        g, lb = D.clearance_rows(0.1 * u, (0.1 + L) * u, r, s, 0.01)
+        g2, _ = D.clearance_rows([0.1, 0, 0], [0.1 + L, 0, 0], r, s, 0.01)
+        n = min(D.pieces_for(L, r, D.COVER_TOL), D.MAX_PIECES)
+        assert g.numel() == g2.numel() == lb.size == n + 2
+        bound = D.cover_bound(L, r)
+        assert bound == D.cover_bound(L, r, n)
+        if n < D.MAX_PIECES:
+            assert bound <= D.COVER_TOL + 2 * D.EPS + 1e-9
+    assert D.cover_bound(0.3, 0.05) < D.cover_bound(0.3, 0.05, 4)
 
 
 def test_bad_input_is_refused():

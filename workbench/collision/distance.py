@@ -56,7 +56,9 @@ Conservative pair:
   moving 2-D point), so the capsule is covered by balls: radius ``r`` at ``a`` and ``b`` (the
   caps) and ``n = pieces`` balls at the midpoints ``c_k = p((k + 1/2) / n)`` of ``n`` equal
   pieces, radius ``rho = sqrt(r^2 + (L/2n)^2)`` (``L = |b - a|``: each holds every disc of the
-  capsule's cylinder over its piece). Each ball is checked against the exact signed
+  capsule's cylinder over its piece). By default ``n`` is the fewest pieces with
+  ``rho - r <= COVER_TOL`` (5 mm), at most ``MAX_PIECES`` (16), from the axis length (of SX
+  ends: at the zero of their symbols; a link's capsule is rigid). Each ball is checked against the exact signed
   point-cylinder distance of its centre, ``q = R^T (x - center)``,
   ``e = (|q_xy| - radius, |q_z| - H)``, ``sd = |max(e, 0)| + min(max(e), 0)`` (inside: the
   depth below the nearest of side and caps), with both norms smoothed,
@@ -77,7 +79,8 @@ tests/collision against a long-double search.
 
 Sizes, SX instructions of one pair with symbolic ends and a rotated obstacle
 (:func:`instruction_counts`): halfspace 2 rows 23; sphere 1 row 46; capsule 1 row 107; self
-pair 1 row 137; box 1 row 443; cylinder (4 pieces) 6 rows 281.
+pair 1 row 137; box 1 row 443; cylinder ``n + 2`` rows, about 108 + 43 n (n = 4: 281; a
+0.3 m link of radius 0.05 m gets n = 7: 9 rows, 409).
 
 :func:`distance` and :func:`capsule_distance` evaluate the same SX graph vectorised over
 samples (numpy statements generated from its instruction list,
@@ -100,8 +103,10 @@ EPS = 1.0e-4
 TINY = 1.0e-18
 #: relative threshold of Ericson's parallel branch (sin^2 of the angle between the axes)
 PARALLEL = 1.0e-14
-#: balls covering the cylindrical part of a link capsule against a cylinder (default)
-DEFAULT_PIECES = 4
+#: cover error (m) the automatic number of pieces aims at (cylinder obstacles)
+COVER_TOL = 0.005
+#: at most this many pieces (then the bound grows: :func:`cover_bound`)
+MAX_PIECES = 16
 
 _N_PARAMS = {"sphere": 4, "capsule": 7, "halfspace": 4, "box": 15, "cylinder": 14}
 _K_EPS = {"cylinder": 2}
@@ -271,10 +276,40 @@ def _sq_lb(s):
 
 
 def _check_pieces(pieces):
-    pieces = DEFAULT_PIECES if pieces is None else int(pieces)
+    pieces = int(pieces)
     if pieces < 1:
         raise ValueError(f"pieces must be at least 1, got {pieces}")
     return pieces
+
+
+def _auto_pieces(length, r) -> int:
+    """Pieces for a cover error <= COVER_TOL, at most MAX_PIECES (1 for a sphere link)."""
+    if not np.isfinite(length):
+        return MAX_PIECES
+    return min(pieces_for(length, r, COVER_TOL), MAX_PIECES)
+
+
+def _axis_length(a, b) -> float:
+    """|b - a| as a number: of numbers directly (the largest over samples), of SX / MX at
+    the zero of their symbols (a link's capsule is rigid: its length is the same at every
+    q; were it not, the rows stay conservative, only the bound is the one of that length)."""
+    if isinstance(a, (ca.SX, ca.MX)) or isinstance(b, (ca.SX, ca.MX)):
+        d = _col(b) - _col(a)
+        dd = ca.dot(d, d)
+        syms = ca.symvar(dd)
+        f = ca.Function("axis_length2", syms, [dd])
+        v = f.call([ca.DM.zeros(x.sparsity()) for x in syms])[0]
+        return float(np.sqrt(max(float(v), 0.0)))
+    d = np.asarray(b, float).reshape(3, -1) - np.asarray(a, float).reshape(3, -1)
+    return float(np.max(np.linalg.norm(d, axis=0))) if d.size else 0.0
+
+
+def _pieces(pieces, kind, a, b, r) -> int:
+    if pieces is not None:
+        pieces = _check_pieces(pieces)
+    if kind not in _K_EPS:
+        return 0
+    return _auto_pieces(_axis_length(a, b), r) if pieces is None else pieces
 
 
 # -- public ---------------------------------------------------------------------------------
@@ -285,14 +320,15 @@ def clearance_rows(a, b, r, shape: Shape, margin, pieces=None):
     and :func:`cover_bound`).
 
     ``a``, ``b``: 3-vectors (SX for constraint rows, or numbers: then ``g`` is a DM);
-    ``r``, ``margin``: floats; ``pieces``: balls along the axis for a cylinder (default
-    :data:`DEFAULT_PIECES`; other kinds ignore it). ``g`` a column, ``lb`` a numpy vector of
+    ``r``, ``margin``: floats; ``pieces``: balls along the axis for a cylinder (default: the
+    fewest for a cover error <= :data:`COVER_TOL`, at most :data:`MAX_PIECES`, from the
+    axis length, see :func:`cover_bound`; other kinds ignore it). ``g`` a column, ``lb`` a numpy vector of
     its length (``-inf`` where ``r + radius + margin < 0`` leaves nothing to keep).
     Rows per kind: halfspace 2, sphere / capsule / box 1, cylinder ``pieces + 2``.
     """
     kind = shape.kind
-    pieces = _check_pieces(pieces)
     r, margin = float(r), float(margin)
+    pieces = _pieces(pieces, kind, a, b, r)
     n = {"halfspace": 2, "cylinder": pieces + 2}.get(kind, 1)
     if kind in ("sphere", "capsule"):
         lb = np.full(n, _sq_lb(shape.radius + r + margin))
@@ -302,8 +338,7 @@ def clearance_rows(a, b, r, shape: Shape, margin, pieces=None):
         lb = np.full(n, r + margin)
     else:
         lb = np.full(n, margin + _K_EPS[kind] * EPS)
-    g = _rows_function(kind, pieces if kind in _K_EPS else 0)(
-        _col(a), _col(b), r, _params(shape), float(lb[0]))
+    g = _rows_function(kind, pieces)(_col(a), _col(b), r, _params(shape), float(lb[0]))
     return g, lb
 
 
@@ -319,12 +354,14 @@ def capsule_rows(a1, b1, r1, a2, b2, r2, margin):
 
 def cover_bound(length, radius, pieces=None, kind="cylinder") -> float:
     """How much the cylinder cover may understate the true distance (m), for a link capsule
-    of axis length ``length`` and radius ``radius``: ``sqrt(r^2 + (L/2n)^2 + TINY) - r + 2 EPS``.
+    of axis length ``length`` and radius ``radius`` with ``pieces`` balls (None: the number
+    :func:`clearance_rows` picks): ``sqrt(r^2 + (L/2n)^2 + TINY) - r + 2 EPS``; with the
+    automatic count at most ``COVER_TOL + 2 EPS`` while ``MAX_PIECES`` suffice.
     0 for the exact kinds."""
     if kind not in _K_EPS:
         return 0.0
-    n = _check_pieces(pieces)
     r, L = float(radius), float(length)
+    n = _auto_pieces(L, r) if pieces is None else _check_pieces(pieces)
     return float(np.sqrt(r * r + (L / (2 * n)) ** 2 + TINY) - r + _K_EPS[kind] * EPS)
 
 
@@ -351,7 +388,7 @@ def _rows_function(kind, pieces):
 
 @lru_cache(maxsize=None)
 def _distance_function(kind, pieces):
-    """Vectorised numpy twin of the distance value for one kind: (a, b, r, P) -> d."""
+    """The distance value of one kind as a Function (a, b, r, P) -> d."""
     a, b, r = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r")
     P = ca.SX.sym("P", _N_PARAMS[kind])
     v = _core(kind, a, b, r, P, pieces)
@@ -368,8 +405,13 @@ def _distance_function(kind, pieces):
         for x in v[1:]:
             m = ca.fmin(m, x)
         d = m - _K_EPS[kind] * EPS
-    f = ca.Function(f"distance_{kind}", [a, b, r, P], [d])
-    return f, vectorize(f)
+    return ca.Function(f"distance_{kind}", [a, b, r, P], [d])
+
+
+@lru_cache(maxsize=None)
+def _vectorised(kind, pieces):
+    """The numpy twin of :func:`_distance_function` (its instruction list as numpy rows)."""
+    return vectorize(_distance_function(kind, pieces))
 
 
 def _as_samples(x):
@@ -387,14 +429,14 @@ def distance(a, b, r, shape: Shape, pieces=None):
     value for a cylinder; in every case ``d >= margin`` <=> :func:`clearance_rows` holds.
     Overlap: negative (which value, per kind: the module docstring).
     ``a``, ``b``: 3-vectors (a float back) or (3, n) arrays (an (n,) array back; one of them
-    may be a 3-vector)."""
-    pieces = _check_pieces(pieces)
+    may be a 3-vector). ``pieces`` as in :func:`clearance_rows` (None: the same automatic
+    count, from the axis length, the largest over the samples)."""
     A, one_a = _as_samples(a)
     B, one_b = _as_samples(b)
-    f, fast = _distance_function(shape.kind, pieces if shape.kind in _K_EPS else 0)
+    key = (shape.kind, _pieces(pieces, shape.kind, A, B, float(r)))
     if one_a and one_b:                       # one sample: CasADi's own evaluation
-        return float(f(A, B, float(r), _params(shape)))
-    return fast(A, B, np.array([float(r)]), _params(shape))[0][0]
+        return float(_distance_function(*key)(A, B, float(r), _params(shape)))
+    return _vectorised(*key)(A, B, np.array([float(r)]), _params(shape))[0][0]
 
 
 def capsule_distance(a1, b1, r1, a2, b2, r2):
@@ -407,13 +449,12 @@ def capsule_distance(a1, b1, r1, a2, b2, r2):
     n = max(x.shape[1] for x in (A1, B1, A2, B2))
     P = np.vstack([np.broadcast_to(A2, (3, n)), np.broadcast_to(B2, (3, n)),
                    np.full((1, n), float(r2))])
-    f, fast = _distance_function("capsule", 0)
     if o1 and o2 and o3 and o4:
-        return float(f(A1, B1, float(r1), P))
-    return fast(A1, B1, np.array([float(r1)]), P)[0][0]
+        return float(_distance_function("capsule", 0)(A1, B1, float(r1), P))
+    return _vectorised("capsule", 0)(A1, B1, np.array([float(r1)]), P)[0][0]
 
 
-def instruction_counts(pieces=None) -> dict:
+def instruction_counts(pieces=4) -> dict:
     """SX instructions of :func:`clearance_rows` per kind (symbolic ends, a rotated shape):
     {kind: (rows, instructions)}; and ``"self"`` for :func:`capsule_rows`."""
     a, b = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
