@@ -8,7 +8,8 @@ A link capsule is the segment ``a``-``b`` (base frame) with radius ``r`` (a sphe
 compares a *squared* distance (or a linear one), so no sqrt is taken anywhere in the exact
 rows, and rows stay informative inside the obstacle.
 
-Exact pairs (equal to coal to 1e-12 on separated random poses, tests/collision):
+Exact pairs (equal to coal on separated random poses: worst 1e-15 m in 1000 per kind;
+tests/collision asserts 1e-9):
 
 * **sphere** (centre ``c``, radius ``R``): ``t* = clamp((c - a).(b - a) / |b - a|^2)``,
   ``D2 = |p(t*) - c|^2``. Row ``D2 >= (R + r + margin)^2``. ``d = sqrt(D2) - R - r``, also
@@ -162,10 +163,6 @@ def _crossed(D2, X2, need):
     unchanged, the others stay below need), which gives crossed axes (D2 = 0 on an open set
     of planar poses) a gradient: towards uncrossing at the nearer end."""
     return D2 - X2 * ca.fmax(1 - D2 / ca.fmax(need, TINY), 0)
-
-
-def _vmax3(e):
-    return ca.fmax(ca.fmax(e[0], e[1]), e[2])
 
 
 def _seg_box_signed_sq(a, b, center, R, half):
