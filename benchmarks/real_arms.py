@@ -67,10 +67,13 @@ def task_ends(urdf: str, lock: dict, a: float = 0.35, b: float = 0.65):
     return qs, qg
 
 
-def problem(name: str, N: int = 40, T: float = 2.0, extra: dict | None = None):
+def problem(name: str, N: int = 40, T: float = 2.0, extra: dict | None = None,
+            ends: tuple[float, float] = (0.35, 0.65)):
+    """The corpus task on robot ``name``; ``ends``: start and goal as fractions of each
+    joint's range (other tasks on the same arm)."""
     from workbench.problem import problem_from_dict
     urdf, tip, lock = ROBOTS[name]
-    qs, qg = task_ends(urdf, lock)
+    qs, qg = task_ends(urdf, lock, *ends)
     model = {"urdf": urdf}
     if tip:
         model["tip"] = tip

@@ -3,8 +3,9 @@
 benchmarks/real_arms.py: HS, T = 2 s, minimum effort, retime [dq, tau] at margin 0.85,
 computed torque 1 kHz kp 400 kd 40, checks tracking ≤ 0.02 rad, τ ratio ≤ 1, defect ≤ 1e-6.
 
-Arms that do not pass yet are strict xfails with the reason measured (a fix shows up as an
-XPASS and must move them up); refusals at load are checked for a message naming the key."""
+Every arm passes or is refused with a message naming the key and what to change (checked
+here); a refusal comes before the stage that cannot do it (at load, before the plan is built,
+or before the tracking simulation)."""
 from __future__ import annotations
 
 
@@ -15,16 +16,22 @@ from support import real_arms
 
 arms = real_arms()
 
-PASSING = ["ur3", "ur5", "ur10", "panda", "panda9", "so100", "so101", "twodofs"]
-NOT_YET = {
-    "xarm7": "tracking 0.05 rad > 0.02: URDF wrist friction f_c / m ~ 7000 rad/s², no armature",
-    "z1": "tracking ~1 rad on the gripper joint (damping = friction = 1 on a light link)",
-    "finger_edu": "the retimed motion lasts 25 ms; kp 400 cannot follow it (tracking 4.3 rad)",
-    "kinova": "plan infeasible (Infeasible_Problem_Detected) from the default guesses",
-}
+PASSING = ["ur3", "ur5", "ur10", "xarm7", "z1", "panda", "panda9", "so100", "so101",
+           "twodofs"]
+# refused with a message naming the key and what to change (each limit makes the task
+# impossible as set: a fair refusal, not a failure)
 REFUSED = {
+    # the gripper's URDF friction equals its torque limit
     "talos_left_arm": "model.friction.*gripper_left_joint.*leaves nothing",
+    # no speed limit in the URDF for the task's retime constraint [dq]
     "double_pendulum": "retime.constraints.*'dq' has no finite limit",
+    # 1.69 rad at 0.628 rad/s needs 2.68 s > T = 2 s; refused before anything is built
+    "kinova": r"task\.duration: joint 'j2s6s200_joint_3' must move 1\.686 rad .* needs at "
+              r"least 2\.683 s.*raise task\.duration to at least 2\.71 s",
+    # the URDF's placeholder limits (1000 rad/s, 1000 N·m on a 0.15 kg finger) give a
+    # 25 ms motion, 0.85 rad a tick at 1 kHz (it tracks to 0.002 rad at 40 kHz)
+    "finger_edu": r"track\.rate: the reference moves joint 'finger_\w+' by 0\.8\d rad in one "
+                  r"tick.*Raise track\.rate to at least 4\.\d+e\+04 Hz.*limits\.dq\.max",
 }
 
 
@@ -42,15 +49,6 @@ def test_arm_passes_end_to_end(robot, N):
     ratios = r.metrics["retime"]["stats"]["max_ratio"]
     assert max(ratios.values()) <= 1.002, ratios
     assert r.track_result.stats["final_error"] < 0.01
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", sorted(NOT_YET))
-def test_arm_not_passing_yet(robot):
-    r = wb.run(arms.problem(robot, 40))
-    if r.status != "passed":
-        pytest.xfail(NOT_YET[robot])
-    pytest.fail(f"{robot} now passes: move it to PASSING")
 
 
 @pytest.mark.parametrize("robot", sorted(REFUSED))

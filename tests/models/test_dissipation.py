@@ -1,5 +1,5 @@
 """URDF <dynamics damping friction>: the Rayleigh dissipation F = ½ Σ dᵢ q̇ᵢ² and Coulomb friction
-in the model (smooth, f_c tanh(q̇/ε)) and in the tracking plant (exact, f_c sign(q̇)), against
+in the model (smooth, f_c tanh(q̇/ε)) and in the tracking plant (exact, f_c sign(q̇), stick-slip), against
 pinocchio (whose rnea leaves both out, so they are added by hand)."""
 from __future__ import annotations
 
@@ -129,29 +129,33 @@ def test_damping_dissipates_energy():
         assert Hdot == pytest.approx(want, rel=1e-8, abs=1e-9) and want < 0
 
 
-def test_plant_applies_the_exact_coulomb_sign():
-    """The tracking plant's q̈ uses f_c sign(q̇) (|q̇| ≥ v_s; below, f_c q̇ / v_s), the
-    model's its smooth f_c tanh(q̇/ε)."""
-    from workbench.track.simulate import stick_speed
+def test_plant_steps_the_exact_coulomb_sign():
+    """The tracking plant's substep is the time-stepping form of M q̈ + C q̇ + g + D q̇ +
+    f_c sign(q̇) = τ with pinocchio's M, C q̇ + g (damping and friction implicit): where every
+    joint slides, (M + h D)(v⁺ − v) = h (τ − nle − D v − f_c sign(v⁺)); the model's own
+    smooth f_c tanh(q̇/ε) plays no part in it."""
     path, tip, _ = ROBOTS["xarm7"]
     m = load_urdf(path, tip)
     pm = _pin(path)
     pd = pm.createData()
-    plant = Plant(m, 1e-3, 1)
-    vs = stick_speed(m, 1e-3, None)
-    q = np.zeros(m.nq)
-    tau = np.linspace(-3, 3, m.nq)
-    zero = np.zeros(m.tip_dim)
-    # fast joints: the exact sign (the smooth form differs by 1 N·m where |q̇| ~ ε)
-    dq = np.where(np.arange(m.nq) % 2, -1.0, 1.0) * (vs + 0.02)
-    ddq = _a(plant.fn(np.concatenate([q, dq]), tau, zero)[2])
-    want = pin.aba(pm, pd, q, dq, tau - pm.damping * dq - pm.friction * np.sign(dq))
-    np.testing.assert_allclose(ddq, want, atol=1e-8, rtol=0)
-    # slow joints: the ramp below v_s
-    dq = 0.5 * vs * np.where(np.arange(m.nq) % 2, -1.0, 1.0)
-    ddq = _a(plant.fn(np.concatenate([q, dq]), tau, zero)[2])
-    want = pin.aba(pm, pd, q, dq, tau - pm.damping * dq - pm.friction * dq / vs)
-    np.testing.assert_allclose(ddq, want, atol=1e-8, rtol=0)
+    h = 1e-4
+    plant = Plant(m, h, 1)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = rng.uniform(-1, 1, m.nq)
+        dq = np.where(np.arange(m.nq) % 2, -1.0, 1.0) * rng.uniform(2.0, 3.0, m.nq)
+        # near steady sliding (the wrist, M ~ 1e-4, would turn in one step under a few N·m)
+        tau = (pin.nle(pm, pd, q, dq) + pm.damping * dq + pm.friction * np.sign(dq)
+               + rng.uniform(-0.01, 0.01, m.nq))
+        x1 = _a(plant.fn(np.concatenate([q, dq]), tau, np.zeros(m.tip_dim))[0])
+        M = pin.crba(pm, pd, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        D = np.diag(pm.damping)
+        rhs = h * (tau - pin.nle(pm, pd, q, dq) - D @ dq - pm.friction * np.sign(dq))
+        v1 = dq + np.linalg.solve(M + h * D, rhs)
+        assert np.all(np.sign(v1) == np.sign(dq))       # every joint still slides
+        np.testing.assert_allclose(x1[m.nq:], v1, atol=1e-9, rtol=0)
+        np.testing.assert_allclose(x1[:m.nq], q + h * v1, atol=1e-12, rtol=0)
 
 
 def test_chain_model_takes_the_joints_values():

@@ -374,12 +374,13 @@ def test_urdf_damping_in_plan_model_and_plant_tracks_and_settles():
 
 def test_stiff_urdf_damping_raises_the_plant_substeps():
     """xArm7: d = 2 N·m·s/rad on a 1e-4 kg·m² wrist is λ ≈ 1.5e4 s⁻¹, beyond RK4 at 4
-    substeps of a 1 kHz tick; the plant takes enough substeps to stay stable."""
+    substeps of a 1 kHz tick; the RK4 plant (friction off) takes enough substeps to stay
+    stable, the stick-slip plant (with the URDF's friction: damping implicit) needs none."""
     from pathlib import Path
     from workbench.models.urdf import load_urdf
     from workbench.track.simulate import DAMPING_H_LAMBDA, stable_substeps
     urdf = Path(__file__).resolve().parents[2] / "robots" / "example-robot-data" / "xarm7.urdf"
-    m = load_urdf(urdf, "link_eef")
+    m = load_urdf(urdf, "link_eef", friction=False)
     qs = np.array([[0.0, 0.3, 0.0, 0.8, 0.0, 0.5, 0.0]]).T
     n = stable_substeps(m, 1e-3, qs)
     assert n > 4
@@ -391,4 +392,11 @@ def test_stiff_urdf_damping_raises_the_plant_substeps():
     x = np.concatenate([qs[:, 0], np.full(7, 0.5)])
     for _ in range(200):                             # unforced: the energy only decays
         x = np.asarray(plant.fn(x, np.asarray(m.g(x[:7])).ravel(), np.zeros(3))[0]).ravel()
-    assert np.all(np.isfinite(x)) and np.abs(x[7:]).max() < 0.1      # from 0.5 rad/s
+    assert np.all(np.isfinite(x)) and np.abs(x[7:]).max() < 0.25     # from 0.5 rad/s
+    mf = load_urdf(urdf, "link_eef")
+    slip = Plant(mf, 1e-3, 4, q_samples=qs)
+    assert slip.stick_slip and slip.substeps == 4
+    x = np.concatenate([qs[:, 0], np.full(7, 0.5)])
+    for _ in range(200):
+        x = np.asarray(slip.fn(x, np.asarray(mf.g(x[:7])).ravel(), np.zeros(3))[0]).ravel()
+    assert np.all(np.isfinite(x)) and np.abs(x[7:]).max() < 0.1

@@ -33,6 +33,66 @@ def task_ends(ocp) -> tuple[np.ndarray, np.ndarray, list]:
     return qs, qg, wps
 
 
+def _rest_to_rest_time(d: float, v: float, a: float) -> float:
+    """The least time to move d from rest to rest with |q̇| ≤ v, |q̈| ≤ a (either inf)."""
+    if d <= 0:
+        return 0.0
+    if not np.isfinite(a):
+        return d / v if np.isfinite(v) else 0.0
+    if not np.isfinite(v) or d <= v * v / a:
+        return 2.0 * np.sqrt(d / a)
+    return d / v + v / a
+
+
+def check_reachable(ocp) -> None:
+    """Refuse, before anything is built, a task no plan can meet: a joint that must move
+    further between two timed points (start, joint-space waypoints, goal) than its speed
+    limit allows in the time between them (and, from rest to rest, its acceleration limit).
+    The message names the joint, the distance, the least time and what to change."""
+    task = ocp.task
+    if task.start.q is None or task.goal.q is None:
+        return
+    lim = ocp.limits
+    v = np.asarray(lim.dq_max, float)
+    a = np.asarray(lim.ddq_max, float)
+    if not np.any(np.isfinite(v)) and not np.any(np.isfinite(a)):
+        return
+    qs, qg, wps = task_ends(ocp)
+    T = float(ocp.T_bounds[1])
+    pts = [(0.0, qs)] + [(float(t), q) for t, q in wps if 0.0 < float(t) < T] + [(T, qg)]
+    rest = lambda st: st.dq is None or not np.any(np.asarray(st.dq, float))  # noqa: E731
+    whole = len(pts) == 2 and rest(task.start) and rest(task.goal)
+    names = list(getattr(ocp.model, "joint_names", None) or [])
+    worst = None
+    for (t0, q0), (t1, q1) in zip(pts[:-1], pts[1:]):
+        d = np.abs(np.asarray(q1, float) - np.asarray(q0, float))
+        for i in range(ocp.nq):
+            need = (_rest_to_rest_time(d[i], v[i], a[i]) if whole
+                    else (d[i] / v[i] if np.isfinite(v[i]) else 0.0))
+            short = need - (t1 - t0)
+            if short > 1e-9 * max(1.0, need) and (worst is None or short > worst[0]):
+                worst = (short, i, t0, t1, d[i], need)
+    if worst is None:
+        return
+    _, i, t0, t1, d, need = worst
+    name = names[i] if i < len(names) else f"q[{i}]"
+    what = "speed limit" + (" and acceleration limit" if whole and np.isfinite(a[i]) else "")
+    span = ("from task.start to task.goal" if (t0 == 0.0 and t1 == T)
+            else f"between t = {t0:g} s and t = {t1:g} s")
+    lims = f"|dq| <= {v[i]:g}" + (f", |ddq| <= {a[i]:g}" if whole and np.isfinite(a[i]) else "")
+    if ocp.free_time:
+        key, fix = "task.duration.max", f"raise task.duration.max to at least {need * 1.01:.3g} s"
+    elif t0 == 0.0 and t1 == T:
+        key, fix = "task.duration", (f"raise task.duration to at least {need * 1.01:.3g} s, or "
+                                     "make it free (task.duration: {free: true})")
+    else:
+        key, fix = "task.waypoints", "move the waypoints' times apart"
+    raise ConfigError(
+        f"joint '{name}' must move {d:.4g} rad {span} ({t1 - t0:g} s), but its {what} "
+        f"({lims}; limits.dq.max / limits.ddq.max or the URDF) needs at least {need:.4g} s: "
+        f"no plan can meet the task; {fix}, or raise the limit", key)
+
+
 def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
     """q linear from start to goal (a free end takes the other's value), q̇ its slope,
     q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""

@@ -31,9 +31,9 @@ from .dynamics import actuation_inverse, eval_piecewise_motion, eval_tau_gen
 from .feasible import feasible_sets, raise_if_infeasible
 from .jerk import JERK_FRACTIONS
 from .methods import METHODS
-from .path import GeometricPath, SplinePath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
+from .path import GeometricPath, QuinticPath, SplinePath, TrajectoryPath, end_speeds, task_force_fn, waypoint_path
 from .stage import DENSE_FACTOR, Retimed, retime
 from .timelaw import TimeLaw, check_times, joint_motion
 
-__all__ = ["retime", "Retimed", "METHODS", "GeometricPath", "TrajectoryPath", "SplinePath",
+__all__ = ["retime", "Retimed", "METHODS", "GeometricPath", "QuinticPath", "TrajectoryPath", "SplinePath",
            "TimeLaw", "DENSE_FACTOR"]

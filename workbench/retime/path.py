@@ -69,12 +69,7 @@ class TrajectoryPath(GeometricPath):
     ``Trajectory.sample``.
     """
 
-    def __init__(self, traj: Trajectory, f_env_fn=None, geometric: bool = True):
-        # geometric=False: p', p'' from the plan's q̇ state polynomial and its derivative
-        # (the old path: p' is not dp/ds).  Only for jerk limits: the position polynomial
-        # of a Hermite-Simpson plan is C¹, its p'' jumps at every knot, and no time law
-        # with ṡ > 0 there keeps the jerk bounded; the q̇ polynomial's is continuous.
-        self.geometric = geometric
+    def __init__(self, traj: Trajectory, f_env_fn=None):
         if traj.ddq is None and traj.dense is None:
             raise ConfigError("retime path: the trajectory has no ddq (needed for p'')")
         self.traj = traj
@@ -128,18 +123,13 @@ class TrajectoryPath(GeometricPath):
         if got is None:
             return None
         tab, j, d = got
-        if not self.geometric:
-            return got
         cached = getattr(self, "_geo", None)
         if cached is None or cached[0] is not tab:
             cached = self._geo = (tab, geometric_table(tab, self.nq))
         return cached[1], j, d
 
     def breaks(self):
-        """The plan's interior knots: its position polynomials' p'' jumps there (none for
-        ``geometric=False``, whose p'' is continuous)."""
-        if not self.geometric:
-            return np.zeros(0)
+        """The plan's interior knots: its position polynomials' p'' jumps there."""
         t = np.asarray(self.traj.t, float)
         return t[(t > self.s0) & (t < self.s1)]
 
@@ -150,6 +140,65 @@ class TrajectoryPath(GeometricPath):
         if self._f_env_fn is not None:
             return self._f_env_fn(np.asarray(s, float))
         return None
+
+
+class QuinticPath(TrajectoryPath):
+    """The path of a planned trajectory for jerk-limited retiming: the C² quintic Hermite
+    curve through the plan's knots with the plan's q, q̇ and q̈ there, p', p'', p''' its own
+    derivatives (one geometric curve, like :class:`TrajectoryPath`).
+
+    The transcription's position polynomial is only C¹ (a Hermite-Simpson cubic's p'' jumps
+    at every knot) and no time law with ṡ > 0 there keeps the jerk bounded; its q̇ polynomial
+    is smooth but is not the derivative of its positions.  The quintic is both: at the knots
+    it *is* the plan (position, velocity and the acceleration the dynamics and torques were
+    solved with), p'' is continuous and p''' is bounded, jumping only at the knots (where the
+    jerk rows hold on both sides, :func:`.jerk.jerk_rows`).
+    """
+
+    def __init__(self, traj: Trajectory, f_env_fn=None):
+        super().__init__(traj, f_env_fn=f_env_fn)
+        if traj.ddq is None or traj.dq is None:
+            raise ConfigError("retime path: jerk limits need the plan's q̇ and q̈ at its knots")
+        t = np.asarray(traj.t, float)
+        q, v, a = (np.asarray(x, float) for x in (traj.q, traj.dq, traj.ddq))
+        h = np.diff(t)
+        dp = q[:, 1:] - q[:, :-1]
+        v0, v1, a0, a1 = h * v[:, :-1], h * v[:, 1:], h * h * a[:, :-1], h * h * a[:, 1:]
+        # p(τ) = Σ c_k τ^k, τ = (s − t_i) / h_i, matching p, h p', h² p'' at τ = 0 and 1
+        self._c = np.stack([q[:, :-1], v0, 0.5 * a0,
+                            10 * dp - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+                            -15 * dp + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
+                            6 * dp - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1])   # (6, nq, pieces)
+        self._t, self._h = t, h
+
+    def _eval(self, s, order: int) -> np.ndarray:
+        """The order-th derivative (nq, n) at s (a knot belongs to the piece on its right)."""
+        s = np.asarray(s, float)
+        j = np.clip(np.searchsorted(self._t, s, side="right") - 1, 0, self._h.size - 1)
+        h = self._h[j]
+        tau = (s - self._t[j]) / h
+        c = self._c[:, :, j]                                  # (6, nq, n)
+        out = np.zeros(c.shape[1:])
+        for k in range(5, order - 1, -1):                     # Horner on d^order/dτ^order
+            fac = float(np.prod(np.arange(k - order + 1, k + 1)))
+            out = out * tau + fac * c[k]
+        return out / h ** order
+
+    def derivs(self, s):
+        return self._eval(s, 0), self._eval(s, 1), self._eval(s, 2)
+
+    def velocity(self, s):
+        return self._eval(s, 1)
+
+    def third(self, s):
+        return self._eval(s, 3)
+
+    def pieces(self, s):
+        return None
+
+    def breaks(self):
+        """None: p'' is continuous (p''' jumps at the knots, where the jerk rows sit)."""
+        return np.zeros(0)
 
 
 class SplinePath(GeometricPath):

@@ -20,7 +20,7 @@ from .constraints import (Q_OVERSHOOT_TOL, active_names, build_constraints, chec
 from .dynamics import actuation_inverse
 from .feasible import feasible_sets, raise_if_infeasible
 from .methods import METHODS, PathProblem
-from .path import GeometricPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
+from .path import GeometricPath, QuinticPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
 from .samples import limit_ratios, motion_at
 from .scale import Scale
 from .timelaw import TimeLaw, check_times
@@ -91,8 +91,10 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
                               "path=plan.trajectory))", "retime.path")
         traj = _as_trajectory(path)
         f_fn = None if "f_env" in traj.extra else task_force_fn(problem, model)
-        gpath: GeometricPath = TrajectoryPath(traj, f_env_fn=f_fn,
-                                              geometric="dddq" not in spec.constraints)
+        # jerk limits need a bounded p''': the C² quintic through the plan's knots
+        gpath: GeometricPath = (QuinticPath(traj, f_env_fn=f_fn)
+                                if "dddq" in spec.constraints and traj.ddq is not None
+                                else TrajectoryPath(traj, f_env_fn=f_fn))
         time_label = "plan time"
     else:
         gpath = waypoint_path(problem, model)

@@ -11,10 +11,9 @@ numbers, ~20× faster than the SX VM on the Panda), with
     f_env = f_contact + f_load,   f_contact = max(0, k d + c ḋ) n   for penetration d > 0,
 
 d = n·(p_surface − p_tool), f_load = −ee_load.force(t). ∂F/∂q̇ is the model's damping plus,
-for a model with joint Coulomb friction, f_c sign(q̇) exactly for |q̇| ≥ v_s (the planner and
-the controllers' model use the smooth f_c tanh(q̇/ε)); below v_s, the speed friction removes
-in two substeps (:func:`stick_speed`), the linear f_c q̇ / v_s, which stops a joint where an
-explicit step of the sign form would reverse it (no static friction beyond that). Measurement
+for a model with joint Coulomb friction, the exact set-valued f_c sign(q̇) (a joint sticks
+while the torque on it stays under f_c; the planner and the controllers' model use the smooth
+f_c tanh(q̇/ε)), integrated by a time-stepping stick-slip step (:class:`Plant`). Measurement
 noise (seeded) is added to what the controller sees, never to the plant.
 
 After the reference ends the simulation goes on for ``track.settle`` seconds holding its
@@ -51,6 +50,13 @@ from ..compute.buffered import NumFn
 # selective damping of the Jᵀ pseudo-inverse: singular values below SV_EPS are damped
 SV_EPS = 0.02
 SV_LAMBDA = 0.02
+#: the most a reference may move a joint in one control tick (rad, or m): a sampled
+#: controller cannot follow a faster one (finger_edu's URDF limits, 1000 rad/s and
+#: 1000 N·m on a 0.15 kg finger, give a 25 ms motion of 0.85 rad a tick at 1 kHz; it
+#: tracks to 0.002 rad at 40 kHz, 0.02 rad a tick, and diverges at 1 kHz)
+MAX_TICK_STEP = 0.1
+#: the step per tick the suggested rate aims at
+GOOD_TICK_STEP = 0.02
 # the press force of the plan steps; a real plate cannot, so the controllers' force
 # reference is blended over this window (s) around each step (a Hann kernel)
 FORCE_BLEND_S = 0.05
@@ -121,34 +127,80 @@ def stable_substeps(model: Model, dt: float, q_samples: np.ndarray | None) -> in
     return int(min(np.ceil(dt * lam / DAMPING_H_LAMBDA), 1000))
 
 
-def stick_speed(model: Model, h: float, q_samples: np.ndarray | None) -> np.ndarray:
-    """(nq,) v_s = 2 h f_c,i μ_i, μ_i = max (M⁻¹)_ii over ``q_samples`` (the neutral pose
-    without): the speed friction alone removes in two substeps.  Below it the plant's
-    friction is f_c q̇ / v_s (it stops the joint instead of reversing it: the plain sign
-    form in an explicit step chatters at ±h f_c μ_i, 0.9 rad/s on the xArm7's wrist)."""
-    qs = (np.zeros((model.nq, 1)) if q_samples is None
-          else np.asarray(q_samples, float).reshape(model.nq, -1))
-    mu = np.zeros(model.nq)
-    for k in range(qs.shape[1]):
-        mu = np.maximum(mu, np.diag(np.linalg.inv(np.asarray(model.M(qs[:, k]), float))))
-    return 2.0 * h * np.asarray(model.coulomb, float) * mu
+#: active-set rounds and projected Gauss-Seidel sweeps of the stick-slip solve in a substep
+FRICTION_ROUNDS = 6
+FRICTION_SWEEPS = 2
+
+
+def stick_slip_velocity(A, b, v, imp, rounds: int = FRICTION_ROUNDS,
+                        sweeps: int = FRICTION_SWEEPS):
+    """w = argmin ½ wᵀ A w − bᵀ w + Σ imp_i |w_i| (A symmetric positive definite, imp ≥ 0):
+    the velocity a time step with Coulomb friction impulses |p_i| ≤ imp_i ends with (the
+    maximal-dissipation principle: a joint sticks, w_i = 0, where A w = b needs an impulse of
+    at most imp_i on it, and slides with the full impulse against its motion otherwise).
+
+    Active-set rounds from the velocity ``v`` before the step (a joint at rest sticks, a
+    moving one slides on in its direction): solve for w with the stuck joints at 0 and the
+    sliding ones at impulse imp_i s_i; a sliding joint whose w turns against s sticks, a
+    stuck one that needs more than imp_i slides toward the excess.  Then projected
+    Gauss-Seidel sweeps, w_i = soft(b_i − Σ_{j≠i} A_ij w_j, imp_i) / A_ii (a fixed point at
+    the solution).  Symbolic (SX) or numeric (DM) input; a fixed number of operations."""
+    n = A.shape[0]
+    I = ca.DM.eye(n)
+    z = ca.if_else(imp > 0, v == 0, 0)        # stuck (1) or sliding (0)
+    sg = ca.sign(v)
+    w = v
+    for _ in range(rounds):
+        Zc = ca.diag(1 - z)
+        Ap = ca.mtimes(Zc, A) + ca.diag(z)
+        w = ca.solve(Ap, ca.mtimes(Zc, b - imp * sg))
+        need = b - ca.mtimes(A, w)            # the impulse a stuck joint needs
+        turns = (1 - z) * (w * sg < 0) * (imp > 0)
+        frees = z * (ca.fabs(need) > imp)
+        sg = ca.if_else(frees, ca.sign(need), sg)
+        z = ca.if_else(turns, 1, ca.if_else(frees, 0, z))
+    w = [w[i] for i in range(n)]
+    for _ in range(sweeps):
+        for i in range(n):
+            r = b[i]
+            for j in range(n):
+                if j != i:
+                    r = r - A[i, j] * w[j]
+            w[i] = (r - ca.fmin(imp[i], ca.fmax(-imp[i], r))) / A[i, i]
+    return ca.vertcat(*w)
 
 
 class Plant:
     """One tick of the plant: ``(x, τ, f_load) -> (x_next, f_env(t_k), q̈(t_k))``.
 
-    RK4 with ``substeps`` steps of dt/substeps, τ and f_load held (zero-order hold); the
-    contact force is evaluated inside every stage.  With ``q_samples`` (nq, n) the substeps
-    are raised, where needed, until the viscous damping is inside RK4's stability region at
-    those configurations: h λ_max(M⁻¹ D) ≤ :data:`DAMPING_H_LAMBDA` (a URDF's damping on a
-    light distal link is stiff: the xArm7's reaches λ ≈ 1.5·10⁴ s⁻¹); ``substeps`` then
-    says how many were used.
+    ``substeps`` steps of dt/substeps, τ and f_load held (zero-order hold); the contact
+    force is evaluated inside every stage.
+
+    Without Coulomb friction a substep is RK4; with ``q_samples`` (nq, n) the substeps are
+    raised, where needed, until the viscous damping is inside RK4's stability region at those
+    configurations: h λ_max(M⁻¹ D) ≤ :data:`DAMPING_H_LAMBDA` (``substeps`` then says how many
+    were used).
+
+    With Coulomb friction (``model.has_friction``) a substep is a time-stepping stick-slip
+    step (Moreau's, as physics engines take friction): the damping and the friction implicit,
+    the rest (B τ − C q̇ − g + Jᵀ f) explicit,
+
+        (M + h D)(v⁺ − v) = h (B τ − C q̇ − g − D v + Jᵀ f) − p,   |p_i| ≤ h f_c,i,
+        p_i = h f_c,i sign(v⁺_i) where v⁺_i ≠ 0,                  q⁺ = q + h v⁺,
+
+    solved by :func:`stick_slip_velocity`.  A joint sticks exactly (q̇ = 0 while the torque on
+    it stays under f_c) and slides with exactly f_c; no regularisation speed, so a light joint
+    (the xArm7's wrist: f_c / m ~ 7000 rad/s², d / m ~ 1.5·10⁴ s⁻¹) feels its friction at
+    every speed, and the step is stable however stiff its damping.  The logged q̈(t_k) is the
+    first substep's (v⁺ − v) / h.
     """
 
     def __init__(self, model: Model, dt: float, substeps: int = 4,
                  surface: Surface | None = None, q_samples: np.ndarray | None = None,
                  compile: bool | str = False):
-        substeps = max(int(substeps), stable_substeps(model, dt, q_samples))
+        self.stick_slip = bool(model.has_friction)
+        if not self.stick_slip:
+            substeps = max(int(substeps), stable_substeps(model, dt, q_samples))
         self.model, self.dt, self.substeps, self.surface = model, float(dt), int(substeps), surface
         nq, nu = model.nq, model.nu
         dim = model.tip_dim
@@ -156,6 +208,7 @@ class Plant:
         u = ca.SX.sym("tau", nu)
         fl = ca.SX.sym("f_load", dim)
         B = ca.DM(model.B)
+        h = self.dt / self.substeps
 
         def f_env(q, dq):
             if dim == 0:
@@ -165,37 +218,85 @@ class Plant:
                 out = out + surface.force_expr(model, q, dq)
             return out
 
-        fc = vs = None
-        if model.has_friction:
-            fc = np.asarray(model.coulomb, float)
-            vs = ca.DM(np.maximum(stick_speed(model, self.dt / self.substeps, q_samples), 1e-12))
-            fc = ca.DM(fc)
-
         def rhs(xx):
             q, dq = xx[:nq], xx[nq:]
             gen = ca.mtimes(B, u) - model.bias(q, dq)
-            if fc is not None:    # the exact Coulomb friction instead of its smooth form
-                gen = gen + model.friction(dq) - fc * ca.fmin(1, ca.fmax(-1, dq / vs))
             if dim:
                 gen = gen + ca.mtimes(model.J(q).T, f_env(q, dq))
             return ca.vertcat(dq, ca.solve(model.M(q), gen))
 
-        xk = rk4(rhs, x, self.dt / self.substeps, self.substeps)
         q0, dq0 = x[:nq], x[nq:]
-        self.fn = ca.Function("plant_tick", [x, u, fl],
-                              [xk, f_env(q0, dq0), rhs(x)[nq:]],
-                              ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
+        if self.stick_slip:
+            step = self._stick_slip_step(x, u, fl, h, f_env)
+            xk, a0 = x, None
+            for _ in range(self.substeps):
+                xk = step(xk, u, fl)
+                if a0 is None:
+                    a0 = (xk[nq:] - dq0) / h
+            self.fn = ca.Function("plant_tick", [x, u, fl], [xk, f_env(q0, dq0), a0],
+                                  ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
+            self.step_fn = step
+        else:
+            xk = rk4(rhs, x, h, self.substeps)
+            self.fn = ca.Function("plant_tick", [x, u, fl],
+                                  [xk, f_env(q0, dq0), rhs(x)[nq:]],
+                                  ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
         #: the tick's Function that runs: ``fn`` in the SX VM, or (``compiled``) the same
-        #: RK4 around the right-hand side as generated C
+        #: arithmetic with the right-hand side (RK4) or the substep (stick-slip) as generated C
         self.compiled = False
         tick = self.fn
         if compile:
-            rhs_fn = ca.Function("plant_rhs", [x, u, fl], [rhs(x), f_env(q0, dq0)],
-                                 ["x", "tau", "f_load"], ["xdot", "f_env"])
-            if compile != "auto" or codegen.worth_compiling(rhs_fn):
-                tick = self._compiled_tick(rhs_fn, nq) or tick
+            if self.stick_slip:
+                if compile != "auto" or codegen.worth_compiling(self.step_fn):
+                    env = ca.Function("plant_env", [x, fl], [f_env(q0, dq0)])
+                    tick = self._compiled_steps(nq, env) or tick
+            else:
+                rhs_fn = ca.Function("plant_rhs", [x, u, fl], [rhs(x), f_env(q0, dq0)],
+                                     ["x", "tau", "f_load"], ["xdot", "f_env"])
+                if compile != "auto" or codegen.worth_compiling(rhs_fn):
+                    tick = self._compiled_tick(rhs_fn, nq) or tick
         self.tick_fn = tick
         self.num = NumFn(tick)
+
+    def _stick_slip_step(self, x, u, fl, h, f_env) -> ca.Function:
+        """One stick-slip substep as a Function ``(x, τ, f_load) -> x⁺`` (see the class)."""
+        model = self.model
+        nq = model.nq
+        q, v = x[:nq], x[nq:]
+        M = model.M(q)
+        Dm = ca.jacobian(model.damping(v), v)          # D (the damping's linearisation)
+        gen = ca.mtimes(ca.DM(model.B), u) - model.bias(q, v) + model.friction(v)
+        if model.tip_dim:
+            gen = gen + ca.mtimes(model.J(q).T, f_env(q, v))
+        A = M + h * Dm
+        A = 0.5 * (A + A.T)
+        b = ca.mtimes(A, v) + h * gen
+        imp = h * ca.DM(np.asarray(model.coulomb, float))
+        vp = stick_slip_velocity(A, b, v, imp)
+        return ca.Function("plant_substep", [x, u, fl], [ca.vertcat(q + h * vp, vp)],
+                           ["x", "tau", "f_load"], ["x_next"])
+
+    def _compiled_steps(self, nq, env: ca.Function) -> ca.Function | None:
+        """The stick-slip tick as an MX graph calling the substep compiled to C."""
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            ext = codegen.compiled(self.step_fn, flags=("-O2",))
+        if ext is None:
+            return None
+        fn = self.step_fn
+        X = ca.MX.sym("x", fn.size1_in(0))
+        U = ca.MX.sym("tau", fn.size1_in(1))
+        FL = ca.MX.sym("f_load", fn.size1_in(2))
+        h = self.dt / self.substeps
+        xk, a0 = X, None
+        for _ in range(self.substeps):
+            xk = ext(xk, U, FL)
+            if a0 is None:
+                a0 = (xk[nq:] - X[nq:]) / h
+        self.compiled = True
+        return ca.Function("plant_tick", [X, U, FL], [xk, env(X, FL), a0],
+                           ["x", "tau", "f_load"], ["x_next", "f_env", "ddq"])
 
     def _compiled_tick(self, rhs_fn: ca.Function, nq: int) -> ca.Function | None:
         """The tick as an MX graph: RK4 (the same arithmetic as :attr:`fn`, stage by stage)
@@ -418,6 +519,35 @@ def estimate_tool_force(model: Model, q, dq, ddq, tau):
     return f, S.T
 
 
+def check_resolved(ref: TickReference, rate: float, model: Model, span: float) -> None:
+    """Refuse a reference that moves a joint more than :data:`MAX_TICK_STEP` in one tick
+    (naming the joint, its speed and the rate that would resolve it)."""
+    if ref.K < 2:
+        return
+    step = np.abs(np.diff(ref.q, axis=1))
+    if not np.all(np.isfinite(step)):
+        return
+    i, k = np.unravel_index(int(np.argmax(step)), step.shape)
+    worst = float(step[i, k])
+    if worst <= MAX_TICK_STEP:
+        return
+    names = list(model.joint_names or [])
+    name = names[i] if i < len(names) else f"q[{i}]"
+    try:
+        unit = model.coordinate_units[i]
+    except Exception:  # noqa: BLE001 - a label only
+        unit = "rad"
+    need = rate * worst / GOOD_TICK_STEP
+    raise ConfigError(
+        f"the reference moves joint '{name}' by {worst:.3g} {unit} in one tick at t = "
+        f"{ref.t[k]:.4g} s ({worst * rate:.4g} {unit}/s at {rate:g} Hz; the whole motion "
+        f"lasts {span:.3g} s): no controller sampled at this rate can follow it (at most "
+        f"{MAX_TICK_STEP:g} {unit} a tick). "
+        f"Raise track.rate to at least {need:.3g} Hz, or give the robot's real limits "
+        f"(limits.dq.max, limits.tau.max: the URDF's may be placeholders) so that the "
+        f"retimed motion is slower", "track.rate")
+
+
 def _percentile_us(a: np.ndarray) -> tuple[float, float]:
     if a.size == 0:
         return float("nan"), float("nan")
@@ -455,6 +585,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     ref_mid = tick_reference(problem, reference, model, rate, surface, shift=0.5 * dt,
                              settle=settle)
     K = ref.K
+    check_resolved(ref, rate, model, float(reference.t[-1] - reference.t[0]))
 
     def gains(v):
         return np.broadcast_to(np.asarray(v, float), (nq,)).copy()
@@ -544,7 +675,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
         "diverged": bool(not np.all(np.isfinite(q))),
         "plant": plant.model.name, "mass_scale": float(spec.model_error.mass_scale),
         "plant_substeps": int(plant.substeps), "plant_compiled": bool(plant.compiled),
-        "settle_s": settle, "plant_friction": "sign" if plant.model.has_friction else "none",
+        "settle_s": settle, "plant_friction": "stick-slip" if plant.stick_slip else "none",
     }
     err_end = np.abs(q[:, -1] - ref.q[:, -1])
     stats["final_error"] = float(err_end.max()) if np.all(np.isfinite(err_end)) else math.inf
