@@ -1,5 +1,6 @@
 """The Ipopt Jacobian and Lagrangian Hessian of a :class:`~.nlp.TranscribedNLP` assembled
-from compiled per-point blocks (implicit dynamics of a large model).
+from per-point blocks (implicit dynamics of a large model: compiled per-point residual) or
+per-interval blocks (explicit dynamics: the interval's defects and running cost, SX).
 """
 from __future__ import annotations
 
@@ -32,9 +33,17 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
     calls other compiled Functions).  The values are CasADi's own (``tests/plan/test_plan.py``
     compares them); without a compiled residual it returns None and CasADi's apply.
     """
+    if nlp.stagewise:
+        return None
+    if not nlp.implicit:
+        try:
+            return explicit_derivatives(nlp)
+        except RuntimeError as exc:     # e.g. a block calls compiled code: CasADi's own
+            logging.getLogger(__name__).info("assembled derivatives unavailable: %s", exc)
+            return None
     blk = nlp.dynamics_block
     res_name = nlp.ocp.dyn.res_fn.name()
-    if nlp.stagewise or not nlp.implicit or blk is None or res_name not in nlp.compiled:
+    if blk is None or res_name not in nlp.compiled:
         return None
     try:
         return assemble(nlp, blk)
@@ -83,18 +92,7 @@ def assemble(nlp: "TranscribedNLP", blk: Block) -> dict | None:
     V = nlp.V
 
     def place(sp_point, row0, col0, vals, nrow):
-        """The per-point nonzeros vals (nnz, P) at rows row0 + j·(rows a point), cols
-        j·nv + col, as one sparse (nrow, nx) MX."""
-        pr, pc = (np.asarray(a) for a in sp_point.get_triplet())
-        j = np.arange(P)[:, None]
-        rows = (row0(j) + pr[None, :]).reshape(-1)
-        cols = (j * nv + col0 + pc[None, :]).reshape(-1)
-        order = np.lexsort((rows, cols))
-        sp = ca.Sparsity.triplet(nrow, nx, rows[order].tolist(), cols[order].tolist())
-        chk = np.asarray(sp.get_triplet()[0]), np.asarray(sp.get_triplet()[1])
-        if not (np.array_equal(chk[0], rows[order]) and np.array_equal(chk[1], cols[order])):
-            raise RuntimeError("assembled derivatives: unexpected sparsity order")
-        return ca.MX(sp, ca.vec(vals)[order.tolist()])
+        return _place(sp_point, np.arange(P), row0, lambda j: j * nv + col0, vals, nrow, nx)
 
     Jd = place(Jp.sparsity(), lambda j: blk.offset + j * nr, 0, fJ.map(P)(V, E), ng)
     lam_g = ca.MX.sym("lam_g", ng)
@@ -108,3 +106,157 @@ def assemble(nlp: "TranscribedNLP", blk: Block) -> dict | None:
                        [hess_rest(nlp.w, lam_f, lam_g) + Hd],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     return {"jac_g": jac_g, "hess_lag": hess}
+
+
+def _place(sp_block, js, row0, col0, vals, nrow, ncol):
+    """The per-block nonzeros ``vals`` (nnz, len(js)) of blocks ``js`` with the local pattern
+    ``sp_block`` at rows ``row0(j) + r``, columns ``col0(j) + c``, as one sparse (nrow,
+    ncol) MX; the blocks' entries must not overlap."""
+    pr, pc = (np.asarray(a) for a in sp_block.get_triplet())
+    j = np.asarray(js)[:, None]
+    rows = (row0(j) + pr[None, :]).reshape(-1)
+    cols = (col0(j) + pc[None, :]).reshape(-1)
+    order = np.lexsort((rows, cols))
+    sp = ca.Sparsity.triplet(nrow, ncol, rows[order].tolist(), cols[order].tolist())
+    chk = np.asarray(sp.get_triplet()[0]), np.asarray(sp.get_triplet()[1])
+    if not (np.array_equal(chk[0], rows[order]) and np.array_equal(chk[1], cols[order])):
+        raise RuntimeError("assembled derivatives: unexpected sparsity order")
+    return ca.MX(sp, ca.vec(vals)[order.tolist()])
+
+
+def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
+    """The explicit form's Jacobian and Lagrangian Hessian from per-point blocks, or None
+    where they do not apply (a free final time, stage variables, per-interval rows other
+    than the defects, defects not linear in the points' states and derivatives, or
+    compiled forward dynamics).
+
+    A collocation defect is linear in the interval's states X and their derivatives F,
+    d_k = A_k X + B_k F (A_k, B_k numbers, the interval length h_k fixed), and F at point
+    j, F_j = [q̇_j; fd(q_j, q̇_j, τ_j)], depends on that point's variables v_j only. So
+    ∂d/∂w = A + B·blockdiag(∂F_j/∂v_j) and ∇²(λᵀd) = blockdiag(∇²(μ_jᵀF_j)), μ = Bᵀλ: one
+    small SX Function of a point for each, mapped over the P points (each point's dynamics
+    differentiated once, where one Function per interval would do the shared knots twice),
+    and the running cost's Hessian per interval (the even and the odd intervals placed
+    apart, so that a shared knot is summed). The rest of the NLP (every other block, with
+    the defect rows zero) keeps CasADi's derivatives of its expanded SX graph.  Taking the
+    derivatives of the whole expanded graph instead cost 0.6 + 0.7 s at N = 200 (two links,
+    a loaded machine): the symbolic sweeps copy its 33,000 instructions once per colour.
+    Values equal CasADi's own (``tests/plan/test_perf_explicit_build.py``).
+    """
+    ocp, sch, L = nlp.ocp, nlp.scheme, nlp.layout
+    if (ocp.free_time or L.nz or nlp.ocp.dyn.fd_fn.name() in nlp.compiled
+            or getattr(nlp, "_running_cost", None) is None):
+        return None
+    per = [b for b in nlp.blocks if b.per_interval]
+    if [b.name for b in per] != ["defect"]:
+        return None
+    blk = per[0]
+    N, m, nv, P = nlp.N, nlp.m, L.nv, nlp.P
+    nq, nu, ne = nlp.nq, nlp.nu, nlp.ne
+    nxs = 2 * nq
+    ng, nx = nlp.g.shape[0], nlp.w.shape[0]
+    rw = L.rows
+    # the defects of one interval: linear in (X, F), with numbers A(h), B(h)
+    h = ca.SX.sym("h")
+    X, F = ca.SX.sym("X", nxs, m + 1), ca.SX.sym("F", nxs, m + 1)
+    U, e = ca.SX.sym("U", nu, m + 1), ca.SX.sym("e", ne, m + 1)
+    d, _ = sch.defect_function(nxs, nu, ne, ocp.dyn)(h, X, F, U, ca.SX(0, 1), e)
+    xf = ca.vertcat(ca.vec(X), ca.vec(F))
+    if ca.depends_on(d, ca.vertcat(ca.vec(U), ca.vec(e))) or not ca.is_linear(d, xf):
+        return None
+    nd = d.shape[0]
+    if nd * N != blk.size:
+        return None
+    Axf = ca.jacobian(d, xf)                               # (nd, 2 nxs (m + 1)), in h
+    fA = ca.Function("defect_coefficients", [h], [ca.vertcat(*Axf.nonzeros())])
+    hk = np.diff(nlp.mesh) * ocp.T_guess                   # (N,) interval lengths
+    vals = np.array(fA.map(N)(ca.DM(hk).T)) if N else np.zeros((Axf.nnz(), 0))
+    ar, ac = (np.asarray(a) for a in Axf.sparsity().get_triplet())
+    # global columns: X part -> w (q, q̇ rows of point k m + i); F part -> vec of the (nxs, P)
+    # point derivatives
+    k = np.arange(N)[:, None]
+    isF = ac >= nxs * (m + 1)
+    loc = np.where(isF, ac - nxs * (m + 1), ac)
+    pt, r = loc // nxs, loc % nxs                          # point in the interval, state row
+    rows = (blk.offset + k * nd + ar[None, :])
+    state_row = np.where(r < nq, rw["q"].start + r, rw["dq"].start + r - nq)
+    colx = (k * m + pt[None, :]) * nv + state_row[None, :]
+    colf = (k * m + pt[None, :]) * nxs + r[None, :]
+    V = vals.T                                             # (N, nnz)
+    mx, mf = ~isF, isF
+    Gx = ca.DM.triplet(rows[:, mx].reshape(-1).tolist(), colx[:, mx].reshape(-1).tolist(),
+                       ca.DM(V[:, mx].reshape(-1)), ng, nx)
+    GF = ca.DM.triplet(rows[:, mf].reshape(-1).tolist(), colf[:, mf].reshape(-1).tolist(),
+                       ca.DM(V[:, mf].reshape(-1)), ng, nxs * P)
+    # one point: F_j(v_j), its Jacobian and the Hessian of μᵀF_j
+    v = ca.SX.sym("v", nv)
+    ej = ca.SX.sym("e", ne)
+    Fj = ca.vertcat(v[rw["dq"]], ocp.dyn.fd_fn(v[rw["q"]], v[rw["dq"]], v[rw["tau"]], ej))
+    mu = ca.SX.sym("mu", nxs)
+    JF = ca.jacobian(Fj, v)
+    HF = ca.triu(ca.hessian(ca.dot(mu, Fj), v)[0])
+    cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
+    fJ = ca.Function("point_jac_nz", [v, ej], [Fj, cse(ca.vertcat(*JF.nonzeros()))])
+    fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HF.nonzeros()))])
+    # the running cost of one interval: its Hessian in the interval's slice of w
+    vk = ca.SX.sym("vk", nv * (m + 1))
+    Vk = ca.reshape(vk, nv, m + 1)
+    sig = ca.SX.sym("sig")
+    HJ = ca.triu(ca.hessian(sig * nlp._running_cost(h, Vk[rw["tau"], :], Vk[rw["dq"], :]),
+                            vk)[0])
+    fHJ = ca.Function("interval_cost_hess_nz", [vk, h, sig], [ca.vertcat(*HJ.nonzeros())])
+    # the rest (defect rows zero, no objective) as one SX graph
+    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if b is blk else ca.vec(b.expr)
+                          for b in nlp.blocks])
+    rest = ca.Function("rest", [nlp.w], [g_rest]).expand()
+    ws = ca.SX.sym("w", nx)
+    lg = ca.SX.sym("lam_g", ng)
+    gs = rest(ws)
+    Jr = ca.jacobian(gs, ws)
+    Hr = ca.triu(ca.hessian(ca.dot(lg, gs), ws)[0])
+    # (terms that are structurally zero, e.g. no other block, are left out of the graph)
+    rest_g = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
+    jac_rest = ca.Function("jac_rest", [ws], [Jr])
+    hess_rest = ca.Function("hess_rest", [ws, lg], [Hr])
+    jac_rest_of = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
+    hess_rest_of = (lambda w, lam: hess_rest(w, lam)) if Hr.nnz() else \
+        (lambda w, lam: ca.MX(nx, nx))
+    # the gradient of f, from the running cost alone (f is the sum of its intervals)
+    f_sx = ca.Function("f", [nlp.w], [nlp.J]).expand()
+    fs = f_sx(ws)
+    grad_f = ca.Function("nlp_grad_f", [ws, ca.SX.sym("p", 0, 1)], [fs, ca.gradient(fs, ws)],
+                         ["x", "p"], ["f", "grad_f_x"])
+    # assembled: points' blocks on the diagonal
+    W = ca.reshape(nlp.w[:nv * P], nv, P)
+    E = ca.DM(np.asarray(nlp.E)) if ne else ca.DM(0, P)
+    pts = np.arange(P)
+    Fall, JFnz = fJ.map(P)(W, E)
+    # the solver's g (nlp.nlp()): the same rows from the points' F alone (no Jacobian)
+    fF = ca.Function("point_F", [v, ej], [Fj])
+    nlp.g_oracle = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) \
+        + ca.mtimes(GF, ca.vec(fF.map(P)(W, E)))
+    JFg = _place(JF.sparsity(), pts, lambda j: j * nxs, lambda j: j * nv, JFnz, nxs * P, nx)
+    # g from the same evaluation: the rest, and the defects A w + B vec(F)
+    g_all = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) + ca.mtimes(GF, ca.vec(Fall))
+    lam_g = ca.MX.sym("lam_g", ng)
+    lam_f = ca.MX.sym("lam_f")
+    Mu = ca.reshape(ca.mtimes(GF.T, lam_g), nxs, P)
+    Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
+                fH.map(P)(W, E, Mu), nx, nx)
+    if N:
+        Wi = ca.horzcat(*[nlp.w[kk * m * nv:(kk * m + m + 1) * nv] for kk in range(N)])
+        HJv = fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
+        ks = np.arange(N)
+        for par in (0, 1):                # even, then odd intervals: no shared knot in each
+            sel = ks[par::2]
+            if sel.size and HJ.nnz():
+                Hd = Hd + _place(HJ.sparsity(), sel, lambda j: j * m * nv,
+                                 lambda j: j * m * nv, HJv[:, sel.tolist()], nx, nx)
+    p = ca.MX.sym("p", 0, 1)
+    jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
+                        [g_all, jac_rest_of(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg)],
+                        ["x", "p"], ["g", "jac_g_x"])
+    hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
+                       [hess_rest_of(nlp.w, lam_g) + Hd],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": grad_f}

@@ -61,7 +61,8 @@ class TranscribedNLP:
         self.energy_eps = float(energy_eps)     # ε of the energy term (plan.options.energy_eps)
         # assemble: the solver takes :meth:`assembled_derivatives`, so the compiled residual
         # needs no second derivatives of its own (they are most of its compile time)
-        self.assemble = bool(assemble) and implicit and not stagewise
+        # (explicit dynamics: per-interval blocks, see .derivatives.explicit_derivatives)
+        self.assemble = bool(assemble) and not stagewise
         self.stagewise = bool(stagewise)
         self.stage: StageLayout | None = None
         self.compile = compile
@@ -287,6 +288,7 @@ class TranscribedNLP:
         if isinstance(Jk, (int, float)):
             Jk = ca.SX(Jk)
         f = ca.Function("running_cost", [hs, U, DQ], [Jk], ["h", "U", "DQ"], ["J"])
+        self._running_cost = f                 # one interval's (.derivatives)
         return ca.sum2(f.map(self.N)(h, Ui, DQi))
 
     def _bounds(self):
@@ -368,8 +370,13 @@ class TranscribedNLP:
     def _g_fn(self) -> ca.Function:
         return ca.Function("g", [self.w], [self.g])
 
+    #: g for the solver when the assembled derivatives give a cheaper graph of the same
+    #: rows (.derivatives.explicit_derivatives), else None (g itself)
+    g_oracle = None
+
     def nlp(self) -> dict:
-        return {"x": self.w, "f": self.J, "g": self.g}
+        g = self.g_oracle if self.g_oracle is not None else self.g
+        return {"x": self.w, "f": self.J, "g": g}
 
     def pack(self, pts: dict, Z: np.ndarray | None = None, T: float | None = None) -> np.ndarray:
         """w from per-point arrays ``pts`` (q, dq, ddq, tau: (n, P))."""

@@ -55,6 +55,11 @@ def _ipopt(nlp, options, callback):
     ipopt.update(sub)
     opts = {**defaults("plan.nlpsol"), "ipopt": ipopt}
     opts.update(top)
+    if "hess_lag" in top and "expand" not in top:
+        # assembled derivatives (.derivatives: MX calls of mapped SX Functions, with the
+        # gradient of f): nlpsol's own expansion of the NLP cost 0.45 s of the 0.55 s build
+        # at N = 200 (two links, explicit), for no faster solve
+        opts["expand"] = False
     if callback is not None:
         opts["iteration_callback"] = callback
     return ca.nlpsol("plan", "ipopt", nlp, opts)
