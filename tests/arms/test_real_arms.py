@@ -22,7 +22,7 @@ PASSING = ["ur3", "ur5", "ur10", "xarm7", "z1", "panda", "panda9", "so100", "so1
 # impossible as set: a fair refusal, not a failure)
 REFUSED = {
     # the gripper's URDF friction equals its torque limit
-    "talos_left_arm": "model.friction.*gripper_left_joint.*leaves nothing",
+    "talos_left_arm": "model.friction.*gripper_left_joint.*leaves nothing.*model.lock",
     # no speed limit in the URDF for the task's retime constraint [dq]
     "double_pendulum": "retime.constraints.*'dq' has no finite limit",
     # 1.69 rad at 0.628 rad/s needs 2.68 s > T = 2 s; refused before anything is built

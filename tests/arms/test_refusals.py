@@ -89,3 +89,28 @@ def test_a_reference_too_fast_for_the_rate_is_refused_and_the_suggested_rate_tra
     out = track(fast, ref)
     err = np.abs(out.trajectory.q - out.trajectory.extra["q_ref"]).max()
     assert err < 0.02
+
+
+def _holding(tau_max, retime=True):
+    from workbench.plan.guess import check_holdable
+    from workbench.plan.ocp import OCP
+    d = make(limits={"tau": {"max": list(tau_max)}},
+             task={"start": {"q": [0.3, 0.2], "dq": 0.0}, "goal": {"q": [1.0, 1.0], "dq": 0.0},
+                   "duration": 2.0})
+    if retime:
+        d["retime"] = {"path": "plan", "constraints": ["dq", "tau"], "margin": 0.85}
+        d["limits"]["dq"] = {"max": 5.0}
+    prob = problem_from_dict(d)
+    check_holdable(OCP(prob, prob.build_model().friction_reserve()))
+
+
+def test_an_end_pose_the_margined_torque_cannot_hold_is_refused():
+    m = wb.build_model({"builtin": "two_link_planar"})
+    g = np.max([np.abs(np.asarray(m.g(q)).ravel()) for q in ([0.3, 0.2], [1.0, 1.0])], axis=0)
+    _holding(g / 0.85 * 1.02)                          # holds: nothing raised
+    with pytest.raises(wb.ConfigError, match=r"^retime\.margin: holding task\.(start|goal)\.q "
+                                             r"at rest needs .*raise retime\.margin"):
+        _holding(g / 0.85 * 0.98)
+    _holding(g * 1.02, retime=False)                   # no retime: the plan's own limit
+    with pytest.raises(wb.ConfigError, match=r"^limits\.tau\.max: holding"):
+        _holding(g * 0.98, retime=False)

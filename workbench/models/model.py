@@ -275,8 +275,10 @@ class Model:
             i = int(bad[0])
             raise ConfigError(f"joint '{self.joint_names[i]}': its Coulomb friction "
                               f"f_c = {fc[i]:g} leaves nothing of its torque limit "
-                              f"{lim.tau_max[i]:g} (set model.friction: false, or raise "
-                              f"limits.tau.max)", "model.friction")
+                              f"{lim.tau_max[i]:g}: no motion can move it (set "
+                              f"model.friction: false, raise limits.tau.max, or lock the "
+                              f"joint: model.lock: {{{self.joint_names[i]}: <position>}})",
+                              "model.friction")
         return self.without_friction().with_limits(replace(lim, tau_max=left))
 
     def with_limits(self, limits: Limits) -> "Model":

@@ -93,6 +93,43 @@ def check_reachable(ocp) -> None:
         f"no plan can meet the task; {fix}, or raise the limit", key)
 
 
+def check_holdable(ocp) -> None:
+    """Refuse, before the plan, an end pose at rest whose gravity torque exceeds the torque
+    limit the plan (τ_max) or the retimer (``retime.margin`` × τ_max, with ``tau`` among
+    ``retime.constraints``) will hold it to: no motion can start or end there. Skipped
+    with a tool load or contact (their forces change the holding torque)."""
+    task, problem = ocp.task, ocp.problem
+    if task.ee_load is not None or task.contact is not None or ocp.nu != ocp.nq:
+        return
+    B = np.asarray(ocp.model.B, float)
+    if not np.allclose(B, np.eye(ocp.nq)):
+        return
+    tmax = np.asarray(ocp.limits.tau_max, float)
+    if not np.any(np.isfinite(tmax)):
+        return
+    rt = getattr(problem, "retime", None)
+    margin, key = 1.0, "limits.tau.max"
+    if rt is not None and "tau" in list(rt.constraints or []):
+        margin, key = float(rt.margin), "retime.margin"
+    for which, st in (("task.start", task.start), ("task.goal", task.goal)):
+        if st.q is None or (st.dq is not None and np.any(np.asarray(st.dq, float))):
+            continue
+        q = np.broadcast_to(np.asarray(st.q, float), (ocp.nq,))
+        g = np.abs(np.asarray(ocp.model.g(q), float).ravel())
+        over = g - margin * tmax
+        i = int(np.argmax(over))
+        if over[i] > 1e-9 * max(1.0, tmax[i]):
+            names = list(ocp.model.joint_names or [])
+            name = names[i] if i < len(names) else f"q[{i}]"
+            held = (f"the retimer's {margin:g} × {tmax[i]:g} = {margin * tmax[i]:.4g}"
+                    if margin < 1 else f"its limit {tmax[i]:.4g}")
+            raise ConfigError(
+                f"holding {which}.q at rest needs |tau| = {g[i]:.4g} on joint '{name}' "
+                f"(gravity alone), beyond {held} (Coulomb friction reserved): no motion "
+                f"can start or end there; move {which}.q, raise limits.tau.max"
+                + (", or raise retime.margin" if margin < 1 else ""), key)
+
+
 def linear_guess(nlp: TranscribedNLP) -> tuple[dict, float]:
     """q linear from start to goal (a free end takes the other's value), q̇ its slope,
     q̈ = 0, τ the least-squares B τ = g(q) + ... (gravity compensation)."""

@@ -106,8 +106,9 @@ def _chunks(names: list[str], k: int) -> list[list[str]]:
 def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=None):
     """The first mesh's Plan: from the one start, or the best of ``plan.starts``; the
     Plan's ``starts`` (records) and ``optima`` (distinct local optima) say what was found."""
-    from .guess import check_reachable
+    from .guess import check_holdable, check_reachable
     check_reachable(ocp)                  # a task no plan can meet is refused here
+    check_holdable(ocp)
     names = parse_starts(getattr(spec, "starts", "auto"), ocp.nq, guess is not None,
                          spec.guess if spec.guess in ("linear", "toppra") else "linear",
                          ranges=np.asarray(ocp.limits.q_upper, float)
