@@ -244,7 +244,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx)
     if N:
-        Wi = ca.horzcat(*[nlp.w[kk * m * nv:(kk * m + m + 1) * nv] for kk in range(N)])
+        # each interval's slice of w as a column (one index node, not N slices)
+        Wi = ca.reshape(W[:, list(nlp.interval_idx)], nv * (m + 1), N)
         HJv = fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
         ks = np.arange(N)
         for par in (0, 1):                # even, then odd intervals: no shared knot in each
