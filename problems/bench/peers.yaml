@@ -6,7 +6,8 @@
 # A peer whose package is not installed is skipped with one line saying which to install.
 name: peers
 description: >
-  The workbench (plan(), whole call less its build), a plain CasADi Opti Hermite-Simpson
+  The workbench (plan(), whole call less its build; the default implicit form and the
+  explicit one), a plain CasADi Opti Hermite-Simpson
   script, rockit (multiple shooting RK4, direct collocation Legendre 3) and Drake's
   DirectCollocation on a MultibodyPlant, all with Ipopt (MUMPS, exact Hessian, tol 1e-8);
   median of up to 5 solves after a warm-up on a problem built once. Run it with --jobs 1
@@ -17,7 +18,7 @@ warmup: 1
 repeat_budget_s: 10
 timeout_s: 300
 grid:
-  bench.peer: [workbench, plain_casadi, rockit_ms, rockit_dc, drake_dircol]
+  bench.peer: [workbench, workbench_explicit, plain_casadi, rockit_ms, rockit_dc, drake_dircol]
 compare: bench.peer
 problems:
   - file: two_link_peers.yaml

@@ -11,7 +11,8 @@ Peers (each from the same "rest" guess: q linear from start to goal, q̇ = 0, τ
 with MUMPS at the problem's ``plan.options.tol``, default 1e-8; exact Hessian):
 
 - ``workbench``: ``plan(problem)`` with ``plan.starts: [rest]``; its time is the whole
-  call less its build (``build_s``), the verification after the solve included.
+  call less its build (``build_s``), the verification after the solve included;
+  ``workbench_explicit`` the same with ``plan.dynamics: explicit``.
 - ``plain_casadi``: CasADi Opti, Hermite-Simpson separated with explicit dynamics
   q̈ = M⁻¹(Bτ − Cq̇ − g − ∂F/∂q̇), the formulation of ``benchmarks/plain_casadi_hs.py``
   (there for the two-link arm by hand; here with the problem's model).
@@ -48,7 +49,8 @@ OBJECTIVE_RTOL = 0.01
 PEER_KEY = "bench.peer"
 REQUIRES = {"rockit_ms": "rockit", "rockit_dc": "rockit", "drake_dircol": "pydrake"}
 PACKAGE = {"rockit": "rockit-meco", "pydrake": "drake"}
-PEERS = ("workbench", "plain_casadi", "rockit_ms", "rockit_dc", "drake_dircol")
+PEERS = ("workbench", "workbench_explicit", "plain_casadi", "rockit_ms", "rockit_dc",
+         "drake_dircol")
 
 
 def missing(peer: str) -> str | None:
@@ -136,9 +138,11 @@ class Solver:
 
 
 class Workbench(Solver):
-    def __init__(self, problem, model, task):
+    def __init__(self, problem, model, task, dynamics=None):
         self.problem = problem.model_copy(deep=True)
         self.problem.plan.starts = ["rest"]
+        if dynamics is not None:
+            self.problem.plan.dynamics = dynamics
         self.model = model
 
     def solve(self):
@@ -344,6 +348,8 @@ def _version(peer: str) -> str:
 def build(peer: str, problem, model, task):
     if peer == "workbench":
         return Workbench(problem, model, task)
+    if peer == "workbench_explicit":
+        return Workbench(problem, model, task, dynamics="explicit")
     if peer == "plain_casadi":
         return PlainCasadi(problem, model, task)
     if peer == "rockit_ms":
