@@ -5,6 +5,7 @@ iterations and objective per case, with the plain CasADi Opti Hermite-Simpson sc
     python benchmarks/plan_bench.py            # every case
     python benchmarks/plan_bench.py --quick    # N = 100, 200 only
     python benchmarks/plan_bench.py --whole    # only the whole plan() call vs plain
+    python benchmarks/plan_bench.py --build    # only the explicit build, assembled vs CasADi's
 
 Cases: the two-link arm (both joints driven, m = l = 1), hanging at rest -> upright at rest,
 T = 2 s, |tau| <= 20, minimum effort, Ipopt tol 1e-8, from the "swing-back" guess
@@ -130,12 +131,61 @@ def whole_call(N=100, rounds=3, reps=5):
             statistics.median(shares), p)
 
 
+def build_compare(Ns=(100, 200, 400), reps=5):
+    """The explicit form's build and solve with its assembled derivatives
+    (``workbench.plan.derivatives.explicit_derivatives``) beside CasADi's own derivatives of
+    the expanded NLP, in this process, interleaved: median build of 3, median solve of
+    ``reps`` (wall seconds) after a warm-up."""
+    from workbench.plan import derivatives
+    real = derivatives.explicit_derivatives
+    g = swing_guess()
+    out = []
+    for N in Ns:
+        pr = two_link(N, dynamics="explicit")
+        model = pr.build_model()
+        row = {}
+        for mode in ("assembled", "casadi"):
+            derivatives.explicit_derivatives = real if mode == "assembled" else (lambda nlp: None)
+            try:
+                bs = []
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    ocp = OCP(pr, model)
+                    b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(N), pr.plan)
+                    bs.append(time.perf_counter() - t0)
+            finally:
+                derivatives.explicit_derivatives = real
+            b.solve(g)
+            row[mode] = (statistics.median(bs), b)
+        solves, last = {m: [] for m in row}, {}
+        for _ in range(reps):
+            for mode, (_, b) in row.items():
+                last[mode] = p = b.solve(g)
+                solves[mode].append(p.solve_s)
+        out.append((N, {m: (row[m][0], statistics.median(solves[m]), last[m].iterations,
+                            last[m].objective) for m in row}))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--whole", action="store_true",
                     help="only the whole plan() call ÷ the plain solve, and the verification")
+    ap.add_argument("--build", action="store_true",
+                    help="only the explicit build: assembled derivatives vs CasADi's own")
     a = ap.parse_args(argv)
+    if a.build:
+        import casadi as ca
+        x = ca.SX.sym("x")
+        ca.nlpsol("warm", "ipopt", {"x": x, "f": x**2},
+                  {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}})
+        for N, r in build_compare():
+            (ba, sa, ia, oa), (bc, sc, ic, oc) = r["assembled"], r["casadi"]
+            print(f"explicit HS N={N}: build {ba:.3f} s assembled vs {bc:.3f} s CasADi's "
+                  f"({ba / bc:.2f}x; target <= 0.2 s at N=200); solve {sa:.4f} vs {sc:.4f} s "
+                  f"({sa / sc:.2f}x); {ia} / {ic} iterations, objective {oa:.6f} / {oc:.6f}")
+        return
     if a.whole:
         w, ps, ratio, share, p = whole_call()
         print(f"whole plan() two-link HS N=100 (swing guess), build excluded: {w:.4f} s; "
