@@ -243,7 +243,19 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Mu = ca.reshape(ca.mtimes(GF.T, lam_g), nxs, P)
     Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx)
-    if N:
+    if N and HJ.nnz() and not ca.depends_on(HJ, vk):
+        # a running cost quadratic in the variables (effort): its Hessian is σ times a
+        # constant matrix, summed here once
+        from scipy.sparse import coo_matrix
+        fHc = ca.Function("cost_hess_nz", [h, sig], [ca.vertcat(*HJ.nonzeros())])
+        vals = np.array(fHc.map(N)(ca.DM(hk).T, 1.0))      # (nnz, N) at σ = 1 (linear in σ)
+        pr_, pc_ = (np.asarray(a) for a in HJ.sparsity().get_triplet())
+        k_ = np.arange(N)[:, None]
+        Hc = coo_matrix((vals.T.reshape(-1), ((k_ * m * nv + pr_[None, :]).reshape(-1),
+                                              (k_ * m * nv + pc_[None, :]).reshape(-1))),
+                        shape=(nx, nx)).tocsc()            # the shared knots summed
+        Hd = Hd + lam_f * ca.DM(Hc)
+    elif N:
         # each interval's slice of w as a column (one index node, not N slices)
         Wi = ca.reshape(W[:, list(nlp.interval_idx)], nv * (m + 1), N)
         HJv = fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
