@@ -457,36 +457,31 @@ def check_press_force(limit, trajs, problem, settle) -> dict:
 
 
 def check_clearance(limit, trajs, problem, model, settle) -> dict:
+    """The smallest clearance: the links' true geometry to every obstacle and to each other
+    (coal, on every trajectory's samples: :func:`~.collision.verify.clearance_verdict`), the
+    tool point to every obstacle, and the tool to the contact surface outside the press."""
+    from .collision.verify import clearance_verdict
+
     task = problem.task
-    obstacles = list(getattr(task, "obstacles", None) or [])
     contact = getattr(task, "contact", None)
-    if not obstacles and contact is None:
+    ex = clearance_verdict(trajs, problem, model) if hasattr(problem, "collision") else None
+    if ex is None and contact is None:
         return _not_evaluated(limit, "the task has no obstacles and no contact surface")
     if model is None or getattr(model, "fk", None) is None:
-        return _not_evaluated(limit, "the model has no tool (tip), so no tool point")
+        if ex is None:
+            return _not_evaluated(limit, "the model has no tool (tip), so no tool point")
     name, traj = _pick(trajs)
     if traj is None:
         return _not_evaluated(limit, "no trajectory")
-    q = traj.q
-    try:
-        p = np.asarray(model.fk.map(q.shape[1])(q), float).reshape(-1, q.shape[1])
-    except AttributeError:
-        p = np.column_stack([np.asarray(model.fk(q[:, k]), float).reshape(-1)
-                             for k in range(q.shape[1])])
-    dim = p.shape[0]
-    cands = []            # (clearance, where, k)
+    cands = []            # (clearance, where, t)
     parts = []
-    for n, ob in enumerate(obstacles):
-        b = ob.ball
-        c = np.asarray(b.center, float)
-        if c.size != dim:
-            parts.append(f"obstacle {n + 1} skipped ({c.size}-D, the tool is {dim}-D)")
-            continue
-        d = np.linalg.norm(p - c[:, None], axis=0) - float(b.radius)
-        k = int(np.nanargmin(d))
-        cands.append((float(d[k]), f"obstacle {n + 1}", k))
-        parts.append(f"obstacle {n + 1}: {d[k]:.4g} m at t = {traj.t[k]:.4g} s")
-    if contact is not None:
+    if ex is not None:
+        cands.append((ex["value"], ex["where"], ex["t"]))
+        parts.append(ex["detail"])
+    q = traj.q
+    if contact is not None and getattr(model, "fk", None) is not None:
+        p = np.asarray(model.fk.map(q.shape[1])(q), float).reshape(-1, q.shape[1])
+        dim = p.shape[0]
         pt = np.asarray(contact.surface.point, float)[:dim]
         nrm = np.asarray(contact.surface.normal, float)[:dim]
         d = nrm @ (p - pt[:, None])
@@ -501,15 +496,14 @@ def check_clearance(limit, trajs, problem, model, settle) -> dict:
         if mask.any():
             idx = np.flatnonzero(mask)
             k = int(idx[np.nanargmin(d[idx])])
-            cands.append((float(d[k]), "contact surface", k))
+            cands.append((float(d[k]), "contact surface", float(traj.t[k])))
             parts.append(f"contact surface: {d[k]:.4g} m at t = {traj.t[k]:.4g} s"
                          + (f" (outside the press window ± {settle:g} s)" if press else ""))
         else:
             parts.append("contact surface: the whole trajectory is within the press window")
     if not cands:
         return _not_evaluated(limit, "; ".join(parts) or "nothing to measure")
-    v, where, k = min(cands, key=lambda x: x[0] if np.isfinite(x[0]) else -np.inf)
-    if not np.all(np.isfinite(p)):
+    v, where, t_at = min(cands, key=lambda x: x[0] if np.isfinite(x[0]) else -np.inf)
+    if not np.all(np.isfinite(q)):
         v = -math.inf
-    return _verdict_min(v, limit, where, float(traj.t[k]),
-                        f"{name} trajectory, tool point: " + "; ".join(parts))
+    return _verdict_min(v, limit, where, t_at, f"{name} trajectory: " + "; ".join(parts))

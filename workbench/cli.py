@@ -115,6 +115,14 @@ def cmd_model(args) -> int:
     if m.has_tip:
         print("fk(q) = " + str(np.array(m.fk(q)).ravel()))
         print("J(q) =\n" + str(np.array(m.J(q))))
+    col = prob.collision()
+    if col is not None and col.links is not None:
+        print("\ncollision geometry (model.collision; the plan keeps the capsules, coal checks "
+              "the exact shapes):")
+        print(col.links.describe())
+        if col.obstacles:
+            print("obstacles: " + ", ".join(f"{o.name} ({o.kind})" for o in col.obstacles)
+                  + f"; min_distance {col.margin:g} m")
     if args.latex:
         if m.latex:
             print("\nequations of motion (LaTeX):")

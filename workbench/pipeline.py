@@ -301,11 +301,23 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
                 folder.save_trajectory("tracked", tracked.trajectory, model.joint_names)
 
         # -- checks -------------------------------------------------------------------
-        if problem.checks is not None:
-            from .checks import evaluate_checks
+        col = problem.collision()
+        # the links' true clearance is checked whenever the problem has link geometry (at
+        # 0 m, no contact, unless checks.min_clearance says otherwise)
+        auto_clear = (col is not None and col.links is not None
+                      and (problem.checks is None or problem.checks.min_clearance is None))
+        if problem.checks is not None or auto_clear:
+            from .checks import PRESS_SETTLE, check_clearance, evaluate_checks
             t0 = stage("checks")
-            res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model,
-                                         retimed=res.retimed)
+            res.checks = (evaluate_checks(problem, plan=p, tracked=res.track_result, model=model,
+                                          retimed=res.retimed)
+                          if problem.checks is not None else {})
+            if auto_clear:
+                c = check_clearance(0.0, {"plan": p.trajectory, "retimed": res.retimed,
+                                          "tracked": res.tracked}, problem, model, PRESS_SETTLE)
+                c["detail"] = (c.get("detail", "") + " (added with limit 0 m: the problem has "
+                               "link geometry; set checks.min_clearance for another limit)")
+                res.checks["min_clearance"] = c
             metrics["checks"] = res.checks
             done("checks", t0)
         _check_terminated()

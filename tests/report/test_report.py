@@ -143,8 +143,10 @@ def _has_data(fig: Figure) -> bool:
 
 
 # -- plot functions -------------------------------------------------------------------------
-@pytest.mark.parametrize("name", list(PLOT_FUNCTIONS))
+@pytest.mark.parametrize("name", [n for n in PLOT_FUNCTIONS if n != "clearance"])
 def test_every_plot_returns_a_figure_with_data(press, name):
+    # "clearance" needs link geometry: tests/report/test_collision_drawings.py and
+    # tests/collision/test_plan_clearance.py draw it
     prob, model, trajs = press
     fig = PLOT_FUNCTIONS[name](trajs, model, problem=prob, phase=make_phase(),
                                limits=prob.bounds, unused_context="ignored")
@@ -155,9 +157,10 @@ def test_every_plot_returns_a_figure_with_data(press, name):
 
 def test_plot_functions_are_the_module_functions():
     assert set(PLOT_FUNCTIONS) == {"joints", "torques", "phase", "ee_path", "velocity_profile",
-                                   "tracking", "ee_force"}
+                                   "tracking", "ee_force", "clearance"}
     for name, fn in PLOT_FUNCTIONS.items():
-        assert getattr(plots, name) is fn
+        mod = plots._clearance_plot if name == "clearance" else plots
+        assert getattr(mod, name) is fn
 
 
 def test_plots_without_their_data_return_none():

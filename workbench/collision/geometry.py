@@ -718,8 +718,10 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
         if name in overrides:
             plan_fb, src_txt = _override(overrides[name], f"model.collision.links.{name}",
                                          segs, (Rl, pl))
-            if not exact_all:
-                exact_all = [Piece.capsule(a, b, r) for a, b, r in plan_fb]
+            # the exact check keeps what the URDF gives that loaded; a mesh that was not
+            # found leaves the user's capsule as the best geometry there is (not the
+            # fallback capsule the override replaces)
+            exact_all = exact or [Piece.capsule(a, b, r) for a, b, r in plan_fb]
             sources = [src_txt]
         if not plan_fb:
             continue

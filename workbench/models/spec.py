@@ -41,6 +41,86 @@ class LagrangianSpec(Strict):
         return v
 
 
+class LinkCapsule(Strict):
+    radius: Num
+    a: Vector | None = None      # segment ends in the link frame (default: the link segment)
+    b: Vector | None = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.radius < 0:
+            raise ValueError(f"radius must be >= 0, got {self.radius}")
+        if (self.a is None) != (self.b is None):
+            raise ValueError("give both 'a' and 'b' (the segment ends) or neither")
+        for k in ("a", "b"):
+            v = getattr(self, k)
+            if v is not None and len(v) != 3:
+                raise ValueError(f"{k} needs 3 numbers (link frame), got {len(v)}")
+        return self
+
+
+class LinkSphere(Strict):
+    radius: Num
+    center: Vector | None = None  # in the link frame (default: its origin)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.radius <= 0:
+            raise ValueError(f"radius must be > 0, got {self.radius}")
+        if self.center is not None and len(self.center) != 3:
+            raise ValueError(f"center needs 3 numbers (link frame), got {len(self.center)}")
+        return self
+
+
+class LinkShape(Strict):
+    capsule: LinkCapsule | None = None
+    sphere: LinkSphere | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.capsule is None) == (self.sphere is None):
+            raise ValueError("a link's geometry is exactly one of 'capsule' or 'sphere'")
+        return self
+
+
+class CollisionSpec(Strict):
+    """``model.collision``: the links' geometry for whole-arm collision avoidance.
+
+    ``links``: per link, a capsule or sphere that replaces what the URDF gives; ``ignore``:
+    link pairs never checked against each other; ``self``: keep non-adjacent links apart
+    (default true); ``min_distance``: the clearance (m) every link keeps from every obstacle
+    and from the other links; ``radius``: the capsule radius (m) used where a link has no
+    usable geometry (a mesh not found, no collision element; a builtin model's links);
+    ``package_dirs``: where ``package://`` meshes are looked for (relative to the file)."""
+
+    links: dict[str, LinkShape] = Field(default_factory=dict)
+    ignore: list[list[str]] = Field(default_factory=list)
+    self_collision: StrictBool = Field(default=True, alias="self")
+    min_distance: Num = 0.01
+    radius: Num = 0.05
+    package_dirs: list[str] = Field(default_factory=list)
+
+    model_config = {"extra": "forbid", "populate_by_name": True}
+
+    @field_validator("ignore")
+    @classmethod
+    def _pairs(cls, v):
+        for k, p in enumerate(v):
+            if len(p) != 2 or not all(isinstance(x, str) for x in p):
+                raise ValueError(f"ignore[{k}] must be a pair of link names, got {p!r}")
+        return v
+
+    @field_validator("min_distance", "radius")
+    @classmethod
+    def _nonneg(cls, v, info):
+        if v < 0:
+            raise ValueError(f"{info.field_name} must be >= 0 (m), got {v}")
+        if v > 10:
+            raise ValueError(f"{info.field_name} = {v} m is not a robot's clearance "
+                             "(at most 10 m)")
+        return v
+
+
 class ModelSpec(Strict):
     builtin: str | None = None
     params: dict[str, Any] | None = None
@@ -55,6 +135,8 @@ class ModelSpec(Strict):
     #: a URDF's ``<dynamics friction>``: Coulomb friction, smooth f_c tanh(q̇/ε) in planning
     #: and retiming, exact f_c sign(q̇) in the tracking plant (default true)
     friction: StrictBool | None = None
+    #: link geometry for whole-arm collision avoidance (see :class:`CollisionSpec`)
+    collision: CollisionSpec | None = None
 
     @model_validator(mode="after")
     def _one_form(self):

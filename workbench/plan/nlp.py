@@ -23,6 +23,7 @@ from .layout import Block, Layout
 from .ocp import OCP
 from .stagewise import StageLayout
 from .taskspace import task_space_blocks
+from .clearance import ClearRow, collision_blocks
 from .transcriptions import Transcription
 
 
@@ -173,8 +174,14 @@ class TranscribedNLP:
         if ne:
             Pp = self._point_fn(ocp.model.fk).map(P)(Q)    # (ne, P) tool positions
             blocks += task_space_blocks(self, Pp, t_nom, fixed)
-        if self.dense_rows:          # last, so that the other blocks keep their offsets
-            blocks += dense_row_blocks(self, sym.Xi, sym.Fi, TAUi, sym.h, self.dense_rows)
+        # last, so that the other blocks keep their offsets: the limits' rows between the
+        # knots (.dense_bounds) and the links' clearance (.clearance: ClearRow)
+        bound_rows = [r for r in self.dense_rows if not isinstance(r, ClearRow)]
+        if bound_rows:
+            blocks += dense_row_blocks(self, sym.Xi, sym.Fi, TAUi, sym.h, bound_rows)
+        if getattr(ocp, "plan_collision", None) is not None:
+            blocks += collision_blocks(self, sym, fixed,
+                                       [r for r in self.dense_rows if isinstance(r, ClearRow)])
 
         # objective (per interval, mapped)
         J = self._objective(sym.h, sym.Xi, TAUi, sym.DQi)

@@ -88,6 +88,14 @@ class OCP:
             self.T_guess = float(d)
         self.objective = task.objective
         self.dyn = Dynamics(model)
+        # what the task keeps clear; the links' pairs and rows (None: the tool point only)
+        self.collision = problem.collision() if hasattr(problem, "collision") else None
+        self.plan_collision = None
+        if self.collision is not None and self.collision.links is not None:
+            from .clearance import PlanCollision
+
+            pc = PlanCollision(self.collision, self)
+            self.plan_collision = pc if pc.pairs else None
         if self.free_time:
             timed = []
             if task.waypoints:

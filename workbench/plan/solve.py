@@ -23,6 +23,7 @@ them (the plan is then the first solve's).
 """
 from __future__ import annotations
 
+from .clearance import hold_clearance
 from .dense_bounds import BOUND_PASSES, hold_bounds
 from .guess import resolve_guess
 from .mesh import refine_mesh
@@ -81,6 +82,15 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
             result = nxt
     result.refine_passes = passes
     result.build_s, result.solve_s = build_s, solve_s
+    clear_rows: list = []
+    if result.success and ocp.plan_collision is not None:
+        # the links' clearance on the dense samples (see .clearance): rows between the
+        # points where the plan's geometry comes too close, pairs dropped by the reach
+        # bound given rows when they come close after all
+        def resolve_c(mesh_f, rows, warm):
+            return PlanSolver(ocp, scheme, mesh_f, spec, progress, dense_rows=rows).solve(warm)
+
+        result, clear_rows = hold_clearance(result, resolve_c, ocp)
     if result.success:
         # the limits between the knots (see .dense_bounds): nothing to do, nothing re-solved,
         # when the interpolant holds them already
@@ -88,10 +98,17 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
         # took as many iterations or more on the arms of issue 12: the rows it adds are
         # violated at that start)
         def resolve(mesh_f, rows, warm):
-            return PlanSolver(ocp, scheme, mesh_f, spec, progress, dense_rows=rows).solve(warm)
+            return PlanSolver(ocp, scheme, mesh_f, spec, progress,
+                              dense_rows=list(rows) + clear_rows).solve(warm)
 
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
     result.starts, result.optima, result.best_start = found
+    if ocp.plan_collision is not None:
+        from ..collision.verify import verify_plan
+
+        pc = ocp.plan_collision
+        result.stats["clearance_notes"] = list(pc.notes)
+        verify_plan(result, ocp.collision, model)     # coal on the dense samples
     return result
 
 

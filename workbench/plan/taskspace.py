@@ -58,17 +58,28 @@ def task_space_blocks(nlp: "TranscribedNLP", Pp, t_nom, fixed) -> list[Block]:
         e = Pp[:, j] - ca.DM(ee)
         out.append(Block(f"waypoint{k}", e, np.full((ne, 1), -tol), np.full((ne, 1), tol),
                          [f"waypoint {k} ee[{i}]" for i in range(ne)], np.array([j]), "path"))
-    # obstacles: |p − c|² ≥ r²
-    for k, ob in enumerate(task.obstacles):
-        b = ob.ball
-        cen, rad = np.asarray(b.center, float), float(b.radius)
-        js = keep_mask(range(P), lambda p: np.sum((p - cen) ** 2) >= rad**2)
-        if not js:
-            continue
-        dd = Pp[:, js] - ca.repmat(ca.DM(cen), 1, len(js))
-        e = ca.sum1(dd**2)
-        out.append(Block(f"obstacle{k}", e, np.full(e.shape, rad**2), np.full(e.shape, np.inf),
-                         [f"obstacle {k} clearance"], np.array(js), "path"))
+    # obstacles: the tool point keeps out of each (collision.distance's rows with a = b = p,
+    # r = 0: for a sphere |p − c|² ≥ R², as before); the links' own rows are in .clearance
+    col = getattr(ocp, "collision", None)
+    shapes = col.obstacles if col is not None else task.obstacle_shapes()
+    if shapes:
+        from ..collision import distance as dist
+
+        margin = float(col.tool_margin) if col is not None else 0.0
+        p = ca.SX.sym("p", ne)
+        p3 = ca.vertcat(p, ca.SX.zeros(3 - ne, 1)) if ne < 3 else p
+        for k, sh in enumerate(shapes):
+            g, lb = dist.clearance_rows(p3, p3, 0.0, sh, margin)
+            lb = np.asarray(lb, float).reshape(-1)
+            gf = ca.Function("tool_clearance", [p], [ca.vec(g)])
+            js = keep_mask(range(P), lambda x: bool(np.all(
+                np.asarray(gf(x), float).reshape(-1) >= lb - 1e-12)))
+            if not js:
+                continue
+            e = gf.map(len(js))(Pp[:, js])
+            out.append(Block(f"obstacle{k}", e, np.repeat(lb[:, None], len(js), axis=1),
+                             np.full(e.shape, np.inf), [f"tool clearance to {sh.name}"] * e.shape[0],
+                             np.array(js), "path"))
     # contact surface
     c = task.contact
     if c is not None:

@@ -146,11 +146,13 @@ def check_against_model(prob: Problem, model: Model) -> None:
                                   "task.ee_load.force")
     for k, ob in enumerate(task.obstacles):
         model.require_tip(f"task.obstacles[{k}]")
-        if len(ob.ball.center) != model.tip_dim:
-            kind = "circle" if ob.circle is not None else "sphere"
-            raise ConfigError(f"a {kind} does not fit a {model.tip_dim}-D tool "
-                              f"(use {'circle' if model.tip_dim == 2 else 'sphere'})",
-                              f"task.obstacles[{k}]")
+        if ob.dim != model.tip_dim:
+            kind = ob.kind
+            hint = (f" (use {'circle' if model.tip_dim == 2 else 'sphere'})"
+                    if kind in ("circle", "sphere") else
+                    f" (give {model.tip_dim} numbers per point)")
+            raise ConfigError(f"a {ob.dim}-D {kind} does not fit a {model.tip_dim}-D model"
+                              + hint, f"task.obstacles[{k}].{kind}")
     if task.contact is not None:
         model.require_tip("task.contact")
         c = task.contact

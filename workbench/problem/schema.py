@@ -26,7 +26,8 @@ if TYPE_CHECKING:
     from ..models.model import Limits, Model
 
 __all__ = ["LagrangianSpec", "ModelSpec", "Bounds", "MaxLimit", "ScalarMax", "LimitsSpec",
-           "State", "FreeDuration", "Objective", "Waypoint", "EELoad", "Ball", "Obstacle",
+           "State", "FreeDuration", "Objective", "Waypoint", "EELoad", "Ball", "BoxSpec",
+           "CapsuleSpec", "CylinderSpec", "HalfSpaceSpec", "OBSTACLE_KINDS", "Obstacle",
            "Surface", "Press", "Contact", "Task", "Refine", "PlanSpec", "RetimeSpec", "Gains",
            "Payload", "ModelError", "Noise", "TrackSpec", "ChecksSpec", "PLOTS", "ReportSpec",
            "Problem"]
@@ -159,24 +160,152 @@ class Ball(Strict):
         return v
 
 
+def _positive(v, what="must be > 0"):
+    if v <= 0:
+        raise ValueError(f"{what}, got {v}")
+    return v
+
+
+def _dims(name: str, **vecs) -> int:
+    """The common length (2 or 3) of a shape's vectors, or a message naming the odd one."""
+    lens = {k: len(v) for k, v in vecs.items() if v is not None}
+    bad = [k for k, n in lens.items() if n not in (2, 3)]
+    if bad:
+        raise ValueError(f"{name} {bad[0]} needs 2 (planar) or 3 numbers, got {lens[bad[0]]}")
+    if len(set(lens.values())) > 1:
+        raise ValueError(f"{name}: " + ", ".join(f"{k} has {n}" for k, n in lens.items())
+                         + " numbers; all must be planar (2) or all 3-D (3)")
+    return next(iter(lens.values()))
+
+
+class BoxSpec(Strict):
+    center: Vector
+    size: Vector
+    rpy: Vector | None = None       # 3-D: roll, pitch, yaw (rad) of the box's axes
+    angle: Num | None = None        # planar: rotation of the rectangle (rad)
+
+    @model_validator(mode="after")
+    def _check(self):
+        d = _dims("box", center=self.center, size=self.size)
+        if any(x <= 0 for x in self.size):
+            raise ValueError(f"box size must be > 0 in every direction, got {self.size}")
+        if d == 2 and self.rpy is not None:
+            raise ValueError("a planar box (2 numbers) takes 'angle', not 'rpy'")
+        if d == 3 and self.angle is not None:
+            raise ValueError("a 3-D box takes 'rpy' (3 numbers), not 'angle'")
+        if self.rpy is not None and len(self.rpy) != 3:
+            raise ValueError(f"rpy needs 3 numbers (roll, pitch, yaw), got {len(self.rpy)}")
+        return self
+
+
+class CapsuleSpec(Strict):
+    a: Vector
+    b: Vector
+    radius: Num
+
+    @model_validator(mode="after")
+    def _check(self):
+        _dims("capsule", a=self.a, b=self.b)
+        _positive(self.radius, "capsule radius must be > 0")
+        return self
+
+
+class CylinderSpec(Strict):
+    center: Vector
+    axis: Vector
+    radius: Num
+    length: Num
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(self.center) != 3 or len(self.axis) != 3:
+            raise ValueError("a cylinder is 3-D: center and axis need 3 numbers each "
+                             "(planar: use a box or a capsule)")
+        if np.linalg.norm(np.asarray(self.axis, float)) < 1e-12:
+            raise ValueError("cylinder axis must not be zero")
+        _positive(self.radius, "cylinder radius must be > 0")
+        _positive(self.length, "cylinder length must be > 0")
+        return self
+
+
+class HalfSpaceSpec(Strict):
+    point: Vector
+    normal: Vector       # towards the free side; the solid is where (x - point)·normal < 0
+
+    @model_validator(mode="after")
+    def _check(self):
+        _dims("half_space", point=self.point, normal=self.normal)
+        if np.linalg.norm(np.asarray(self.normal, float)) < 1e-12:
+            raise ValueError("half_space normal must not be zero")
+        return self
+
+
+OBSTACLE_KINDS = ("circle", "sphere", "box", "capsule", "cylinder", "half_space")
+
+
 class Obstacle(Strict):
+    """One obstacle: exactly one shape key, and an optional ``name``."""
+
+    name: str | None = None
     circle: Ball | None = None
     sphere: Ball | None = None
+    box: BoxSpec | None = None
+    capsule: CapsuleSpec | None = None
+    cylinder: CylinderSpec | None = None
+    half_space: HalfSpaceSpec | None = None
 
     @model_validator(mode="after")
     def _one(self):
-        if (self.circle is None) == (self.sphere is None):
-            raise ValueError("an obstacle is exactly one of 'circle' (planar) or 'sphere' (3-D)")
-        b = self.circle or self.sphere
-        want = 2 if self.circle is not None else 3
-        if len(b.center) != want:
-            raise ValueError(f"{'circle' if want == 2 else 'sphere'} center needs {want} numbers,"
-                             f" got {len(b.center)}")
+        given = [k for k in OBSTACLE_KINDS if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("an obstacle is exactly one of " + ", ".join(OBSTACLE_KINDS)
+                             + (f", got {', '.join(given)}" if given else ""))
+        if self.circle is not None or self.sphere is not None:
+            b = self.circle or self.sphere
+            want = 2 if self.circle is not None else 3
+            if len(b.center) != want:
+                raise ValueError(f"{'circle' if want == 2 else 'sphere'} center needs {want} "
+                                 f"numbers, got {len(b.center)}")
         return self
 
     @property
-    def ball(self) -> Ball:
+    def kind(self) -> str:
+        return next(k for k in OBSTACLE_KINDS if getattr(self, k) is not None)
+
+    @property
+    def ball(self) -> Ball | None:
+        """The circle or sphere (None for the other shapes)."""
         return self.circle or self.sphere
+
+    @property
+    def dim(self) -> int:
+        """2 for a planar obstacle, 3 in space."""
+        v = getattr(self, self.kind)
+        first = getattr(v, "center", None) or getattr(v, "a", None) or getattr(v, "point")
+        return len(first)
+
+    def shape(self, index: int):
+        """This obstacle as a :class:`~workbench.collision.shapes.Shape` (base frame; planar
+        ones lifted to z = 0), named by ``name`` or ``obstacle <index + 1>``."""
+        from ..collision.shapes import Shape, rotation_2d
+        from ..models.bodies import _rpy
+
+        nm = self.name or f"obstacle {index + 1}"
+        k = self.kind
+        v = getattr(self, k)
+        if k in ("circle", "sphere"):
+            return Shape.sphere(v.center, v.radius, nm)
+        if k == "box":
+            if len(v.center) == 2:
+                R = rotation_2d(float(v.angle or 0.0))
+            else:
+                R = _rpy(*v.rpy) if v.rpy is not None else np.eye(3)
+            return Shape.box(v.center, v.size, R, nm)
+        if k == "capsule":
+            return Shape.capsule(v.a, v.b, v.radius, nm)
+        if k == "cylinder":
+            return Shape.cylinder(v.center, v.axis, v.radius, v.length, nm)
+        return Shape.halfspace(v.point, v.normal, nm)
 
 
 class Surface(Strict):
@@ -238,6 +367,10 @@ class Task(Strict):
     @property
     def free_time(self) -> bool:
         return isinstance(self.duration, FreeDuration) and self.duration.free
+
+    def obstacle_shapes(self) -> list:
+        """The obstacles as :class:`~workbench.collision.shapes.Shape` (base frame)."""
+        return [ob.shape(k) for k, ob in enumerate(self.obstacles)]
 
     @property
     def T_guess(self) -> float:
@@ -464,13 +597,33 @@ class ChecksSpec(Strict):
         return v
 
 
-PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force")
+PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force",
+         "clearance")
 
 
 class ReportSpec(Strict):
     plots: list[Literal[PLOTS]] = Field(default_factory=lambda: list(PLOTS))  # type: ignore[valid-type]
     animation: bool = False
     formats: list[Literal["png", "svg", "pdf"]] = Field(default_factory=lambda: ["png"])
+
+
+class _Cache:
+    """A built value a copy or a pickle of the problem does not carry (it is rebuilt there:
+    CasADi Functions and coal shapes need not copy)."""
+
+    __slots__ = ("value", "filled")
+
+    def __init__(self):
+        self.value, self.filled = None, False
+
+    def set(self, v):
+        self.value, self.filled = v, True
+
+    def __deepcopy__(self, memo):
+        return _Cache()
+
+    def __reduce__(self):
+        return (_Cache, ())
 
 
 class Problem(Strict):
@@ -488,6 +641,7 @@ class Problem(Strict):
     _raw: dict = PrivateAttr(default_factory=dict)
     _model: Any = PrivateAttr(None)
     _bounds: Any = PrivateAttr(None)
+    _collision: Any = PrivateAttr(default_factory=lambda: _Cache())
 
     @property
     def name(self) -> str:
@@ -526,4 +680,15 @@ class Problem(Strict):
         self._model = model.with_limits(self._bounds)
         check_against_model(self, self._model)
         fill_from_model(self, self._model)
+        self._collision = _Cache()
+        self.collision()          # link geometry errors (names, meshes) at load
         return self
+
+    def collision(self):
+        """What the task keeps clear (:class:`~workbench.collision.setup.Collision`: the
+        obstacles, the links' geometry, the margin), or None; built once."""
+        if not self._collision.filled:
+            from ..collision.setup import collision_setup
+
+            self._collision.set(collision_setup(self, self.build_model()))
+        return self._collision.value

@@ -228,6 +228,8 @@ CAPTIONS = {
     "torques": "actuator inputs against ±τ max (tracked: commanded and applied)",
     "phase": "q̇ against q per joint; ○ start, × end",
     "ee_path": "the tool's path with obstacles, waypoints and the contact surface",
+    "clearance": "the true (coal) distance over time of the link pairs that come closest, "
+                 "and the margin",
     "velocity_profile": "toppra phase plane: controllable sets, maximum velocity curve, "
                         "the chosen ṡ coloured by the active constraint",
     "tracking": "tracking error of the simulation against its reference",
@@ -263,6 +265,16 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
     ctx = dict(problem=problem, phase=phase, limits=lim)
     if optima is not None:
         ctx["optima"] = optima
+    col = problem.collision() if hasattr(problem, "collision") else None
+    if col is not None and col.links is not None:
+        ctx["collision"] = col.links
+        last = getattr(col, "last_clearances", None) or {}
+        best = last.get("tracked") or last.get("retimed") or last.get("plan")
+        if best is not None:
+            ctx["clearance"] = best
+            ctx["clearance_margin"] = col.margin
+        if "clearance" not in plot_names:
+            plot_names.append("clearance")     # the links' clearance: always shown
     written: dict[str, Path] = {}
     figures, skipped = [], {}
     plot_dir = out_dir / "plots"
@@ -299,7 +311,8 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
     gif_bytes = None
     if animation:
         try:
-            gif = _animation.write_gif(out_dir / "animation.gif", trajs, model, problem=problem)
+            gif = _animation.write_gif(out_dir / "animation.gif", trajs, model, problem=problem,
+                                       collision=ctx.get("collision"))
         except Exception as exc:
             if strict:
                 raise

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 from matplotlib.figure import Figure
 
+from . import clearance_plot as _clearance_plot
 from .joint_plots import joints, optima, phase, torques, velocity_profile  # noqa: F401
 from .scene import draw_scene_2d, draw_scene_3d, points_at, scene_points, tool_positions
 from .styling import LIMIT_COLOR, MAX_POINTS, STYLES, WHY_EMPTY, style
@@ -45,6 +46,7 @@ PLOT_FUNCTIONS: dict[str, Callable[..., Figure | None]] = {
     "velocity_profile": velocity_profile,
     "tracking": tracking,
     "ee_force": ee_force,
+    "clearance": _clearance_plot.clearance,
 }
 
 

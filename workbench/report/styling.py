@@ -21,6 +21,7 @@ WHY_EMPTY = {
     "torques": "no trajectory carries joint torques",
     "phase": "no trajectory",
     "ee_path": "the model has no tool (end-effector) position",
+    "clearance": "no link geometry, or no exact clearance measured",
     "velocity_profile": "no phase plane: the run has no toppra retiming",
     "tracking": "no tracked trajectory with a reference",
     "ee_force": "no trajectory carries a nonzero tool force",

@@ -1,0 +1,119 @@
+"""Whole-arm clearance in the plan (issue 17): the links' rows keep a planar arm out of a box
+its tool-only plan sweeps through; the exact check fails a plan whose capsules clear but
+whose true geometry does not; bad collision input names its key."""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from workbench.errors import ConfigError
+from workbench.plan import plan
+from workbench.plan.clearance import dense_clearance
+from workbench.plan.ocp import OCP
+from workbench.problem import problem_from_dict
+
+BOX = {"name": "block", "box": {"center": [1.0, 0.9], "size": [0.3, 0.3]}}
+RAW = {"model": {"builtin": "two_link_planar",
+                 "collision": {"radius": 0.05, "min_distance": 0.02}},
+       "limits": {"tau": {"max": 60.0}},
+       "task": {"start": {"q": [0.0, 0.0], "dq": [0, 0]}, "goal": {"q": [1.6, 0.0], "dq": [0, 0]},
+                "duration": 2.0, "obstacles": [BOX]},
+       "plan": {"method": "hermite_simpson", "intervals": 30}}
+
+
+def _raw(**model):
+    d = copy.deepcopy(RAW)
+    d["model"]["collision"].update(model)
+    return d
+
+
+@pytest.fixture(scope="module")
+def with_links():
+    p = problem_from_dict(_raw())
+    return p, plan(p)
+
+
+def test_link_rows_keep_the_arm_out_of_a_box_the_tool_only_plan_sweeps_through(with_links):
+    p, r = with_links
+    assert r.success, r.violations
+    pc = OCP(p, p.build_model()).plan_collision
+    # the plan's own geometry on the dense samples, and coal's on the same samples
+    _, d, _ = dense_clearance(r, pc)
+    assert d.min() >= 0.02 - 2e-4
+    ex = r.stats["exact_clearance"]
+    assert ex["distance"] >= 0.02 - 2e-4 and ex["pair"].endswith("block")
+    # the same task without the links' geometry keeps only the tool out: a link goes through
+    raw = copy.deepcopy(RAW)
+    raw["model"].pop("collision")
+    r0 = plan(problem_from_dict(raw))
+    assert r0.success
+    _, d0, _ = dense_clearance(r0, pc)
+    assert d0.min() < -0.05
+
+
+def test_a_capsule_smaller_than_the_true_geometry_fails_the_exact_check(with_links):
+    """The plan keeps thin capsules clear; coal, on the links' real (here: the thicker
+    capsules of model.collision.radius), finds them too close: the plan is not a success."""
+    from workbench.collision.verify import verify_plan
+
+    p, r = with_links
+    thick = problem_from_dict(_raw(radius=0.3))
+    col = thick.collision()
+    r2 = copy.copy(r)
+    r2.stats, r2.violations = dict(r.stats), list(r.violations)
+    c = verify_plan(r2, col, thick.build_model())
+    assert c is not None and c.minimum.d_min < col.margin
+    assert not r2.success and r2.status == "Clearance_Not_Held"
+    assert "block" in r2.violations[-1]
+
+
+def test_start_inside_an_obstacle_is_refused_naming_the_key():
+    raw = _raw()
+    raw["task"]["obstacles"] = [{"name": "post", "circle": {"center": [0.5, 0.0], "radius": 0.1}}]
+    with pytest.raises(ConfigError, match=r"task.start.q.*link1.*post"):
+        plan(problem_from_dict(raw))
+
+
+@pytest.mark.parametrize("patch, key", [
+    ({"links": {"link9": {"capsule": {"radius": 0.1}}}}, "model.collision.links"),
+    ({"ignore": [["link1"]]}, "model.collision.ignore"),
+    ({"min_distance": -0.1}, "model.collision.min_distance"),
+])
+def test_bad_collision_input_names_its_key(patch, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        problem_from_dict(_raw(**patch))
+
+
+@pytest.mark.parametrize("ob, key", [
+    ({"box": {"center": [1.0, 0.9, 0.0], "size": [0.3, 0.3]}}, "task.obstacles"),
+    ({"box": {"center": [1.0, 0.9], "size": [0.3, -0.3]}}, "task.obstacles"),
+    ({"cylinder": {"center": [1.0, 0.9], "axis": [0, 1], "radius": 0.1, "length": 1}},
+     "task.obstacles"),
+    ({"half_space": {"point": [0.0, 0.0], "normal": [0.0, 0.0]}}, "task.obstacles"),
+    ({"box": {"center": [1.0, 0.9], "size": [0.3, 0.3]}, "sphere": {"center": [0, 0, 0],
+                                                                  "radius": 1}}, "task.obstacles"),
+])
+def test_bad_obstacles_name_their_key(ob, key):
+    raw = copy.deepcopy(RAW)
+    raw["task"]["obstacles"] = [ob]
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        problem_from_dict(raw)
+
+
+def test_obstacle_shapes_of_every_kind():
+    raw = copy.deepcopy(RAW)
+    raw["model"] = {"builtin": "two_link_planar"}
+    raw["task"]["obstacles"] = [
+        {"circle": {"center": [1.5, 1.5], "radius": 0.1}},
+        {"box": {"center": [1.5, -1.5], "size": [0.2, 0.4], "angle": 0.3}},
+        {"capsule": {"a": [-1.5, 1.0], "b": [-1.5, 1.5], "radius": 0.05}},
+        {"half_space": {"point": [0.0, -1.9], "normal": [0.0, 1.0]}, "name": "floor"}]
+    p = problem_from_dict(raw)
+    shapes = p.task.obstacle_shapes()
+    assert [s.kind for s in shapes] == ["sphere", "box", "capsule", "halfspace"]
+    assert shapes[3].name == "floor" and shapes[0].name == "obstacle 1"
+    assert np.allclose(shapes[1].half[:2], [0.1, 0.2])
+    # a builtin model without model.collision keeps only its tool point out (as before)
+    assert p.collision().links is None

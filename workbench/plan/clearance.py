@@ -1,0 +1,352 @@
+"""Whole-arm clearance in the plan: distance rows between the links' capsules and the
+obstacles (and between links), at the collocation points and, where the dense check finds
+the plan's own geometry too close between them, at those times too.
+
+The rows (:func:`~workbench.collision.distance.clearance_rows` /
+:func:`~workbench.collision.distance.capsule_rows`) are closed-form in q through the links'
+capsule ends (:attr:`CollisionModel.capsules`), one SX Function per point mapped over the
+points, as the dynamics are.
+
+Which pairs get rows at every point (a first pass): those that come within
+:data:`NEAR` of their margin somewhere on the straight joint-space motion from the start to
+the goal (the linear guess), or at the start or the goal. The pairs it drops are not trusted
+to it: :func:`hold_clearance` checks *every* pair on the dense samples after each solve, gives
+a dropped pair that comes too close its rows at every point, adds rows between the points
+where an active pair dips below its margin, and re-solves (an exchange method, as
+:mod:`.dense_bounds` does for the limits).
+
+At a point whose q the task fixes (start, goal, exact waypoints) a row has a zero Jacobian
+and is left out; the fixed q is checked instead: a link within its margin of an obstacle
+there is an error naming the point, a pair of links already that close there (the capsules
+bound the links loosely near the joints) is left out of the plan with a note, and the exact
+check still measures it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+
+if TYPE_CHECKING:
+    from ..collision.setup import Collision
+    from .nlp import TranscribedNLP
+    from .ocp import OCP
+    from .result import Plan
+
+NEAR = 0.05                # m beyond the margin: a pair this close on the linear guess gets rows
+GUESS_SAMPLES = 64         # samples of the straight motion for the first pass
+DENSE_SAMPLES = 16         # per interval, for the dense clearance check
+CLEAR_TOL = 1e-4           # m: below margin − this, a sample is a violation
+CLEAR_PASSES = 4           # re-solves at most
+ROW_SPREAD = 1             # rows also this many intervals either side of a violation
+
+
+@dataclass(frozen=True)
+class Pair:
+    """Capsule ``i`` against obstacle ``j`` (``kind`` "obstacle") or capsule ``j`` ("self")."""
+
+    kind: str
+    i: int
+    j: int
+    a: str            # link name
+    b: str            # obstacle or link name
+
+    @property
+    def label(self) -> str:
+        return f"{self.a} – {self.b}"
+
+
+class ClearRow(NamedTuple):
+    """Rows of pair ``pair``: at every point (``interval`` −1) or at local time ``s`` of
+    ``interval`` (between the points)."""
+
+    pair: int
+    interval: int
+    s: float
+
+
+class PlanCollision:
+    """The pairs of one problem and their rows (built once per OCP)."""
+
+    def __init__(self, col: "Collision", ocp: "OCP"):
+        from ..collision import distance as dist
+
+        self.col = col
+        self.dist = dist
+        cm = col.links
+        self.cm = cm
+        self.margin = float(col.margin)
+        self.caps = cm.capsules
+        self.radii = np.asarray(cm.radii, float)
+        names = [cm.links[o].name for o in cm.owner]
+        pairs = []
+        for i in range(len(cm.owner)):
+            for j, sh in enumerate(col.obstacles):
+                pairs.append(Pair("obstacle", i, j, names[i], sh.name))
+        selfp = {tuple(sorted(p)) for p in cm.self_pairs}
+        for i in range(len(cm.owner)):
+            for j in range(i + 1, len(cm.owner)):
+                la, lb = cm.owner[i], cm.owner[j]
+                if tuple(sorted((la, lb))) in selfp:
+                    pairs.append(Pair("self", i, j, names[i], names[j]))
+        self.pairs = pairs
+        self.notes: list[str] = []
+        self.skip: set[int] = set()           # pairs left out of the plan (overlap at a fixed q)
+        self._check_fixed(ocp)
+        self.active = self._prune(ocp)
+
+    # -- values ----------------------------------------------------------------------------
+    def capsule_ends(self, Q: np.ndarray):
+        """(A, B) each (3, k, n) for the samples Q (nq, n)."""
+        Q = np.asarray(Q, float).reshape(self.caps.size1_in(0), -1)
+        n = Q.shape[1]
+        A, B = self.caps.map(n)(Q)
+        k = self.radii.size
+        A = np.asarray(A, float).reshape(3, n, k).transpose(0, 2, 1)
+        B = np.asarray(B, float).reshape(3, n, k).transpose(0, 2, 1)
+        return A, B
+
+    def values(self, Q: np.ndarray, which=None) -> np.ndarray:
+        """(len(which), n) signed distances of the plan's geometry for the samples Q."""
+        which = range(len(self.pairs)) if which is None else which
+        A, B = self.capsule_ends(Q)
+        r = self.radii
+        out = []
+        for p in (self.pairs[w] for w in which):
+            if p.kind == "obstacle":
+                out.append(self.dist.distance(A[:, p.i], B[:, p.i], r[p.i],
+                                              self.col.obstacles[p.j]))
+            else:
+                out.append(self.dist.capsule_distance(A[:, p.i], B[:, p.i], r[p.i],
+                                                      A[:, p.j], B[:, p.j], r[p.j]))
+        return np.asarray(out, float).reshape(len(out), -1)
+
+    # -- rows ------------------------------------------------------------------------------
+    def row_function(self, which: list[int]) -> tuple[ca.Function, np.ndarray, list[str]]:
+        """q -> g (rows of the pairs ``which``), their lower bounds and row names."""
+        q = ca.SX.sym("q", self.caps.size1_in(0))
+        A, B = self.caps(q)
+        rows, lbs, names = [], [], []
+        for w in which:
+            p = self.pairs[w]
+            if p.kind == "obstacle":
+                g, lb = self.dist.clearance_rows(A[:, p.i], B[:, p.i], self.radii[p.i],
+                                                 self.col.obstacles[p.j], self.margin)
+            else:
+                g, lb = self.dist.capsule_rows(A[:, p.i], B[:, p.i], self.radii[p.i],
+                                               A[:, p.j], B[:, p.j], self.radii[p.j],
+                                               self.margin)
+            g = ca.vec(g)
+            rows.append(g)
+            lbs.append(np.asarray(lb, float).reshape(-1))
+            names += [f"clearance {p.label}"] * int(g.shape[0])
+        g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        f = ca.Function("clearance", [q], [ca.cse(g)], ["q"], ["g"])
+        return f, (np.concatenate(lbs) if lbs else np.zeros(0)), names
+
+    # -- which pairs -----------------------------------------------------------------------
+    def _check_fixed(self, ocp: "OCP"):
+        task = ocp.task
+        fixed = [(w, getattr(task, w).q) for w in ("start", "goal")]
+        self._fixed = []
+        for where, q in fixed:
+            if q is None:
+                self._fixed.append(None)
+                continue
+            q = np.asarray(q, float).reshape(-1)
+            if q.size == 1:
+                q = np.full(ocp.nq, q[0])
+            if q.size != ocp.nq or not np.all(np.isfinite(q)):
+                self._fixed.append(None)
+                continue
+            self._fixed.append(q)
+            d = self.values(q.reshape(-1, 1))[:, 0]
+            for w, p in enumerate(self.pairs):
+                if d[w] >= self.margin - CLEAR_TOL or w in self.skip:
+                    continue
+                if p.kind == "obstacle":
+                    raise ConfigError(
+                        f"at the {where}, link {p.a} is {d[w]:.4g} m from {p.b} (its capsule "
+                        f"must keep model.collision.min_distance = {self.margin:g} m): move the "
+                        f"{where}, or lower min_distance or the link's capsule "
+                        f"(model.collision.links.{p.a})", _FIXED_KEY.get(where, "task"))
+                self.skip.add(w)
+                self.notes.append(f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m "
+                                  f"apart at the {where} (below {self.margin:g} m), so the plan "
+                                  "does not keep them apart; the exact check measures them")
+
+    def _prune(self, ocp: "OCP") -> list[int]:
+        """The pairs that get rows at every point (see the module docstring)."""
+        if not self.pairs:
+            return []
+        ends = [e for e in self._fixed if e is not None]
+        if len(ends) == 2:
+            s = np.linspace(0.0, 1.0, GUESS_SAMPLES)
+            Q = ends[0][:, None] + (ends[1] - ends[0])[:, None] * s[None, :]
+        elif ends:
+            Q = ends[0][:, None]
+        else:                       # nothing fixed: every pair (the exchange has no guess)
+            return [w for w in range(len(self.pairs)) if w not in self.skip]
+        d = self.values(Q).min(axis=1)
+        return [w for w in range(len(self.pairs))
+                if w not in self.skip and d[w] < self.margin + NEAR]
+
+    def describe(self) -> str:
+        return (f"{len(self.pairs)} pairs ({sum(p.kind == 'self' for p in self.pairs)} self), "
+                f"{len(self.active)} with rows at every point")
+
+
+_FIXED_KEY = {"start": "task.start.q", "goal": "task.goal.q"}
+
+
+def collision_blocks(nlp: "TranscribedNLP", sym, fixed: dict, rows: list[ClearRow]):
+    """The clearance blocks of one NLP: the active pairs at every free point, plus ``rows``."""
+    from .layout import Block
+
+    pc = getattr(nlp.ocp, "plan_collision", None)
+    if pc is None or not pc.pairs:
+        return []
+    everywhere = list(pc.active) + sorted({r.pair for r in rows if r.interval < 0}
+                                          - set(pc.active))
+    out = []
+    P = nlp.P
+    free = [j for j in range(P) if j not in fixed]
+    if everywhere and free:
+        f, lb, names = pc.row_function(everywhere)
+        G = f.map(len(free))(sym.Q[:, free])
+        out.append(Block("clearance", G, np.repeat(lb[:, None], len(free), axis=1),
+                         np.full(G.shape, np.inf), names, np.array(free), "path"))
+    between = [r for r in rows if r.interval >= 0]
+    if between:
+        from .dense_bounds import interpolant_coefficients
+
+        nq, m = nlp.nq, nlp.m
+        by_pair: dict[int, list[ClearRow]] = {}
+        for r in between:
+            by_pair.setdefault(r.pair, []).append(r)
+        for w, rs in by_pair.items():
+            f, lb, names = pc.row_function([w])
+            qs = []
+            for r in rs:
+                a, b = interpolant_coefficients(nlp.scheme, r.s)[:2]
+                cols = list(range(r.interval * (m + 1), r.interval * (m + 1) + m + 1))
+                Xq = sym.Xi[:nq, cols]
+                qv = ca.mtimes(Xq, ca.DM(a))
+                if np.any(b):
+                    h = sym.h[:, r.interval] if sym.h.shape[1] > 1 else sym.h
+                    qv = qv + ca.mtimes(sym.Fi[:nq, cols] * h, ca.DM(b))
+                qs.append(qv)
+            G = f.map(len(qs))(ca.horzcat(*qs))
+            out.append(Block(f"clearance_between_{w}", G, np.repeat(lb[:, None], len(qs), axis=1),
+                             np.full(G.shape, np.inf),
+                             [n + " between knots" for n in names],
+                             np.array([r.interval for r in rs]), "path", per_interval=True))
+    return out
+
+
+# -- the dense check and the passes ------------------------------------------------------------
+def dense_clearance(plan: "Plan", pc: PlanCollision, samples: int = DENSE_SAMPLES):
+    """(t, d) with d (npairs, n): the plan geometry's distances on the dense samples, and the
+    matching (interval, s) of each sample."""
+    tk = np.asarray(plan.mesh, float)
+    N = tk.size - 1
+    s = (np.arange(samples) + 0.5) / samples
+    t = (tk[:-1, None] + (tk[1:] - tk[:-1])[:, None] * s[None, :]).reshape(-1)
+    t = np.concatenate([tk, t])
+    where = np.concatenate([np.column_stack([np.minimum(np.arange(N + 1), N - 1),
+                                             np.where(np.arange(N + 1) == N, 1.0, 0.0)]),
+                            np.column_stack([np.repeat(np.arange(N), samples),
+                                             np.tile(s, N)])])
+    order = np.argsort(t, kind="stable")
+    t, where = t[order], where[order]
+    q = np.asarray(plan.trajectory.dense(t)["q"], float)
+    return t, pc.values(q), where
+
+
+def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: set):
+    """New rows for the samples below the margin."""
+    bad = d < pc.margin - CLEAR_TOL
+    new = []
+    for w in np.flatnonzero(bad.any(axis=1)):
+        if w in pc.skip:
+            continue
+        if w not in pc.active and ClearRow(int(w), -1, 0.0) not in rows_have:
+            new.append(ClearRow(int(w), -1, 0.0))
+            continue
+        ks = np.flatnonzero(bad[w])
+        # the worst sample of each interval that has one, and its neighbours' midpoints
+        worst: dict[int, tuple[float, float]] = {}
+        for k in ks:
+            iv, s = int(where[k, 0]), float(where[k, 1])
+            if s in (0.0, 1.0):
+                continue              # a point's own row (held already, to the solver's tol)
+            if iv not in worst or d[w, k] < worst[iv][0]:
+                worst[iv] = (d[w, k], s)
+        for iv, (_, s) in worst.items():
+            for r in [ClearRow(int(w), iv, round(s, 6))] + [
+                    ClearRow(int(w), k, 0.5) for k in (iv - ROW_SPREAD, iv + ROW_SPREAD)
+                    if 0 <= k < len(where)]:
+                if r not in rows_have:
+                    new.append(r)
+    return list(dict.fromkeys(new))
+
+
+def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_PASSES):
+    """Re-solve until the plan's geometry keeps its margin on the dense samples for every
+    pair; ``resolve(mesh_fraction, clear_rows, warm)`` builds and solves one pass. Records
+    ``clearance_passes``, ``clearance_rows`` and the smallest distance in ``result.stats``;
+    what is still too close is named in ``violations``. Returns (plan, rows)."""
+    pc = getattr(ocp, "plan_collision", None)
+    if pc is None or not pc.pairs:
+        return result, []
+    rows: list[ClearRow] = []
+    passes = 0
+    build_s, solve_s = result.build_s, result.solve_s
+    iters = [int(result.iterations)]
+    t, d, where = dense_clearance(result, pc)
+    new = _violations(pc, d, where, set(rows))
+    note = None
+    while new and passes < max_passes:
+        rows = rows + new
+        tk = result.mesh
+        nxt = resolve((tk - tk[0]) / (tk[-1] - tk[0]), rows, result)
+        passes += 1
+        build_s += nxt.build_s
+        solve_s += nxt.solve_s
+        iters.append(int(nxt.iterations))
+        if not nxt.success:
+            note = f"a clearance pass failed ({nxt.status}); the plan is the one before it"
+            break
+        result = nxt
+        t, d, where = dense_clearance(result, pc)
+        new = _violations(pc, d, where, set(rows))
+    result.build_s, result.solve_s = build_s, solve_s
+    result.iterations = int(sum(iters))
+    k = np.unravel_index(np.argmin(d), d.shape) if d.size else None
+    result.stats["clearance_passes"] = passes
+    result.stats["clearance_rows"] = len(rows)
+    result.stats["clearance_pairs"] = len(pc.pairs)
+    result.stats["clearance_active"] = len(pc.active)
+    if k is not None:
+        p = pc.pairs[k[0]]
+        result.stats["plan_clearance"] = {"pair": p.label, "distance": float(d[k]),
+                                          "t": float(t[k[1]])}
+    bad = d < pc.margin - CLEAR_TOL
+    bad[list(pc.skip)] = False
+    if bad.any():
+        w = int(np.flatnonzero(bad.any(axis=1))[np.argmin(d[bad.any(axis=1)].min(axis=1))])
+        kk = int(np.argmin(d[w]))
+        result.violations = list(result.violations) + [
+            f"clearance not held after {passes} passes: {pc.pairs[w].label} is "
+            f"{d[w, kk]:.4g} m at t = {t[kk]:.4g} s (margin {pc.margin:g} m)"]
+    if note:
+        result.violations = list(result.violations) + [note]
+    return result, rows
+
+
+__all__ = ["ClearRow", "Pair", "PlanCollision", "collision_blocks", "dense_clearance",
+           "hold_clearance"]
