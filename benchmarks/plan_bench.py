@@ -4,7 +4,7 @@ iterations and objective per case, with the plain CasADi Opti Hermite-Simpson sc
 
     python benchmarks/plan_bench.py            # every case
     python benchmarks/plan_bench.py --quick    # N = 100, 200 only
-    python benchmarks/plan_bench.py --whole    # only the whole plan() call vs plain
+    python benchmarks/plan_bench.py --whole    # only the whole plan() call vs plain (both forms)
     python benchmarks/plan_bench.py --build    # only the explicit build, assembled vs CasADi's
 
 Cases: the two-link arm (both joints driven, m = l = 1), hanging at rest -> upright at rest,
@@ -82,7 +82,7 @@ def plain(N):
     return float(out[0]), float(out[1]), int(out[2])
 
 
-def whole_call(N=100, rounds=3, reps=5):
+def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
     """The whole ``plan()`` call (two-link HS, the swing-back guess given: one start) less
     its build (``build_s``: the transcription and the solver), ÷ the plain script's solve,
     each round beside a fresh run of the plain script; and the share of the solve that the
@@ -91,7 +91,7 @@ def whole_call(N=100, rounds=3, reps=5):
     knots). Medians over the rounds."""
     from workbench.plan import dense_bounds
     from workbench.plan import solve as solve_mod
-    pr, g = two_link(N), swing_guess()
+    pr, g = two_link(N, dynamics=dynamics), swing_guess()
     model = pr.build_model()
     spent = []
     make, hold = solve_mod.PlanSolver._make_plan, solve_mod.hold_bounds
@@ -187,10 +187,13 @@ def main(argv=None):
                   f"({sa / sc:.2f}x); {ia} / {ic} iterations, objective {oa:.6f} / {oc:.6f}")
         return
     if a.whole:
-        w, ps, ratio, share, p = whole_call()
-        print(f"whole plan() two-link HS N=100 (swing guess), build excluded: {w:.4f} s; "
-              f"plain solve {ps:.4f} s; ratio {ratio:.2f}x (target <= 0.8x); verification "
-              f"{100 * share:.1f} % of the solve (target <= 10 %)")
+        for dyn in ("implicit", "explicit"):
+            w, ps, ratio, share, p = whole_call(dynamics=dyn)
+            print(f"whole plan() two-link HS N=100 {dyn} (swing guess), build excluded: "
+                  f"{w:.4f} s; plain solve {ps:.4f} s; ratio {ratio:.2f}x (target <= 0.8x); "
+                  f"verification {100 * share:.1f} % of the solve (target <= 10 %); "
+                  f"{p.iterations} iterations, objective {p.objective:.6f}, solver "
+                  f"{p.solve_s:.4f} s")
         return
     Ns = (100, 200) if a.quick else (50, 100, 200, 400, 800)
     g = swing_guess()
