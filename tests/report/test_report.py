@@ -278,6 +278,9 @@ def report_dir(tmp_path_factory, press):
 def test_make_report_writes_every_file(report_dir):
     out, paths = report_dir
     for name in PLOT_FUNCTIONS:
+        if name == "clearance":         # no link geometry in this problem: none drawn
+            assert "plots/clearance.png" not in paths
+            continue
         for fmt in ("png", "svg"):
             assert paths[f"plots/{name}.{fmt}"] == out / "plots" / f"{name}.{fmt}"
             assert (out / "plots" / f"{name}.{fmt}").stat().st_size > 1000

@@ -50,6 +50,13 @@ class PlanSolver:
         stagewise = bool(getattr(make, "stagewise", False))
         implicit = spec.dynamics == "implicit"
         assemble = make is _ipopt and not ({"jac_g", "hess_lag"} & set(options))
+        # the links' clearance rows (.clearance): their per-point Function's derivatives are
+        # taken once and mapped (an MX graph); expanding them into the NLP's one SX graph, or
+        # the assembled derivatives (which expand every block but the dynamics), took 20 s to
+        # minutes to build for an arm (and the solve no fewer iterations)
+        collision = getattr(ocp, "plan_collision", None) is not None
+        if collision:
+            assemble = False
         eps = float(options.get("energy_eps", 0.1))
         self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
                                         stagewise=stagewise, assemble=assemble, energy_eps=eps,
@@ -61,7 +68,7 @@ class PlanSolver:
             self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
                                             stagewise=stagewise, energy_eps=eps,
                                             dense_rows=dense_rows)
-        if nlp.compiled and "expand" not in options:
+        if (nlp.compiled or collision) and "expand" not in options:
             options["expand"] = False
         self._cb = None
         sl = nlp.stage
