@@ -143,6 +143,7 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
     results = {}
     for name in ("plan", "retimed", "tracked"):
         tr = trajs.get(name)
+        tr = getattr(tr, "trajectory", tr)      # a tracking result carries its trajectory
         if tr is None:
             continue
         if getattr(tr, "dense", None) is not None:        # a plan: its dense samples
@@ -178,7 +179,9 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
                    "goal already): " + ", ".join(" – ".join(sorted(s)) for s in sorted(skip, key=sorted)))
     if sc is not None and results:
         last = results.get("tracked") or results.get("retimed") or results.get("plan")
-        worst = sorted(last.pairs, key=lambda pc: pc.d_min)[:3]
+        skip_w = touching_at_ends(col, model, problem.task)
+        worst = sorted((pc for pc in last.pairs if frozenset((pc.a, pc.b)) not in skip_w),
+                       key=lambda pc: pc.d_min)[:3]
         detail += ". Closest pairs (" + ("tracked" if "tracked" in results else
                                          "retimed" if "retimed" in results else "plan") + "): "
         detail += ", ".join(f"{pc.a} – {pc.b} {pc.d_min:.3g} m at {pc.t_at:.3g} s" for pc in worst)

@@ -101,7 +101,10 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
             return PlanSolver(ocp, scheme, mesh_f, spec, progress,
                               dense_rows=list(rows) + clear_rows).solve(warm)
 
+        kept = {k: v for k, v in result.stats.items() if k.startswith(("clearance", "plan_clearance"))}
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
+        for k, v in kept.items():           # a bound pass's plan has its own stats
+            result.stats.setdefault(k, v)
     result.starts, result.optima, result.best_start = found
     if ocp.plan_collision is not None:
         from ..collision.verify import verify_plan
