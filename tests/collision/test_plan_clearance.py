@@ -135,3 +135,23 @@ def test_the_run_checks_the_links_true_clearance_and_draws_it(tmp_path):
     assert "block" in c["where"] and "plan" in c["detail"] and "tracked" in c["detail"]
     run_dir = next(d for d in (tmp_path / "box").iterdir() if d.is_dir())
     assert (run_dir / "plots" / "clearance.png").stat().st_size > 1000
+
+
+def test_a_stagewise_solver_refuses_clearance_rows_naming_the_key():
+    raw = copy.deepcopy(RAW)
+    raw["plan"]["solver"] = "fatrop"
+    with pytest.raises(ConfigError, match=r"plan\.solver.*clearance"):
+        plan(problem_from_dict(raw))
+
+
+def test_a_problem_with_collision_geometry_copies_and_pickles():
+    """The starts' worker processes get a pickled copy: the built geometry stays behind and
+    is rebuilt there."""
+    import pickle
+
+    from workbench.plan.multistart import _portable
+
+    p = problem_from_dict(_raw())
+    assert p.collision().links is not None
+    cp = pickle.loads(pickle.dumps(_portable(p)))
+    assert cp.collision().links is not None and cp.collision() is not p.collision()

@@ -57,6 +57,11 @@ class PlanSolver:
         collision = getattr(ocp, "plan_collision", None) is not None
         if collision:
             assemble = False
+            if stagewise:
+                raise ConfigError(f"{spec.solver} does not take the links' clearance rows yet "
+                                  "(a path block of every point is not in its stage layout); "
+                                  "use plan.solver: ipopt with obstacles or model.collision",
+                                  "plan.solver")
         eps = float(options.get("energy_eps", 0.1))
         self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
                                         stagewise=stagewise, assemble=assemble, energy_eps=eps,
