@@ -295,15 +295,17 @@ def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: 
     return list(dict.fromkeys(new))
 
 
-def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_PASSES):
+def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_PASSES,
+                   rows=()):
     """Re-solve until the plan's geometry keeps its margin on the dense samples for every
     pair; ``resolve(mesh_fraction, clear_rows, warm)`` builds and solves one pass. Records
     ``clearance_passes``, ``clearance_rows`` and the smallest distance in ``result.stats``;
-    what is still too close is named in ``violations``. Returns (plan, rows)."""
+    what is still too close is named in ``violations``. ``rows``: those of an earlier call
+    (kept, the new ones added). Returns (plan, rows)."""
     pc = getattr(ocp, "plan_collision", None)
     if pc is None or not pc.pairs:
-        return result, []
-    rows: list[ClearRow] = []
+        return result, list(rows)
+    rows: list[ClearRow] = list(rows)
     passes = 0
     build_s, solve_s = result.build_s, result.solve_s
     iters = [int(result.iterations)]
@@ -327,7 +329,7 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_
     result.build_s, result.solve_s = build_s, solve_s
     result.iterations = int(sum(iters))
     k = np.unravel_index(np.argmin(d), d.shape) if d.size else None
-    result.stats["clearance_passes"] = passes
+    result.stats["clearance_passes"] = passes + int(result.stats.get("clearance_passes", 0) or 0)
     result.stats["clearance_rows"] = len(rows)
     result.stats["clearance_pairs"] = len(pc.pairs)
     result.stats["clearance_active"] = len(pc.active)

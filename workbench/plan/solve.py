@@ -97,14 +97,25 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
         # (warm-started from the plan's points; Ipopt's warm start with the multipliers
         # took as many iterations or more on the arms of issue 12: the rows it adds are
         # violated at that start)
+        bound_rows: list = []
+
         def resolve(mesh_f, rows, warm):
+            bound_rows[:] = list(rows)
             return PlanSolver(ocp, scheme, mesh_f, spec, progress,
                               dense_rows=list(rows) + clear_rows).solve(warm)
 
         kept = {k: v for k, v in result.stats.items() if k.startswith(("clearance", "plan_clearance"))}
+        passed = result
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
         for k, v in kept.items():           # a bound pass's plan has its own stats
             result.stats.setdefault(k, v)
+        if ocp.plan_collision is not None and result is not passed and result.success:
+            # the bound passes moved the plan: its clearance once more, the limits' rows kept
+            def resolve_b(mesh_f, rows, warm):
+                return PlanSolver(ocp, scheme, mesh_f, spec, progress,
+                                  dense_rows=list(bound_rows) + list(rows)).solve(warm)
+
+            result, clear_rows = hold_clearance(result, resolve_b, ocp, rows=clear_rows)
     result.starts, result.optima, result.best_start = found
     if ocp.plan_collision is not None:
         from ..collision.verify import verify_plan
