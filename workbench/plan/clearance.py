@@ -43,6 +43,7 @@ DENSE_SAMPLES = 16         # per interval, for the dense clearance check
 CLEAR_TOL = 1e-4           # m: below margin − this, a sample is a violation
 CLEAR_PASSES = 4           # re-solves at most
 ROW_SPREAD = 1             # rows also this many intervals either side of a violation
+ROW_GRID = 4               # ... at this many points of each
 
 
 @dataclass(frozen=True)
@@ -286,10 +287,14 @@ def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: 
                 continue              # a point's own row (held already, to the solver's tol)
             if iv not in worst or d[w, k] < worst[iv][0]:
                 worst[iv] = (d[w, k], s)
+        n_iv = int(where[:, 0].max()) + 1
         for iv, (_, s) in worst.items():
-            for r in [ClearRow(int(w), iv, round(s, 6))] + [
-                    ClearRow(int(w), k, 0.5) for k in (iv - ROW_SPREAD, iv + ROW_SPREAD)
-                    if 0 <= k < len(where)]:
+            # the worst sample, and (the minimum moves when it is cut off) ROW_GRID points
+            # over its interval and ROW_SPREAD intervals either side, as .dense_bounds does
+            cand = [ClearRow(int(w), iv, round(s, 6))]
+            for k in range(max(0, iv - ROW_SPREAD), min(n_iv, iv + ROW_SPREAD + 1)):
+                cand += [ClearRow(int(w), k, (g + 0.5) / ROW_GRID) for g in range(ROW_GRID)]
+            for r in cand:
                 if r not in rows_have:
                     new.append(r)
     return list(dict.fromkeys(new))
