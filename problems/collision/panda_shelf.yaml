@@ -15,6 +15,8 @@ model:
     links:
       panda_link0: {capsule: {radius: 0.07, a: [0.0, 0.0, 0.08], b: [0.0, 0.0, 0.25]}}
       panda_link1: {capsule: {radius: 0.07, a: [0.0, 0.0, -0.19], b: [0.0, 0.0, 0.0]}}
+      panda_leftfinger: {sphere: {radius: 0.045, center: [0.0, 0.0122, 0.0217]}}    # encloses
+      panda_rightfinger: {sphere: {radius: 0.045, center: [0.0, -0.0122, 0.0217]}}  # its boxes
 task:
   start: {q: [0.9, 0.5, 0.0, -2.0, 0.0, 2.5, 0.785], dq: 0.0}
   goal: {q: [-0.9, 0.5, 0.0, -2.0, 0.0, 2.5, 0.785], dq: 0.0}     # the tool 10 cm deep in the box
@@ -27,7 +29,7 @@ task:
     - {name: box wall +y, box: {center: [0.378, -0.346, 0.07], size: [0.28, 0.02, 0.14]}}
     - {name: box wall -y, box: {center: [0.378, -0.606, 0.07], size: [0.28, 0.02, 0.14]}}
     - {name: table, half_space: {point: [0.0, 0.0, 0.0], normal: [0.0, 0.0, 1.0]}}
-plan: {method: hermite_simpson, intervals: 30}
+plan: {method: hermite_simpson, intervals: 20}
 retime: {path: plan, constraints: [dq, tau], margin: 0.85}
 track:
   trajectory: retimed
