@@ -658,18 +658,12 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
                 exact.append(Piece("sphere", R, p, radius=prm["radius"]))
                 plan.append((p.copy(), p.copy(), prm["radius"]))
                 sources.append("urdf sphere")
-            elif kind == "capsule":
+            elif kind in ("capsule", "cylinder"):      # both along their own z
                 L = prm["length"]
-                exact.append(Piece("capsule", R, p, radius=prm["radius"], length=L))
+                exact.append(Piece(kind, R, p, radius=prm["radius"], length=L))
                 z = R[:, 2] * (L / 2)
                 plan.append((p - z, p + z, prm["radius"]))
-                sources.append("urdf capsule")
-            elif kind == "cylinder":
-                L = prm["length"]
-                exact.append(Piece("cylinder", R, p, radius=prm["radius"], length=L))
-                z = R[:, 2] * (L / 2)
-                plan.append((p - z, p + z, prm["radius"]))
-                sources.append("urdf cylinder")
+                sources.append(f"urdf {kind}")
             elif kind == "box":
                 half = 0.5 * np.asarray(prm["size"], float)
                 exact.append(Piece("box", R, p, half=half))

@@ -39,10 +39,6 @@ class Collision:
     notes: list[str] = field(default_factory=list)
     task: object = None          # the task (start and goal: pairs touching there)
 
-    @property
-    def active(self) -> bool:
-        return bool(self.obstacles) or (self.links is not None and bool(self.links.self_pairs))
-
 
 def collision_setup(problem, model: "Model") -> Collision | None:
     """The problem's :class:`Collision`, or None when there is nothing to keep clear."""

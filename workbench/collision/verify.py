@@ -41,7 +41,7 @@ def exact_scene(col: "Collision | None", model):
     return sc
 
 
-def touching_at_ends(col: "Collision", model, task) -> set:
+def touching_at_ends(col: "Collision", model) -> set:
     """Link pairs whose true geometry is already within the margin at the start or the goal
     (a fixed q: the plan cannot keep them apart; their links touch by construction, as
     neighbours through a short link do). The verdicts leave them out and say so."""
@@ -51,7 +51,7 @@ def touching_at_ends(col: "Collision", model, task) -> set:
     cached = getattr(col, "_touching", None)
     if cached is not None:
         return cached
-    nq = model.nq
+    nq, task = model.nq, col.task
     ends = []
     for w in ("start", "goal"):
         q = getattr(task, w).q
@@ -90,7 +90,7 @@ def verify_plan(plan, col: "Collision | None", model) -> "Clearance | None":
         return None
     t, q = plan_samples(plan)
     c = sc.clearance(t, q, col.margin)
-    skip = touching_at_ends(col, model, plan_task(plan, col))
+    skip = touching_at_ends(col, model)
     m = _worst(c, skip)
     plan.stats["exact_clearance"] = _summary(c, m, skip)
     if m is not None and m.d_min < col.margin - EXACT_TOL:
@@ -102,10 +102,6 @@ def verify_plan(plan, col: "Collision | None", model) -> "Clearance | None":
             f"{col.margin:g} m): the plan's capsules do not bound that geometry "
             "(a model.collision.links capsule too small?)"]
     return c
-
-
-def plan_task(plan, col):
-    return col.task
 
 
 def _summary(c: "Clearance", m, skip) -> dict:
@@ -139,6 +135,7 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
     if col is None or not col.obstacles and col.links is None:
         return None
     sc = exact_scene(col, model)
+    skip = touching_at_ends(col, model) if sc is not None else set()
     cands, parts = [], []
     results = {}
     for name in ("plan", "retimed", "tracked"):
@@ -157,7 +154,7 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
         if sc is not None:
             c = sc.clearance(t, q, col.margin)
             results[name] = c
-            m = _worst(c, touching_at_ends(col, model, problem.task))
+            m = _worst(c, skip)
             if m is not None:
                 cands.append((float(m.d_min), f"{m.a} – {m.b}", name, float(m.t_at)))
                 parts.append(f"{name}: {m.a} – {m.b} {m.d_min:.4g} m at t = {m.t_at:.4g} s")
@@ -173,14 +170,12 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
     col.last_clearances = results        # for the report's clearance plot
     v, where, name, t_at = min(cands, key=lambda x: x[0])
     detail = "; ".join(parts) + ("" if sc is not None else " (the tool point; no link geometry)")
-    skip = touching_at_ends(col, model, problem.task) if sc is not None else set()
     if skip:
         detail += (". Left out (their true geometry is within the margin at the start or the "
                    "goal already): " + ", ".join(" – ".join(sorted(s)) for s in sorted(skip, key=sorted)))
     if sc is not None and results:
         last = results.get("tracked") or results.get("retimed") or results.get("plan")
-        skip_w = touching_at_ends(col, model, problem.task)
-        worst = sorted((pc for pc in last.pairs if frozenset((pc.a, pc.b)) not in skip_w),
+        worst = sorted((pc for pc in last.pairs if frozenset((pc.a, pc.b)) not in skip),
                        key=lambda pc: pc.d_min)[:3]
         detail += ". Closest pairs (" + ("tracked" if "tracked" in results else
                                          "retimed" if "retimed" in results else "plan") + "): "
