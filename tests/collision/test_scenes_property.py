@@ -82,7 +82,7 @@ def planned(ur3):
 
 @pytest.mark.slow
 def test_success_clears_every_obstacle_on_the_plans_own_samples(planned):
-    """On the dense samples the project checks (16 per interval, verify.plan_samples):
+    """On the dense samples the project checks (verify.plan_samples, PLAN_SAMPLES a interval):
     success => the oracle's clearance >= margin - verify.EXACT_TOL."""
     from workbench.collision.verify import EXACT_TOL
     sc, r = planned
@@ -94,9 +94,10 @@ def test_success_clears_every_obstacle_on_the_plans_own_samples(planned):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="between the 16 samples per interval the plan checks, "
-                   "the true clearance dips (0.25 mm below the 1 cm margin on this scene at "
-                   "N = 10): the acceptance property on 50 samples per interval")
+@pytest.mark.xfail(strict=False, reason="between the samples per interval the plan checks "
+                   "(verify.PLAN_SAMPLES, 16 at 0e2e829) the true clearance dipped 0.25 mm "
+                   "below the 1 cm margin on this scene at N = 10: the acceptance property "
+                   "on 50 samples per interval")
 def test_success_clears_every_obstacle_between_the_samples(planned):
     sc, r = planned
     if r["success"]:
