@@ -89,16 +89,16 @@ def test_success_clears_every_obstacle_on_the_plans_own_samples(planned):
     assert sc.interesting                   # the straight motion cuts an obstacle
     assert r["status"] != "refused", r["error"]
     assert np.isfinite(r["oracle"]) and np.isfinite(r["oracle_own"])
-    if r["success"]:
-        assert r["oracle_own"] >= sc.margin - EXACT_TOL, r
+    assert r["success"], r
+    assert r["oracle_own"] >= sc.margin - EXACT_TOL, r
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="between the samples per interval the plan checks "
-                   "(verify.PLAN_SAMPLES, 16 at 0e2e829) the true clearance dipped 0.25 mm "
-                   "below the 1 cm margin on this scene at N = 10: the acceptance property "
-                   "on 50 samples per interval")
 def test_success_clears_every_obstacle_between_the_samples(planned):
+    """On 50 samples an interval (not the plan's own): the plan keeps its capsules
+    plan.clearance.CUSHION beyond the margin, so the true distance between its samples
+    stays above the margin itself (at 16 samples and no cushion it dipped 0.25 mm below
+    on this scene)."""
     sc, r = planned
-    if r["success"]:
-        assert r["oracle"] >= sc.margin - cs.TOL, r
+    assert r["success"], r
+    assert r["oracle"] >= sc.margin - 1e-6, r

@@ -21,10 +21,11 @@ if TYPE_CHECKING:
 
 #: samples per interval of the plan's dense check (the planner's own dense clearance uses
 #: the same count, so both look at the same times)
-PLAN_SAMPLES = 16
-#: m: the exact distance may fall this far below the margin before the plan fails (the
-#: planner holds its capsules to 1e-4 m on the dense samples)
-EXACT_TOL = 2e-4
+PLAN_SAMPLES = 64
+#: m: the exact distance may fall this far below the margin before the plan fails (numbers:
+#: the planner keeps its capsules :data:`~workbench.plan.clearance.CUSHION` beyond the
+#: margin, and they enclose the true geometry)
+EXACT_TOL = 1e-5
 
 
 def exact_scene(col: "Collision | None", model):

@@ -39,9 +39,13 @@ if TYPE_CHECKING:
 
 NEAR = 0.05                # m beyond the margin: a pair this close on the linear guess gets rows
 GUESS_SAMPLES = 64         # samples of the straight motion for the first pass
-DENSE_SAMPLES = 16         # per interval, for the dense clearance check
-CLEAR_TOL = 1e-4           # m: below margin − this, a sample is a violation
-CLEAR_PASSES = 4           # re-solves at most
+DENSE_SAMPLES = 64         # per interval, for the dense clearance check
+CLEAR_TOL = 1e-4           # m: below the planned distance − this, a sample is a violation
+#: m the plan keeps beyond the margin (less for a pair that is closer at a fixed start or
+#: goal): the true distance between the dense samples, and on the retimed and the tracked
+#: motion, then stays above the margin itself
+CUSHION = 5e-4
+MAX_PASSES = 6             # re-solves at most (clearance and the limits between the knots)
 ROW_SPREAD = 1             # rows also this many intervals either side of a violation
 ROW_GRID = 4               # ... at this many points of each
 
@@ -97,6 +101,9 @@ class PlanCollision:
         self.pairs = pairs
         self.notes: list[str] = []
         self.skip: set[int] = set()           # pairs left out of the plan (overlap at a fixed q)
+        # the distance the plan keeps for each pair: margin + CUSHION, or less where a fixed
+        # point has the pair closer than that already
+        self.planned = np.full(len(pairs), self.margin + CUSHION)
         self._check_fixed(ocp)
         self.active = self._prune(ocp)
 
@@ -136,11 +143,11 @@ class PlanCollision:
             p = self.pairs[w]
             if p.kind == "obstacle":
                 g, lb = self.dist.clearance_rows(A[:, p.i], B[:, p.i], self.radii[p.i],
-                                                 self.col.obstacles[p.j], self.margin)
+                                                 self.col.obstacles[p.j], self.planned[w])
             else:
                 g, lb = self.dist.capsule_rows(A[:, p.i], B[:, p.i], self.radii[p.i],
                                                A[:, p.j], B[:, p.j], self.radii[p.j],
-                                               self.margin)
+                                               self.planned[w])
             g = ca.vec(g)
             rows.append(g)
             lbs.append(np.asarray(lb, float).reshape(-1))
@@ -166,6 +173,7 @@ class PlanCollision:
                 continue
             self._fixed.append(q)
             d = self.values(q.reshape(-1, 1))[:, 0]
+            self.planned = np.minimum(self.planned, np.maximum(d, self.margin))
             for w, p in enumerate(self.pairs):
                 if d[w] >= self.margin - CLEAR_TOL or w in self.skip:
                     continue
@@ -205,8 +213,13 @@ _FIXED_KEY = {"start": "task.start.q", "goal": "task.goal.q"}
 
 
 def collision_blocks(nlp: "TranscribedNLP", sym, fixed: dict, rows: list[ClearRow]):
-    """The clearance blocks of one NLP: the active pairs at every free point, plus ``rows``."""
-    from .layout import Block
+    """The clearance blocks of one NLP: the active pairs at every free point, plus ``rows``.
+
+    Each is a :class:`~.layout.LocalRows` block: a sample's rows read q at one point, or
+    (between the points) q and q̇ at the points of one interval (and T when it is free),
+    so their derivatives are built for one sample and placed
+    (:func:`.derivatives.local_derivatives`)."""
+    from .layout import Block, LocalRows
 
     pc = getattr(nlp.ocp, "plan_collision", None)
     if pc is None or not pc.pairs:
@@ -214,39 +227,65 @@ def collision_blocks(nlp: "TranscribedNLP", sym, fixed: dict, rows: list[ClearRo
     everywhere = list(pc.active) + sorted({r.pair for r in rows if r.interval < 0}
                                           - set(pc.active))
     out = []
-    P = nlp.P
+    P, nq, m, nv = nlp.P, nlp.nq, nlp.m, nlp.layout.nv
+    q0 = nlp.layout.rows["q"].start
+    dq0 = nlp.layout.rows["dq"].start
     free = [j for j in range(P) if j not in fixed]
     if everywhere and free:
         f, lb, names = pc.row_function(everywhere)
-        G = f.map(len(free))(sym.Q[:, free])
+        cols = np.array([[j * nv + q0 + i for i in range(nq)] for j in free], dtype=np.int64).T
+        local = LocalRows(f, cols, np.zeros((0, len(free))))
+        G = local.expr(nlp.w)
         out.append(Block("clearance", G, np.repeat(lb[:, None], len(free), axis=1),
-                         np.full(G.shape, np.inf), names, np.array(free), "path"))
+                         np.full(G.shape, np.inf), names, np.array(free), "path", local=local))
     between = [r for r in rows if r.interval >= 0]
     if between:
         from .dense_bounds import interpolant_coefficients
 
-        nq, m = nlp.nq, nlp.m
+        free_T = nlp.layout.free_T
+        ds = np.diff(nlp.mesh)
+        xmap = _between_map(nq, m, free_T)
         by_pair: dict[int, list[ClearRow]] = {}
         for r in between:
             by_pair.setdefault(r.pair, []).append(r)
         for w, rs in by_pair.items():
             f, lb, names = pc.row_function([w])
-            qs = []
+            cols, params = [], []
             for r in rs:
-                a, b = interpolant_coefficients(nlp.scheme, r.s)[:2]
-                cols = list(range(r.interval * (m + 1), r.interval * (m + 1) + m + 1))
-                Xq = sym.Xi[:nq, cols]
-                qv = ca.mtimes(Xq, ca.DM(a))
-                if np.any(b):
-                    h = sym.h[:, r.interval] if sym.h.shape[1] > 1 else sym.h
-                    qv = qv + ca.mtimes(sym.Fi[:nq, cols] * h, ca.DM(b))
-                qs.append(qv)
-            G = f.map(len(qs))(ca.horzcat(*qs))
-            out.append(Block(f"clearance_between_{w}", G, np.repeat(lb[:, None], len(qs), axis=1),
+                a, b = (np.asarray(c, float).reshape(-1) for c in
+                        interpolant_coefficients(nlp.scheme, r.s)[:2])
+                pts = range(r.interval * m, r.interval * m + m + 1)
+                c = [j * nv + q0 + i for j in pts for i in range(nq)]
+                c += [j * nv + dq0 + i for j in pts for i in range(nq)]
+                if free_T:
+                    c.append(nlp.w.shape[0] - 1)
+                cols.append(c)
+                b = b if b.size else np.zeros(m + 1)
+                params.append(np.concatenate([a, b, [ds[r.interval]],
+                                              [] if free_T else [nlp.ocp.T_guess]]))
+            local = LocalRows(f, np.array(cols, dtype=np.int64).T, np.array(params).T, xmap)
+            G = local.expr(nlp.w)
+            out.append(Block(f"clearance_between_{w}", G, np.repeat(lb[:, None], len(rs), axis=1),
                              np.full(G.shape, np.inf),
                              [n + " between knots" for n in names],
-                             np.array([r.interval for r in rs]), "path", per_interval=True))
+                             np.array([r.interval for r in rs]), "path", per_interval=True,
+                             local=local))
     return out
+
+
+def _between_map(nq: int, m: int, free_T: bool) -> ca.Function:
+    """(z, p) -> q at local time s of an interval: z = [vec(q at its m + 1 points);
+    vec(q̇ there); (T)], p = [a; b; Δs; (T)] with q(s) = Q a + h Q̇ b, h = T Δs (the
+    scheme's interpolant, :func:`.dense_bounds.interpolant_coefficients`)."""
+    n = nq * (m + 1)
+    z = ca.SX.sym("z", 2 * n + int(free_T))
+    p = ca.SX.sym("p", 2 * (m + 1) + 1 + int(not free_T))
+    Q = ca.reshape(z[:n], nq, m + 1)
+    DQ = ca.reshape(z[n:2 * n], nq, m + 1)
+    a, b, dsv = p[:m + 1], p[m + 1:2 * (m + 1)], p[2 * (m + 1)]
+    T = z[2 * n] if free_T else p[2 * (m + 1) + 1]
+    q = ca.mtimes(Q, a) + T * dsv * ca.mtimes(DQ, b)
+    return ca.Function("between_q", [z, p], [q], ["z", "p"], ["q"])
 
 
 # -- the dense check and the passes ------------------------------------------------------------
@@ -268,15 +307,20 @@ def dense_clearance(plan: "Plan", pc: PlanCollision, samples: int = DENSE_SAMPLE
     return t, pc.values(q), where
 
 
-def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: set):
-    """New rows for the samples below the margin."""
-    bad = d < pc.margin - CLEAR_TOL
+def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: set,
+                between: bool = True):
+    """New rows for the samples below the planned distance. ``between`` False (a scheme
+    whose interpolant is not linear in the point values): a pair only gets its rows at
+    every point."""
+    bad = d < pc.planned[:, None] - CLEAR_TOL
     new = []
     for w in np.flatnonzero(bad.any(axis=1)):
         if w in pc.skip:
             continue
         if w not in pc.active and ClearRow(int(w), -1, 0.0) not in rows_have:
             new.append(ClearRow(int(w), -1, 0.0))
+            continue
+        if not between:
             continue
         ks = np.flatnonzero(bad[w])
         # the worst sample of each interval that has one, and its neighbours' midpoints
@@ -300,27 +344,60 @@ def _violations(pc: PlanCollision, d: np.ndarray, where: np.ndarray, rows_have: 
     return list(dict.fromkeys(new))
 
 
-def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_PASSES,
-                   rows=()):
+def _below(pc: PlanCollision, d: np.ndarray, level: np.ndarray) -> np.ndarray:
+    """(npairs, n) samples below ``level`` (per pair), the pairs the plan leaves out not."""
+    bad = d < level[:, None]
+    bad[list(pc.skip)] = False
+    return bad
+
+
+def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
+                   max_passes: int = MAX_PASSES, bound_passes: int = 0):
     """Re-solve until the plan's geometry keeps its margin on the dense samples for every
-    pair; ``resolve(mesh_fraction, clear_rows, warm)`` builds and solves one pass. Records
-    ``clearance_passes``, ``clearance_rows`` and the smallest distance in ``result.stats``;
-    what is still too close is named in ``violations``. ``rows``: those of an earlier call
-    (kept, the new ones added). Returns (plan, rows)."""
+    pair and (``bound_passes`` > 0, a scheme with rows between the knots) its interpolant
+    the limits between the knots (:mod:`.dense_bounds`): one exchange for both, each pass
+    adding the rows either needs. ``resolve(mesh_fraction, rows, warm)`` builds and solves
+    one pass (``rows``: ClearRow and DenseRow).
+
+    A pass runs when a sample comes within ``CUSHION / 2`` of the margin (or a pair left out
+    by the first-pass bound comes too close), or a limit is exceeded by more than
+    :data:`~.dense_bounds.BOUND_TOL`; it then adds rows for every sample below the planned
+    distance and every excess above :data:`~.dense_bounds.CUT_TOL`.
+
+    Records ``clearance_passes``, ``clearance_rows``, the smallest distance
+    (``plan_clearance``) and the bound passes' record
+    (:func:`~.dense_bounds.record_bounds`); what is still too close is named in
+    ``violations``. Returns (plan, its clearance rows)."""
+    from .dense_bounds import (bound_violations_of, new_bound_rows, record_bounds,
+                               supports_rows)
+
     pc = getattr(ocp, "plan_collision", None)
     if pc is None or not pc.pairs:
-        return result, list(rows)
-    rows: list[ClearRow] = list(rows)
+        return result
+    by_rows = scheme is None or supports_rows(scheme)
+    with_bounds = bool(bound_passes) and scheme is not None and by_rows
+    crow: list[ClearRow] = []
+    brow: list = []
     passes = 0
     build_s, solve_s = result.build_s, result.solve_s
-    iters = [int(result.iterations)]
-    t, d, where = dense_clearance(result, pc)
-    new = _violations(pc, d, where, set(rows))
+    first = int(result.iterations)
+    iters: list[int] = []
     note = None
-    while new and passes < max_passes:
-        rows = rows + new
+    trigger = pc.margin + CUSHION / 2 - CLEAR_TOL
+    while True:
+        t, d, where = dense_clearance(result, pc)
+        cnew = _violations(pc, d, where, set(crow), between=by_rows)
+        fresh = any(r.interval < 0 for r in cnew)
+        ctrig = bool(cnew) and (fresh or _below(pc, d, np.minimum(pc.planned, trigger)).any())
+        bnew = []
+        if with_bounds:
+            viol = bound_violations_of(result, ocp)
+            bnew = new_bound_rows(viol, scheme, result, brow) if viol else []
+        if not (ctrig or bnew) or passes >= max(max_passes, bound_passes if with_bounds else 0):
+            break
+        crow, brow = crow + cnew, brow + bnew
         tk = result.mesh
-        nxt = resolve((tk - tk[0]) / (tk[-1] - tk[0]), rows, result)
+        nxt = resolve((tk - tk[0]) / (tk[-1] - tk[0]), crow + brow, result)
         passes += 1
         build_s += nxt.build_s
         solve_s += nxt.solve_s
@@ -329,31 +406,33 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", max_passes: int = CLEAR_
             note = f"a clearance pass failed ({nxt.status}); the plan is the one before it"
             break
         result = nxt
-        t, d, where = dense_clearance(result, pc)
-        new = _violations(pc, d, where, set(rows))
     result.build_s, result.solve_s = build_s, solve_s
-    result.iterations = int(sum(iters))
-    k = np.unravel_index(np.argmin(d), d.shape) if d.size else None
-    result.stats["clearance_passes"] = passes + int(result.stats.get("clearance_passes", 0) or 0)
-    result.stats["clearance_rows"] = len(rows)
+    result.iterations = first + int(sum(iters))
+    dk = d.copy()
+    dk[list(pc.skip)] = np.inf               # pairs the plan does not keep apart (see there)
+    k = np.unravel_index(np.argmin(dk), dk.shape) if np.isfinite(dk).any() else None
+    result.stats["clearance_passes"] = passes
+    result.stats["clearance_pass_iterations"] = list(iters)
+    result.stats["clearance_rows"] = len(crow)
     result.stats["clearance_pairs"] = len(pc.pairs)
     result.stats["clearance_active"] = len(pc.active)
     if k is not None:
         p = pc.pairs[k[0]]
         result.stats["plan_clearance"] = {"pair": p.label, "distance": float(d[k]),
                                           "t": float(t[k[1]])}
-    bad = d < pc.margin - CLEAR_TOL
-    bad[list(pc.skip)] = False
+    bad = _below(pc, d, np.full(len(pc.pairs), pc.margin - CLEAR_TOL))
     if bad.any():
         w = int(np.flatnonzero(bad.any(axis=1))[np.argmin(d[bad.any(axis=1)].min(axis=1))])
         kk = int(np.argmin(d[w]))
         result.violations = list(result.violations) + [
             f"clearance not held after {passes} passes: {pc.pairs[w].label} is "
             f"{d[w, kk]:.4g} m at t = {t[kk]:.4g} s (margin {pc.margin:g} m)"]
+    if with_bounds:
+        record_bounds(result, ocp, passes, brow, first, iters, None)
     if note:
         result.violations = list(result.violations) + [note]
-    return result, rows
+    return result, crow
 
 
-__all__ = ["ClearRow", "Pair", "PlanCollision", "collision_blocks", "dense_clearance",
-           "hold_clearance"]
+__all__ = ["CUSHION", "ClearRow", "MAX_PASSES", "Pair", "PlanCollision", "collision_blocks",
+           "dense_clearance", "hold_clearance"]

@@ -428,10 +428,7 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
     module docstring). ``resolve(mesh_fractions, rows, warm)`` builds and solves one pass.
     Records ``bound_passes``, ``dense_violation`` (the final largest relative excess) and,
     when some excess is left, names it in ``violations``."""
-    dense = _dense_of(result)
-    viol = dense_check(dense, ocp, tol)
-    if viol:                    # passes run: cut everything above the finer tolerance
-        viol = dense_check(dense, ocp, cut)
+    viol = bound_violations_of(result, ocp, tol, cut)
     passes, rows, note = 0, [], None
     build_s, solve_s = result.build_s, result.solve_s
     first_iters = int(result.iterations)
@@ -439,8 +436,7 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
     by_rows = supports_rows(scheme) if viol else False     # only when passes run
     while viol and passes < max_passes:
         if by_rows:
-            have = set(rows)
-            new = [r for r in rows_for(viol, scheme, result.mesh.size - 1) if r not in have]
+            new = new_bound_rows(viol, scheme, result, rows)
             if not new:
                 break
             rows = rows + new
@@ -460,19 +456,42 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
             note = (f"a bound pass failed ({nxt.status}); the plan is the one before it")
             break
         result = nxt
-        dense = _dense_of(result)
-        viol = dense_check(dense, ocp, cut)
-    viol = [v for v in viol if v.relative > tol]
-    left = dense_check(dense, ocp, 0.0)
+        viol = dense_check(_dense_of(result), ocp, cut)
     result.build_s, result.solve_s = build_s, solve_s
     # iterations: the whole work (the first solve's and every pass's), as build_s, solve_s
-    result.stats["first_iterations"] = first_iters
     result.iterations = first_iters + sum(iters)
+    record_bounds(result, ocp, passes, rows, first_iters, iters, note, tol)
+    return result
+
+
+def bound_violations_of(result: "Plan", ocp: "OCP", tol: float = BOUND_TOL,
+                        cut: float = CUT_TOL) -> list:
+    """The plan's excesses between the knots that need a pass: none when nothing exceeds
+    ``tol``; else every one above ``cut`` (a pass cuts them all)."""
+    dense = _dense_of(result)
+    viol = dense_check(dense, ocp, tol)
+    return dense_check(dense, ocp, cut) if viol else []
+
+
+def new_bound_rows(viol: list, scheme, result: "Plan", have: list) -> list[DenseRow]:
+    """The rows for ``viol`` (:func:`rows_for`) not among ``have``."""
+    old = set(have)
+    return [r for r in rows_for(viol, scheme, result.mesh.size - 1) if r not in old]
+
+
+def record_bounds(result: "Plan", ocp: "OCP", passes: int, rows: list, first_iters: int,
+                  iters: list, note, tol: float = BOUND_TOL) -> None:
+    """The bound passes' record on ``result``: ``bound_passes``, ``dense_violation`` and the
+    stats; an excess left above ``tol`` named in ``violations``."""
+    dense = _dense_of(result)
+    viol = [v for v in dense_check(dense, ocp, tol) if v.relative > tol]
+    left = dense_check(dense, ocp, 0.0)
+    result.stats["first_iterations"] = first_iters
     result.bound_passes = passes
     result.dense_violation = left[0].relative if left else 0.0
     result.stats["bound_passes"] = passes
     result.stats["bound_rows"] = len(rows)
-    result.stats["bound_pass_iterations"] = iters
+    result.stats["bound_pass_iterations"] = list(iters)
     result.stats["dense_violation"] = result.dense_violation
     if viol:
         result.violations = list(result.violations) + [
@@ -480,7 +499,6 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
             + "; ".join(v.describe() for v in viol[:3])]
     if note:
         result.violations = list(result.violations) + [note]
-    return result
 
 
 def _dense_of(plan: "Plan"):
@@ -488,5 +506,6 @@ def _dense_of(plan: "Plan"):
     return getattr(d, "dense", d)           # _WithForce wraps the interpolant
 
 
-__all__ = ["BOUND_TOL", "BOUND_PASSES", "DenseRow", "DenseViolation", "dense_check",
-           "hold_bounds", "interpolant_coefficients", "dense_row_blocks", "max_dense_violation"]
+__all__ = ["BOUND_TOL", "BOUND_PASSES", "DenseRow", "DenseViolation", "bound_violations_of",
+           "dense_check", "hold_bounds", "new_bound_rows", "record_bounds",
+           "interpolant_coefficients", "dense_row_blocks", "max_dense_violation"]

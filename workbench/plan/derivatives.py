@@ -43,7 +43,9 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
             return None
     blk = nlp.dynamics_block
     res_name = nlp.ocp.dyn.res_fn.name()
-    if blk is None or res_name not in nlp.compiled:
+    if blk is not None and res_name not in nlp.compiled:
+        blk = None                     # the residual is SX: in the rest's expanded graph
+    if blk is None and not local_blocks(nlp):
         return None
     try:
         return assemble(nlp, blk)
@@ -52,15 +54,21 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
         return None
 
 
-def assemble(nlp: "TranscribedNLP", blk: Block) -> dict | None:
+def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     """The derivatives of :func:`assembled_derivatives`, built; None when a per-point block
-    cannot be compiled. Raises RuntimeError where CasADi cannot build them."""
+    cannot be compiled. Raises RuntimeError where CasADi cannot build them. ``blk``: the
+    compiled dynamics block, or None (the dynamics are in the rest's SX graph; the local
+    blocks alone are placed)."""
     L, P, nv = nlp.layout, nlp.P, nlp.layout.nv
     ng, nx = nlp.g.shape[0], nlp.w.shape[0]
-    rf = nlp.ocp.dyn.res_fn
-    nr = rf.size1_out(0)
-    # the rest of the NLP (dynamics rows zero) as one SX graph
-    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if b is blk else ca.vec(b.expr)
+    lam_g = ca.MX.sym("lam_g", ng)
+    lam_f = ca.MX.sym("lam_f")
+    p = ca.MX.sym("p", 0, 1)
+    locs = local_blocks(nlp)
+    Jl, Hl = local_derivatives(nlp, locs, lam_g)
+    # the rest of the NLP (dynamics and local rows zero) as one SX graph
+    skip = {id(b) for b in locs} | ({id(blk)} if blk is not None else set())
+    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
                           for b in nlp.blocks])
     rest = ca.Function("rest", [nlp.w], [nlp.J, g_rest])
     try:
@@ -74,6 +82,15 @@ def assemble(nlp: "TranscribedNLP", blk: Block) -> dict | None:
     jac_rest = ca.Function("jac_rest", [ws], [ca.jacobian(g_s, ws)])
     hess_rest = ca.Function("hess_rest", [ws, lf, lg],
                             [ca.triu(ca.hessian(lf * f_s + ca.dot(lg, g_s), ws)[0])])
+    if blk is None:
+        jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jl],
+                            ["x", "p"], ["g", "jac_g_x"])
+        hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
+                           [hess_rest(nlp.w, lam_f, lam_g) + Hl],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        return {"jac_g": jac_g, "hess_lag": hess}
+    rf = nlp.ocp.dyn.res_fn
+    nr = rf.size1_out(0)
     # one point: v = [q; q̇; q̈; τ] (the rows of V), r = the residual
     v = ca.SX.sym("v", nv)
     e = ca.SX.sym("e", rf.size1_in(4))
@@ -95,17 +112,93 @@ def assemble(nlp: "TranscribedNLP", blk: Block) -> dict | None:
         return _place(sp_point, np.arange(P), row0, lambda j: j * nv + col0, vals, nrow, nx)
 
     Jd = place(Jp.sparsity(), lambda j: blk.offset + j * nr, 0, fJ.map(P)(V, E), ng)
-    lam_g = ca.MX.sym("lam_g", ng)
-    lam_f = ca.MX.sym("lam_f")
     Lam = ca.reshape(lam_g[blk.offset:blk.offset + nr * P], nr, P)
     Hd = place(Hp.sparsity(), lambda j: j * nv, 0, fH.map(P)(V, E, Lam), nx)
-    p = ca.MX.sym("p", 0, 1)
-    jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jd],
+    jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jd + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [hess_rest(nlp.w, lam_f, lam_g) + Hd],
+                       [hess_rest(nlp.w, lam_f, lam_g) + Hd + Hl],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     return {"jac_g": jac_g, "hess_lag": hess}
+
+
+def local_blocks(nlp: "TranscribedNLP") -> list[Block]:
+    """The NLP's blocks whose derivatives are built per sample (:class:`~.layout.LocalRows`)."""
+    return [b for b in nlp.blocks if getattr(b, "local", None) is not None]
+
+
+def local_derivatives(nlp: "TranscribedNLP", blocks: list[Block], lam_g: ca.MX):
+    """(J, H): the Jacobian (ng, nx) and triu(∇²(λᵀg)) (nx, nx) of the local blocks, as
+    sparse MX (zero without any).
+
+    A sample's rows are g = F(x), x = xmap(z, p) with z a few entries of w: the derivatives
+    of F in x (for a link's clearance: its capsule kinematics and a closed-form distance,
+    a few thousand SX instructions) are taken once in SX and carried to z by the chain rule,
+    J_z = J_x ∂x/∂z, H_z = (∂x/∂z)ᵀ H_x (∂x/∂z) (+ Σ μ_i ∇²x_i where xmap is not linear, a
+    free final time), mapped over the samples and placed, the samples that meet at one
+    variable summed. Through the NLP's MX graph, the same Hessian cost one sweep of the
+    whole graph (the compiled dynamics too) per colour of its pattern, and the colours grew
+    with every row between the knots."""
+    ng, nx = nlp.g.shape[0], nlp.w.shape[0]
+    Jparts, Hparts = [], []
+    cse = getattr(ca, "cse", lambda e: e)
+    for b in blocks:
+        lr = b.local
+        nz, S = lr.cols.shape
+        if S == 0:
+            continue
+        nr = lr.F.size1_out(0)
+        z = ca.SX.sym("z", nz)
+        pp = ca.SX.sym("p", lr.params.shape[0])
+        xz = lr.xmap(z, pp) if lr.xmap is not None else z
+        xs = ca.SX.sym("x", lr.F.size1_in(0))
+        lam = ca.SX.sym("lam", nr)
+        gx = lr.F(xs)
+        dF = ca.Function("dF", [xs, lam], [ca.jacobian(gx, xs), ca.hessian(ca.dot(lam, gx), xs)[0]])
+        Jx, Hx = dF(xz, lam)
+        Jm = ca.jacobian(xz, z)
+        Jz = ca.mtimes(Jx, Jm)
+        Hz = ca.mtimes([Jm.T, Hx, Jm])
+        if not ca.is_linear(xz, z):
+            mu = ca.SX.sym("mu", xz.shape[0])
+            H2 = ca.Function("H2", [z, pp, mu], [ca.hessian(ca.dot(mu, xz), z)[0]])
+            Hz = Hz + H2(z, pp, ca.mtimes(Jx.T, lam))
+        fJ = ca.Function(f"{b.name}_jac_nz", [z, pp], [cse(ca.vertcat(*Jz.nonzeros()))])
+        fH = ca.Function(f"{b.name}_hess_nz", [z, pp, lam], [cse(ca.vertcat(*Hz.nonzeros()))])
+        Zm = ca.reshape(nlp.w[lr.cols.reshape(-1, order="F").tolist()], nz, S)
+        Pm = ca.DM(lr.params) if lr.params.size else ca.DM(0, S)
+        s = np.arange(S)[:, None]
+        jr, jc = (np.asarray(a) for a in Jz.sparsity().get_triplet())
+        if jr.size:
+            rows = b.offset + s * nr + jr[None, :]
+            cols = lr.cols[jc[None, :], s]
+            Jparts.append(_scatter(rows.reshape(-1), cols.reshape(-1),
+                                   ca.vec(fJ.map(S)(Zm, Pm)), ng, nx))
+        hr, hc = (np.asarray(a) for a in Hz.sparsity().get_triplet())
+        if hr.size:
+            gr, gc = lr.cols[hr[None, :], s].reshape(-1), lr.cols[hc[None, :], s].reshape(-1)
+            keep = np.flatnonzero(gr <= gc)
+            Lam = ca.reshape(lam_g[b.offset:b.offset + nr * S], nr, S)
+            Hv = ca.vec(fH.map(S)(Zm, Pm, Lam))
+            Hparts.append(_scatter(gr[keep], gc[keep], Hv[keep.tolist()], nx, nx))
+    J = sum(Jparts[1:], Jparts[0]) if Jparts else ca.MX(ng, nx)
+    H = sum(Hparts[1:], Hparts[0]) if Hparts else ca.MX(nx, nx)
+    return J, H
+
+
+def _scatter(rows: np.ndarray, cols: np.ndarray, vals: ca.MX, nrow: int, ncol: int) -> ca.MX:
+    """The sparse (nrow, ncol) MX with ``vals[k]`` at (``rows[k]``, ``cols[k]``), entries at
+    one place summed."""
+    key = cols.astype(np.int64) * nrow + rows.astype(np.int64)
+    uniq, inv = np.unique(key, return_inverse=True)
+    sp = ca.Sparsity.triplet(nrow, ncol, (uniq % nrow).tolist(), (uniq // nrow).tolist())
+    if uniq.size == key.size:
+        nz = vals[np.argsort(key, kind="stable").tolist()]
+    else:
+        A = ca.DM.triplet(inv.tolist(), list(range(key.size)), ca.DM.ones(key.size),
+                          uniq.size, key.size)
+        nz = ca.mtimes(A, vals)
+    return ca.MX(sp, nz)
 
 
 def _place(sp_block, js, row0, col0, vals, nrow, ncol):
@@ -147,7 +240,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     if (ocp.free_time or L.nz or nlp.ocp.dyn.fd_fn.name() in nlp.compiled
             or getattr(nlp, "_running_cost", None) is None):
         return None
-    per = [b for b in nlp.blocks if b.per_interval]
+    locs = local_blocks(nlp)
+    per = [b for b in nlp.blocks if b.per_interval and b.local is None]
     if [b.name for b in per] != ["defect"]:
         return None
     blk = per[0]
@@ -205,8 +299,9 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     HJ = ca.triu(ca.hessian(sig * nlp._running_cost(h, Vk[rw["tau"], :], Vk[rw["dq"], :]),
                             vk)[0])
     fHJ = ca.Function("interval_cost_hess_nz", [vk, h, sig], [ca.vertcat(*HJ.nonzeros())])
-    # the rest (defect rows zero, no objective) as one SX graph
-    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if b is blk else ca.vec(b.expr)
+    # the rest (defect and local rows zero, no objective) as one SX graph
+    skip = {id(blk)} | {id(b) for b in locs}
+    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
                           for b in nlp.blocks])
     rest = ca.Function("rest", [nlp.w], [g_rest]).expand()
     ws = ca.SX.sym("w", nx)
@@ -233,6 +328,12 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Fall, JFnz = fJ.map(P)(W, E)
     # the solver's g (nlp.nlp()): the same rows from the points' F alone (no Jacobian)
     fF = ca.Function("point_F", [v, ej], [Fj])
+    if locs:                           # the local blocks' values, in their rows
+        lids = {id(b) for b in locs}
+        g_loc = ca.vertcat(*[ca.vec(b.expr) if id(b) in lids else ca.MX.zeros(b.size, 1)
+                             for b in nlp.blocks])
+        rest_g0 = rest_g
+        rest_g = lambda w: rest_g0(w) + g_loc          # noqa: E731
     nlp.g_oracle = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) \
         + ca.mtimes(GF, ca.vec(fF.map(P)(W, E)))
     JFg = _place(JF.sparsity(), pts, lambda j: j * nxs, lambda j: j * nv, JFnz, nxs * P, nx)
@@ -240,6 +341,7 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     g_all = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) + ca.mtimes(GF, ca.vec(Fall))
     lam_g = ca.MX.sym("lam_g", ng)
     lam_f = ca.MX.sym("lam_f")
+    Jl, Hl = local_derivatives(nlp, locs, lam_g)
     Mu = ca.reshape(ca.mtimes(GF.T, lam_g), nxs, P)
     Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx)
@@ -267,9 +369,9 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
                                  lambda j: j * m * nv, HJv[:, sel.tolist()], nx, nx)
     p = ca.MX.sym("p", 0, 1)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
-                        [g_all, jac_rest_of(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg)],
+                        [g_all, jac_rest_of(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg) + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [hess_rest_of(nlp.w, lam_g) + Hd],
+                       [hess_rest_of(nlp.w, lam_g) + Hd + Hl],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     return {"jac_g": jac_g, "hess_lag": hess, "grad_f": grad_f}

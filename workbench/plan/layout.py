@@ -22,10 +22,31 @@ class Block:
     kind: str                 # defect | dynamics | path
     per_interval: bool = False
     offset: int = 0
+    local: "LocalRows | None" = None     # rows of samples that each read a few entries of w
 
     @property
     def size(self) -> int:
         return int(self.expr.numel())
+
+
+@dataclass
+class LocalRows:
+    """A block whose column s is ``F(x_s)``, ``x_s = xmap(z_s, p_s)``, ``z_s = w[cols[:, s]]``
+    (a few entries of w, distinct) and ``p_s = params[:, s]`` (numbers); ``xmap`` None:
+    ``x_s = z_s``. Its Jacobian and Lagrangian Hessian are built for one sample and placed
+    (:func:`.derivatives.local_derivatives`), not taken through the NLP's graph."""
+
+    F: ca.Function            # x -> g (nr,)
+    cols: np.ndarray          # (nz, S) indices into w
+    params: np.ndarray        # (np, S)
+    xmap: ca.Function | None = None     # (z, p) -> x
+
+    def expr(self, w: ca.MX) -> ca.MX:
+        """The block's (nr, S) values from the decision vector ``w``."""
+        nz, S = self.cols.shape
+        Z = ca.reshape(w[self.cols.reshape(-1, order="F").tolist()], nz, S)
+        X = self.xmap.map(S)(Z, ca.DM(self.params)) if self.xmap is not None else Z
+        return self.F.map(S)(X)
 
 
 @dataclass

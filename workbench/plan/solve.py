@@ -84,38 +84,32 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
     result.build_s, result.solve_s = build_s, solve_s
     clear_rows: list = []
     if result.success and ocp.plan_collision is not None:
-        # the links' clearance on the dense samples (see .clearance): rows between the
-        # points where the plan's geometry comes too close, pairs dropped by the reach
-        # bound given rows when they come close after all
+        # the links' clearance on the dense samples (see .clearance), and the limits between
+        # the knots with it (see .dense_bounds), in one exchange: rows where the plan's
+        # geometry comes too close or its interpolant leaves a limit, pairs dropped by the
+        # first-pass bound given rows when they come close after all
         def resolve_c(mesh_f, rows, warm):
             return PlanSolver(ocp, scheme, mesh_f, spec, progress, dense_rows=rows).solve(warm)
 
-        result, clear_rows = hold_clearance(result, resolve_c, ocp)
-    if result.success:
+        result, clear_rows = hold_clearance(result, resolve_c, ocp, scheme,
+                                            bound_passes=int(bound_passes))
+    if result.success and "bound_passes" not in result.stats:
         # the limits between the knots (see .dense_bounds): nothing to do, nothing re-solved,
         # when the interpolant holds them already
         # (warm-started from the plan's points; Ipopt's warm start with the multipliers
         # took as many iterations or more on the arms of issue 12: the rows it adds are
-        # violated at that start)
-        bound_rows: list = []
+        # violated at that start). With clearance rows (a scheme without rows between the
+        # knots: multiple shooting splits intervals) those at every point are kept.
+        every = [r for r in clear_rows if r.interval < 0]
 
         def resolve(mesh_f, rows, warm):
-            bound_rows[:] = list(rows)
             return PlanSolver(ocp, scheme, mesh_f, spec, progress,
-                              dense_rows=list(rows) + clear_rows).solve(warm)
+                              dense_rows=list(rows) + every).solve(warm)
 
         kept = {k: v for k, v in result.stats.items() if k.startswith(("clearance", "plan_clearance"))}
-        passed = result
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
         for k, v in kept.items():           # a bound pass's plan has its own stats
             result.stats.setdefault(k, v)
-        if ocp.plan_collision is not None and result is not passed and result.success:
-            # the bound passes moved the plan: its clearance once more, the limits' rows kept
-            def resolve_b(mesh_f, rows, warm):
-                return PlanSolver(ocp, scheme, mesh_f, spec, progress,
-                                  dense_rows=list(bound_rows) + list(rows)).solve(warm)
-
-            result, clear_rows = hold_clearance(result, resolve_b, ocp, rows=clear_rows)
     result.starts, result.optima, result.best_start = found
     if ocp.plan_collision is not None:
         from ..collision.verify import verify_plan

@@ -50,13 +50,12 @@ class PlanSolver:
         stagewise = bool(getattr(make, "stagewise", False))
         implicit = spec.dynamics == "implicit"
         assemble = make is _ipopt and not ({"jac_g", "hess_lag"} & set(options))
-        # the links' clearance rows (.clearance): their per-point Function's derivatives are
-        # taken once and mapped (an MX graph); expanding them into the NLP's one SX graph, or
-        # the assembled derivatives (which expand every block but the dynamics), took 20 s to
-        # minutes to build for an arm (and the solve no fewer iterations)
+        # the links' clearance rows (.clearance) are local blocks: their derivatives are
+        # built for one sample and placed (.derivatives.local_derivatives); expanding them
+        # into the NLP's one SX graph took 20 s to minutes to build for an arm, and through
+        # the MX graph their Hessian cost a sweep of the whole graph per colour
         collision = getattr(ocp, "plan_collision", None) is not None
         if collision:
-            assemble = False
             if stagewise:
                 raise ConfigError(f"{spec.solver} does not take the links' clearance rows yet "
                                   "(a path block of every point is not in its stage layout); "
