@@ -155,3 +155,40 @@ def test_a_problem_with_collision_geometry_copies_and_pickles():
     assert p.collision().links is not None
     cp = pickle.loads(pickle.dumps(_portable(p)))
     assert cp.collision().links is not None and cp.collision() is not p.collision()
+
+
+def _loose_capsule_problem(off):
+    """The test arm's base box (0.2 x 0.16 x 0.1) and a ball ``off`` m from its long side:
+    the capsule that encloses the box reaches 1.43 cm further out there."""
+    from pathlib import Path
+    data = Path(__file__).resolve().parents[1] / "data" / "collision"
+    a, b = np.array([0.08801116, 0.244008, 0.03]), np.array([0.21233292, 0.08734292, 0.03])
+    u = (b - a) / np.linalg.norm(b - a)
+    centre = (a + b) / 2 + np.array([-u[1], u[0], 0.0]) * (0.08 + 0.02 + off)
+    return problem_from_dict({
+        "model": {"urdf": str(data / "arm.urdf"), "tip": "tcp", "base": "mount",
+                  "collision": {"package_dirs": [str(data / "pkgs")], "min_distance": 0.01}},
+        "task": {"start": {"q": [0.3, 0.4, 0.3, 0.0, 0.0], "dq": 0.0},
+                 "goal": {"q": [-0.3, 0.6, 0.2, 0.2, 0.0], "dq": 0.0}, "duration": 2.0,
+                 "obstacles": [{"name": "ball", "sphere": {"center": centre.tolist(),
+                                                           "radius": 0.02}}]},
+        "plan": {"method": "hermite_simpson", "intervals": 6}})
+
+
+def test_a_loose_capsule_at_the_start_plans_when_the_true_geometry_is_clear():
+    """The base box is 15 mm from the ball, its enclosing capsule 0.7 mm: the plan keeps the
+    capsule no closer than that (with a note), and coal holds the margin on the box."""
+    p = _loose_capsule_problem(0.015)
+    pc = OCP(p, p.build_model()).plan_collision
+    w = [k for k, pr in enumerate(pc.pairs) if pr.label == "base_link – ball"][0]
+    assert pc.planned[w] == pytest.approx(0.00066 - 1e-4, abs=5e-5)   # CLEAR_TOL below
+    assert any("base_link – ball" in n and "true geometry 0.015" in n for n in pc.notes)
+    r = plan(p)
+    assert r.success, r.violations
+    ex = r.stats["exact_clearance"]
+    assert ex["pair"] == "base_link – ball" and ex["distance"] >= 0.015 - 1e-6
+
+
+def test_true_geometry_within_the_margin_at_the_start_is_refused():
+    with pytest.raises(ConfigError, match=r"task.start.q.*base_link.*ball.*true geometry 0.005"):
+        plan(_loose_capsule_problem(0.005))

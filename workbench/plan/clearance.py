@@ -174,19 +174,46 @@ class PlanCollision:
             self._fixed.append(q)
             d = self.values(q.reshape(-1, 1))[:, 0]
             self.planned = np.minimum(self.planned, np.maximum(d, self.margin))
+            true = None
             for w, p in enumerate(self.pairs):
                 if d[w] >= self.margin - CLEAR_TOL or w in self.skip:
                     continue
                 if p.kind == "obstacle":
+                    # a capsule fitted to a mesh is looser than the mesh: where the true
+                    # geometry is clear, the plan keeps this pair's capsules no closer than
+                    # they are here, and the exact check holds the margin
+                    true = self._exact_at(ocp, q) if true is None else true
+                    dt = true.get((p.a, p.b))
+                    if dt is not None and dt >= self.margin:
+                        if self.planned[w] > d[w] - CLEAR_TOL:
+                            self.notes.append(
+                                f"{p.a} – {p.b}: the link's capsule is {d[w]:.3g} m from it at "
+                                f"the {where}, its true geometry {dt:.3g} m: the plan keeps the "
+                                f"capsule {d[w]:.3g} m clear, the exact check the margin")
+                        self.planned[w] = min(self.planned[w], d[w] - CLEAR_TOL)
+                        continue
+                    what = (f"its capsule {d[w]:.4g} m" if dt is None else
+                            f"its true geometry {dt:.4g} m (its capsule {d[w]:.4g} m)")
                     raise ConfigError(
-                        f"at the {where}, link {p.a} is {d[w]:.4g} m from {p.b} (its capsule "
-                        f"must keep model.collision.min_distance = {self.margin:g} m): move the "
-                        f"{where}, or lower min_distance or the link's capsule "
+                        f"at the {where}, link {p.a} is too close to {p.b}: {what}, where "
+                        f"model.collision.min_distance = {self.margin:g} m: move the {where}, "
+                        f"or lower min_distance or the link's capsule "
                         f"(model.collision.links.{p.a})", _FIXED_KEY.get(where, "task"))
                 self.skip.add(w)
                 self.notes.append(f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m "
                                   f"apart at the {where} (below {self.margin:g} m), so the plan "
                                   "does not keep them apart; the exact check measures them")
+
+    def _exact_at(self, ocp: "OCP", q: np.ndarray) -> dict:
+        """{(link, obstacle): true distance} at the configuration q (coal, .exact), empty
+        without an exact scene."""
+        from ..collision.verify import exact_scene
+
+        sc = exact_scene(self.col, ocp.model)
+        if sc is None:
+            return {}
+        c = sc.clearance(np.zeros(1), q.reshape(-1, 1), self.margin)
+        return {(pc.a, pc.b): float(pc.d_min) for pc in c.pairs if pc.kind == "obstacle"}
 
     def _prune(self, ocp: "OCP") -> list[int]:
         """The pairs that get rows at every point (see the module docstring)."""
@@ -420,7 +447,7 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
         p = pc.pairs[k[0]]
         result.stats["plan_clearance"] = {"pair": p.label, "distance": float(d[k]),
                                           "t": float(t[k[1]])}
-    bad = _below(pc, d, np.full(len(pc.pairs), pc.margin - CLEAR_TOL))
+    bad = _below(pc, d, np.minimum(pc.planned, pc.margin) - CLEAR_TOL)
     if bad.any():
         w = int(np.flatnonzero(bad.any(axis=1))[np.argmin(d[bad.any(axis=1)].min(axis=1))])
         kk = int(np.argmin(d[w]))
