@@ -65,6 +65,11 @@ LIMITS: dict[str, Limit] = {lim.key: lim for lim in [
           "cases of a bench suite", None),
     Limit("model.joints", 30, "joints of a model built symbolically (URDF, n_link_planar, "
           "lagrangian coordinates)", None),
+    Limit("task.obstacles", 200, "task.obstacles (obstacles of one task)", None),
+    Limit("collision.pairs", 2_000, "pairs the plan and the exact check keep apart (link "
+          "capsules x obstacles + self pairs)", None, bytes_each=2e5),
+    Limit("collision.mesh_bytes", 50_000_000, "size of one collision mesh file, in bytes "
+          "(checked before loading)", None),
     Limit("latex.terms", 100, "terms of the expanded energies for the printed equations "
           "(model.latex); above it the LaTeX is skipped with a note", None),
 ]}

@@ -678,6 +678,7 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
                 found, tried = resolve_mesh(fname, urdf_dir, dirs)
                 mesh, err = None, ""
                 if found is not None:
+                    _check_mesh_size(found)
                     try:
                         import coal
                         mesh = coal.MeshLoader().load(found, np.asarray(prm["scale"], float))
@@ -839,6 +840,19 @@ def _planar_model(model, spec):
     return CollisionModel(links, fn, np.asarray(radii_by_link, float), list(range(len(names))),
                           pairs, ignored, [], dim if dim == 3 else 2, kind="planar",
                           neutral=np.zeros(nq), self_enabled=self_on)
+
+
+def _check_mesh_size(path) -> None:
+    """A mesh file over the ``collision.mesh_bytes`` limit is refused before coal reads it."""
+    import os
+
+    from .. import limits
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        return                      # unreadable: coal's error says so, the fallback applies
+    limits.check("collision.mesh_bytes", size, "model.urdf",
+                 f"{path}: the collision mesh's size in bytes")
 
 
 def collision_model(model, spec=None, urdf_path=None, package_dirs=(), problem_dir=None

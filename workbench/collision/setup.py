@@ -64,5 +64,11 @@ def collision_setup(problem, model: "Model") -> Collision | None:
                               "a builtin chain has them; a Lagrangian model has only its tool)",
                               "model.collision")
         return Collision(None, shapes, task=task) if shapes else None
+    from .. import limits
+
+    n = len(cm.owner) * len(shapes) + len(cm.self_pairs)
+    limits.check("collision.pairs", n, "model.collision",
+                 f"pairs to keep apart ({len(cm.owner)} link capsules x {len(shapes)} "
+                 f"obstacles + {len(cm.self_pairs)} self pairs)")
     margin = float(spec["min_distance"])
     return Collision(cm, shapes, margin, margin, spec, list(cm.notes), task)

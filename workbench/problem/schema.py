@@ -355,6 +355,13 @@ class Task(Strict):
     obstacles: list[Obstacle] = Field(default_factory=list)
     contact: Contact | None = None
 
+    @field_validator("obstacles", mode="before")
+    @classmethod
+    def _n_obstacles(cls, v):
+        if isinstance(v, (list, tuple)):
+            limits.field_check("task.obstacles", len(v))
+        return v
+
     @field_validator("duration", mode="after")
     @classmethod
     def _dur(cls, v):
