@@ -192,3 +192,20 @@ def test_a_loose_capsule_at_the_start_plans_when_the_true_geometry_is_clear():
 def test_true_geometry_within_the_margin_at_the_start_is_refused():
     with pytest.raises(ConfigError, match=r"task.start.q.*base_link.*ball.*true geometry 0.005"):
         plan(_loose_capsule_problem(0.005))
+
+
+def test_a_later_start_is_stopped_at_its_iteration_budget(monkeypatch):
+    """With the links' clearance, the second start of plan.starts stops after
+    BUDGET_FACTOR x the first's iterations + BUDGET_EXTRA (here 0 x + 3): recorded as such,
+    and the plan is the first start's."""
+    from workbench.plan import multistart
+    monkeypatch.setattr(multistart, "BUDGET_FACTOR", 0)
+    monkeypatch.setattr(multistart, "BUDGET_EXTRA", 3)
+    raw = _raw()
+    raw["plan"]["intervals"] = 10
+    r = plan(problem_from_dict(raw))
+    assert r.success, r.violations
+    first, second = r.starts
+    assert first["success"] and first["iterations"] > 3
+    assert second["status"] == "Iteration_Budget_Exceeded" and second["iterations"] <= 4
+    assert r.best_start == first["start"]

@@ -53,11 +53,11 @@ def _guess_for(name, solver, problem, user_guess, seed):
     return start_trajectory(name, _ends(solver.ocp), seed)
 
 
-def _solve_one(solver, problem, name, user_guess, seed) -> tuple[dict, object]:
+def _solve_one(solver, problem, name, user_guess, seed, max_iter=None) -> tuple[dict, object]:
     t0 = time.perf_counter()
     try:
         g = _guess_for(name, solver, problem, user_guess, seed)
-        p = solver.solve(g)
+        p = solver.solve(g, max_iter=max_iter) if max_iter is not None else solver.solve(g)
     except ConfigError:
         raise
     except Exception as exc:              # one start failing is a result, not a crash
@@ -70,6 +70,16 @@ def _solve_one(solver, problem, name, user_guess, seed) -> tuple[dict, object]:
            "seconds": time.perf_counter() - t0,
            "t": np.asarray(p.trajectory.t), "q": np.asarray(p.trajectory.q)}
     return rec, p
+
+
+#: a later start (with the links' clearance) stops after BUDGET_FACTOR x the iterations of
+#: the fastest successful start so far + BUDGET_EXTRA
+BUDGET_FACTOR, BUDGET_EXTRA = 2, 100
+
+
+def _budget(records: list[dict]) -> int | None:
+    done = [r["iterations"] for r in records if r.get("success") and r["iterations"] >= 0]
+    return BUDGET_FACTOR * min(done) + BUDGET_EXTRA if done else None
 
 
 def _worker(problem, names, user_guess, seed):
@@ -114,7 +124,10 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
                          ranges=np.asarray(ocp.limits.q_upper, float)
                          - np.asarray(ocp.limits.q_lower, float))
     seed = int(getattr(spec, "seed", 0) or 0)
-    solver = PlanSolver(ocp, scheme, mesh, spec, progress)
+    # with the links' clearance, a later start may spend thousands of iterations failing
+    # to leave an obstacle the straight guess goes through: it is stopped at a budget
+    budget = len(names) > 1 and getattr(ocp, "plan_collision", None) is not None
+    solver = PlanSolver(ocp, scheme, mesh, spec, progress, budget=budget)
     if len(names) == 1:
         g = guess if names[0] == "user" else _guess_for(names[0], solver, problem, guess, seed)
         p = solver.solve(g)
@@ -134,7 +147,8 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
     plans: dict[str, object] = {}
     if dask is None and workers <= 1:
         for name in names:
-            rec, p = _solve_one(solver, problem, name, guess, seed)
+            rec, p = _solve_one(solver, problem, name, guess, seed,
+                                max_iter=_budget(records) if budget else None)
             records.append(rec)
             if p is not None:
                 plans[name] = p

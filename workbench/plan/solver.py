@@ -31,7 +31,7 @@ class PlanSolver:
     (the benchmark does), each time from the guess given. (``Built`` is its former name.)"""
 
     def __init__(self, ocp: OCP, scheme: Transcription, mesh: np.ndarray, spec, progress=None,
-                 dense_rows=()):
+                 dense_rows=(), budget: bool = False):
         t0 = time.perf_counter()
         self.ocp, self.scheme, self.spec = ocp, scheme, spec
         try:                                 # checked at load too; here for the Python API
@@ -76,7 +76,9 @@ class PlanSolver:
             options["expand"] = False
         self._cb = None
         sl = nlp.stage
-        if progress is not None:
+        # budget: a callback that can stop a solve after a number of iterations
+        # (:meth:`solve`'s ``max_iter``; the later starts of plan.starts)
+        if progress is not None or budget:
             if sl is not None:
                 self._cb = Progress(progress, sl.n, sl.n_g, sl.lbg, sl.ubg)
             else:
@@ -108,7 +110,9 @@ class PlanSolver:
         return guess_from(self.nlp, guess)
 
     # -- solve ------------------------------------------------------------------------------
-    def solve(self, guess=None, lam=None) -> Plan:
+    def solve(self, guess=None, lam=None, max_iter: int | None = None) -> Plan:
+        """A Plan from ``guess`` (None: the linear guess). ``max_iter``: stop after that many
+        iterations (a solver built with ``budget``), status ``Iteration_Budget_Exceeded``."""
         nlp = self.nlp
         if guess is None:
             pts, T0 = linear_guess(nlp)
@@ -118,6 +122,7 @@ class PlanSolver:
         x0 = np.clip(x0, nlp.lbx, nlp.ubx) if not nlp.bad_bounds else x0
         if self._cb is not None:
             self._cb.k, self._cb.exc = 0, None
+            self._cb.limit = None if max_iter is None else int(max_iter)
         if nlp.bad_bounds:
             return self._bad_bounds_plan(x0)
         args = dict(x0=x0, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
@@ -162,6 +167,9 @@ class PlanSolver:
             if "Invalid_Number" not in status:
                 status = "Invalid_Number_Detected"
         iters = int(stats.get("iter_count", -1))
+        if (max_iter is not None and self._cb is not None and not success
+                and self._cb.k >= int(max_iter)):
+            status = "Iteration_Budget_Exceeded"
         self.last_w = w                      # the decision vector (multi-start workers send it)
         plan = self._make_plan(w, f, status, success, iters, solve_s, stats, error)
         return plan

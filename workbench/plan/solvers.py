@@ -146,12 +146,14 @@ SOLVERS: dict[str, Callable] = {"ipopt": _ipopt, "fatrop": _fatrop, "sqp": _sqp}
 
 
 class Progress(ca.Callback):
-    """Calls ``progress(iteration, objective, inf_pr)`` once per solver iteration."""
+    """Calls ``progress(iteration, objective, inf_pr)`` once per solver iteration (``fn``
+    None: nothing); stops the solver after ``limit`` iterations when that is set."""
 
     def __init__(self, fn, nx, ng, lbg, ubg):
         ca.Callback.__init__(self)
         self.fn, self.nx, self.ng, self.lbg, self.ubg = fn, nx, ng, lbg, ubg
         self.k = 0
+        self.limit: int | None = None
         self.exc: BaseException | None = None
         self.construct("plan_progress", {})
 
@@ -183,6 +185,11 @@ class Progress(ca.Callback):
         # PlanSolver.solve raise it once the solver has returned
         if self.exc is not None:
             return [1]
+        if self.limit is not None and self.k >= self.limit:
+            return [1]
+        if self.fn is None:
+            self.k += 1
+            return [0]
         try:
             g = np.array(arg[ca.nlpsol_out().index("g")]).reshape(-1)
             f = float(arg[ca.nlpsol_out().index("f")])
