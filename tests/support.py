@@ -55,3 +55,27 @@ def real_arms():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+#: the shipped example problems (problems/*.yaml, by stem)
+EXAMPLES = sorted(p.stem for p in PROBLEMS.glob("*.yaml"))
+
+
+def example_param(name: str):
+    """``name`` as a pytest parameter in the xdist group ``example-<name>``: under
+    ``--dist loadgroup`` every test that plans that example runs on one worker and
+    :func:`example_plan` solves it once there."""
+    import pytest
+    return pytest.param(name, id=name, marks=pytest.mark.xdist_group(f"example-{name}"))
+
+
+@lru_cache(maxsize=None)
+def example_plan(name: str):
+    """(problem, model, plan) of ``problems/<name>.yaml`` as shipped, planned once per
+    process: tests/plan/test_plan.py, tests/run/test_checks.py and tests/retime/
+    test_stage.py each read the same plan (arm3_min_time alone takes ~10 s). Read only."""
+    import workbench as wb
+    from workbench.plan import plan
+    prob = wb.load_problem(PROBLEMS / f"{name}.yaml")
+    model = prob.build_model()
+    return prob, model, plan(prob, model=model)

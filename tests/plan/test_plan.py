@@ -13,6 +13,8 @@ import workbench as wb
 from workbench.plan import TRANSCRIPTIONS, Plan, plan
 from workbench.problem import problem_from_dict
 
+from support import EXAMPLES, example_param, example_plan  # noqa: E402
+
 PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 METHODS = sorted(TRANSCRIPTIONS)
 
@@ -151,10 +153,9 @@ def test_min_time_bang_bang(method):
 
 
 # ---------------------------------------------------------------------------------------
-@pytest.mark.parametrize("path", sorted(PROBLEMS.glob("*.yaml")), ids=lambda p: p.stem)
-def test_every_example_plans(path):
-    pr = wb.load_problem(path)
-    p = plan(pr)
+@pytest.mark.parametrize("name", [example_param(n) for n in EXAMPLES])
+def test_every_example_plans(name):
+    pr, _, p = example_plan(name)          # planned once, shared with test_checks, test_stage
     assert p.success, (p.status, p.violations)
     assert p.max_defect < 1e-6
     traj = p.trajectory

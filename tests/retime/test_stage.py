@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 METHODS = ["toppra", "ocp"]
 
 
-from support import two_link  # noqa: E402  (the shared two-link waypoint problem)
+from support import example_plan, two_link  # noqa: E402  (the shared two-link waypoint problem)
 
 
 def dense_times(r: "wb.retime.Retimed") -> np.ndarray:
@@ -54,10 +54,9 @@ def test_straight_line_is_the_trapezoid(method, goal, vmax, amax):
     assert max(r.max_violation.values()) < 1e-6
 
 
+@pytest.mark.xdist_group("example-arm3_min_time")
 def test_arm3_toppra_matches_the_minimum_time_plan_and_the_ocp(problems_dir):
-    from workbench.plan import plan
-    p = wb.load_problem(problems_dir / "arm3_min_time.yaml")
-    pl = plan(p)
+    p, _, pl = example_plan("arm3_min_time")    # shared with test_plan and test_checks
     assert pl.success
     r = retime(p, path=pl.trajectory)
     # the plan is optimal over all paths, toppra over this one: never much shorter
@@ -72,16 +71,17 @@ def test_arm3_toppra_matches_the_minimum_time_plan_and_the_ocp(problems_dir):
 
 
 def test_jerk_limit_ocp_is_slower_and_keeps_its_jerk():
-    free = retime(two_link("ocp", gridpoints=200))
+    G = 100                    # (200 took 3x as long; at 100 the limit binds the same way)
+    free = retime(two_link("ocp", gridpoints=G))
     J = 50.0
-    r = retime(two_link("ocp", constraints=("dq", "ddq", "tau", "dddq"), gridpoints=200,
+    r = retime(two_link("ocp", constraints=("dq", "ddq", "tau", "dddq"), gridpoints=G,
                         limits={"dddq": {"max": J}}))
     assert r.stats["time_law"] == "c1_quadratic"
     assert r.duration > free.duration * 1.005
     assert r.stats["max_ratio"]["dddq"] == pytest.approx(1.0, abs=0.01)   # the limit binds
     assert r.max_violation["dddq"] < 1e-3
     # independently: finite differences of q̈ on samples 10× denser than the grid
-    t = np.linspace(0, r.duration, 10 * 200 * 2)
+    t = np.linspace(0, r.duration, 10 * G * 2)
     ddq = r.trajectory.sample(t).ddq
     jerk = np.diff(ddq, axis=1) / np.diff(t)
     assert np.max(np.abs(jerk)) <= J * 1.01

@@ -15,6 +15,8 @@ from workbench.problem import problem_from_dict
 from workbench.track import Tracked, track
 from workbench.trajectory import Trajectory
 
+from support import EXAMPLES, example_param, example_plan  # noqa: E402
+
 RAW = {"model": {"builtin": "two_link_planar"},
        "limits": {"tau": {"max": [40.0, 20.0]}, "ee_force": {"max": 60.0}},
        "task": {"start": {"q": [0.0, 0.5]}, "goal": {"q": [0.5, 0.5]}, "duration": 1.0},
@@ -94,16 +96,13 @@ def test_diverged_simulation_fails():
     assert not c["passed"] and "diverged" in c["detail"]
 
 
-EXAMPLES = ["two_link_swingup", "two_link_press", "cart_pole_swingup", "mass_spring_damper",
-            "arm3_min_time"]
 
 
-@pytest.mark.parametrize("name", EXAMPLES)
-def test_every_example_passes_its_own_checks(problems_dir, name):
-    """plan -> (retime) -> track -> checks, on each example as shipped."""
-    prob = wb.load_problem(problems_dir / f"{name}.yaml")
-    model = prob.build_model()
-    p = plan(prob, model=model)
+@pytest.mark.parametrize("name", [example_param(n) for n in EXAMPLES])
+def test_every_example_passes_its_own_checks(name):
+    """plan -> (retime) -> track -> checks, on each example as shipped (the plan shared
+    with tests/plan/test_plan.py::test_every_example_plans)."""
+    prob, model, p = example_plan(name)
     ref = p.trajectory
     if prob.track.trajectory == "retimed":
         from workbench.retime import retime

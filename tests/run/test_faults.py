@@ -240,8 +240,7 @@ def test_index_paths_work_from_any_folder(tmp_path, monkeypatch, capsys):
     b.mkdir()
     monkeypatch.chdir(a)
     for _ in range(2):
-        assert main(["run", str(MSD), "--out", "results", "--quiet",
-                     "--set", "plan.intervals=30"]) == 0
+        assert main(["run", str(MSD), "--out", "results", "--quiet", *FAST]) == 0
     with sqlite3.connect(a / "results" / INDEX_NAME) as con:
         stored = [r[0] for r in con.execute("SELECT path FROM runs")]
     con.close()

@@ -88,8 +88,10 @@ def test_keyboard_interrupt_mid_solve_leaves_failed_folder(tmp_path):
 
 def test_failed_solve_is_recorded_with_diagnostics(tmp_path):
     # 2 iterations cannot solve the swing-up: the run is an error (exit 2), folder kept
+    # (no report: its 6 plots and equations took 10 of the 13 s; a failed run's report is
+    # tests/report/test_report.py::test_a_failed_run_reports_its_error)
     prob = wb.load_problem(PROBLEMS / "two_link_swingup.yaml",
-                           overrides={"plan.options": "{max_iter: 2}"})
+                           overrides={"plan.options": "{max_iter: 2}", "report": "null"})
     res = wb.run(prob, out=tmp_path)
     assert res.status == "error" and res.exit_code == 2
     assert "plan failed" in res.error
@@ -103,7 +105,7 @@ def test_two_parallel_runs_both_land_in_the_index(tmp_path):
     exe = Path(sys.executable).parent / "workbench"
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "workbench.cli"]
     procs = [subprocess.Popen(cmd + ["run", str(PROBLEMS / "mass_spring_damper.yaml"), "--out",
-                                     str(tmp_path), "--quiet"],
+                                     str(tmp_path), "--quiet", "--set", "report=null"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]
     for p in procs:
@@ -116,7 +118,7 @@ def test_two_parallel_runs_both_land_in_the_index(tmp_path):
 def test_runs_compare_and_report_commands(tmp_path, capsys):
     for _ in range(2):
         assert main(["run", str(PROBLEMS / "mass_spring_damper.yaml"), "--out", str(tmp_path),
-                     "--quiet", "--set", "plan.intervals=30"]) == 0
+                     "--quiet", "--set", "plan.intervals=30", "--set", "report=null"]) == 0
     capsys.readouterr()
     assert main(["runs", "--out", str(tmp_path)]) == 0
     listing = capsys.readouterr().out
@@ -127,7 +129,7 @@ def test_runs_compare_and_report_commands(tmp_path, capsys):
     assert "plan.objective" in out
     assert list((tmp_path / "compare").glob("*.png"))
     run_dir = Path(list_runs(tmp_path)[0]["path"])
-    (run_dir / "report.html").unlink()
+    assert not (run_dir / "report.html").exists()       # report=null: `report` writes it
     assert main(["report", ids[0], "--out", str(tmp_path)]) == 0
     assert (run_dir / "report.html").exists()
 
