@@ -224,15 +224,17 @@ class ExactScene:
             import pinocchio as pin
             Qp = pin_configuration(self.pm, Q)
             nb = self.pm.njoints
-            Rb = np.empty((n, nb, 3, 3))
-            pb = np.empty((n, nb, 3))
             bR, bp = np.asarray(self._bMo.rotation), np.asarray(self._bMo.translation)
-            for s_i in range(n):
-                pin.forwardKinematics(self.pm, self.pdata, Qp[:, s_i])
-                for j in range(nb):
-                    M = self.pdata.oMi[j]
-                    Rb[s_i, j] = bR @ M.rotation
-                    pb[s_i, j] = bR @ M.translation + bp
+            Hm = np.empty((n, nb, 4, 4))
+            Hm[:, 0] = np.eye(4)
+            Qc = np.ascontiguousarray(Qp.T)
+            oMi = self.pdata.oMi
+            for s_i in range(n):               # FK per sample; the products below at once
+                pin.forwardKinematics(self.pm, self.pdata, Qc[s_i])
+                for j in range(1, nb):
+                    Hm[s_i, j] = oMi[j].homogeneous
+            Rb = np.einsum("ij,nbjk->nbik", bR, Hm[:, :, :3, :3])
+            pb = np.einsum("ij,nbj->nbi", bR, Hm[:, :, :3, 3]) + bp
             Rb[:, 0], pb[:, 0] = np.eye(3), 0.0          # base-body pieces: base frame
             body = np.array([self.cm.links[li].body + 1 for li, _ in self.pieces])
             A = np.einsum("nkij,kj->nki", Rb[:, body], la) + pb[:, body]

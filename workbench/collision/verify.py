@@ -22,6 +22,9 @@ if TYPE_CHECKING:
 #: samples per interval of the plan's dense check (the planner's own dense clearance uses
 #: the same count, so both look at the same times)
 PLAN_SAMPLES = 64
+#: samples of a dense callable's motion in the min_clearance verdict, at most about this
+#: many (a retimed motion sampled at the tracking rate has thousands of intervals)
+DENSE_TOTAL = 20_000
 #: m: the exact distance may fall this far below the margin before the plan fails (numbers:
 #: the planner keeps its capsules :data:`~workbench.plan.clearance.CUSHION` beyond the
 #: margin, and they enclose the true geometry)
@@ -145,7 +148,11 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
         if tr is None:
             continue
         if getattr(tr, "dense", None) is not None:        # a plan: its dense samples
-            t = _dense_times(np.asarray(tr.t, float))
+            tk = np.asarray(tr.t, float)
+            # PLAN_SAMPLES an interval of a plan's knots; of a finely sampled motion (the
+            # retimed one, at the tracking rate) fewer, DENSE_TOTAL samples in all
+            per = int(max(1, min(PLAN_SAMPLES, DENSE_TOTAL // max(tk.size, 1))))
+            t = _dense_times(tk, per)
             q = np.asarray(tr.dense(t)["q"], float)
         else:
             t, q = np.asarray(tr.t, float), np.asarray(tr.q, float)
