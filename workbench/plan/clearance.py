@@ -388,15 +388,16 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
 
     A pass runs when a sample comes within ``CUSHION / 2`` of the margin (or a pair left out
     by the first-pass bound comes too close), or a limit is exceeded by more than
-    :data:`~.dense_bounds.BOUND_TOL`; it then adds rows for every sample below the planned
-    distance and every excess above :data:`~.dense_bounds.CUT_TOL`.
+    :data:`~.dense_bounds.BOUND_TOL` (after a pass: :data:`~.dense_bounds.REPASS_TOL`); it
+    then adds rows for every sample below the planned distance and every excess above
+    :data:`~.dense_bounds.CUT_TOL`.
 
     Records ``clearance_passes``, ``clearance_rows``, the smallest distance
     (``plan_clearance``) and the bound passes' record
     (:func:`~.dense_bounds.record_bounds`); what is still too close is named in
     ``violations``. Returns (plan, its clearance rows)."""
-    from .dense_bounds import (bound_violations_of, new_bound_rows, record_bounds,
-                               supports_rows)
+    from .dense_bounds import (BOUND_TOL, REPASS_TOL, bound_violations_of, new_bound_rows,
+                               record_bounds, supports_rows)
 
     pc = getattr(ocp, "plan_collision", None)
     if pc is None or not pc.pairs:
@@ -418,7 +419,9 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
         ctrig = bool(cnew) and (fresh or _below(pc, d, np.minimum(pc.planned, trigger)).any())
         bnew = []
         if with_bounds:
-            viol = bound_violations_of(result, ocp)
+            # a first pass for an excess beyond BOUND_TOL, another while one is beyond
+            # REPASS_TOL (as hold_bounds does)
+            viol = bound_violations_of(result, ocp, BOUND_TOL if passes == 0 else REPASS_TOL)
             bnew = new_bound_rows(viol, scheme, result, brow) if viol else []
         if not (ctrig or bnew) or passes >= max(max_passes, bound_passes if with_bounds else 0):
             break

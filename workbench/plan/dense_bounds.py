@@ -15,9 +15,14 @@ samples), for
 
 and :func:`hold_bounds` (called by :func:`~.solve.plan`) re-solves with one constraint row
 per violation, the interpolant's value at the worst point of that interval (linear in the
-interval's point values: :func:`interpolant_coefficients`), warm-started from the plan, until
-none is beyond the tolerance or :data:`BOUND_PASSES` passes are done. Rows accumulate over
-the passes (an exchange method: each pass cuts where the last one's maximum moved to).
+interval's point values: :func:`interpolant_coefficients`), warm-started from the plan: a
+first pass when an excess is beyond :data:`BOUND_TOL`, cutting every one above
+:data:`CUT_TOL`, then others while one is beyond :data:`REPASS_TOL`, at most
+:data:`BOUND_PASSES`. (Passes until nothing was above CUT_TOL took all five on every arm of
+the real-arms corpus, 75 % of its plan time; stopping at REPASS_TOL takes 1-5, 57 passes
+on its 16 passing cases where there were 80, with the same objectives and retimed ratios
+within 0.2 %.) Rows accumulate over the passes (an exchange
+method: each pass cuts where the last one's maximum moved to).
 Schemes whose interpolant is not linear in the point values (multiple shooting, which
 integrates the model between the knots) split the offending intervals instead.
 
@@ -44,6 +49,7 @@ if TYPE_CHECKING:
 
 BOUND_TOL = 1e-3           # relative to the limit (to the range for q): passes or none
 CUT_TOL = 1e-5             # once passes run, every excess above this gets its row
+REPASS_TOL = 1e-4          # ... and another pass runs while one is above this
 BOUND_PASSES = 5           # re-solves at most
 SAMPLES = 48               # per interval, before each maximum is located between samples
 KINDS = ("q", "dq", "dq_of_q", "ddq", "tau")
@@ -456,7 +462,10 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
             note = (f"a bound pass failed ({nxt.status}); the plan is the one before it")
             break
         result = nxt
-        viol = dense_check(_dense_of(result), ocp, cut)
+        # another pass only while something is still beyond the tolerance (it then cuts
+        # every excess above ``cut`` again); below it, the excess left is of the order of
+        # the scheme's interpolation error (see the module docstring)
+        viol = bound_violations_of(result, ocp, REPASS_TOL, cut)
     result.build_s, result.solve_s = build_s, solve_s
     # iterations: the whole work (the first solve's and every pass's), as build_s, solve_s
     result.iterations = first_iters + sum(iters)
