@@ -209,3 +209,26 @@ def test_a_later_start_is_stopped_at_its_iteration_budget(monkeypatch):
     assert first["success"] and first["iterations"] > 3
     assert second["status"] == "Iteration_Budget_Exceeded" and second["iterations"] <= 4
     assert r.best_start == first["start"]
+
+
+def test_when_both_default_starts_fail_the_next_starts_are_tried(monkeypatch):
+    """plan.starts: auto with the links' clearance: linear and rest failing (forced here),
+    the family's next start (coarse) is solved and wins; the records say why it ran."""
+    from workbench.plan import multistart
+    real = multistart._solve_one
+
+    def failing(solver, problem, name, user_guess, seed, max_iter=None):
+        rec, p = real(solver, problem, name, user_guess, seed, max_iter)
+        if name in ("linear", "rest"):
+            rec.update(success=False, status="Forced_Failure")
+            return rec, None
+        return rec, p
+
+    monkeypatch.setattr(multistart, "_solve_one", failing)
+    raw = _raw()
+    raw["plan"]["intervals"] = 10
+    r = plan(problem_from_dict(raw))
+    assert r.success, r.violations
+    assert [s["start"] for s in r.starts] == ["linear", "rest", "coarse"]
+    assert r.best_start == "coarse"
+    assert r.starts[2]["status"].endswith("(tried: the default starts failed)")

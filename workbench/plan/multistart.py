@@ -72,6 +72,9 @@ def _solve_one(solver, problem, name, user_guess, seed, max_iter=None) -> tuple[
     return rec, p
 
 
+#: with the links' clearance and ``plan.starts: auto``, when both default starts fail, the
+#: further starts of ``plan.starts: ESCALATE`` are tried in turn until one succeeds
+ESCALATE = 8
 #: a later start (with the links' clearance) stops after BUDGET_FACTOR x the iterations of
 #: the fastest successful start so far + BUDGET_EXTRA
 BUDGET_FACTOR, BUDGET_EXTRA = 2, 100
@@ -119,10 +122,12 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
     from .guess import check_holdable, check_reachable
     check_reachable(ocp)                  # a task no plan can meet is refused here
     check_holdable(ocp)
-    names = parse_starts(getattr(spec, "starts", "auto"), ocp.nq, guess is not None,
+    rng = np.asarray(ocp.limits.q_upper, float) - np.asarray(ocp.limits.q_lower, float)
+    given = getattr(spec, "starts", "auto")
+    names = parse_starts(given, ocp.nq, guess is not None,
                          spec.guess if spec.guess in ("linear", "toppra") else "linear",
-                         ranges=np.asarray(ocp.limits.q_upper, float)
-                         - np.asarray(ocp.limits.q_lower, float))
+                         ranges=rng)
+    auto = given in (None, "auto") and names == ["linear", "rest"]
     seed = int(getattr(spec, "seed", 0) or 0)
     # with the links' clearance, a later start may spend thousands of iterations failing
     # to leave an obstacle the straight guess goes through: it is stopped at a budget
@@ -152,6 +157,19 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
             records.append(rec)
             if p is not None:
                 plans[name] = p
+        if budget and auto and not any(r["success"] for r in records):
+            # both straight starts failed to leave the obstacles they go through: the
+            # next ones of the family (coarse, mirrors, detours) until one succeeds
+            more = [n for n in parse_starts(ESCALATE, ocp.nq, False, ranges=rng) if n not in names]
+            for name in more:
+                rec, p = _solve_one(solver, problem, name, guess, seed)
+                rec["status"] = rec["status"] + " (tried: the default starts failed)"
+                records.append(rec)
+                names = names + [name]
+                if p is not None:
+                    plans[name] = p
+                if rec["success"]:
+                    break
     else:
         chunks = _chunks(names, workers if dask is None else len(names))
         port = _portable(problem)
