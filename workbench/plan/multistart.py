@@ -77,7 +77,7 @@ def _solve_one(solver, problem, name, user_guess, seed, max_iter=None) -> tuple[
 ESCALATE = 8
 #: a later start (with the links' clearance) stops after BUDGET_FACTOR x the iterations of
 #: the fastest successful start so far + BUDGET_EXTRA
-BUDGET_FACTOR, BUDGET_EXTRA = 2, 100
+BUDGET_FACTOR, BUDGET_EXTRA = 1, 100
 
 
 def _budget(records: list[dict]) -> int | None:
