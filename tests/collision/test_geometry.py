@@ -326,3 +326,17 @@ def test_no_link_geometry():
     energy = build_model({"lagrangian": {"coordinates": ["x"], "kinetic": "0.5*dx**2",
                                          "potential": "0.5*x**2"}})
     assert collision_model(energy, {}) is None
+
+
+def test_a_tip_named_like_a_joint_and_a_link_is_the_link():
+    """SO-100's ``gripper`` is a link and a joint: pinocchio's getFrameId(name) raises on
+    that; the link geometry takes the link (it raised a ValueError before)."""
+    from workbench.problem import problem_from_dict
+    urdf = ROOT / "robots" / "example-robot-data" / "so100.urdf"
+    p = problem_from_dict({
+        "model": {"urdf": str(urdf), "tip": "gripper", "base": "base"},
+        "task": {"start": {"q": [0.0, 0.5, -0.5, 0.5, 0.0, 0.5]}, "goal": {"q": [0.1, 0.6, -0.6, 0.6, 0.1, 0.6]}, "duration": 2.0,
+                 "obstacles": [{"sphere": {"center": [2.0, 2.0, 2.0], "radius": 0.1}}]},
+        "plan": {"intervals": 6}})
+    col = p.collision()
+    assert col is not None and col.links is not None and len(col.links.owner) > 0

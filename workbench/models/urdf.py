@@ -123,7 +123,10 @@ def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0, damping: bo
     if base is not None:
         if not pm.existFrame(base):
             raise ConfigError(f"unknown base link '{base}' ({_few_frames(pm, base)})", "base")
-        fb = pm.frames[pm.getFrameId(base)]
+        # the link frame where a joint has the same name (getFrameId raises on that)
+        fb = (pm.frames[pm.getFrameId(base, pin.FrameType.BODY)]
+              if pm.existFrame(base, pin.FrameType.BODY)
+              else next(f for f in pm.frames if f.name == base))
         if fb.parentJoint != 0:
             raise ConfigError(f"base link '{base}' moves with joint "
                               f"'{pm.names[fb.parentJoint]}'; the base must be the URDF root "
