@@ -232,3 +232,11 @@ def test_when_both_default_starts_fail_the_next_starts_are_tried(monkeypatch):
     assert [s["start"] for s in r.starts] == ["linear", "rest", "coarse"]
     assert r.best_start == "coarse"
     assert r.starts[2]["status"].endswith("(tried: the default starts failed)")
+
+
+def test_hold_clearance_without_pairs_returns_the_plan_and_no_rows():
+    from types import SimpleNamespace
+
+    from workbench.plan.clearance import hold_clearance
+    plan_ = object()
+    assert hold_clearance(plan_, None, SimpleNamespace(plan_collision=None)) == (plan_, [])

@@ -401,7 +401,7 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
 
     pc = getattr(ocp, "plan_collision", None)
     if pc is None or not pc.pairs:
-        return result
+        return result, []
     by_rows = scheme is None or supports_rows(scheme)
     with_bounds = bool(bound_passes) and scheme is not None and by_rows
     crow: list[ClearRow] = []
