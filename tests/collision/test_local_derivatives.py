@@ -54,8 +54,6 @@ def test_placed_clearance_derivatives_equal_casadis(dynamics, free_time, method)
     locs = local_blocks(nlp)
     assert {b.name for b in locs} >= {"clearance", "clearance_between_0", "clearance_between_1"}
     d = nlp.assembled_derivatives()
-    if dynamics == "explicit" and free_time:
-        pytest.skip("explicit assembly does not apply to a free time")
     assert d is not None
     rng = np.random.default_rng(3)
     nx, ng = nlp.w.shape[0], nlp.g.shape[0]

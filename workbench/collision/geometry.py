@@ -219,13 +219,13 @@ class CollisionModel:
         the base link's placement in pinocchio's universe (``pin.SE3``)."""
         import pinocchio as pin
 
-        from ..models.urdf import _lock, pin_model
+        from ..models.urdf import _lock, frame_of, pin_model
         if self.kind != "urdf":
             raise ValueError("a planar model has no pinocchio model")
         pm = _lock(pin_model(self.urdf), self.lock)
         base_M = pin.SE3.Identity()
         if self.base is not None:
-            base_M = _frame(pm, self.base).placement
+            base_M = frame_of(pm, self.base).placement
         return pm, base_M
 
     @property
@@ -593,7 +593,7 @@ def _place(R, p, Rl, pl):
 def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
     import pinocchio as pin
 
-    from ..models.urdf import _lock, pin_model, urdf_chain
+    from ..models.urdf import _lock, frame_of, pin_model, urdf_chain
 
     src = model.source or {}
     path = os.fspath(urdf_path or src["urdf"])
@@ -616,12 +616,12 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
 
     base_M = pin.SE3.Identity()
     if base is not None:
-        base_M = _frame(pm, base).placement
+        base_M = frame_of(pm, base).placement
     bMo = base_M.inverse()
     tip = src.get("tip")
     tip_body = tip_in_body = None
     if tip is not None and pm.existFrame(tip):
-        ft = _frame(pm, tip)
+        ft = frame_of(pm, tip)
         Mt = ft.placement if ft.parentJoint != 0 else bMo * ft.placement
         tip_body, tip_in_body = int(ft.parentJoint) - 1, np.asarray(Mt.translation)
 
@@ -840,16 +840,6 @@ def _planar_model(model, spec):
     return CollisionModel(links, fn, np.asarray(radii_by_link, float), list(range(len(names))),
                           pairs, ignored, [], dim if dim == 3 else 2, kind="planar",
                           neutral=np.zeros(nq), self_enabled=self_on)
-
-
-def _frame(pm, name: str):
-    """The frame ``name`` of a pinocchio model: its link (BODY) frame where a joint or another
-    frame has the same name (pinocchio's getFrameId raises on the ambiguity: SO-100's
-    ``gripper`` is a link and a joint), else the one frame of that name."""
-    import pinocchio as pin
-    if pm.existFrame(name, pin.FrameType.BODY):
-        return pm.frames[pm.getFrameId(name, pin.FrameType.BODY)]
-    return next(f for f in pm.frames if f.name == name)
 
 
 def _check_mesh_size(path) -> None:

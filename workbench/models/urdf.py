@@ -123,10 +123,7 @@ def urdf_chain(pm, base: str | None = None, mass_scale: float = 1.0, damping: bo
     if base is not None:
         if not pm.existFrame(base):
             raise ConfigError(f"unknown base link '{base}' ({_few_frames(pm, base)})", "base")
-        # the link frame where a joint has the same name (getFrameId raises on that)
-        fb = (pm.frames[pm.getFrameId(base, pin.FrameType.BODY)]
-              if pm.existFrame(base, pin.FrameType.BODY)
-              else next(f for f in pm.frames if f.name == base))
+        fb = frame_of(pm, base)
         if fb.parentJoint != 0:
             raise ConfigError(f"base link '{base}' moves with joint "
                               f"'{pm.names[fb.parentJoint]}'; the base must be the URDF root "
@@ -175,6 +172,16 @@ def _dissipation(x, joint: str, key: str) -> float:
         raise ConfigError(f"joint '{joint}': <dynamics {key}=\"{x:g}\"> must be a finite "
                           "number >= 0 (dissipation takes energy out)", "urdf")
     return x
+
+
+def frame_of(pm, name: str):
+    """The frame ``name`` of a pinocchio model: its link (BODY) frame where a joint or another
+    frame has the same name (pinocchio's getFrameId raises on the ambiguity: SO-100's
+    ``gripper`` is a link and a joint), else the one frame of that name."""
+    import pinocchio as pin
+    if pm.existFrame(name, pin.FrameType.BODY):
+        return pm.frames[pm.getFrameId(name, pin.FrameType.BODY)]
+    return next(f for f in pm.frames if f.name == name)
 
 
 def _few_frames(pm, wanted: str | None = None, k: int = 60) -> str:

@@ -19,9 +19,9 @@ interval's point values: :func:`interpolant_coefficients`), warm-started from th
 first pass when an excess is beyond :data:`BOUND_TOL`, cutting every one above
 :data:`CUT_TOL`, then others while one is beyond :data:`REPASS_TOL`, at most
 :data:`BOUND_PASSES`. (Passes until nothing was above CUT_TOL took all five on every arm of
-the real-arms corpus, 75 % of its plan time; stopping at REPASS_TOL takes 1-5, 57 passes
-on its 16 passing cases where there were 80, with the same objectives and retimed ratios
-within 0.2 %.) Rows accumulate over the passes (an exchange
+the real-arms corpus: 8.7 s of UR3's 11.6 s plan at N = 100; stopping at REPASS_TOL takes
+1-5, 57 passes on its 16 passing cases where there were 80, with the same objectives and
+retimed ratios within 0.2 %.) Rows accumulate over the passes (an exchange
 method: each pass cuts where the last one's maximum moved to).
 Schemes whose interpolant is not linear in the point values (multiple shooting, which
 integrates the model between the knots) split the offending intervals instead.

@@ -204,17 +204,12 @@ def _scatter(rows: np.ndarray, cols: np.ndarray, vals: ca.MX, nrow: int, ncol: i
 def _place(sp_block, js, row0, col0, vals, nrow, ncol):
     """The per-block nonzeros ``vals`` (nnz, len(js)) of blocks ``js`` with the local pattern
     ``sp_block`` at rows ``row0(j) + r``, columns ``col0(j) + c``, as one sparse (nrow,
-    ncol) MX; the blocks' entries must not overlap."""
+    ncol) MX (:func:`_scatter`; entries at one place summed)."""
     pr, pc = (np.asarray(a) for a in sp_block.get_triplet())
     j = np.asarray(js)[:, None]
     rows = (row0(j) + pr[None, :]).reshape(-1)
     cols = (col0(j) + pc[None, :]).reshape(-1)
-    order = np.lexsort((rows, cols))
-    sp = ca.Sparsity.triplet(nrow, ncol, rows[order].tolist(), cols[order].tolist())
-    chk = np.asarray(sp.get_triplet()[0]), np.asarray(sp.get_triplet()[1])
-    if not (np.array_equal(chk[0], rows[order]) and np.array_equal(chk[1], cols[order])):
-        raise RuntimeError("assembled derivatives: unexpected sparsity order")
-    return ca.MX(sp, ca.vec(vals)[order.tolist()])
+    return _scatter(rows, cols, ca.vec(vals), nrow, ncol)
 
 
 def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
@@ -361,12 +356,9 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
         # each interval's slice of w as a column (one index node, not N slices)
         Wi = ca.reshape(W[:, list(nlp.interval_idx)], nv * (m + 1), N)
         HJv = fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
-        ks = np.arange(N)
-        for par in (0, 1):                # even, then odd intervals: no shared knot in each
-            sel = ks[par::2]
-            if sel.size and HJ.nnz():
-                Hd = Hd + _place(HJ.sparsity(), sel, lambda j: j * m * nv,
-                                 lambda j: j * m * nv, HJv[:, sel.tolist()], nx, nx)
+        if HJ.nnz():                      # a knot two intervals share: summed by _place
+            Hd = Hd + _place(HJ.sparsity(), np.arange(N), lambda j: j * m * nv,
+                             lambda j: j * m * nv, HJv, nx, nx)
     p = ca.MX.sym("p", 0, 1)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
                         [g_all, jac_rest_of(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg) + Jl],
