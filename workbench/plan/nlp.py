@@ -225,31 +225,30 @@ class TranscribedNLP:
 
     def _stagewise_symbols(self, E: np.ndarray) -> _Symbols:
         """The same NLP laid out stage by stage (see :class:`~.stagewise.StageLayout`):
-        per-point variables from one vector, each interval's end knot from its own copy."""
+        per-point variables from one vector; each interval's end state Φ_k from its own
+        points (the scheme's ``end_state_function``, mapped), the rest of its end knot that
+        it reads from its copy c_k."""
         ocp, L, P, N, m = self.ocp, self.layout, self.P, self.N, self.m
+        nq, nx, sch = self.nq, self.nx, self.scheme
         ds = ca.DM(np.diff(self.mesh)).T                  # (1, N)
         sl = self.stage = StageLayout(self)
         self.V = None
         ws = sl.x
         V = ca.reshape(ws[list(sl.pos_V.reshape(-1, order="F"))], L.nv, P)
-        Vc = ca.reshape(ws[list(sl.pos_Vc.reshape(-1, order="F"))], L.nv, N) if N else ca.MX(L.nv, 0)
+        C = (ca.reshape(ws[list(sl.pos_C.reshape(-1, order="F"))], sl.copied.size, N)
+             if N and sl.copied.size else ca.MX(sl.copied.size, N))
         Z = ca.reshape(ws[list(sl.pos_Z.reshape(-1, order="F"))], L.nz, N) if L.nz else ca.MX(0, N)
-        Vx = ca.horzcat(V, Vc)                        # (nv, P + N): points, then copies
-        ends = list(self.knot_index[1:])
-        Ex = np.hstack([E, E[:, ends]])
-        Qx, DQx, TAUx = Vx[L.rows["q"], :], Vx[L.rows["dq"], :], Vx[L.rows["tau"], :]
+        sl.C = C
+        copied = list(sl.copied)
+
+        def copy_of(name):                            # (n, N) the copies of one quantity
+            return C[[copied.index(i) for i in range(L.rows[name].start, L.rows[name].stop)], :]
+
         Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
         if self.implicit:
             DDQ = V[L.rows["ddq"], :]
-            DDQx = Vx[L.rows["ddq"], :]
         else:
-            DDQx = self._point_fn(ocp.dyn.fd_fn).map(P + N)(Qx, DQx, TAUx, ca.DM(Ex))
-            DDQ = DDQx[:, :P]
-        # each interval's points, its end knot read from the copy c_k (column P + k)
-        jdx = [j if j % m or j == k * m else P + k
-               for k in range(N) for j in range(k * m, k * m + m + 1)]
-        Xi, Fi = ca.vertcat(Qx, DQx)[:, jdx], ca.vertcat(DQx, DDQx)[:, jdx]
-        TAUi, DQi, Ei = TAUx[:, jdx], DQx[:, jdx], Ex[:, jdx]
+            DDQ = self._point_fn(ocp.dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
         if ocp.free_time:
             Tk = ws[list(sl.pos_T)].T                 # (1, N + 1), T_k = T_0 (gap rows)
             h = Tk[:, :N] * ds
@@ -257,8 +256,39 @@ class TranscribedNLP:
         else:
             Tsym = ca.MX(ocp.T_guess)
             h = Tsym * ds
+        ends = list(self.knot_index[1:])
+        TAUc = copy_of("tau")
+        first = [j for k in range(N) for j in range(k * m, k * m + m)]        # (N m) points
+        whole = [j for k in range(N) for j in range(k * m, k * m + m + 1)]    # with the ends
+        # an interval's columns: its m points, then its end (column P + k of the extended)
+        jdx = [j if j % m or j == k * m else P + k
+               for k in range(N) for j in range(k * m, k * m + m + 1)]
+        X, F = ca.vertcat(Q, DQ), ca.vertcat(DQ, DDQ)
+        Ui = ca.horzcat(TAU, TAUc)[:, jdx]
+        Ei = E[:, whole]
+        collocation_explicit = sch.defect_reads_F and not self.implicit
+        if sch.defect_reads_F:
+            y = copy_of("dq") if collocation_explicit else copy_of("ddq")
+        else:
+            y = ca.MX(0, N)
+        end = sch.end_state_function(nx, self.nu, self.ne, ocp.dyn, implicit=self.implicit)
+        Xend = end.map(N)(h, X[:, first], F[:, first], Ui, Z, ca.DM(Ei), y) if N else ca.MX(nx, 0)
+        sl.x_end = Xend
+        Eend = E[:, ends]
+        if not self.implicit:
+            ddq_end = self._point_fn(ocp.dyn.fd_fn).map(N)(Xend[:nq, :], Xend[nq:, :], TAUc,
+                                                           ca.DM(Eend))
+        elif L.rows["ddq"].start in copied:
+            ddq_end = copy_of("ddq")
+        else:
+            # nothing of interval k reads its end's q̈ (StageLayout: it is knot k+1's own,
+            # not copied); NaN makes any row that did read it fail loudly
+            ddq_end = ca.MX(ca.DM.nan(nq, N))
+        Fend = ca.vertcat(Xend[nq:, :], ddq_end)
+        Xi, Fi = ca.horzcat(X, Xend)[:, jdx], ca.horzcat(F, Fend)[:, jdx]
+        DQi = Xi[nq:, :]
         self.w = ca.MX.sym("w", L.size)                 # the layout of pack / unpack
-        return _Symbols(Q, DQ, DDQ, TAU, Z, Xi, Fi, TAUi, DQi, Ei, h, Tsym)
+        return _Symbols(Q, DQ, DDQ, TAU, Z, Xi, Fi, Ui, DQi, Ei, h, Tsym)
 
     def _objective(self, h, Xi, Ui, DQi):
         ocp, sch = self.ocp, self.scheme

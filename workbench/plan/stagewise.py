@@ -22,40 +22,86 @@ if TYPE_CHECKING:
 
 class StageLayout:
     """The NLP of a :class:`~.nlp.TranscribedNLP` laid out stage by stage, as Fatrop's Riccati
-    recursion needs it (and CasADi's ``structure_detection: manual`` describes it).
+    recursion needs it (and CasADi's ``structure_detection: manual`` describes it), with a
+    minimal state: Fatrop's cost per stage grows like (nx + nu)³.
 
-    Stage k = 0..N-1 has the state x_k = [v_k; T_k] (v_k all variables of knot k, T_k the
-    final time when it is free) and the input u_k = [the interval's interior points;
-    its stage variables Z_k; c_k, a copy of knot k+1's variables]; stage N has x_N only.
-    Every constraint and cost term of interval k reads knot k+1 through the copy c_k, so
-    it depends on stage k alone, and the gap-closing rows x_{k+1} − [c_k; T_k] = 0 are
-    linear with an identity on x_{k+1}. Decision vector [x_0, u_0, x_1, u_1, ..., x_N];
-    constraints [gap_0, stage 0's, gap_1, stage 1's, ..., stage N's]. The same
-    discretisation as the plain layout: at a solution c_k = v_{k+1} and T_k = T.
+    Knot k's variables v_k = [q; q̇; (q̈ in the implicit form); τ] are split three ways:
 
-    Index maps (numpy): ``src[i]`` the plain-layout index each stage variable takes its
-    value from, ``dst[j]`` the stage variable that plain variable j is read back from,
-    ``gpos[r]`` the stage row of plain constraint row r."""
+    * ``solved``: what interval k−1's last point's defect rows fix, its end state
+      Φ_{k−1}(x_{k−1}, u_{k−1}) (:meth:`~.transcriptions.Transcription.end_state_function`):
+      q and q̇ (multiple shooting, implicit collocation), q alone (explicit collocation:
+      the end's q̈ is the forward dynamics of the end state, not linear in it);
+    * ``copied``: the rest of knot k that interval k−1 reads, a copy c_{k−1} in its
+      stage: τ (every scheme), q̈ (implicit collocation; implicit multiple shooting with
+      dense rows), q̇ (explicit collocation);
+    * ``local``: what only stage k reads (implicit multiple shooting's knot q̈: only its
+      own dynamics row), an input of stage k.
+
+    Stage k = 0..N−1 has the state x_k = [v_k[solved ∪ copied]; T_k] (T_k the final time
+    when it is free) and the input u_k = [v_k[local]; the interval's interior points;
+    its stage variables Z_k; c_k]; stage N has x_N and u_N = v_N[local]. Every row of
+    interval k reads its end through Φ_k and c_k, so it depends on stage k alone; the
+    dynamics rows, in the order of x_{k+1}'s entries, are
+    x_{k+1} − [Φ_k[solved]; c_k; T_k] merged in v's order (identity on x_{k+1}).
+    The end defect rows that Φ_k solves are not rows of their own: the dynamics rows
+    ``v_{k+1}[solved] − Φ_k`` take their place. For the two-link arm: 6/2 (multiple
+    shooting, explicit), 6/48 (implicit, lifted RK4 with 2 substeps), 8/12 (Hermite–
+    Simpson, implicit), 6/10 (explicit).
+
+    The same NLP as the plain layout: with d_g = A x_s + b the last point's rows (A
+    constant in x; :meth:`end_state_function`), d_g(v_{k+1}) = A (v_{k+1}[solved] − Φ_k),
+    so the dynamics row is zero exactly when the plain defect is. A is I for multiple
+    shooting, [[I, −h/6 I], [0, I]] for Hermite–Simpson, [[I, −h/2 I], [0, I]] for the
+    trapezoid, D_dd-scaled for Radau. The plain layout's ``nlp.g`` (:meth:`finish`
+    re-expresses it through this one, for the diagnostics) is the stage rows mapped back
+    (``gpos``), so for these rows it holds x_{k+1} − Φ_k = A⁻¹ d_g, and their multipliers
+    are the stage rows' (Aᵀ λ_plain = λ_stage); every other row's value is the plain one
+    (in explicit collocation the end's q̇ rows read Φ_k's q, equal at a solution).
+
+    Decision vector [x_0, u_0, x_1, u_1, ..., x_N, u_N]; constraints [dyn_0, stage 0's,
+    dyn_1, stage 1's, ..., stage N's]. Index maps (numpy): ``src[i]`` the plain-layout index
+    each stage variable takes its value from, ``dst[j]`` the stage variable that plain
+    variable j is read back from, ``gpos[r]`` the stage row of plain constraint row r
+    (a dynamics row for the solved end defect rows)."""
 
     def __init__(self, nlp: "TranscribedNLP"):
         L, N, m, P = nlp.layout, nlp.N, nlp.m, nlp.P
         nv, nz, free = L.nv, L.nz, L.free_T
+        nq = nlp.nq
+        sch = nlp.scheme
         self.N, self.free_T = N, free
-        self.nx = [nv + int(free)] * (N + 1)
-        self.nu = [(m - 1) * nv + nz + nv] * N + [0]
+        rows = {k: np.arange(sl.start, sl.stop) for k, sl in L.rows.items()}
+        q, dq, ddq, tau = rows["q"], rows["dq"], rows["ddq"], rows["tau"]
+        collocation = sch.defect_reads_F
+        if collocation and not nlp.implicit:
+            solved, copied = q, np.concatenate([dq, tau])
+        else:
+            solved = np.concatenate([q, dq])
+            # the end's q̈ is read by the collocation rows, and by the dense rows
+            reads_ddq = collocation or bool(nlp.dense_rows)
+            copied = np.concatenate([ddq, tau]) if reads_ddq else tau
+        carried = np.sort(np.concatenate([solved, copied]))
+        local = np.setdiff1d(np.arange(nv), carried)
+        self.solved, self.copied, self.carried, self.local = solved, np.sort(copied), carried, local
+        assert np.all(solved < 2 * nq)               # v's rows q, q̇ are the state's 0..nx-1
+        nc, ns, nl = self.copied.size, carried.size, local.size
+        self.nx = [ns + int(free)] * (N + 1)
+        self.nu = [nl + (m - 1) * nv + nz + nc] * N + [nl]
         pos_V = np.zeros((nv, P), int)
-        pos_Vc = np.zeros((nv, N), int)
+        pos_C = np.zeros((nc, N), int)
         pos_Z = np.zeros((nz, N), int)
         pos_T = np.zeros(N + 1, int)
         self.x_start = np.zeros(N + 1, int)          # first index of x_k
         off = 0
         for k in range(N + 1):
             self.x_start[k] = off
-            pos_V[:, k * m] = off + np.arange(nv)
-            off += nv
+            pos_V[carried, k * m] = off + np.arange(ns)
+            off += ns
             if free:
                 pos_T[k] = off
                 off += 1
+            pos_V[local, k * m] = off + np.arange(nl)
+            off += nl
             if k == N:
                 break
             for i in range(1, m):
@@ -63,16 +109,16 @@ class StageLayout:
                 off += nv
             pos_Z[:, k] = off + np.arange(nz)
             off += nz
-            pos_Vc[:, k] = off + np.arange(nv)
-            off += nv
+            pos_C[:, k] = off + np.arange(nc)
+            off += nc
         self.n = off
         self.stage_of_x = np.searchsorted(self.x_start, np.arange(off), side="right") - 1
-        self.pos_V, self.pos_Vc, self.pos_Z, self.pos_T = pos_V, pos_Vc, pos_Z, pos_T
+        self.pos_V, self.pos_C, self.pos_Z, self.pos_T = pos_V, pos_C, pos_Z, pos_T
         nV = L.n_point_vars
         src = np.zeros(off, int)
         src[pos_V.reshape(-1, order="F")] = np.arange(nV)
         ends = nlp.knot_index[1:]
-        src[pos_Vc.reshape(-1, order="F")] = (ends[None, :] * nv + np.arange(nv)[:, None]).reshape(-1, order="F")
+        src[pos_C.reshape(-1, order="F")] = (ends[None, :] * nv + self.copied[:, None]).reshape(-1, order="F")
         src[pos_Z.reshape(-1, order="F")] = nV + np.arange(nz * N)
         dst = np.zeros(L.size, int)
         dst[:nV] = pos_V.reshape(-1, order="F")
@@ -82,55 +128,71 @@ class StageLayout:
             dst[-1] = pos_T[0]
         self.src, self.dst = src, dst
         self.copy = np.zeros(off, bool)                # the copies c_k (no bounds of their own)
-        self.copy[pos_Vc.reshape(-1)] = True
+        self.copy[pos_C.reshape(-1)] = True
         self.x = ca.MX.sym("w_stage", off)
+        self.x_end: ca.MX | None = None                 # (nx, N) Φ_k, set by the NLP's symbols
+        self.C: ca.MX | None = None                     # (nc, N) the copies c_k
 
     def finish(self, nlp: "TranscribedNLP"):
-        """Order the constraints by stage and add the gap-closing rows; then express the
-        plain layout's g and J (``nlp.w``) through the stage NLP."""
-        N, m, P = self.N, nlp.m, nlp.P
+        """Order the constraints by stage, the dynamics rows in place of the end defect
+        rows they solve; then express the plain layout's g and J (``nlp.w``) through the
+        stage NLP."""
+        N, m, nv = self.N, nlp.m, nlp.layout.nv
         ws = self.x
-        stage_of_row = np.zeros(nlp.g.shape[0], int)
+        ng_plain = nlp.g.shape[0]
+        stage_of_row = np.zeros(ng_plain, int)
         for b in nlp.blocks:
             nrow = b.expr.shape[0]
             cols = np.asarray(b.cols, int)
             # an interval's rows in its stage; a point's in the stage it is a variable of
             st = cols if b.per_interval else np.minimum(cols // m, N)
             stage_of_row[b.offset:b.offset + b.size] = np.repeat(st, nrow)
-        nxs = self.nx
-        gaps = []
+        # the plain end defect rows that the dynamics rows replace: (v row, interval) -> row
+        dblk = next(b for b in nlp.blocks if b.name == "defect")
+        nrow = dblk.expr.shape[0]
+        nx_state = 2 * nlp.nq
+        solved_row = {}                                  # (k, v row) -> plain row
         for k in range(N):
-            xk1 = ws[self.x_start[k + 1]:self.x_start[k + 1] + nxs[k + 1]]
-            rhs = [ws[list(self.pos_Vc[:, k])]]
-            if nlp.layout.free_T:
-                rhs.append(ws[int(self.pos_T[k])])
-            gaps.append(xk1 - ca.vertcat(*rhs))
-        ng_plain = nlp.g.shape[0]
-        order, self.ng = [], []
-        gpos = np.zeros(ng_plain, int)
-        gap_rows = np.zeros(0, int)
+            for e in self.solved:
+                solved_row[(k, int(e))] = dblk.offset + k * nrow + (m - 1) * nx_state + int(e)
+        eliminated = np.zeros(ng_plain, bool)
+        eliminated[list(solved_row.values())] = True
+        copied = list(self.copied)
+        parts, gpos = [], np.zeros(ng_plain, int)
+        self.ng, gap_rows = [], []
         row = 0
+        g_plain = nlp.g
         for k in range(N + 1):
             if k < N:
-                r = ng_plain + k * nxs[k + 1] + np.arange(nxs[k + 1])
-                order += list(r)
-                gap_rows = np.concatenate([gap_rows, row + np.arange(nxs[k + 1])])
-                row += nxs[k + 1]
-            mine = np.flatnonzero(stage_of_row == k)
-            order += list(mine)
+                x1 = ws[self.x_start[k + 1]:self.x_start[k + 1] + self.nx[k + 1]]
+                rhs = []
+                for i, e in enumerate(self.carried):
+                    if (k, int(e)) in solved_row:
+                        rhs.append(self.x_end[int(e), k])
+                        gpos[solved_row[(k, int(e))]] = row + i
+                    else:
+                        rhs.append(self.C[copied.index(e), k])
+                if self.free_T:
+                    rhs.append(ws[int(self.pos_T[k])])
+                parts.append(x1 - ca.vertcat(*rhs))
+                gap_rows += list(row + np.arange(self.nx[k + 1]))
+                row += self.nx[k + 1]
+            mine = np.flatnonzero((stage_of_row == k) & ~eliminated)
+            if mine.size:
+                parts.append(g_plain[[int(i) for i in mine]])
             gpos[mine] = row + np.arange(mine.size)
             row += mine.size
             self.ng.append(int(mine.size))
-        g_all = ca.vertcat(nlp.g, *gaps)
-        self.g = g_all[[int(i) for i in order]] if order else ca.MX(0, 1)
+        self.g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
         self.f = nlp.J
-        self.gpos, self.gap_rows = gpos, gap_rows
+        self.gpos, self.gap_rows = gpos, np.asarray(gap_rows, int)
         self.n_g = row
         self.lbg = np.zeros(row)
         self.ubg = np.zeros(row)
         self.lbg[gpos], self.ubg[gpos] = nlp.lbg, nlp.ubg
         # the plain layout's expressions, through the stage vector
-        fn = ca.Function("stage_nlp", [ws], [nlp.g, nlp.J])
+        g_of_plain = self.g[[int(i) for i in gpos]] if ng_plain else ca.MX(0, 1)
+        fn = ca.Function("stage_nlp", [ws], [g_of_plain, nlp.J])
         ws_of_w = nlp.w[list(self.src)]
         nlp.g, nlp.J = fn(ws_of_w)
 
@@ -202,9 +264,11 @@ class StageSolver:
 
     def stats(self) -> dict:
         st = dict(self.solver.stats())
-        st["stage_structure"] = {"N": self.stage.N, "nx": self.stage.nx[0],
-                                 "nu": self.stage.nu[0] if self.stage.N else 0,
-                                 "ng_max": max(self.stage.ng)}
+        sl = self.stage
+        st["stage_structure"] = {"N": sl.N, "nx": sl.nx[0], "nu": sl.nu[0] if sl.N else 0,
+                                 "nu_last": sl.nu[-1], "ng_max": max(sl.ng),
+                                 "layout": "minimal: the end state from the interval's "
+                                           "defect rows, a copy of the rest it reads"}
         if "fatrop" in st:
             st["return_status"] = fatrop_status(st)
         return st

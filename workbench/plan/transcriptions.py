@@ -113,6 +113,20 @@ class Transcription:
         -> ``(d (nx m, 1), c (nc, 1))``: collocation defects and internal equalities."""
         raise NotImplementedError
 
+    #: False where the defects do not read F (multiple shooting integrates the model itself)
+    defect_reads_F: ClassVar[bool] = True
+
+    def end_state_function(self, nx: int, nu: int, ne: int, dyn, implicit: bool = True) -> ca.Function:
+        """The interval's end state that its last point's defect rows fix, from the rest of
+        the interval (the stage-wise layout's dynamics x_{k+1} = Φ_k, :mod:`.stagewise`):
+        ``end(h, X (nx, m), F (nx, m), U (nu, m+1), Z (nz, 1), E (ne, m+1), y) -> x_end``,
+        X, F the interval's first m points. ``y`` is what else of the end point the rows
+        read: collocation, implicit: the end's q̈ (F_end = [q̇_end; y]), both q_end and q̇_end
+        solved; collocation, explicit: the end's q̇ (x_end = [q_end; y]), only q_end solved
+        (the q̇ rows read the end's q̈ = FD(q_end, q̇_end, τ_end) and stay path rows);
+        multiple shooting: nothing (0 rows), x_end the integrator's."""
+        raise NotImplementedError
+
     # -- numeric ---------------------------------------------------------------------------
     def interpolate(self, s: np.ndarray, h: float, X: np.ndarray, F: np.ndarray,
                     U: np.ndarray, E: np.ndarray, dyn_num=None) -> Interp:
@@ -156,6 +170,56 @@ class _Collocation(Transcription):
         d = ca.vec(self._defects(h, X, F))
         return ca.Function(f"defect_{self.name}", [h, X, F, U, Z, E], [d, ca.SX(0, 1)],
                            ["h", "X", "F", "U", "Z", "E"], ["d", "c"])
+
+    def end_state_function(self, nx, nu, ne, dyn, implicit=True):
+        """The last point's nx defect rows d_g are linear in the end state once the end's
+        q̈ (implicit) or q̇ (explicit) is given: d_g = A x_s + b, x_s the solved part, A
+        block upper triangular ([[A_qq, A_qv], [0, A_vv]], A_qq and A_vv constant, A_qv
+        may hold h), so x_s = −A⁻¹ b by back substitution, in SX (see
+        :meth:`Transcription.end_state_function`)."""
+        m, nq = self.m, nx // 2
+        h = ca.SX.sym("h")
+        X = ca.SX.sym("X", nx, m)
+        F = ca.SX.sym("F", nx, m)
+        U = ca.SX.sym("U", nu, m + 1)
+        Z = ca.SX.sym("Z", 0, 1)
+        E = ca.SX.sym("E", ne, m + 1)
+        y = ca.SX.sym("y", nq)
+        q1 = ca.SX.sym("q1", nq)
+        if implicit:
+            v1 = ca.SX.sym("v1", nq)
+            x1, f1, s = ca.vertcat(q1, v1), ca.vertcat(v1, y), ca.vertcat(q1, v1)
+            rows = nx
+        else:
+            a1 = ca.SX.sym("a1", nq)                # the q rows do not read it (checked)
+            x1, f1, s = ca.vertcat(q1, y), ca.vertcat(y, a1), q1
+            rows = nq
+        dg = ca.vec(self._defects(h, ca.horzcat(X, x1), ca.horzcat(F, f1)))[-nx:][:rows]
+        A = ca.jacobian(dg, s)
+        if ca.depends_on(A, s) or (not implicit and ca.depends_on(dg, a1)):
+            raise ValueError(f"{self.name}: the last point's defect rows are not linear in "
+                             "the end state")
+        b = ca.substitute(dg, s, ca.SX.zeros(s.shape))
+
+        def inv_const(blk, what):
+            if not blk.is_constant():
+                raise ValueError(f"{self.name}: the end state's {what} block of the last "
+                                 "point's defect rows is not constant")
+            return ca.DM(np.linalg.inv(np.array(ca.DM(blk))))
+
+        Aqq = A[:nq, :nq]
+        if implicit:
+            Avq, Avv, Aqv = A[nq:, :nq], A[nq:, nq:], A[:nq, nq:]
+            if Avq.nnz() and not (Avq.is_constant() and ca.DM(Avq).is_zero()):
+                raise ValueError(f"{self.name}: the q̇ rows of the last point read its q")
+            v_end = -ca.mtimes(inv_const(Avv, "q̇"), b[nq:])
+            q_end = -ca.mtimes(inv_const(Aqq, "q"), b[:nq] + ca.mtimes(Aqv, v_end))
+        else:
+            v_end = y
+            q_end = -ca.mtimes(inv_const(Aqq, "q"), b)
+        return ca.Function(f"end_state_{self.name}", [h, X, F, U, Z, E, y],
+                           [ca.vertcat(q_end, v_end)],
+                           ["h", "X", "F", "U", "Z", "E", "y"], ["x_end"])
 
 
 class Trapezoidal(_Collocation):
@@ -390,6 +454,24 @@ class MultipleShooting(Transcription):
         c = ca.vertcat(*cons) if cons else ca.SX(0, 1)
         return ca.Function("defect_multiple_shooting", [h, X, F, U, Z, E], [d, c],
                            ["h", "X", "F", "U", "Z", "E"], ["d", "c"])
+
+    defect_reads_F = False
+
+    def end_state_function(self, nx, nu, ne, dyn, implicit=True):
+        """The integrator's end state: d = X[:, 1] − Φ(X[:, 0], U, Z, E) (F is not read),
+        so Φ = −d at X[:, 1] = 0 (see :meth:`Transcription.end_state_function`)."""
+        nq = nx // 2
+        h = ca.SX.sym("h")
+        X = ca.SX.sym("X", nx, 1)
+        F = ca.SX.sym("F", nx, 1)
+        U = ca.SX.sym("U", nu, 2)
+        Z = ca.SX.sym("Z", self.nz(nq), 1)
+        E = ca.SX.sym("E", ne, 2)
+        y = ca.SX.sym("y", 0, 1)
+        d, _ = self.defect_function(nx, nu, ne, dyn)(h, ca.horzcat(X, ca.SX.zeros(nx, 1)),
+                                                     ca.horzcat(F, ca.SX.zeros(nx, 1)), U, Z, E)
+        return ca.Function("end_state_multiple_shooting", [h, X, F, U, Z, E, y], [-d],
+                           ["h", "X", "F", "U", "Z", "E", "y"], ["x_end"])
 
     def interpolate(self, s, h, X, F, U, E, dyn_num=None):
         """RK4 from the knot (numerically, with the model's forward dynamics), then the
