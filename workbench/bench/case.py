@@ -105,9 +105,27 @@ def stage_plan(problem, spec: dict) -> dict:
         "solve_s": _median(solve),
         "solve_s_min": min((s for s in solve if s is not None), default=None),
         "solve_s_max": max((s for s in solve if s is not None), default=None),
+        "structure": solver_structure(last),
     }
     rec["status"] = "ok" if rec["success"] else "failed"
     return rec
+
+
+def solver_structure(p) -> str | None:
+    """What structure the plan's solver was given, from its statistics: Fatrop the stages
+    (``stage_structure``: N stages of nx states / nu inputs, the most path rows of a
+    stage), Ipopt and SQP the whole sparse NLP (its size)."""
+    st = getattr(p, "stats", None) or {}
+    solver = (getattr(p, "scheme", None) or {}).get("solver")
+    ss = st.get("stage_structure")
+    if ss:
+        return f"{ss['N']} stages, nx/nu {ss['nx']}/{ss['nu']}, ≤{ss['ng_max']} path rows"
+    n, m = st.get("n_variables"), st.get("n_constraints")
+    if n is None:
+        return None
+    what = {"ipopt": "whole sparse NLP (MUMPS on the KKT)",
+            "sqp": "whole sparse NLP (a QP per step)"}.get(solver, "whole NLP")
+    return f"{what}, {n} vars / {m} rows"
 
 
 def stage_retime(problem, spec: dict) -> dict:

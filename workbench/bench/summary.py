@@ -216,8 +216,24 @@ def _case_columns(stage: str, records: list[dict]):
         cols = [("status", "status", "s"), ("iter", "iterations", "int"),
                 ("objective", "objective", "g6"), ("max defect", "max_defect", "e"),
                 ("max bound viol.", "max_bound_violation", "e"), ("build s", "build_s", "g3"),
-                ("solve s", "solve_s", "g3")]
+                ("solve s", "solve_s", "g3"), ("structure given", "structure", "s")]
     return [c for c in cols if c[1] == "status" or any(r.get(c[1]) is not None for r in records)]
+
+
+def _structure_lines(records: list[dict], compare: str | None) -> list[str]:
+    """What structure each compared value (a solver) was given, from the records'
+    ``structure`` (:func:`.case.solver_structure`): one line per value, per problem."""
+    if not compare or not any(r.get("structure") for r in records):
+        return []
+    out = ["Structure each solver was given (from the plan's statistics):", ""]
+    for v in compare_values(records, compare):
+        seen = {}
+        for r in records:
+            if compact((r.get("params") or {}).get(compare)) == v and r.get("structure"):
+                seen.setdefault(str(r.get("problem")), str(r["structure"]))
+        if seen:
+            out.append(f"- {v}: " + "; ".join(f"`{p}` {s}" for p, s in seen.items()))
+    return out + [""]
 
 
 def headline(records: list[dict], compare: str | None, metric: str) -> tuple[list, list]:
@@ -279,6 +295,7 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
     # headline
     header, rows = headline(records, compare, metric)
     md += ["## Headline", "", _md_table(header, rows), ""]
+    md += _structure_lines(records, compare)
 
     # per problem; bold: the fastest successful case of each instance (the same problem and
     # setting of every key but the compared one), i.e. the winner the profile counts
