@@ -307,7 +307,8 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
         for i, r in enumerate(rs):
             params = r.get("params") or {}
             row = [compact(params.get(k)) for k in keys]
-            row += [str(r.get(f)) if kind == "s" else _num(r.get(f), kind) for _, f, kind in cols]
+            row += [("" if r.get(f) is None else str(r.get(f))) if kind == "s"
+                    else _num(r.get(f), kind) for _, f, kind in cols]
             rows.append(row)
             v = _metric(r, best_field)
             group = _key_of(params, compare) if compare in params else ""
