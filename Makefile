@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO ?= problems/two_link_swingup.yaml
 
-.PHONY: demo test bench install clean
+.PHONY: demo test test-slow test-all bench install clean
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -18,7 +18,16 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/workbench run $(DEMO)
 
+# the everyday tier: everything but the tests marked slow (the robot corpus end to end, the
+# seeded collision scenes, the peer tools, the longest bench and sweep runs)
 test: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m "not slow" tests
+
+# the slow tier alone; CI (.ci/run) runs both tiers
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m slow tests
+
+test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 tests
 
 bench: $(STAMP)

@@ -34,6 +34,11 @@ def _by_id(out: Path) -> dict:
     return {r["case_id"]: r for r in load_records(out / "cases.jsonl")}
 
 
+# the tests that read the one tiny-suite run (six cases, a process each) run on one xdist
+# worker, so that it runs once
+_ONE_SUITE = pytest.mark.xdist_group("bench_local_run")
+
+
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("bench")
@@ -44,6 +49,7 @@ def local_run(tmp_path_factory):
 
 # ---------------------------------------------------------------------------------------
 # the suite on local worker processes
+@_ONE_SUITE
 def test_tiny_suite_records_every_case(local_run):
     root, out, log = local_run
     assert out.parent == root / "bench" / "tiny"
@@ -65,6 +71,7 @@ def test_tiny_suite_records_every_case(local_run):
     assert len(log) == 1 + 6 and "6 case(s) to run" in log[0]
 
 
+@_ONE_SUITE
 def test_tiny_suite_writes_table_summary_and_plots(local_run):
     _, out, _ = local_run
     with open(out / "cases.csv") as fh:
@@ -95,6 +102,7 @@ def cluster():
         yield c
 
 
+@_ONE_SUITE
 def test_dask_local_cluster_gives_the_same_records(local_run, cluster):
     root, out, _ = local_run
     out_dask = run_suite(TINY, dask=cluster.scheduler_address, results_root=root)
@@ -106,6 +114,7 @@ def test_dask_local_cluster_gives_the_same_records(local_run, cluster):
     assert json.loads((out_dask / "run.json").read_text())["dask"].startswith("inproc://")
 
 
+@_ONE_SUITE
 def test_resume_runs_nothing_the_second_time(local_run):
     root, out, _ = local_run
     before = _lines(out / "cases.jsonl")
@@ -117,6 +126,7 @@ def test_resume_runs_nothing_the_second_time(local_run):
     assert _lines(out / "cases.jsonl") == before
 
 
+@_ONE_SUITE
 def test_resume_runs_only_the_missing_cases(local_run):
     root, out, _ = local_run
     part = out.parent / "99999999T000000Z-resume"     # sorts last: the default to resume
@@ -142,8 +152,9 @@ def test_a_crashed_case_is_recorded(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------------------
 # sweeps
 def test_sweep_over_two_keys_writes_the_full_product(tmp_path):
+    # the table is what this test reads: no plots, no continuation (tested beside it)
     out = run_sweep(MSD, ["task.duration=1.2,1.5", "limits.tau.max=20:30:2"], jobs=2,
-                    results_root=tmp_path)
+                    results_root=tmp_path, plots=False, follow=False)
     assert out.parent == tmp_path / "sweep" / "mass_spring_damper"
     with open(out / "sweep.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -106,9 +106,11 @@ def test_sweep_prints_a_summary_and_its_default_front_is_input_against_objective
                                                                                capsys):
     f = tmp_path / "sw.yaml"
     f.write_text(PROBLEM)
+    # two keys (the front's default is the first swept one), the second at one value: two
+    # points, each a process of its own, with the plots and the continuation
     assert main(["sweep", str(f), "--grid", "plan.intervals=10,12", "--grid",
-                 "task.duration=1.8,2.0", "--out", str(tmp_path / "r"), "--jobs", "1"]) == 0
+                 "task.duration=2.0", "--out", str(tmp_path / "r"), "--jobs", "1"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("sweep: 4 point(s)") and "| intervals" not in out
+    assert out.startswith("sweep: 2 point(s)") and "| intervals" not in out
     md = next((tmp_path / "r" / "sweep" / "sw").iterdir()) / "sweep.md"
     assert "## Pareto front: `plan.intervals` and `plan.objective`" in md.read_text()

@@ -264,6 +264,11 @@ def _assert_self_contained(text: str):
         assert src.startswith("data:image/"), src[:60]
 
 
+# the tests that read the one whole report (all plots, png and svg, the animation: ~9 s)
+# run on one xdist worker, so that it is made once
+_ONE_REPORT = pytest.mark.xdist_group("report_dir")
+
+
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory, press):
     prob, model, trajs = press
@@ -275,6 +280,7 @@ def report_dir(tmp_path_factory, press):
     return out, paths
 
 
+@_ONE_REPORT
 def test_make_report_writes_every_file(report_dir):
     out, paths = report_dir
     for name in PLOT_FUNCTIONS:
@@ -291,6 +297,7 @@ def test_make_report_writes_every_file(report_dir):
         assert im.size[0] >= 600
 
 
+@_ONE_REPORT
 def test_report_html_is_self_contained_and_complete(report_dir):
     out, _ = report_dir
     text = (out / "report.html").read_text(encoding="utf-8")
@@ -365,6 +372,7 @@ CHROMIUM = shutil.which("chromium")
 
 @pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium (Debian package 'chromium') "
                                               "is not installed")
+@_ONE_REPORT
 def test_report_renders_in_headless_chromium(report_dir, tmp_path):
     out, _ = report_dir
     shot = tmp_path / "report.png"
@@ -385,6 +393,7 @@ def test_report_renders_in_headless_chromium(report_dir, tmp_path):
 
 
 # -- the design review: margins, checks not evaluated, time axes, limit lines ---------------
+@_ONE_REPORT
 def test_margins_section_sits_high_and_marks_active_limits(report_dir):
     out, _ = report_dir
     text = (out / "report.html").read_text(encoding="utf-8")
