@@ -98,6 +98,9 @@ def test_point_and_knot_times_and_the_first_variable_names():
 @pytest.mark.parametrize("free_time", [False, True])
 @pytest.mark.parametrize("method", sorted(TRANSCRIPTIONS))
 def test_stage_maps_round_trip(method, free_time):
+    """The maps of the minimal stage layout (the rows themselves: tests/plan/test_stagewise.py):
+    variables there and back, each copy c_k the copied entries of knot k+1, each T_k the final
+    time, the copies unbounded, the rest with the plain bounds, T's multipliers summed."""
     nlp = _nlp(method, True, free_time, stagewise=True)
     sl = nlp.stage
     L = nlp.layout
@@ -105,30 +108,21 @@ def test_stage_maps_round_trip(method, free_time):
     w = _counting(L.size)
     ws = sl.to_stage_x(w)
     np.testing.assert_array_equal(sl.from_stage_x(ws), w)
-    # each copy c_k holds knot k+1's variables, each T_k the final time
     V = w[:L.n_point_vars].reshape(L.nv, nlp.P, order="F")
     for k in range(sl.N):
-        np.testing.assert_array_equal(ws[sl.pos_Vc[:, k]], V[:, nlp.knot_index[k + 1]])
+        np.testing.assert_array_equal(ws[sl.pos_C[:, k]], V[sl.copied, nlp.knot_index[k + 1]])
+    # the end knot's q, q̇ are solved (the interval's own end state), not copied
+    assert not set(sl.copied.tolist()) & set(sl.solved.tolist())
     if free_time:
         assert np.all(ws[sl.pos_T] == w[-1])
-    # bounds: the plain ones, the copies free
     lbs, ubs = sl.to_stage_bounds(nlp.lbx, nlp.ubx)
+    assert sl.copy.sum() == sl.copied.size * sl.N
     assert np.all(np.isneginf(lbs[sl.copy])) and np.all(np.isposinf(ubs[sl.copy]))
     np.testing.assert_array_equal(lbs[~sl.copy], nlp.lbx[sl.src[~sl.copy]])
     np.testing.assert_array_equal(ubs[~sl.copy], nlp.ubx[sl.src[~sl.copy]])
-    # constraints: plain rows -> stage rows -> plain rows; the gap rows are the extra ones
     ng = nlp.g.shape[0]
     g = _counting(ng)
-    gs = sl.to_stage_g(g, fill=-1.0)
-    assert gs.size == sl.n_g == ng + sum(sl.nx[1:])
-    np.testing.assert_array_equal(sl.from_stage_g(gs), g)
-    assert np.all(gs[sl.gap_rows] == -1.0)
-    # the stage NLP's g at the stage image of w: the plain g, and zero gaps
-    import casadi as ca
-    g_stage = np.array(ca.Function("gs", [sl.x], [sl.g])(ws)).reshape(-1)
-    np.testing.assert_allclose(sl.from_stage_g(g_stage), _g(nlp, w), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(g_stage[sl.gap_rows], 0.0, atol=1e-15)
-    # bound multipliers: the T_k copies' summed into T
+    np.testing.assert_array_equal(sl.from_stage_g(sl.to_stage_g(g, fill=-1.0)), g)
     lam = sl.from_stage_lam_x(np.ones(sl.n))
     assert lam.size == L.size and (lam[-1] == sl.N + 1 if free_time else True)
 

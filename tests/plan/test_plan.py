@@ -372,7 +372,8 @@ def test_fatrop_stagewise_reaches_ipopts_objective(method):
     assert p.objective == pytest.approx(ref.objective, rel=1e-6)
     assert p.max_defect < 1e-6
     st = p.stats["stage_structure"]
-    assert st["N"] == 20 and st["nx"] == 8          # q, dq, ddq, tau at the knot
+    # the state: q, dq, ddq, tau at the knot (multiple shooting: ddq is its own stage's input)
+    assert st["N"] == 20 and st["nx"] == (6 if method == "multiple_shooting" else 8)
     np.testing.assert_allclose(p.trajectory.q, ref.trajectory.q, atol=1e-4)
 
 

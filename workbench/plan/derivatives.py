@@ -21,17 +21,20 @@ if TYPE_CHECKING:
 def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
     """``{"jac_g": ..., "hess_lag": ...}`` for nlpsol, or None where they do not apply.
 
-    With the implicit dynamics of a large model, the NLP's costly part is one compiled
-    per-point residual mapped over the P points, and its Jacobian and Lagrangian Hessian
-    are block diagonal: the rows of point j depend only on that point's variables.  CasADi's
-    own derivatives of the MX graph reach those blocks through directional derivatives and
-    sparse assembly, which here costs as much again as the compiled code itself.  This
-    builds them directly: the per-point Jacobian and triu(∇²(λᵀ r)) compiled to C (one
-    library each, cached), mapped over the points, their nonzeros placed into the global
-    pattern by one fixed permutation; everything else (defects, objective, path
+    In the implicit form the NLP's costly part is one per-point residual mapped over the P
+    points, and its Jacobian and Lagrangian Hessian are block diagonal: the rows of point j
+    depend only on that point's variables.  CasADi's own derivatives of the MX graph reach
+    those blocks through directional derivatives and sparse assembly, which for a large
+    model costs as much again as the compiled code itself; expanded into one SX graph, the
+    Hessian of a small model's NLP took most of the build (arm3_min_time, N = 60, free time:
+    1.1 s of each of its four builds).  This builds them directly: the per-point Jacobian and
+    triu(∇²(λᵀ r)) taken once in SX (compiled to C, one library each, cached, when the
+    residual itself runs compiled), mapped over the points, their nonzeros placed into the
+    global pattern by one fixed permutation; everything else (defects, objective, path
     constraints) is one expanded SX graph with CasADi's derivatives (an MX graph when it
     calls other compiled Functions).  The values are CasADi's own (``tests/plan/test_plan.py``
-    compares them); without a compiled residual it returns None and CasADi's apply.
+    compares them); where a compiled residual's blocks cannot be compiled it returns None
+    and CasADi's apply.
     """
     if nlp.stagewise:
         return None
@@ -42,9 +45,6 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
             logging.getLogger(__name__).info("assembled derivatives unavailable: %s", exc)
             return None
     blk = nlp.dynamics_block
-    res_name = nlp.ocp.dyn.res_fn.name()
-    if blk is not None and res_name not in nlp.compiled:
-        blk = None                     # the residual is SX: in the rest's expanded graph
     if blk is None and not local_blocks(nlp):
         return None
     try:
@@ -99,12 +99,12 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     r = rf(v[rw["q"]], v[rw["dq"]], v[rw["ddq"]], v[rw["tau"]], e)
     Jp = ca.jacobian(r, v)
     Hp = ca.triu(ca.hessian(ca.dot(lam, r), v)[0])
-    fJ = codegen.compiled(ca.Function(f"{rf.name()}_jac_nz", [v, e],
-                                      [ca.vertcat(*Jp.nonzeros())]), flags=CFLAGS)
-    fH = codegen.compiled(ca.Function(f"{rf.name()}_hess_nz", [v, e, lam],
-                                      [ca.vertcat(*Hp.nonzeros())]), flags=CFLAGS)
-    if fJ is None or fH is None:
-        return None
+    fJ = ca.Function(f"{rf.name()}_jac_nz", [v, e], [ca.vertcat(*Jp.nonzeros())])
+    fH = ca.Function(f"{rf.name()}_hess_nz", [v, e, lam], [ca.vertcat(*Hp.nonzeros())])
+    if rf.name() in nlp.compiled:      # a large model's residual runs compiled: so do these
+        fJ, fH = codegen.compiled(fJ, flags=CFLAGS), codegen.compiled(fH, flags=CFLAGS)
+        if fJ is None or fH is None:
+            return None
     E = ca.DM(nlp.E)
     V = nlp.V
 
