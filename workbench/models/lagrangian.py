@@ -255,7 +255,20 @@ def latex_skipped(terms: int, bound: float) -> str:
 
 def energy_latex(coordinates, kinetic, potential, dissipation=None, params=None, inputs=None) -> str:
     """The derived equations of motion in LaTeX, one line per coordinate, mass-matrix terms
-    first: ``m \\ddot{x} + c \\dot{x} + k x = \\tau_{x}`` (lines joined by ``\\\\``)."""
+    first: ``m \\ddot{x} + c \\dot{x} + k x = \\tau_{x}`` (lines joined by ``\\\\``).
+    Kept between runs (:mod:`workbench.compute.memo`): sympy takes seconds for an arm."""
+    from ..compute.memo import memo
+    args = (list(coordinates), kinetic, potential, dissipation,
+            sorted((params or {}).items()), None if inputs is None else list(inputs),
+            limits.bound("latex.terms"))
+    out = memo("energy_latex", tuple(repr(a) for a in args),
+               lambda: _energy_latex(coordinates, kinetic, potential, dissipation, params,
+                                     inputs).encode("utf-8"), libraries=("sympy",))
+    return out.decode("utf-8")
+
+
+def _energy_latex(coordinates, kinetic, potential, dissipation=None, params=None,
+                  inputs=None) -> str:
     try:
         import sympy as sp
     except ImportError:  # pragma: no cover - sympy is a dependency

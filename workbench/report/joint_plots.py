@@ -217,8 +217,11 @@ def velocity_profile(trajs: dict, model, *, phase=None, problem=None, **_) -> Fi
     ax.grid(True, alpha=0.3)
     # the active-constraint strip
     edges = np.r_[s[0], 0.5 * (s[1:] + s[:-1]), s[-1]]
-    for i, c in enumerate(labels):
-        axa.axvspan(edges[i], edges[i + 1], color=colors[c], lw=0)
+    # one span per run of grid points with the same active constraint (a span per point
+    # drew hundreds of patches: most of the plot's time)
+    starts = [0] + [i for i in range(1, len(labels)) if labels[i] != labels[i - 1]]
+    for a, b in zip(starts, starts[1:] + [len(labels)]):
+        axa.axvspan(edges[a], edges[b], color=colors[labels[a]], lw=0)
     axa.set_yticks([])
     axa.set_ylabel("active", fontsize="small")
     axa.set_xlabel("s (path parameter)")

@@ -11,6 +11,8 @@ from typing import Iterable, Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..compute.memo import memo
+
 from ..text import readable
 
 PNG_DPI = 100
@@ -71,12 +73,17 @@ def mathtext_png(tex: str, fontsize: int = 15) -> bytes | None:
         return None
     if not (s.startswith("$") and s.endswith("$")):
         s = f"${s}$"
-    try:
-        fig = Figure(figsize=(0.01, 0.01))
-        fig.text(0, 0, s, fontsize=fontsize)
-        return figure_png(fig, dpi=100, bbox_inches="tight", pad_inches=0.04, transparent=True)
-    except Exception:           # mathtext covers a subset of LaTeX; the source is shown too
-        return None
+
+    def render():
+        try:
+            fig = Figure(figsize=(0.01, 0.01))
+            fig.text(0, 0, s, fontsize=fontsize)
+            return figure_png(fig, dpi=100, bbox_inches="tight", pad_inches=0.04,
+                              transparent=True)
+        except Exception:       # mathtext covers a subset of LaTeX; the source is shown too
+            return None
+    # the same lines every run of a model: kept between runs (0.1-0.2 s a line)
+    return memo("mathtext_png", (s, fontsize), render, libraries=("matplotlib",))
 
 
 def split_latex(line: str, width: int = 150) -> list[str]:
