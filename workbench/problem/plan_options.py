@@ -126,12 +126,14 @@ IPOPT = {
     "kappa_d": _f(0.0, 1e6), "theta_max_fact": _f(0.0, 1e10), "theta_min_fact": _f(0.0, 1e10),
 }
 
+# the options the Fatrop that casadi ships takes (each one is solved with in
+# tests/problem/test_fatrop_options.py; Ipopt's acceptable_tol, warm_start_*, kappa_d,
+# accept_every_trial_step and iterative_refinement it refuses when it runs)
 FATROP = {
-    "tol": TOL, "max_iter": ITER, "acceptable_tol": TOL, "acceptable_iter": ITER,
+    "tol": TOL, "max_iter": ITER, "tol_acceptable": TOL, "acceptable_iter": ITER,
     "constr_viol_tol": TOL, "print_level": _i(0, 12), "mu_init": _f(0.0, 1e6),
-    "bound_push": _f(0.0, 1.0), "bound_frac": _f(0.0, 0.5), "warm_start_init_point": B,
-    "warm_start_mult_bound_push": _f(0.0, 1.0), "iterative_refinement": B,
-    "max_soc": _i(0, 1000), "kappa_d": _f(0.0, 1e6), "accept_every_trial_step": B,
+    "bound_push": _f(0.0, 1.0), "bound_frac": _f(0.0, 0.5), "max_soc": _i(0, 1000),
+    "linsol_it_ref": B, "linsol_lu_fact_tol": _f(0.0, 1.0),
     "structure_detection": Opt("choice", choices=("manual", "none", "auto")),
     "convexify_strategy": Opt("choice", choices=("none", "regularize", "eigen-reflect",
                                                  "eigen-clip")),
