@@ -13,7 +13,6 @@ task) reaches at that time, whatever time the retimed motion reaches it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..errors import ConfigError
 from ..trajectory import Trajectory
@@ -225,6 +224,7 @@ class SplinePath(GeometricPath):
         else:
             raise ConfigError(f"path_ends must be natural or clamped, got {ends!r}",
                               "retime.path_ends")
+        from scipy.interpolate import CubicSpline   # here: scipy.interpolate takes 0.6 s to import
         self.spline = CubicSpline(s_knots, q_knots, axis=1, bc_type=(bc0, bc1))
         self.s0, self.s1 = float(s_knots[0]), float(s_knots[-1])
         self.nq = q_knots.shape[0]
