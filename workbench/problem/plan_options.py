@@ -169,7 +169,7 @@ SQP = {
     "print_header": B, "print_iteration": B, "print_status": B, "error_on_fail": B,
     "c1": _f(0.0, 1.0), "beta": _f(0.0, 1.0), "merit_memory": _i(1, 1000),
     "elastic_mode": B, "gamma_0": _f(0.0, 1e10), "gamma_max": _f(0.0, 1e20),
-    "gamma_1_min": _f(0.0, 1e10), "so_corr": B, "init_feasible": B,
+    "gamma_1_min": _f(0.0, 1e10), "second_order_corrections": B, "init_feasible": B,
     "qpsol": Opt("choice", choices=("qrqp", "qpoases", "osqp")),
     "qpsol_options": Opt("dict", keys=_QPSOL_OPTIONS),
 }

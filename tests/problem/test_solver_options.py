@@ -1,6 +1,8 @@
-"""Every Fatrop option a problem file may set (workbench/problem/plan_options.py) is one the
-installed Fatrop takes: each is solved with once, on a small problem. An option Ipopt has
-and Fatrop has not is refused at load, naming the key."""
+"""Every solver option a problem file may set (workbench/problem/plan_options.py) is one the
+installed solver takes: each Fatrop option is solved with once, on a small problem (an
+option Ipopt has and Fatrop has not is refused at load, naming the key); sqpmethod's are
+the ones CasADi documents. (Ipopt checks its own when the solver is built: a wrong one is
+a ConfigError there.)"""
 from __future__ import annotations
 
 import pytest
@@ -43,3 +45,25 @@ def test_an_ipopt_only_option_is_refused_at_load(name):
     with pytest.raises(ConfigError, match=name) as exc:
         _problem(**{name: 1e-6 if name in ("acceptable_tol", "kappa_d") else True})
     assert str(exc.value).startswith("plan.options") and "fatrop" in str(exc.value)
+
+
+def test_every_allowed_sqpmethod_option_is_one_casadi_documents():
+    """sqpmethod's options are CasADi's own: the allow-list names only documented ones (it
+    had so_corr, which this CasADi calls second_order_corrections: a file validated, then
+    the solver's build refused it)."""
+    import re
+
+    import casadi as ca
+
+    from workbench.problem.plan_options import SQP
+    doc = ca.doc_nlpsol("sqpmethod")
+    names = set(re.findall(r"^\| ([a-z_0-9]+) +\| OT_", doc, re.M))
+    generic = {"error_on_fail", "tol"}          # Nlpsol's own, taken by every plugin
+    assert names and set(SQP) - names <= generic, sorted(set(SQP) - names - generic)
+
+
+def test_sqpmethod_takes_second_order_corrections():
+    p = plan(problem_from_dict({**_problem().raw, "plan": {
+        "method": "hermite_simpson", "intervals": 10, "solver": "sqp",
+        "options": {"second_order_corrections": True}}}))
+    assert p.success, p.status
