@@ -94,8 +94,7 @@ def test_bench_exit_codes(tmp_path, capsys):
 def test_sweep_exit_codes(tmp_path, capsys):
     base = ["sweep", str(MSD), "--out", str(tmp_path), "--jobs", "2", "--set", "track=null",
             "--set", "checks=null"]
-    assert main(base + ["--grid", "plan.intervals=8,10"]) == 0
-    capsys.readouterr()
+    # (every point ran: 0, as test_neighbours' CLI sweep asserts)
     assert main(base + ["--grid", "plan.intervals=0,10"]) == 1      # one point invalid
     assert "1 of 2 did not run" in capsys.readouterr().err
     assert main(base + ["--grid", "plan.intervals=0,-1"]) == 2       # none valid

@@ -93,3 +93,41 @@ def test_multiple_shooting_splits_intervals_instead():
         interval = 1
 
     assert np.allclose(split_mesh(np.array([0.0, 1.0, 2.0]), [V()]), [0.0, 1.0, 1.5, 2.0])
+
+
+def test_hull_rows_are_the_bernstein_coefficients_and_hold_the_interval_whole():
+    """A pass's rows on Hermite-Simpson are the curve's Bernstein coefficients on the pieces
+    (HULL_PIECES) of each offending interval (the cubic's degree is found by the scheme's own
+    interpolant); with them inside the limits the interval is held everywhere."""
+    from workbench.plan.dense_bounds import (HULL_PIECES, DenseRow, hull_degree,
+                                             row_coefficients)
+    hs = TRANSCRIPTIONS["hermite_simpson"]()
+    assert hull_degree(hs) == 3 and hull_degree(TRANSCRIPTIONS["trapezoidal"]()) == 2
+    assert hull_degree(TRANSCRIPTIONS["multiple_shooting"]()) == 0     # falls back
+    # the q̇ cubic on [0, 1/P]: x(s) = x0 + h (f0 s + a s²/2 + b s³/3); its first inner
+    # Bernstein coefficient there is x0 + h f0 / (3 P) (along the tangent at 0)
+    P = HULL_PIECES
+    a, b, c, d, e = row_coefficients(hs, DenseRow("dq", 0, 0, 1 / (3 * P), 1))
+    np.testing.assert_allclose(a, [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(b, [1 / (3 * P), 0.0, 0.0], atol=1e-12)
+    # every row's hull bounds the curve: random point values, the curve on a fine grid
+    rng = np.random.default_rng(1)
+    n = hull_degree(hs)
+    X, F, U = (rng.standard_normal((1, 3)) for _ in range(3))
+    h = 0.3
+    s = np.linspace(0, 1, 401)
+    from workbench.plan.dense_bounds import interpolant_coefficients
+    curve = np.array([X[0] @ interpolant_coefficients(hs, si)[0]
+                      + h * F[0] @ interpolant_coefficients(hs, si)[1] for si in s])
+    coef = [X[0] @ co[0] + h * F[0] @ co[1]
+            for co in (row_coefficients(hs, DenseRow("dq", 0, 0, j / (P * n), j))
+                       for j in range(1, P * n))] + [curve[0], curve[-1]]
+    assert min(coef) <= curve.min() + 1e-12 and curve.max() <= max(coef) + 1e-12
+
+
+def test_the_passes_hold_the_held_intervals_exactly():
+    pr = two_link(10)
+    on = plan(pr)
+    rows = on.stats["bound_rows"]
+    assert rows > 0 and on.bound_passes <= 2
+    assert max(_dense_speed(on, 2.5)) <= 1 + 1e-6        # held, not only within BOUND_TOL

@@ -13,16 +13,25 @@ samples), for
   ddq      the q̈ curve                          against ±ddq_max (where finite)
   tau      the τ curve                          against ±tau_max
 
-and :func:`hold_bounds` (called by :func:`~.solve.plan`) re-solves with one constraint row
-per violation, the interpolant's value at the worst point of that interval (linear in the
-interval's point values: :func:`interpolant_coefficients`), warm-started from the plan: a
-first pass when an excess is beyond :data:`BOUND_TOL`, cutting every one above
-:data:`CUT_TOL`, then others while one is beyond :data:`REPASS_TOL`, at most
-:data:`BOUND_PASSES`. (Passes until nothing was above CUT_TOL took all five on every arm of
-the real-arms corpus: 8.7 s of UR3's 11.6 s plan at N = 100; stopping at REPASS_TOL takes
-1-5, 57 passes on its 16 passing cases where there were 80, with the same objectives and
-retimed ratios within 0.2 %.) Rows accumulate over the passes (an exchange
-method: each pass cuts where the last one's maximum moved to).
+and :func:`hold_bounds` (called by :func:`~.solve.plan`) re-solves with rows that hold
+each offending interval, and the one either side of it, for that quantity and joint,
+warm-started from the plan: a first pass when an excess is beyond :data:`BOUND_TOL`,
+cutting every one above :data:`CUT_TOL`, then others while one is beyond
+:data:`REPASS_TOL`, at most :data:`BOUND_PASSES`. Rows accumulate over the passes.
+
+The rows are the curve's Bernstein coefficients (:func:`hull_degree`, :func:`row_coefficients`)
+on the three thirds of the interval: linear in the interval's point values, and a
+polynomial lies within the hull of its Bernstein coefficients, so with them inside the
+limits the whole interval is, wherever its maximum moves (8 rows for Hermite–Simpson's
+cubics). The
+rows were first the interpolant's value at the worst point and at 4 points of each
+interval, an exchange method: each pass cut where the last one's maximum had moved to,
+and 3-5 passes were the rule, most of the real-arms corpus' plan time (UR10 at N = 40: 150
+of 269 iterations, SO-101: 685 of 754). With the hull rows the corpus plans in 1-3 passes
+(UR10 183 iterations, SO-101 210) and holds the limits exactly where the rows are; the
+objectives are up to 0.2 % higher (the point rows let 1e-4 of excess stand between them,
+where the optimum rides a limit). A scheme whose curves have no Bernstein form of degree
+≤ 6 falls back to the point rows.
 Schemes whose interpolant is not linear in the point values (multiple shooting, which
 integrates the model between the knots) split the offending intervals instead.
 
@@ -33,6 +42,7 @@ the scheme's interpolation error, and chasing it would change plans that are fin
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -58,13 +68,20 @@ _NODE_GAP = 1e-3           # a row this close to a point's own bounded variable 
 
 
 class DenseRow(NamedTuple):
-    """One constraint row: the interpolant's ``kind`` of joint ``index`` at local time ``s``
-    of ``interval``."""
+    """One constraint row on the interpolant's ``kind`` of joint ``index`` in ``interval``:
+    its value at local time ``s`` (``hull`` 0), or a hull row (``hull`` ≥ 1,
+    :func:`row_coefficients`; ``s`` only says where, for reading): a coefficient of the
+    interval's curve in the Bernstein basis of degree :func:`hull_degree` on one of
+    :data:`HULL_PIECES` pieces. A polynomial lies between the least and the largest of its
+    Bernstein coefficients, and the outer ones are its values at the pieces' ends: all of
+    them within the limits hold the whole interval within them, wherever its maximum
+    moves."""
 
     kind: str
     index: int
     interval: int
     s: float
+    hull: int = 0
 
 
 @dataclass
@@ -327,6 +344,76 @@ def supports_rows(scheme) -> bool:
     return interpolant_coefficients(scheme, 0.3) is not None
 
 
+HULL_DEGREES = (2, 3, 4, 5, 6)   # tried in turn: the least that represents the interpolant
+
+
+def hull_degree(scheme) -> int:
+    """The least Bernstein degree n that represents every curve of the scheme's interpolant
+    exactly (its coefficients are polynomials in s of degree ≤ n; Hermite–Simpson: 3), or
+    0 when none of :data:`HULL_DEGREES` does (or the interpolant takes no rows)."""
+    cache = scheme.__dict__.setdefault("_hull", {})
+    if "degree" not in cache:
+        cache["degree"] = 0
+        if supports_rows(scheme):
+            probe = (0.137, 0.61, 0.93)
+            for n in HULL_DEGREES:
+                W = _bernstein_weights(n)
+                nodes = [interpolant_coefficients(scheme, i / n) for i in range(n + 1)]
+                ok = True
+                for st in probe:
+                    basis = np.array([math.comb(n, k) * st**k * (1 - st)**(n - k)
+                                      for k in range(n + 1)])
+                    want = interpolant_coefficients(scheme, st)
+                    for c in range(5):
+                        vals = np.array([nd[c] for nd in nodes])          # (n+1, m+1)
+                        got = basis @ (W @ vals)
+                        if not np.allclose(got, want[c], rtol=1e-9, atol=1e-9):
+                            ok = False
+                if ok:
+                    cache["degree"] = n
+                    break
+    return cache["degree"]
+
+
+def _bernstein_weights(n: int) -> np.ndarray:
+    """W (n+1, n+1): the Bernstein coefficients of a degree-n polynomial from its values at
+    s = 0, 1/n, ..., 1 (b = W v)."""
+    s = np.arange(n + 1) / n
+    B = np.array([[math.comb(n, k) * si**k * (1 - si)**(n - k) for k in range(n + 1)]
+                  for si in s])
+    return np.linalg.inv(B)
+
+
+# the hull is taken on each third of the interval (its Bernstein coefficients on each, and
+# the values between them): 8 rows for Hermite–Simpson's cubics, 9× closer to the curve
+# than the whole interval's 2. Measured on the real-arms corpus (N = 40): SO-101's
+# objective 0.036612 with one piece, 0.036448 with two, 0.036446 with three (the passes'
+# point rows had left 1e-4 of excess between them: 0.036381); with two pieces the xArm7's
+# retimed torque left its margin by 0.58 % between the retimer's grid points, with three
+# by 0.09 %
+HULL_PIECES = 3
+
+
+def row_coefficients(scheme, row: DenseRow):
+    """(a, b, c, d, e) of :func:`interpolant_coefficients` for one row: at ``row.s``, or the
+    hull row ``row.hull`` = p n + j: the j-th Bernstein coefficient (degree n =
+    :func:`hull_degree`) of the curve on piece p of :data:`HULL_PIECES` (j = 0: its value
+    at the piece's start), a fixed combination of the curve's values there."""
+    if not row.hull:
+        return interpolant_coefficients(scheme, row.s)
+    cache = scheme.__dict__.setdefault("_hull", {})
+    key = ("row", int(row.hull), HULL_PIECES)
+    if key not in cache:
+        n = hull_degree(scheme)
+        P = HULL_PIECES
+        p, j = divmod(int(row.hull), n)
+        W = _bernstein_weights(n)
+        nodes = [interpolant_coefficients(scheme, (p + i / n) / P) for i in range(n + 1)]
+        cache[key] = tuple(sum(W[j, i] * np.asarray(nodes[i][c], float)
+                               for i in range(n + 1)) for c in range(5))
+    return cache[key]
+
+
 def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow]) -> list[Block]:
     """One :class:`Block` per (quantity, joint): the interpolant's value at each row's
     point, between the limits; per interval (its rows read that interval's points only)."""
@@ -344,7 +431,7 @@ def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow
         n = len(rs)
         coef = {c: np.zeros((ncol, n)) for c in "abcde"}
         for j, r in enumerate(rs):
-            co = interpolant_coefficients(nlp.scheme, r.s)
+            co = row_coefficients(nlp.scheme, r)
             if co is None:
                 raise ValueError(f"{nlp.scheme.name}: its interpolant takes no dense rows")
             sl = slice(r.interval * (m + 1), r.interval * (m + 1) + m + 1)
@@ -388,12 +475,28 @@ SPREAD = 1                 # ... and in this many intervals either side of it
 
 def rows_for(viol: list[DenseViolation], scheme, N: int, grid: int = GRID,
              spread: int = SPREAD) -> list[DenseRow]:
-    """Rows for one pass: at each violation's worst point, and (the maximum moves when it
-    is cut off) at ``grid`` points spread over its interval and the ``spread`` intervals
-    either side, for the same quantity and joint; none that only repeats a point's own
-    bounded variable (Hermite–Simpson's q̇ slope at a knot is q̇ there; Radau's is not)."""
-    sg = (np.arange(grid) + 0.5) / grid if grid else np.zeros(0)
+    """Rows for one pass, for each violation's quantity and joint, in its interval and the
+    ``spread`` intervals either side (the maximum moves when it is cut off): where the
+    scheme's curves have a Bernstein form (:func:`hull_degree`), its inner coefficients,
+    which hold each of those intervals within the limits whole; else the interpolant at
+    the worst point and at ``grid`` points spread over each interval, none that only
+    repeats a point's own bounded variable (Hermite–Simpson's q̇ slope at a knot is q̇
+    there; Radau's is not)."""
     out: dict[DenseRow, None] = {}
+    n = hull_degree(scheme)
+    if n:
+        for v in viol:
+            for k in range(max(0, v.interval - spread), min(N, v.interval + spread + 1)):
+                for j in range(1, HULL_PIECES * n):
+                    out[DenseRow(v.kind, v.index, k, j / (HULL_PIECES * n), j)] = None
+                # the outer coefficients are the curve's values at the interval's ends:
+                # bounded variables where they are a point's own (Hermite–Simpson), else
+                # rows too (Radau's slope of q at the interval's start is no variable)
+                for se in (0.0, 1.0):
+                    if not _redundant(scheme, v.kind, se):
+                        out[DenseRow(v.kind, v.index, k, se)] = None
+        return list(out)
+    sg = (np.arange(grid) + 0.5) / grid if grid else np.zeros(0)
 
     def add(kind, i, k, s):
         if 0 <= k < N and not _redundant(scheme, kind, s):
