@@ -59,14 +59,16 @@ def panda(N):
 
 
 def planned(name, N):
-    """The path a run retimes by default: the problem's plan (``retime.path: plan``)."""
+    """The path a run retimes by default: the problem's plan (``retime.path: plan``). (The
+    two-link task takes 1.5 s: 2 rad at 2 rad/s and 8 rad/s² from rest to rest needs at
+    least 1.25 s, and the plan refuses a shorter one.)"""
     from workbench.plan import plan
     if name == "two_link":
         base = problem_from_dict({
             "model": {"builtin": "two_link_planar"},
             "limits": {"dq": {"max": [2.0, 3.0]}, "ddq": {"max": [8.0, 8.0]}, "tau": {"max": 30.0}},
             "task": {"start": {"q": [-0.5, 0.3], "dq": [0, 0]},
-                     "goal": {"q": [1.5, -0.8], "dq": [0, 0]}, "duration": 1.0,
+                     "goal": {"q": [1.5, -0.8], "dq": [0, 0]}, "duration": 1.5,
                      "objective": {"effort": 1.0}},
             "plan": {"intervals": 60},
             "retime": {"path": "plan", "gridpoints": N, "constraints": ["dq", "ddq", "tau"]}})

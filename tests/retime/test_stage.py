@@ -125,8 +125,7 @@ def test_damping_is_handled():
 def test_phase_plane_data():
     r = retime(two_link(gridpoints=200))
     ph = r.phase
-    n = r.stats["gridpoints_used"]            # 200, and the refined intervals' midpoints
-    assert n >= 200
+    n = 200
     assert ph["s"].shape == ph["mvc"].shape == ph["sd"].shape == ph["active"].shape == (n,)
     assert ph["K"].shape == (n, 2)
     x = ph["sd"] ** 2
@@ -305,8 +304,7 @@ def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, m
     to 0.2-0.5 %, and both methods still agree."""
     from workbench.plan import plan
     from workbench.retime import constraints as cons
-    over = {"retime.constraints": "[dq, tau]", "retime.gridpoints": 100, "plan.intervals": 40,
-            "retime.refine": 0}        # the rows alone (refining the grid hides the overshoot)
+    over = {"retime.constraints": "[dq, tau]", "retime.gridpoints": 100, "plan.intervals": 40}
     pl = plan(wb.load_problem(problems_dir / "two_link_swingup.yaml", overrides=over))
     p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
                         overrides={**over, "retime.method": method})
@@ -316,32 +314,6 @@ def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, m
     r0 = retime(p, path=pl.trajectory)
     assert r0.max_violation["dq"] > 0.02
     assert r0.duration < r.duration < 1.01 * r0.duration
-
-
-def test_grid_refinement_halves_the_intervals_left_between_grid_points(monkeypatch,
-                                                                      problems_dir):
-    """Without the rows inside the intervals, ṡ |p'| leaves its limit by 3.6 % between the
-    grid points; each round of retime.refine halves the offending grid intervals (and their
-    neighbours) and solves again, until no excess is above 0.1 %."""
-    from workbench.plan import plan
-    from workbench.retime import constraints as cons
-    from workbench.retime.stage import REFINE_TOL
-    over = {"retime.constraints": "[dq, tau]", "retime.gridpoints": 100, "plan.intervals": 40}
-    pl = plan(wb.load_problem(problems_dir / "two_link_swingup.yaml", overrides=over))
-    monkeypatch.setattr(cons, "INNER_FRACTIONS", ())
-    out = {}
-    for rounds in (0, 1, 3):
-        p = wb.load_problem(problems_dir / "two_link_swingup.yaml",
-                            overrides={**over, "retime.refine": rounds})
-        out[rounds] = retime(p, path=pl.trajectory)
-    r0, r1, r3 = out[0], out[1], out[3]
-    assert r0.stats["grid_refinements"] == 0 and r0.max_violation["dq"] > 0.02
-    assert r1.stats["grid_refinements"] == 1 and r1.max_violation["dq"] < r0.max_violation["dq"] / 2
-    assert 1 <= r3.stats["grid_refinements"] <= 3
-    assert max(r3.max_violation.values()) <= REFINE_TOL
-    assert r3.stats["gridpoints_used"] > r0.stats["gridpoints_used"]
-    # more grid points hold more: no faster than the coarse grid's (slightly infeasible) law
-    assert r3.duration >= r0.duration - 1e-9
 
 
 def test_position_overshoot_names_the_joint_and_sample():
@@ -406,10 +378,3 @@ def test_planned_path_respects_every_limit_on_the_dense_check(problems_dir):
         knots = pl.trajectory.t[1:-1]
         assert np.all(np.isin(knots, r.phase["s"]))
         assert r.stats["gridpoints_used"] == r.phase["s"].size > 400
-
-
-@pytest.mark.parametrize("value", [-1, 11, 2.5])
-def test_refine_out_of_range_names_the_key(value, problems_dir):
-    with pytest.raises(wb.ConfigError, match="retime.refine"):
-        wb.load_problem(problems_dir / "two_link_swingup.yaml",
-                        overrides={"retime.refine": value})

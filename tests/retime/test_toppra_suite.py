@@ -21,8 +21,7 @@ SUITE = yaml.safe_load((DATA / "problem_suite_1.yaml").read_text())
 OPTIMA = yaml.safe_load((DATA / "optima.yaml").read_text())
 
 
-def suite_problem(name: str, gridpoints: int, duration: float = 1.0, ends: str = "clamped",
-                  refine: int = 3):
+def suite_problem(name: str, gridpoints: int, duration: float = 1.0, ends: str = "clamped"):
     p = SUITE[name]
     W = np.array(p["waypoints"], float)
     t = np.linspace(0.0, duration, len(W))
@@ -33,7 +32,7 @@ def suite_problem(name: str, gridpoints: int, duration: float = 1.0, ends: str =
                  "duration": duration,
                  "waypoints": [{"t": float(tk), "q": w.tolist()} for tk, w in zip(t[1:-1], W[1:-1])]},
         "retime": {"path": "waypoints", "path_ends": ends, "gridpoints": gridpoints,
-                   "constraints": ["dq", "ddq"], "refine": refine}})
+                   "constraints": ["dq", "ddq"]}})
 
 
 @pytest.mark.parametrize("name", list(SUITE))
@@ -51,7 +50,7 @@ def test_suite_problem_reaches_its_optimum_whatever_the_nominal_duration(name):
 
 def test_suite_matches_toppras_recorded_results_at_its_grid_sizes():
     """toppra's own results (test_robustness_main.py.result, desired_duration 0) at the
-    same grid sizes: the same discrete problem (no grid refinement), so the same duration."""
+    same grid sizes: the same discrete problem, so the same duration."""
     rows = list(csv.DictReader((DATA / "test_robustness_main.py.result").open()))
     seen = set()
     for row in rows:
@@ -61,7 +60,7 @@ def test_suite_matches_toppras_recorded_results_at_its_grid_sizes():
         if key in seen:
             continue
         seen.add(key)
-        r = retime(suite_problem(*key, refine=0))
+        r = retime(suite_problem(*key))
         assert r.duration == pytest.approx(float(row["duration"]), rel=1e-3), key
     assert len(seen) >= 10
 

@@ -467,10 +467,6 @@ class RetimeSpec(Strict):
     constraints: list[Literal["dq", "ddq", "tau", "dddq"]] = Field(
         default_factory=lambda: ["dq", "ddq", "tau"])
     margin: Num = 1.0
-    # rounds of grid refinement: grid intervals whose motion leaves margin × limit between
-    # the grid points (by more than 0.1 %) are halved and the law solved again; 0 keeps
-    # the grid as given
-    refine: Int = Field(3, ge=0, le=10)
 
     @field_validator("gridpoints")
     @classmethod

@@ -4,11 +4,7 @@ The stage builds the path (the plan's trajectory or a spline through the task's 
 the limits along it on the grid (:mod:`.constraints`) and their point-wise feasible sets
 (:mod:`.feasible`), runs the method the problem names (:mod:`.methods`), samples the time
 law's motion at the output rate and re-evaluates every limit on check samples
-``DENSE_FACTOR`` times denser than the grid (:mod:`.samples`). Where those leave
-margin × limit by more than :data:`REFINE_TOL`, the grid intervals there and either side
-are halved and the law solved again, at most ``retime.refine`` times
-(:func:`refine_grid`; on the real-arms corpus it ran on the SO-101, whose retimed speed left
-its margin by 0.29 % between the grid points, 0.06 % after).
+``DENSE_FACTOR`` times denser than the grid (:mod:`.samples`).
 """
 from __future__ import annotations
 
@@ -30,36 +26,6 @@ from .scale import Scale
 from .timelaw import TimeLaw, check_times
 
 DENSE_FACTOR = 10     # check samples per grid interval
-REFINE_TOL = 1e-3     # a dense excess beyond margin × limit by more than this halves its
-                      # grid intervals and solves again, at most retime.refine times
-
-
-def refine_grid(model, which, margin, dense, s):
-    """The grid with every interval halved whose check samples leave margin × limit by more
-    than :data:`REFINE_TOL` (and its neighbours), or None when none does."""
-    lim = model.limits
-    table = {"dq": lim.dq_max, "ddq": lim.ddq_max, "tau": lim.tau_max,
-             "dddq": getattr(lim, "dddq_max", None)}
-    bad = np.zeros(dense["s"].shape[1], bool)
-    for name in which:
-        L = table.get(name)
-        if L is None or name not in dense:
-            continue
-        L = margin * np.asarray(L, float)
-        fin = np.isfinite(L)
-        v = dense[name]
-        if not np.any(fin) or v.shape[0] != L.size:
-            continue
-        r = np.abs(v[fin]) / L[fin][:, None]
-        bad |= np.any(r > 1.0 + REFINE_TOL, axis=0)
-    if not np.any(bad):
-        return None
-    ss = np.asarray(dense["s"], float).reshape(-1)[bad]
-    k = np.clip(np.searchsorted(s, ss, side="right") - 1, 0, s.size - 2)
-    k = np.unique(np.concatenate([k - 1, k, k + 1]))
-    k = k[(k >= 0) & (k < s.size - 1)]
-    mids = 0.5 * (s[k] + s[k + 1])
-    return np.unique(np.concatenate([s, mids]))
 
 
 @dataclass
@@ -138,58 +104,45 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     sd_start, sd_end = end_speeds(problem, gpath)
     s = grid(gpath, spec.gridpoints)
     timings["path_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
     which = list(spec.constraints)
+    pc = build_constraints(model, gpath, s, which, spec.margin)
+    if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
+        raise ConfigError(f"nothing bounds the speed: constraints {which} have no finite "
+                          "limits on this model", "retime.constraints")
     from_plan = (spec.path == "plan"
                  and (getattr(gpath.traj, "meta", None) or {}).get("source") == "plan")
-    Binv = None
-    refined = 0
-    while True:
-        t0 = time.perf_counter()
-        pc = build_constraints(model, gpath, s, which, spec.margin)
-        if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
-            raise ConfigError(f"nothing bounds the speed: constraints {which} have no finite "
-                              "limits on this model", "retime.constraints")
-        # the planner's own path may leave a position limit between its knots by what it
-        # reports (max_bound_violation): retimed, not refused; the excursion is reported below
-        check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
-        scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
-        npc = scale.constraints(pc)
-        nfs = feasible_sets(npc)
-        fs = scale.sets(nfs)
-        raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
-        if Binv is None:
-            Binv = actuation_inverse(model) if model.nu == model.nq else None
-        timings["constraints_s"] = timings.get("constraints_s", 0.0) + time.perf_counter() - t0
+    # the planner's own path may leave a position limit between its knots by what it
+    # reports (max_bound_violation): retimed, not refused; the excursion is reported below
+    check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
+    scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
+    npc = scale.constraints(pc)
+    nfs = feasible_sets(npc)
+    fs = scale.sets(nfs)
+    raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
+    Binv = actuation_inverse(model) if model.nu == model.nq else None
+    timings["constraints_s"] = time.perf_counter() - t0
 
-        prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin,
-                           time_label, scale=scale, npc=npc, nfs=nfs)
-        t0 = time.perf_counter()
-        law, K, solve_s, method_stats = METHODS[spec.method](prob)
-        timings["method_s"] = timings.get("method_s", 0.0) + time.perf_counter() - t0
+    prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin, time_label,
+                       scale=scale, npc=npc, nfs=nfs)
+    t0 = time.perf_counter()
+    law, K, solve_s, method_stats = METHODS[spec.method](prob)
+    timings["method_s"] = time.perf_counter() - t0
 
-        t0 = time.perf_counter()
-        T = law.duration
-        n_out = int(np.floor(T * rate + 1e-9)) + 1
-        t_out = np.arange(n_out) / rate
-        if t_out[-1] < T - 1e-12:
-            t_out = np.append(t_out, T)
-        # the output samples and the check samples in one call: every grid interval gets
-        # DENSE_FACTOR check samples, the output samples inside it counting among them
-        want_jerk = law.kind == "c1_quadratic"
-        t_dense = check_times(law, t_out, DENSE_FACTOR)
-        dense = motion_at(prob, law, Binv, np.concatenate([t_out, t_dense]),
-                          want_jerk=want_jerk)
-        timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
-        # the method holds the limits at the grid points; where the motion leaves
-        # margin × limit between them by more than REFINE_TOL, those grid intervals are
-        # halved and the law solved again (at most retime.refine times)
-        if refined >= int(spec.refine):
-            break
-        s_new = refine_grid(model, which, spec.margin, dense, s)
-        if s_new is None:
-            break
-        s, refined = s_new, refined + 1
+    t0 = time.perf_counter()
+    T = law.duration
+    n_out = int(np.floor(T * rate + 1e-9)) + 1
+    t_out = np.arange(n_out) / rate
+    if t_out[-1] < T - 1e-12:
+        t_out = np.append(t_out, T)
+    # the output samples and the check samples in one call: every grid interval gets
+    # DENSE_FACTOR check samples, the output samples inside it counting among them
+    want_jerk = law.kind == "c1_quadratic"
+    t_dense = check_times(law, t_out, DENSE_FACTOR)
+    dense = motion_at(prob, law, Binv, np.concatenate([t_out, t_dense]), want_jerk=want_jerk)
     d = {k: v[:, :t_out.size] for k, v in dense.items()}
+    timings["sample_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     ratios = limit_ratios(model, which, spec.margin, dense)
@@ -236,7 +189,7 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
              "dense_samples": int(dense["q"].shape[1]),
              "max_ratio": ratios, "max_violation": max_violation,
              "active_counts": counts, "time_law": law.kind,
-             "gridpoints_used": int(s.size), "grid_refinements": int(refined)}
+             "gridpoints_used": int(s.size)}
     if q_note:
         stats["q_excursion"] = q_note
     stats.update({k: (v if isinstance(v, (int, float, str, bool)) else str(v))
