@@ -47,7 +47,7 @@ def test_arm_passes_end_to_end(robot, N):
     # absorbs the last 0.3 %: the retimer holds the speed at nine fractions of its grid
     # intervals, and between them the SO-101's retimed speed at N = 40 leaves margin × limit
     # by 0.29 % on the plan of the hull rows, 0.12 % on the plan of the point rows before
-    # them; every other arm stays within 0.1 %)
+    # them; every other case stays within 0.15 %, as before)
     assert p.dense_violation <= 2.5e-3
     ratios = r.metrics["retime"]["stats"]["max_ratio"]
     assert max(ratios.values()) <= 1.003, ratios
