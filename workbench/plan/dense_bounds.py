@@ -23,9 +23,8 @@ The rows are the curve's Bernstein coefficients (:func:`hull_degree`, :func:`row
 on the three thirds of the interval: linear in the interval's point values, and a
 polynomial lies within the hull of its Bernstein coefficients, so with them inside the
 limits the whole interval is, wherever its maximum moves (8 rows for Hermite–Simpson's
-cubics). The
-rows were first the interpolant's value at the worst point and at 4 points of each
-interval, an exchange method: each pass cut where the last one's maximum had moved to,
+cubics). The rows were first the interpolant's value at the worst point and at 4 points of
+each interval, an exchange method: each pass cut where the last one's maximum had moved to,
 and 3-5 passes were the rule, most of the real-arms corpus' plan time (UR10 at N = 40: 150
 of 269 iterations, SO-101: 685 of 754). With the hull rows the corpus plans in 1-3 passes
 (UR10 183 iterations, SO-101 210) and holds the limits exactly where the rows are; the
