@@ -354,33 +354,32 @@ def hull_degree(scheme) -> int:
     if "degree" not in cache:
         cache["degree"] = 0
         if supports_rows(scheme):
-            probe = (0.137, 0.61, 0.93)
             for n in HULL_DEGREES:
-                W = _bernstein_weights(n)
-                nodes = [interpolant_coefficients(scheme, i / n) for i in range(n + 1)]
-                ok = True
-                for st in probe:
-                    basis = np.array([math.comb(n, k) * st**k * (1 - st)**(n - k)
-                                      for k in range(n + 1)])
-                    want = interpolant_coefficients(scheme, st)
-                    for c in range(5):
-                        vals = np.array([nd[c] for nd in nodes])          # (n+1, m+1)
-                        got = basis @ (W @ vals)
-                        if not np.allclose(got, want[c], rtol=1e-9, atol=1e-9):
-                            ok = False
-                if ok:
+                B = _bernstein_on(scheme, n, 0.0, 1.0)
+                if all(np.allclose(_bernstein_basis(n, st) @ B[c],
+                                   interpolant_coefficients(scheme, st)[c], rtol=1e-9,
+                                   atol=1e-9)
+                       for st in (0.137, 0.61, 0.93) for c in range(5)):
                     cache["degree"] = n
                     break
     return cache["degree"]
 
 
-def _bernstein_weights(n: int) -> np.ndarray:
-    """W (n+1, n+1): the Bernstein coefficients of a degree-n polynomial from its values at
-    s = 0, 1/n, ..., 1 (b = W v)."""
-    s = np.arange(n + 1) / n
-    B = np.array([[math.comb(n, k) * si**k * (1 - si)**(n - k) for k in range(n + 1)]
-                  for si in s])
-    return np.linalg.inv(B)
+def _bernstein_basis(n: int, s) -> np.ndarray:
+    """The degree-n Bernstein polynomials at s: (len(s), n+1), or (n+1,) for a scalar s."""
+    s = np.asarray(s, float)
+    k = np.arange(n + 1)
+    comb = np.array([math.comb(n, i) for i in k], float)
+    return comb * s[..., None] ** k * (1.0 - s[..., None]) ** (n - k)
+
+
+def _bernstein_on(scheme, n: int, lo: float, hi: float) -> list[np.ndarray]:
+    """The degree-n Bernstein coefficients of the interpolant's curves on [lo, hi], per
+    coefficient kind c of :func:`interpolant_coefficients` ((n+1, m+1) each): a fixed
+    combination of the curves' values at lo + (hi − lo) i / n."""
+    W = np.linalg.inv(_bernstein_basis(n, np.arange(n + 1) / n))
+    nodes = [interpolant_coefficients(scheme, lo + (hi - lo) * i / n) for i in range(n + 1)]
+    return [W @ np.array([np.asarray(nd[c], float) for nd in nodes]) for c in range(5)]
 
 
 # the hull is taken on each third of the interval (its Bernstein coefficients on each, and
@@ -397,19 +396,16 @@ def row_coefficients(scheme, row: DenseRow):
     """(a, b, c, d, e) of :func:`interpolant_coefficients` for one row: at ``row.s``, or the
     hull row ``row.hull`` = p n + j: the j-th Bernstein coefficient (degree n =
     :func:`hull_degree`) of the curve on piece p of :data:`HULL_PIECES` (j = 0: its value
-    at the piece's start), a fixed combination of the curve's values there."""
+    at the piece's start)."""
     if not row.hull:
         return interpolant_coefficients(scheme, row.s)
     cache = scheme.__dict__.setdefault("_hull", {})
     key = ("row", int(row.hull), HULL_PIECES)
     if key not in cache:
-        n = hull_degree(scheme)
-        P = HULL_PIECES
+        n, P = hull_degree(scheme), HULL_PIECES
         p, j = divmod(int(row.hull), n)
-        W = _bernstein_weights(n)
-        nodes = [interpolant_coefficients(scheme, (p + i / n) / P) for i in range(n + 1)]
-        cache[key] = tuple(sum(W[j, i] * np.asarray(nodes[i][c], float)
-                               for i in range(n + 1)) for c in range(5))
+        B = _bernstein_on(scheme, n, p / P, (p + 1) / P)
+        cache[key] = tuple(B[c][j] for c in range(5))
     return cache[key]
 
 
