@@ -241,8 +241,11 @@ class TranscribedNLP:
         sl.C = C
         copied = list(sl.copied)
 
-        def copy_of(name):                            # (n, N) the copies of one quantity
-            return C[[copied.index(i) for i in range(L.rows[name].start, L.rows[name].stop)], :]
+        def copies(rows):                             # (len(rows), N) the copies of v's rows
+            return C[[copied.index(int(i)) for i in rows], :]
+
+        def copy_of(name):                            # ... of one quantity
+            return copies(range(L.rows[name].start, L.rows[name].stop))
 
         Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
         if self.implicit:
@@ -266,11 +269,7 @@ class TranscribedNLP:
         X, F = ca.vertcat(Q, DQ), ca.vertcat(DQ, DDQ)
         Ui = ca.horzcat(TAU, TAUc)[:, jdx]
         Ei = E[:, whole]
-        collocation_explicit = sch.defect_reads_F and not self.implicit
-        if sch.defect_reads_F:
-            y = copy_of("dq") if collocation_explicit else copy_of("ddq")
-        else:
-            y = ca.MX(0, N)
+        y = copies(sl.end_reads) if sl.end_reads.size else ca.MX(0, N)
         end = sch.end_state_function(nx, self.nu, self.ne, ocp.dyn, implicit=self.implicit)
         Xend = end.map(N)(h, X[:, first], F[:, first], Ui, Z, ca.DM(Ei), y) if N else ca.MX(nx, 0)
         sl.x_end = Xend

@@ -73,13 +73,17 @@ class StageLayout:
         rows = {k: np.arange(sl.start, sl.stop) for k, sl in L.rows.items()}
         q, dq, ddq, tau = rows["q"], rows["dq"], rows["ddq"], rows["tau"]
         collocation = sch.defect_reads_F
+        # end_reads: the copied rows that the end-state function takes as its y
+        # (Transcription.end_state_function)
         if collocation and not nlp.implicit:
-            solved, copied = q, np.concatenate([dq, tau])
+            solved, copied, end_reads = q, np.concatenate([dq, tau]), dq
         else:
             solved = np.concatenate([q, dq])
             # the end's q̈ is read by the collocation rows, and by the dense rows
             reads_ddq = collocation or bool(nlp.dense_rows)
             copied = np.concatenate([ddq, tau]) if reads_ddq else tau
+            end_reads = ddq if collocation else np.zeros(0, int)
+        self.end_reads = end_reads
         carried = np.sort(np.concatenate([solved, copied]))
         local = np.setdiff1d(np.arange(nv), carried)
         self.solved, self.copied, self.carried, self.local = solved, np.sort(copied), carried, local
