@@ -459,17 +459,14 @@ class MultipleShooting(Transcription):
 
     def end_state_function(self, nx, nu, ne, dyn, implicit=True):
         """The integrator's end state: d = X[:, 1] − Φ(X[:, 0], U, Z, E) (F is not read),
-        so Φ = −d at X[:, 1] = 0 (see :meth:`Transcription.end_state_function`)."""
-        nq = nx // 2
-        h = ca.SX.sym("h")
-        X = ca.SX.sym("X", nx, 1)
-        F = ca.SX.sym("F", nx, 1)
-        U = ca.SX.sym("U", nu, 2)
-        Z = ca.SX.sym("Z", self.nz(nq), 1)
-        E = ca.SX.sym("E", ne, 2)
+        so Φ = −d at X[:, 1] = 0 (see :meth:`Transcription.end_state_function`), on the
+        defect function's own inputs."""
+        fd = self.defect_function(nx, nu, ne, dyn)
+        h, X2, F2, U, Z, E = fd.sx_in()
+        X, F = X2[:, 0], F2[:, 0]
+        zero = ca.SX.zeros(nx, 1)
         y = ca.SX.sym("y", 0, 1)
-        d, _ = self.defect_function(nx, nu, ne, dyn)(h, ca.horzcat(X, ca.SX.zeros(nx, 1)),
-                                                     ca.horzcat(F, ca.SX.zeros(nx, 1)), U, Z, E)
+        d, _ = fd(h, ca.horzcat(X, zero), ca.horzcat(F, zero), U, Z, E)
         return ca.Function("end_state_multiple_shooting", [h, X, F, U, Z, E, y], [-d],
                            ["h", "X", "F", "U", "Z", "E", "y"], ["x_end"])
 
