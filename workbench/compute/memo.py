@@ -8,6 +8,7 @@ A cache that cannot be read or written is passed by: the value is computed as be
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -18,6 +19,7 @@ from typing import Callable
 from .codegen import cache_dir
 
 
+@functools.lru_cache(maxsize=None)      # one metadata lookup per library and process
 def _version(dist: str) -> str:
     try:
         return metadata.version(dist)
