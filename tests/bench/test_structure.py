@@ -23,9 +23,9 @@ def test_structure_of_each_solver_reaches_the_summary():
     ss = fat.stats["stage_structure"]
     s_f, s_i = solver_structure(fat), solver_structure(ip)
     assert s_f == f"10 stages, nx/nu {ss['nx']}/{ss['nu']}, ≤{ss['ng_max']} path rows"
-    # one joint, implicit Hermite-Simpson: the knot's q, dq, ddq, tau; the midpoint's four,
-    # the copies of ddq and tau
-    assert (ss["nx"], ss["nu"]) == (4, 6)
+    # one joint, implicit Hermite-Simpson: the knot's q, dq, ddq, tau; the midpoint's ddq
+    # and tau (its q, dq solved out), the copies of ddq and tau
+    assert (ss["nx"], ss["nu"]) == (4, 4)
     assert s_i == (f"whole sparse NLP (MUMPS on the KKT), {ip.stats['n_variables']} vars / "
                    f"{ip.stats['n_constraints']} rows")
     recs = [{"problem": "msd", "params": {"plan.solver": "ipopt"}, "structure": s_i},

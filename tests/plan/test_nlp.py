@@ -107,7 +107,14 @@ def test_stage_maps_round_trip(method, free_time):
     assert sl.n == sl.x.shape[0] == sum(sl.nx) + sum(sl.nu)
     w = _counting(L.size)
     ws = sl.to_stage_x(w)
-    np.testing.assert_array_equal(sl.from_stage_x(ws), w)
+    back = sl.from_stage_x(ws)
+    # all but the interior states that implicit collocation solves out of the stages
+    # (q, q̇ at the interior points), which are read from the rest (consistent there)
+    d = sl.derived
+    assert d.size == ((nlp.m - 1) * 2 * nlp.nq * nlp.N if nlp.m > 1 else 0)
+    np.testing.assert_array_equal(np.delete(back, d), np.delete(w, d))
+    np.testing.assert_array_equal(back[d], np.array(sl.derived_fn(ws)).ravel() if d.size else [])
+    np.testing.assert_array_equal(sl.to_stage_x(back), ws)
     V = w[:L.n_point_vars].reshape(L.nv, nlp.P, order="F")
     for k in range(sl.N):
         np.testing.assert_array_equal(ws[sl.pos_C[:, k]], V[sl.copied, nlp.knot_index[k + 1]])
@@ -122,7 +129,8 @@ def test_stage_maps_round_trip(method, free_time):
     np.testing.assert_array_equal(ubs[~sl.copy], nlp.ubx[sl.src[~sl.copy]])
     ng = nlp.g.shape[0]
     g = _counting(ng)
-    np.testing.assert_array_equal(sl.from_stage_g(sl.to_stage_g(g, fill=-1.0)), g)
+    kept = sl.gpos >= 0                          # the interior defect rows: solved out
+    np.testing.assert_array_equal(sl.from_stage_g(sl.to_stage_g(g, fill=-1.0))[kept], g[kept])
     lam = sl.from_stage_lam_x(np.ones(sl.n))
     assert lam.size == L.size and (lam[-1] == sl.N + 1 if free_time else True)
 

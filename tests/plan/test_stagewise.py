@@ -50,13 +50,14 @@ def expected_structure(method, implicit, nq, free=False, nz=0):
     q, q̇, τ (and q̈ where the next interval's collocation rows read it), T when free; the
     input: each interior point's variables, the stage variables, the copies (τ; q̈ in
     implicit collocation, q̇ in explicit collocation) and, in implicit multiple shooting, the
-    knot's own q̈."""
+    knot's own q̈. In implicit collocation an interior point's q, q̇ are solved out (its q̈
+    and τ remain inputs)."""
     nv = (4 if implicit else 3) * nq
     m = {"trapezoidal": 1, "hermite_simpson": 2, "radau": 3, "multiple_shooting": 1}[method]
     if method == "multiple_shooting":
         nx, nu = 3 * nq, (nq if implicit else 0) + nz + nq
     else:
-        nx, nu = nv, (m - 1) * nv + 2 * nq
+        nx, nu = nv, (m - 1) * (nv - (2 * nq if implicit else 0)) + 2 * nq
     return nx + int(free), nu
 
 
@@ -123,14 +124,20 @@ def test_maps_and_the_dynamics_rows_factor(method, dynamics, free):
     w = 0.1 * rng.standard_normal(n)
     if free:
         w[-1] = 2.0
+    # a vector of the stage layout's: the interior states solved out read from the rest
+    w = sl.from_stage_x(sl.to_stage_x(w))
     ws = sl.to_stage_x(w)
     np.testing.assert_array_equal(sl.from_stage_x(ws), w)
     assert sl.n == sum(sl.nx) + sum(sl.nu)
     g = rng.standard_normal(plain.g.shape[0])
-    np.testing.assert_array_equal(sl.from_stage_g(sl.to_stage_g(g)), g)
-    # every stage row is a plain row or a dynamics row, each once
-    rows = np.concatenate([sl.gpos, sl.gap_rows])
-    assert np.unique(sl.gpos).size == sl.gpos.size
+    kept = sl.gpos >= 0                        # the interior defect rows: solved out
+    np.testing.assert_array_equal(sl.from_stage_g(sl.to_stage_g(g))[kept], g[kept])
+    assert not np.any(sl.from_stage_g(sl.to_stage_g(g))[~kept])
+    # every stage row is a plain row, a dynamics row or an interior state's bound, each once
+    # (a solved end defect row is its dynamics row)
+    mapped = np.concatenate([sl.gpos[kept], sl.held_rows])
+    assert np.unique(mapped).size == mapped.size
+    rows = np.concatenate([mapped, sl.gap_rows])
     assert set(rows.tolist()) == set(range(sl.n_g))
     # the plain g through the stage NLP is the stage g mapped back
     gp = np.array(ca.Function("g", [plain.w], [plain.g])(w)).ravel()
@@ -184,3 +191,36 @@ def test_failed_fatrop_solve_names_the_rows():
     # only the two intervals that knot 3 ends and starts
     assert not any("defect" in v and not ("interval 2" in v or "interval 3" in v)
                    for v in top), top
+
+
+@pytest.mark.parametrize("method", ["hermite_simpson", "radau"])
+def test_interior_states_solved_out_keep_their_bounds(method):
+    """Implicit collocation solves the interior points' q, q̇ out of Fatrop's stages
+    (Transcription.interval_state_function); their bounds become rows of the stage. With a
+    speed limit that binds, Fatrop reaches Ipopt's optimum and holds the limit at the
+    interior points too, and the bound's multipliers come back on the plain layout."""
+    def pr(solver):
+        # (Fatrop stops short of tol 1e-10 with this limit, and at some other limits, in
+        # the layout before this one as well: its bound handling, noted in issue 14)
+        raw = two_link(method, "implicit", solver).raw
+        plan = {**raw["plan"], "options": {**raw["plan"]["options"], "tol": 1e-8}}
+        return problem_from_dict({**raw, "plan": plan,
+                                  "limits": {**raw["limits"], "dq": {"max": 0.9}}})
+
+    ref = solver_of(pr("ipopt")).solve()
+    fs = solver_of(pr("fatrop"))
+    p = fs.solve()
+    assert ref.success and p.success, (p.status, p.violations)
+    assert p.objective == pytest.approx(ref.objective, rel=1e-6)
+    sl = fs.nlp.stage
+    assert sl.derived.size and sl.held.size == sl.derived.size // 2     # the q̇ entries
+    dq = p.points["dq"]
+    assert np.abs(dq).max() == pytest.approx(0.9, abs=1e-7)        # it binds, and holds
+    interior = [j for j in range(dq.shape[1]) if j % fs.nlp.m]
+    assert np.abs(dq[:, interior]).max() > 0.9 - 1e-6               # ... at interior points
+    # the defects hold on the plain layout (the solved-out states are read back)
+    assert p.max_defect < 1e-8
+    # the interior bounds' multipliers from their rows: nonzero where the limit binds
+    lam = sl.from_stage_lam_x(np.zeros(sl.n), np.ones(sl.n_g))
+    assert np.all(lam[sl.derived[sl.held]] == 1.0)
+    assert not np.any(np.delete(lam, sl.derived[sl.held]))

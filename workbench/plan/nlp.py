@@ -234,9 +234,36 @@ class TranscribedNLP:
         sl = self.stage = StageLayout(self)
         self.V = None
         ws = sl.x
-        V = ca.reshape(ws[list(sl.pos_V.reshape(-1, order="F"))], L.nv, P)
+        pv = sl.pos_V.reshape(-1, order="F")
         C = (ca.reshape(ws[list(sl.pos_C.reshape(-1, order="F"))], sl.copied.size, N)
              if N and sl.copied.size else ca.MX(sl.copied.size, N))
+        if ocp.free_time:
+            Tk = ws[list(sl.pos_T)].T                 # (1, N + 1), T_k = T_0 (gap rows)
+            h = Tk[:, :N] * ds
+            Tsym = Tk[0]
+        else:
+            Tsym = ca.MX(ocp.T_guess)
+            h = Tsym * ds
+        if sl.derived.size:
+            # the interior points' q, q̇ from the interval's first state and its q̈ (the
+            # end's from its copy): Transcription.interval_state_function
+            ka = [k * m for k in range(N)]
+            Vk = ca.reshape(ws[[int(pv[j * L.nv + r]) for j in ka for r in range(nx)]], nx, N)
+            ddq_rows = range(L.rows["ddq"].start, L.rows["ddq"].stop)
+            cd = [list(sl.copied).index(r) for r in ddq_rows]
+            at_a = [[int(pv[(k * m + j) * L.nv + r]) for j in range(m) for r in ddq_rows]
+                    + [int(sl.pos_C[c, k]) for c in cd] for k in range(N)]
+            Aint = ca.reshape(ws[[i for a in at_a for i in a]], nq, N * (m + 1))
+            Xu = sch.interval_state_function(nx).map(N)(h, Vk, Aint)       # (nx, N m)
+            Xint = Xu[:, [k * m + j for k in range(N) for j in range(m - 1)]]
+            sl.derived_x = ca.vec(Xint)
+            sl.derived_fn = ca.Function("interior_states", [ws], [sl.derived_x])
+            both = ca.vertcat(ws, sl.derived_x)
+            at = np.where(pv >= 0, pv, 0)
+            at[sl.derived] = sl.n + np.arange(sl.derived.size)
+            V = ca.reshape(both[[int(i) for i in at]], L.nv, P)
+        else:
+            V = ca.reshape(ws[list(pv)], L.nv, P)
         Z = ca.reshape(ws[list(sl.pos_Z.reshape(-1, order="F"))], L.nz, N) if L.nz else ca.MX(0, N)
         sl.C = C
         copied = list(sl.copied)
@@ -252,13 +279,6 @@ class TranscribedNLP:
             DDQ = V[L.rows["ddq"], :]
         else:
             DDQ = self._point_fn(ocp.dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
-        if ocp.free_time:
-            Tk = ws[list(sl.pos_T)].T                 # (1, N + 1), T_k = T_0 (gap rows)
-            h = Tk[:, :N] * ds
-            Tsym = Tk[0]
-        else:
-            Tsym = ca.MX(ocp.T_guess)
-            h = Tsym * ds
         ends = list(self.knot_index[1:])
         TAUc = copy_of("tau")
         first = [j for k in range(N) for j in range(k * m, k * m + m)]        # (N m) points

@@ -44,9 +44,19 @@ class StageLayout:
     dynamics rows, in the order of x_{k+1}'s entries, are
     x_{k+1} − [Φ_k[solved]; c_k; T_k] merged in v's order (identity on x_{k+1}).
     The end defect rows that Φ_k solves are not rows of their own: the dynamics rows
-    ``v_{k+1}[solved] − Φ_k`` take their place. For the two-link arm: 6/2 (multiple
-    shooting, explicit), 6/48 (implicit, lifted RK4 with 2 substeps), 8/12 (Hermite–
-    Simpson, implicit), 6/10 (explicit).
+    ``v_{k+1}[solved] − Φ_k`` take their place.
+
+    In implicit collocation every defect row is linear in the states once the q̈ are
+    given, so an interior point's q, q̇ (``interior``, the plain entries ``derived``) are
+    solved out as well (:meth:`~.transcriptions._Collocation.interval_state_function`):
+    u_k holds only the interior points' q̈ and τ, the interior defect rows hold
+    identically and are dropped (``gpos`` −1; their value and multiplier read back as 0),
+    and the interior states' variable bounds become rows of their stage (``held``,
+    ``held_rows``; :meth:`to_stage_gbounds`, their multipliers back as the plain bound
+    multipliers). :meth:`from_stage_x` evaluates them (``derived_fn``). For the two-link
+    arm: 6/2 (multiple shooting, explicit), 6/48 (implicit, lifted RK4 with 2 substeps),
+    8/8 (Hermite–Simpson, implicit; 8/12 with the interior states), 6/10 (explicit),
+    8/12 (Radau of degree 3, implicit; 8/20).
 
     The same NLP as the plain layout: with d_g = A x_s + b the last point's rows (A
     constant in x; :meth:`end_state_function`), d_g(v_{k+1}) = A (v_{k+1}[solved] − Φ_k),
@@ -84,14 +94,21 @@ class StageLayout:
             copied = np.concatenate([ddq, tau]) if reads_ddq else tau
             end_reads = ddq if collocation else np.zeros(0, int)
         self.end_reads = end_reads
+        # implicit collocation: every defect row is linear in the states, so the interior
+        # points' q, q̇ follow from the interval's first state and its q̈
+        # (Transcription.interval_state_function) and are not stage variables either
+        interior = (np.concatenate([q, dq]) if collocation and nlp.implicit and m > 1
+                    else np.zeros(0, int))
+        self.interior = interior
+        kept = np.setdiff1d(np.arange(nv), interior)        # an interior point's inputs
         carried = np.sort(np.concatenate([solved, copied]))
         local = np.setdiff1d(np.arange(nv), carried)
         self.solved, self.copied, self.carried, self.local = solved, np.sort(copied), carried, local
         assert np.all(solved < 2 * nq)               # v's rows q, q̇ are the state's 0..nx-1
         nc, ns, nl = self.copied.size, carried.size, local.size
         self.nx = [ns + int(free)] * (N + 1)
-        self.nu = [nl + (m - 1) * nv + nz + nc] * N + [nl]
-        pos_V = np.zeros((nv, P), int)
+        self.nu = [nl + (m - 1) * kept.size + nz + nc] * N + [nl]
+        pos_V = np.full((nv, P), -1, int)            # -1: solved out (an interior state)
         pos_C = np.zeros((nc, N), int)
         pos_Z = np.zeros((nz, N), int)
         pos_T = np.zeros(N + 1, int)
@@ -109,8 +126,8 @@ class StageLayout:
             if k == N:
                 break
             for i in range(1, m):
-                pos_V[:, k * m + i] = off + np.arange(nv)
-                off += nv
+                pos_V[kept, k * m + i] = off + np.arange(kept.size)
+                off += kept.size
             pos_Z[:, k] = off + np.arange(nz)
             off += nz
             pos_C[:, k] = off + np.arange(nc)
@@ -119,13 +136,18 @@ class StageLayout:
         self.stage_of_x = np.searchsorted(self.x_start, np.arange(off), side="right") - 1
         self.pos_V, self.pos_C, self.pos_Z, self.pos_T = pos_V, pos_C, pos_Z, pos_T
         nV = L.n_point_vars
+        pv = pos_V.reshape(-1, order="F")
+        # the plain entries solved out (interior points' q, q̇; ascending: point, then row)
+        self.derived = np.flatnonzero(pv < 0)
+        self.derived_fn: ca.Function | None = None      # w_stage -> their values (the NLP's)
+        self.derived_x: ca.MX | None = None             # ... as expressions of w_stage
         src = np.zeros(off, int)
-        src[pos_V.reshape(-1, order="F")] = np.arange(nV)
+        src[pv[pv >= 0]] = np.flatnonzero(pv >= 0)
         ends = nlp.knot_index[1:]
         src[pos_C.reshape(-1, order="F")] = (ends[None, :] * nv + self.copied[:, None]).reshape(-1, order="F")
         src[pos_Z.reshape(-1, order="F")] = nV + np.arange(nz * N)
         dst = np.zeros(L.size, int)
-        dst[:nV] = pos_V.reshape(-1, order="F")
+        dst[:nV] = np.maximum(pv, 0)                   # the derived ones: from derived_fn
         dst[nV:nV + nz * N] = pos_Z.reshape(-1, order="F")
         if free:
             src[pos_T] = L.size - 1
@@ -161,6 +183,17 @@ class StageLayout:
                 solved_row[(k, int(e))] = dblk.offset + k * nrow + (m - 1) * nx_state + int(e)
         eliminated = np.zeros(ng_plain, bool)
         eliminated[list(solved_row.values())] = True
+        # the interior points' defect rows hold identically (their states are solved from
+        # them): no rows of their own
+        inner = np.array([dblk.offset + k * nrow + j * nx_state + int(e) for k in range(N)
+                          for j in range(m - 1) for e in self.interior], int)
+        eliminated[inner] = True
+        # the interior states' bounds (plain variable bounds) become rows of their stage
+        lb_d, ub_d = nlp.lbx[self.derived], nlp.ubx[self.derived]
+        held = np.flatnonzero(np.isfinite(lb_d) | np.isfinite(ub_d))
+        stage_of_held = (self.derived[held] // nv) // m
+        self.held = held                                 # positions in self.derived
+        self.held_rows = np.zeros(held.size, int)        # their stage rows
         copied = list(self.copied)
         parts, gpos = [], np.zeros(ng_plain, int)
         self.ng, gap_rows = [], []
@@ -186,16 +219,31 @@ class StageLayout:
                 parts.append(g_plain[[int(i) for i in mine]])
             gpos[mine] = row + np.arange(mine.size)
             row += mine.size
-            self.ng.append(int(mine.size))
+            hk = np.flatnonzero(stage_of_held == k)
+            if hk.size:
+                parts.append(self.derived_x[[int(i) for i in held[hk]]])
+                self.held_rows[hk] = row + np.arange(hk.size)
+                row += hk.size
+            self.ng.append(int(mine.size + hk.size))
+        gpos[inner] = -1                                 # no stage row: the value is 0
         self.g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
         self.f = nlp.J
         self.gpos, self.gap_rows = gpos, np.asarray(gap_rows, int)
         self.n_g = row
         self.lbg = np.zeros(row)
         self.ubg = np.zeros(row)
-        self.lbg[gpos], self.ubg[gpos] = nlp.lbg, nlp.ubg
-        # the plain layout's expressions, through the stage vector
-        g_of_plain = self.g[[int(i) for i in gpos]] if ng_plain else ca.MX(0, 1)
+        has = gpos >= 0
+        self.lbg[gpos[has]], self.ubg[gpos[has]] = nlp.lbg[has], nlp.ubg[has]
+        self.lbg[self.held_rows], self.ubg[self.held_rows] = lb_d[held], ub_d[held]
+        # the plain layout's expressions, through the stage vector (the rows solved out:
+        # the plain rows themselves, zero up to rounding)
+        if ng_plain:
+            both = ca.vertcat(self.g, g_plain[[int(i) for i in inner]])
+            at = np.where(has, gpos, 0)
+            at[inner] = row + np.arange(inner.size)
+            g_of_plain = both[[int(i) for i in at]]
+        else:
+            g_of_plain = ca.MX(0, 1)
         fn = ca.Function("stage_nlp", [ws], [g_of_plain, nlp.J])
         ws_of_w = nlp.w[list(self.src)]
         nlp.g, nlp.J = fn(ws_of_w)
@@ -217,20 +265,46 @@ class StageLayout:
         return lb, ub
 
     def from_stage_x(self, ws) -> np.ndarray:
-        return np.asarray(ws, float).reshape(-1)[self.dst]
+        """The plain vector; the interior states solved out are evaluated from ws."""
+        ws = np.asarray(ws, float).reshape(-1)
+        out = ws[self.dst]
+        if self.derived.size:
+            out[self.derived] = np.array(self.derived_fn(ws)).reshape(-1)
+        return out
 
     def to_stage_g(self, g, fill=0.0) -> np.ndarray:
         out = np.full(self.n_g, fill)
-        out[self.gpos] = np.asarray(g, float).reshape(-1)
+        has = self.gpos >= 0
+        out[self.gpos[has]] = np.asarray(g, float).reshape(-1)[has]
         return out
 
-    def from_stage_g(self, gs) -> np.ndarray:
-        return np.asarray(gs, float).reshape(-1)[self.gpos]
+    def to_stage_gbounds(self, lbg, ubg, lbx, ubx) -> tuple[np.ndarray, np.ndarray]:
+        """The stage rows' bounds: the plain rows', and the plain variable bounds of the
+        interior states solved out (rows of their stage)."""
+        lb, ub = self.to_stage_g(lbg), self.to_stage_g(ubg)
+        if self.held.size:
+            d = self.derived[self.held]
+            lb[self.held_rows] = np.asarray(lbx, float).reshape(-1)[d]
+            ub[self.held_rows] = np.asarray(ubx, float).reshape(-1)[d]
+        return lb, ub
 
-    def from_stage_lam_x(self, lam) -> np.ndarray:
-        """Bound multipliers on the plain layout (the T_k copies' summed into T)."""
+    def from_stage_g(self, gs) -> np.ndarray:
+        """The plain rows (the interior defect rows solved out: 0, they hold by
+        construction; their multipliers likewise)."""
+        gs = np.asarray(gs, float).reshape(-1)
+        out = gs[np.maximum(self.gpos, 0)]
+        out[self.gpos < 0] = 0.0
+        return out
+
+    def from_stage_lam_x(self, lam, lam_g=None) -> np.ndarray:
+        """Bound multipliers on the plain layout (the T_k copies' summed into T; an
+        interior state's solved out: its bound row's, from ``lam_g``, else 0)."""
         lam = np.asarray(lam, float).reshape(-1)
         out = lam[self.dst].copy()
+        if self.derived.size:
+            out[self.derived] = 0.0
+            if lam_g is not None and self.held.size:
+                out[self.derived[self.held]] = np.asarray(lam_g, float).reshape(-1)[self.held_rows]
         if self.free_T:
             out[-1] = lam[self.pos_T].sum()
         return out
@@ -255,15 +329,15 @@ class StageSolver:
     def __call__(self, x0, lbx, ubx, lbg, ubg, lam_x0=None, lam_g0=None):
         sl = self.stage
         lbs, ubs = sl.to_stage_bounds(lbx, ubx)
-        args = dict(x0=sl.to_stage_x(x0), lbx=lbs, ubx=ubs,
-                    lbg=sl.to_stage_g(lbg), ubg=sl.to_stage_g(ubg))
+        lbgs, ubgs = sl.to_stage_gbounds(lbg, ubg, lbx, ubx)
+        args = dict(x0=sl.to_stage_x(x0), lbx=lbs, ubx=ubs, lbg=lbgs, ubg=ubgs)
         if lam_x0 is not None:
             args["lam_x0"] = sl.to_stage_x(lam_x0) * ~sl.copy
         if lam_g0 is not None:
             args["lam_g0"] = sl.to_stage_g(lam_g0)
         sol = self.solver(**args)
         return {"x": sl.from_stage_x(sol["x"]), "f": sol["f"], "g": sl.from_stage_g(sol["g"]),
-                "lam_x": sl.from_stage_lam_x(sol["lam_x"]),
+                "lam_x": sl.from_stage_lam_x(sol["lam_x"], sol["lam_g"]),
                 "lam_g": sl.from_stage_g(sol["lam_g"])}
 
     def stats(self) -> dict:
@@ -272,7 +346,9 @@ class StageSolver:
         st["stage_structure"] = {"N": sl.N, "nx": sl.nx[0], "nu": sl.nu[0] if sl.N else 0,
                                  "nu_last": sl.nu[-1], "ng_max": max(sl.ng),
                                  "layout": "minimal: the end state from the interval's "
-                                           "defect rows, a copy of the rest it reads"}
+                                           "defect rows, a copy of the rest it reads"
+                                           + ("; the interior points' states solved out"
+                                              if sl.derived.size else "")}
         if "fatrop" in st:
             st["return_status"] = fatrop_status(st)
         return st

@@ -221,6 +221,50 @@ class _Collocation(Transcription):
                            [ca.vertcat(q_end, v_end)],
                            ["h", "X", "F", "U", "Z", "E", "y"], ["x_end"])
 
+    def interval_state_function(self, nx: int) -> ca.Function:
+        """Implicit form: F = [q̇; q̈] with q̇ a state, so every defect row of the interval is
+        linear in its states once its q̈ are given. The states at points 1..m (the interior
+        points and the end) follow from the first point's:
+        ``states(h, x0 (nx, 1), A (nq, m+1)) -> X (nx, m)``, A the q̈ at the m + 1 points.
+        The rows are block upper triangular in s = [q; q̇] at points 1..m, as the last
+        point's are (:meth:`end_state_function`): the q̇ rows read no q, and the q rows' and
+        the q̇ rows' own blocks are constant, so s follows by back substitution, in SX
+        (the stage-wise layout solves the interior points' states out of Fatrop's stages,
+        :mod:`.stagewise`)."""
+        m, nq = self.m, nx // 2
+        h = ca.SX.sym("h")
+        x0 = ca.SX.sym("x0", nx)
+        A = ca.SX.sym("A", nq, m + 1)
+        Qu, Vu = ca.SX.sym("Qu", nq, m), ca.SX.sym("Vu", nq, m)
+        X = ca.horzcat(x0, ca.vertcat(Qu, Vu))
+        d = ca.vec(self._defects(h, X, ca.vertcat(X[nq:, :], A)))
+        rq = [j * nx + i for j in range(m) for i in range(nq)]
+        rv = [j * nx + nq + i for j in range(m) for i in range(nq)]
+        sq, sv = ca.vec(Qu), ca.vec(Vu)
+        s = ca.vertcat(sq, sv)
+        J = ca.jacobian(d, s)
+        if ca.depends_on(J, s):
+            raise ValueError(f"{self.name}: the defect rows are not linear in the states")
+        b = ca.substitute(d, s, ca.SX.zeros(s.shape))
+        Jqq, Jqv = J[rq, :nq * m], J[rq, nq * m:]
+        Jvq, Jvv = J[rv, :nq * m], J[rv, nq * m:]
+        if Jvq.nnz() and not (Jvq.is_constant() and ca.DM(Jvq).is_zero()):
+            raise ValueError(f"{self.name}: the q̇ rows read q")
+
+        def inv_const(blk, what):
+            if not blk.is_constant():
+                raise ValueError(f"{self.name}: the {what} block of the defect rows is not "
+                                 "constant")
+            Ai = np.linalg.inv(np.array(ca.DM(blk)))
+            Ai[np.abs(Ai) < 1e-14 * np.abs(Ai).max()] = 0.0    # keep the joints apart
+            return ca.DM(Ai)
+
+        v = -ca.mtimes(inv_const(Jvv, "q̇"), b[rv])
+        q = -ca.mtimes(inv_const(Jqq, "q"), b[rq] + ca.mtimes(Jqv, v))
+        Xu = ca.vertcat(ca.reshape(q, nq, m), ca.reshape(v, nq, m))
+        return ca.Function(f"interval_states_{self.name}", [h, x0, A], [Xu],
+                           ["h", "x0", "A"], ["X"])
+
 
 class Trapezoidal(_Collocation):
     """x_{k+1} − x_k − h/2 (F_k + F_{k+1}) = 0; τ linear, states quadratic."""
