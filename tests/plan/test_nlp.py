@@ -5,11 +5,13 @@ function against an independent numpy evaluation of the same formula. Nothing he
 calls Ipopt (or any solver)."""
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from workbench.plan import OCP, TRANSCRIPTIONS, TranscribedNLP
 from workbench.plan.mesh import refine_mesh
+from workbench.plan.transcriptions import HermiteSimpson, Radau
 from workbench.problem import problem_from_dict
 
 K, G = 3.0, 2.0                # ẍ + K x = τ₀,  ÿ + G = τ₁
@@ -310,3 +312,26 @@ def test_refine_mesh_on_a_hand_made_error_profile():
                                                     np.linspace(1, 2, 5)[1:]]))
     # the old knots stay knots
     assert set(tk[:3]).issubset(set(new))
+
+
+@pytest.mark.parametrize("scheme", [HermiteSimpson(), Radau(3), Radau(5)],
+                         ids=["hs", "radau3", "radau5"])
+def test_interval_states_solve_every_implicit_defect_row(scheme):
+    """Implicit collocation: the states at points 1..m from the first point's and the q̈
+    at every point (what the stage layout solves out of Fatrop's stages) make every defect
+    row of the interval vanish; Hermite–Simpson's are the compressed scheme's closed form."""
+    rng = np.random.default_rng(5)
+    nq, m, h = 3, scheme.m, 0.37
+    x0, A = rng.standard_normal(2 * nq), rng.standard_normal((nq, m + 1))
+    Xu = np.array(scheme.interval_state_function(2 * nq)(h, x0, A))
+    X = np.hstack([x0[:, None], Xu])
+    d = np.array(ca.DM(scheme._defects(h, ca.DM(X), ca.DM(np.vstack([X[nq:], A])))))
+    assert np.abs(d).max() < 1e-12
+    if scheme.name == "hermite_simpson":
+        q0, v0 = x0[:nq], x0[nq:]
+        v1 = v0 + h / 6 * (A[:, 0] + 4 * A[:, 1] + A[:, 2])
+        vm = (v0 + v1) / 2 + h / 8 * (A[:, 0] - A[:, 2])
+        q1 = q0 + h / 6 * (v0 + 4 * vm + v1)
+        qm = (q0 + q1) / 2 + h / 8 * (v0 - v1)
+        np.testing.assert_allclose(Xu, np.column_stack([np.r_[qm, vm], np.r_[q1, v1]]),
+                                   atol=1e-13)

@@ -153,6 +153,17 @@ class Transcription:
         return self.name
 
 
+def _inverse_of_constant(blk, what: str) -> ca.DM:
+    """The inverse of a constant SX block (``what`` names it in the error), with the
+    rounding-level entries of a block-structured inverse set to exact zeros (the joints
+    stay apart in the SX it multiplies)."""
+    if not blk.is_constant():
+        raise ValueError(f"{what} is not constant")
+    Ai = np.linalg.inv(np.array(ca.DM(blk)))
+    Ai[np.abs(Ai) < 1e-14 * np.abs(Ai).max()] = 0.0
+    return ca.DM(Ai)
+
+
 class _Collocation(Transcription):
     """Schemes whose defects only need h, X and F."""
 
@@ -202,10 +213,8 @@ class _Collocation(Transcription):
         b = ca.substitute(dg, s, ca.SX.zeros(s.shape))
 
         def inv_const(blk, what):
-            if not blk.is_constant():
-                raise ValueError(f"{self.name}: the end state's {what} block of the last "
-                                 "point's defect rows is not constant")
-            return ca.DM(np.linalg.inv(np.array(ca.DM(blk))))
+            return _inverse_of_constant(blk, f"{self.name}: the end state's {what} block of "
+                                             "the last point's defect rows")
 
         Aqq = A[:nq, :nq]
         if implicit:
@@ -252,12 +261,7 @@ class _Collocation(Transcription):
             raise ValueError(f"{self.name}: the q̇ rows read q")
 
         def inv_const(blk, what):
-            if not blk.is_constant():
-                raise ValueError(f"{self.name}: the {what} block of the defect rows is not "
-                                 "constant")
-            Ai = np.linalg.inv(np.array(ca.DM(blk)))
-            Ai[np.abs(Ai) < 1e-14 * np.abs(Ai).max()] = 0.0    # keep the joints apart
-            return ca.DM(Ai)
+            return _inverse_of_constant(blk, f"{self.name}: the {what} block of the defect rows")
 
         v = -ca.mtimes(inv_const(Jvv, "q̇"), b[rv])
         q = -ca.mtimes(inv_const(Jqq, "q"), b[rq] + ca.mtimes(Jqv, v))
