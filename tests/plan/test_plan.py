@@ -517,3 +517,28 @@ def test_energy_eps_is_passed_to_the_nlp_not_read_by_the_ocp():
     pr0 = problem_from_dict({**_two_link().raw, "plan": {"intervals": 4}})
     assert PlanSolver(ocp, make_transcription(pr0.plan), ocp.initial_mesh(4),
                       pr0.plan).nlp.energy_eps == 0.1
+
+
+@pytest.mark.parametrize("dynamics", ["implicit", "explicit"])
+def test_the_plan_reads_the_solvers_own_constraint_values(dynamics):
+    """PlanSolver.solve hands the solver's g at its answer to the Plan instead of evaluating
+    it again: the same values, so the same defects and diagnostics."""
+    from workbench.plan import OCP, PlanSolver, make_transcription
+    pr = problem_from_dict({
+        "model": {"builtin": "two_link_planar"}, "limits": {"tau": {"max": 20.0}},
+        "task": {"start": {"q": [-1.5708, 0.0], "dq": [0.0, 0.0]},
+                 "goal": {"q": [-1.0, -0.4], "dq": [0.0, 0.0]}, "duration": 1.0,
+                 "objective": {"effort": 1.0}},
+        "plan": {"method": "hermite_simpson", "intervals": 10, "dynamics": dynamics}})
+    ocp = OCP(pr, pr.build_model())
+    ps = PlanSolver(ocp, make_transcription(pr.plan), ocp.initial_mesh(10), pr.plan)
+    p = ps.solve()
+    w = ps.last_w
+    again = ps._make_plan(w, p.objective, p.status, p.success, p.iterations, p.solve_s,
+                          dict(p.stats), None)                 # g evaluated here
+    assert p.success
+    assert p.max_defect == again.max_defect
+    assert p.violations == again.violations
+    sol = ps.solver(x0=w, lbx=ps.nlp.lbx, ubx=ps.nlp.ubx, lbg=ps.nlp.lbg, ubg=ps.nlp.ubg)
+    np.testing.assert_array_equal(np.array(sol["g"]).ravel(),
+                                  ps._constraint_values(np.array(sol["x"]).ravel()))

@@ -171,7 +171,13 @@ class PlanSolver:
                 and self._cb.k >= int(max_iter)):
             status = "Iteration_Budget_Exceeded"
         self.last_w = w                      # the decision vector (multi-start workers send it)
-        plan = self._make_plan(w, f, status, success, iters, solve_s, stats, error)
+        # the solver's own g at its answer (the plain layout's rows) saves evaluating it again
+        g = None
+        if sol is not None and nlp.stage is None and "g" in sol:
+            g = np.array(sol["g"]).reshape(-1)
+            if g.size != nlp.g.shape[0] or not np.all(np.isfinite(g)):
+                g = None
+        plan = self._make_plan(w, f, status, success, iters, solve_s, stats, error, g=g)
         return plan
 
     def from_solution(self, w, f, status, success, iters, solve_s) -> Plan:
@@ -205,7 +211,10 @@ class PlanSolver:
                 return np.array(fn(w, np.zeros(fn.nnz_in(1)))).reshape(-1)
         return np.array(self.nlp.g_function()(w)).reshape(-1)
 
-    def _make_plan(self, w, f, status, success, iters, solve_s, stats, error) -> Plan:
+    def _make_plan(self, w, f, status, success, iters, solve_s, stats, error,
+                   g: np.ndarray | None = None) -> Plan:
+        """The Plan of decision vector ``w``; ``g`` the constraint values at ``w`` where the
+        solver gave them (else evaluated here)."""
         nlp, ocp, sch = self.nlp, self.ocp, self.scheme
         pts, Z, T = nlp.unpack(w)
         tk = nlp.knot_times(T)
@@ -226,7 +235,8 @@ class PlanSolver:
         # the dense callable also gives f_env (piecewise as planned)
         traj.dense = _WithForce(dense, ocp) if ocp.ne else dense
         # error estimates
-        g = self._constraint_values(w) if nlp.g.shape[0] else np.zeros(0)
+        if g is None:
+            g = self._constraint_values(w) if nlp.g.shape[0] else np.zeros(0)
         # the grids the checks below (and hold_bounds' screen) sample, in one evaluation
         dense.prefetch(VERIFY_GRIDS)
         try:
