@@ -113,7 +113,9 @@ def test_stage_maps_round_trip(method, free_time):
     # all but the interior states that implicit collocation solves out of the stages
     # (q, q̇ at the interior points), which are read from the rest (consistent there)
     d = sl.derived
-    assert d.size == ((nlp.m - 1) * 2 * nlp.nq * nlp.N if nlp.m > 1 else 0)
+    n_lifted = sl.z_states.size * nlp.N           # implicit multiple shooting's stage states
+    assert d.size == (nlp.m - 1) * 2 * nlp.nq * nlp.N + n_lifted
+    assert n_lifted == 0 or method == "multiple_shooting"
     np.testing.assert_array_equal(np.delete(back, d), np.delete(w, d))
     np.testing.assert_array_equal(back[d], np.array(sl.derived_fn(ws)).ravel() if d.size else [])
     np.testing.assert_array_equal(sl.to_stage_x(back), ws)
@@ -335,3 +337,34 @@ def test_interval_states_solve_every_implicit_defect_row(scheme):
         qm = (q0 + q1) / 2 + h / 8 * (v0 - v1)
         np.testing.assert_allclose(Xu, np.column_stack([np.r_[qm, vm], np.r_[q1, v1]]),
                                    atol=1e-13)
+
+
+@pytest.mark.parametrize("substeps", [1, 2, 3])
+def test_lifted_rk4_states_solve_the_tie_rows(substeps):
+    """Implicit multiple shooting: the lifted stage states from the knot state and the stage
+    q̈ (MultipleShooting.lifted_states) make every tie row of the stage equations vanish;
+    the rest of the rows are the residual at each stage."""
+    from workbench.plan.transcriptions import MultipleShooting
+
+    class Dyn:                                  # a residual that reads everything
+        @staticmethod
+        def residual(q, dq, ddq, u, e):
+            return ddq + ca.sin(q) * dq - u
+
+    nq, nx = 2, 4
+    sch = MultipleShooting(substeps=substeps, implicit=True)
+    fn, zx, za, ties = sch.lifted_states(nx)
+    nz = sch.nz(nq)
+    assert sorted(np.r_[zx, za].tolist()) == list(range(nz))
+    rng = np.random.default_rng(2)
+    h, x0 = 0.3, rng.standard_normal(nx)
+    A = rng.standard_normal((nq, 4 * substeps))
+    Z = np.zeros(nz)
+    Z[za] = A.reshape(-1, order="F")
+    Z[zx] = np.array(fn(h, x0, A)).ravel()
+    fd = sch.defect_function(nx, nq, 0, Dyn)
+    d, c = fd(h, np.c_[x0, np.zeros(nx)], np.zeros((nx, 2)), np.zeros((nq, 2)), Z,
+              np.zeros((0, 2)))
+    c = np.array(c).ravel()
+    assert np.abs(c[ties]).max() < 1e-13
+    assert ties.size == c.size - 4 * substeps * nq

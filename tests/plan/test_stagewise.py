@@ -51,11 +51,14 @@ def expected_structure(method, implicit, nq, free=False, nz=0):
     input: each interior point's variables, the stage variables, the copies (τ; q̈ in
     implicit collocation, q̇ in explicit collocation) and, in implicit multiple shooting, the
     knot's own q̈. In implicit collocation an interior point's q, q̇ are solved out (its q̈
-    and τ remain inputs)."""
+    and τ remain inputs), in implicit multiple shooting the lifted stage states."""
     nv = (4 if implicit else 3) * nq
     m = {"trapezoidal": 1, "hermite_simpson": 2, "radau": 3, "multiple_shooting": 1}[method]
     if method == "multiple_shooting":
-        nx, nu = 3 * nq, (nq if implicit else 0) + nz + nq
+        # implicit: of the lifted RK4 variables (S substeps: 4 S - 1 states, 4 S stage
+        # q̈) only the q̈ remain inputs, the states are solved out
+        S = (nz // nq + 2) // 12 if implicit else 0
+        nx, nu = 3 * nq, (nq if implicit else 0) + 4 * S * nq + nq
     else:
         nx, nu = nv, (m - 1) * (nv - (2 * nq if implicit else 0)) + 2 * nq
     return nx + int(free), nu

@@ -244,11 +244,15 @@ class TranscribedNLP:
         else:
             Tsym = ca.MX(ocp.T_guess)
             h = Tsym * ds
-        if sl.derived.size:
+        ka = [k * m for k in range(N)]
+        n_pd = int(np.sum(pv < 0))                       # interior states solved out
+        derived = []
+        if n_pd or sl.lifted is not None:
+            # the state at each interval's start (a stage variable in every layout)
+            Vk = ca.reshape(ws[[int(pv[j * L.nv + r]) for j in ka for r in range(nx)]], nx, N)
+        if n_pd:
             # the interior points' q, q̇ from the interval's first state and its q̈ (the
             # end's from its copy): Transcription.interval_state_function
-            ka = [k * m for k in range(N)]
-            Vk = ca.reshape(ws[[int(pv[j * L.nv + r]) for j in ka for r in range(nx)]], nx, N)
             ddq_rows = range(L.rows["ddq"].start, L.rows["ddq"].stop)
             cd = [list(sl.copied).index(r) for r in ddq_rows]
             at_a = [[int(pv[(k * m + j) * L.nv + r]) for j in range(m) for r in ddq_rows]
@@ -256,15 +260,30 @@ class TranscribedNLP:
             Aint = ca.reshape(ws[[i for a in at_a for i in a]], nq, N * (m + 1))
             Xu = sch.interval_state_function(nx).map(N)(h, Vk, Aint)       # (nx, N m)
             Xint = Xu[:, [k * m + j for k in range(N) for j in range(m - 1)]]
-            sl.derived_x = ca.vec(Xint)
-            sl.derived_fn = ca.Function("interior_states", [ws], [sl.derived_x])
-            both = ca.vertcat(ws, sl.derived_x)
+            derived.append(ca.vec(Xint))
+            both = ca.vertcat(ws, derived[0])
             at = np.where(pv >= 0, pv, 0)
-            at[sl.derived] = sl.n + np.arange(sl.derived.size)
+            at[pv < 0] = sl.n + np.arange(n_pd)
             V = ca.reshape(both[[int(i) for i in at]], L.nv, P)
         else:
             V = ca.reshape(ws[list(pv)], L.nv, P)
-        Z = ca.reshape(ws[list(sl.pos_Z.reshape(-1, order="F"))], L.nz, N) if L.nz else ca.MX(0, N)
+        pz = sl.pos_Z.reshape(-1, order="F")
+        if sl.lifted is not None and N:
+            # implicit multiple shooting: the lifted stage states from the interval's start
+            # and its stage q̈ (MultipleShooting.lifted_states)
+            A = ca.reshape(ws[[int(sl.pos_Z[r, k]) for k in range(N) for r in sl.z_accels]],
+                           nq, N * sl.z_accels.size // nq)
+            Zx = sl.lifted.map(N)(h, Vk, A)                                # (n_zx, N)
+            derived.append(ca.vec(Zx))
+            both = ca.vertcat(ws, ca.vec(Zx))
+            at = np.where(pz >= 0, pz, 0)
+            at[pz < 0] = sl.n + np.arange(int(np.sum(pz < 0)))
+            Z = ca.reshape(both[[int(i) for i in at]], L.nz, N)
+        else:
+            Z = ca.reshape(ws[list(pz)], L.nz, N) if L.nz else ca.MX(0, N)
+        if derived:
+            sl.derived_x = ca.vertcat(*derived)
+            sl.derived_fn = ca.Function("solved_out_states", [ws], [sl.derived_x])
         sl.C = C
         copied = list(sl.copied)
 

@@ -53,8 +53,12 @@ class StageLayout:
     identically and are dropped (``gpos`` −1; their value and multiplier read back as 0),
     and the interior states' variable bounds become rows of their stage (``held``,
     ``held_rows``; :meth:`to_stage_gbounds`, their multipliers back as the plain bound
-    multipliers). :meth:`from_stage_x` evaluates them (``derived_fn``). For the two-link
-    arm: 6/2 (multiple shooting, explicit), 6/48 (implicit, lifted RK4 with 2 substeps),
+    multipliers). :meth:`from_stage_x` evaluates them (``derived_fn``). Implicit multiple
+    shooting's lifted RK4 stage states are linear in the knot state and the stage q̈ in
+    the same way (:meth:`~.transcriptions.MultipleShooting.lifted_states`): only the
+    stage q̈ stay in Z's part of u_k (``z_states`` solved out, their tie rows ``z_ties``
+    of the stage equations dropped). For the two-link arm: 6/2 (multiple shooting,
+    explicit), 6/20 (implicit, lifted RK4 with 2 substeps; 6/48 with the stage states),
     8/8 (Hermite–Simpson, implicit; 8/12 with the interior states), 6/10 (explicit),
     8/12 (Radau of degree 3, implicit; 8/20).
 
@@ -101,16 +105,25 @@ class StageLayout:
                     else np.zeros(0, int))
         self.interior = interior
         kept = np.setdiff1d(np.arange(nv), interior)        # an interior point's inputs
+        # implicit multiple shooting: the lifted RK4 stage states are linear in the knot
+        # state and the stage q̈ (MultipleShooting.lifted_states): solved out the same way,
+        # their tie rows dropped
+        self.z_states = np.zeros(0, int)                     # rows of Z solved out
+        self.z_ties = np.zeros(0, int)                       # rows of c they solve
+        self.lifted = None
+        if not collocation and nlp.implicit and nz:
+            self.lifted, self.z_states, self.z_accels, self.z_ties = sch.lifted_states(2 * nq)
+        z_kept = np.setdiff1d(np.arange(nz), self.z_states)
         carried = np.sort(np.concatenate([solved, copied]))
         local = np.setdiff1d(np.arange(nv), carried)
         self.solved, self.copied, self.carried, self.local = solved, np.sort(copied), carried, local
         assert np.all(solved < 2 * nq)               # v's rows q, q̇ are the state's 0..nx-1
         nc, ns, nl = self.copied.size, carried.size, local.size
         self.nx = [ns + int(free)] * (N + 1)
-        self.nu = [nl + (m - 1) * kept.size + nz + nc] * N + [nl]
+        self.nu = [nl + (m - 1) * kept.size + z_kept.size + nc] * N + [nl]
         pos_V = np.full((nv, P), -1, int)            # -1: solved out (an interior state)
         pos_C = np.zeros((nc, N), int)
-        pos_Z = np.zeros((nz, N), int)
+        pos_Z = np.full((nz, N), -1, int)            # -1: solved out (a lifted state)
         pos_T = np.zeros(N + 1, int)
         self.x_start = np.zeros(N + 1, int)          # first index of x_k
         off = 0
@@ -128,8 +141,8 @@ class StageLayout:
             for i in range(1, m):
                 pos_V[kept, k * m + i] = off + np.arange(kept.size)
                 off += kept.size
-            pos_Z[:, k] = off + np.arange(nz)
-            off += nz
+            pos_Z[z_kept, k] = off + np.arange(z_kept.size)
+            off += z_kept.size
             pos_C[:, k] = off + np.arange(nc)
             off += nc
         self.n = off
@@ -137,18 +150,20 @@ class StageLayout:
         self.pos_V, self.pos_C, self.pos_Z, self.pos_T = pos_V, pos_C, pos_Z, pos_T
         nV = L.n_point_vars
         pv = pos_V.reshape(-1, order="F")
-        # the plain entries solved out (interior points' q, q̇; ascending: point, then row)
-        self.derived = np.flatnonzero(pv < 0)
+        pz = pos_Z.reshape(-1, order="F")
+        # the plain entries solved out (interior points' q, q̇, ascending: point, then row;
+        # then the lifted stage states, interval by interval)
+        self.derived = np.concatenate([np.flatnonzero(pv < 0), nV + np.flatnonzero(pz < 0)])
         self.derived_fn: ca.Function | None = None      # w_stage -> their values (the NLP's)
         self.derived_x: ca.MX | None = None             # ... as expressions of w_stage
         src = np.zeros(off, int)
         src[pv[pv >= 0]] = np.flatnonzero(pv >= 0)
         ends = nlp.knot_index[1:]
         src[pos_C.reshape(-1, order="F")] = (ends[None, :] * nv + self.copied[:, None]).reshape(-1, order="F")
-        src[pos_Z.reshape(-1, order="F")] = nV + np.arange(nz * N)
+        src[pz[pz >= 0]] = nV + np.flatnonzero(pz >= 0)
         dst = np.zeros(L.size, int)
         dst[:nV] = np.maximum(pv, 0)                   # the derived ones: from derived_fn
-        dst[nV:nV + nz * N] = pos_Z.reshape(-1, order="F")
+        dst[nV:nV + nz * N] = np.maximum(pz, 0)
         if free:
             src[pos_T] = L.size - 1
             dst[-1] = pos_T[0]
@@ -185,13 +200,20 @@ class StageLayout:
         eliminated[list(solved_row.values())] = True
         # the interior points' defect rows hold identically (their states are solved from
         # them): no rows of their own
-        inner = np.array([dblk.offset + k * nrow + j * nx_state + int(e) for k in range(N)
-                          for j in range(m - 1) for e in self.interior], int)
+        inner = [dblk.offset + k * nrow + j * nx_state + int(e) for k in range(N)
+                 for j in range(m - 1) for e in self.interior]
+        if self.z_ties.size:                             # the lifted states' tie rows
+            cblk = next(b for b in nlp.blocks if b.name == "stage_dynamics")
+            ncr = cblk.expr.shape[0]
+            inner += [cblk.offset + k * ncr + int(r) for k in range(N) for r in self.z_ties]
+        inner = np.array(inner, int)
         eliminated[inner] = True
         # the interior states' bounds (plain variable bounds) become rows of their stage
         lb_d, ub_d = nlp.lbx[self.derived], nlp.ubx[self.derived]
         held = np.flatnonzero(np.isfinite(lb_d) | np.isfinite(ub_d))
-        stage_of_held = (self.derived[held] // nv) // m
+        dh = self.derived[held]
+        nV = nlp.layout.n_point_vars
+        stage_of_held = np.where(dh < nV, (dh // nv) // m, (dh - nV) // max(nlp.layout.nz, 1))
         self.held = held                                 # positions in self.derived
         self.held_rows = np.zeros(held.size, int)        # their stage rows
         copied = list(self.copied)
@@ -347,7 +369,7 @@ class StageSolver:
                                  "nu_last": sl.nu[-1], "ng_max": max(sl.ng),
                                  "layout": "minimal: the end state from the interval's "
                                            "defect rows, a copy of the rest it reads"
-                                           + ("; the interior points' states solved out"
+                                           + ("; the interior and lifted states solved out"
                                               if sl.derived.size else "")}
         if "fatrop" in st:
             st["return_status"] = fatrop_status(st)
