@@ -353,18 +353,22 @@ def test_lifted_rk4_states_solve_the_tie_rows(substeps):
 
     nq, nx = 2, 4
     sch = MultipleShooting(substeps=substeps, implicit=True)
-    fn, zx, za, ties = sch.lifted_states(nx)
+    fn, zx, za, zb, ties = sch.lifted_states(nx)
     nz = sch.nz(nq)
-    assert sorted(np.r_[zx, za].tolist()) == list(range(nz))
+    assert sorted(np.r_[zx, za, zb].tolist()) == list(range(nz))
+    assert zb.size == (substeps - 1) * nx
     rng = np.random.default_rng(2)
     h, x0 = 0.3, rng.standard_normal(nx)
     A = rng.standard_normal((nq, 4 * substeps))
+    ends = rng.standard_normal((nx, substeps - 1))         # the substeps' ends: variables
     Z = np.zeros(nz)
     Z[za] = A.reshape(-1, order="F")
-    Z[zx] = np.array(fn(h, x0, A)).ravel()
+    Z[zb] = ends.reshape(-1, order="F")
+    Z[zx] = np.array(fn(h, np.c_[x0, ends], A)).ravel()
     fd = sch.defect_function(nx, nq, 0, Dyn)
     d, c = fd(h, np.c_[x0, np.zeros(nx)], np.zeros((nx, 2)), np.zeros((nq, 2)), Z,
               np.zeros((0, 2)))
     c = np.array(c).ravel()
     assert np.abs(c[ties]).max() < 1e-13
-    assert ties.size == c.size - 4 * substeps * nq
+    # the rest: the residual at every stage and the substep ends' ties
+    assert ties.size == c.size - 4 * substeps * nq - (substeps - 1) * nx

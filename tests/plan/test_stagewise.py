@@ -55,10 +55,10 @@ def expected_structure(method, implicit, nq, free=False, nz=0):
     nv = (4 if implicit else 3) * nq
     m = {"trapezoidal": 1, "hermite_simpson": 2, "radau": 3, "multiple_shooting": 1}[method]
     if method == "multiple_shooting":
-        # implicit: of the lifted RK4 variables (S substeps: 4 S - 1 states, 4 S stage
-        # q̈) only the q̈ remain inputs, the states are solved out
+        # implicit: of the lifted RK4 variables (S substeps: 3 S stage states, S - 1
+        # substep ends, 4 S stage q̈) the stage states are solved out
         S = (nz // nq + 2) // 12 if implicit else 0
-        nx, nu = 3 * nq, (nq if implicit else 0) + 4 * S * nq + nq
+        nx, nu = 3 * nq, (nq + 4 * S * nq + (S - 1) * 2 * nq if implicit else 0) + nq
     else:
         nx, nu = nv, (m - 1) * (nv - (2 * nq if implicit else 0)) + 2 * nq
     return nx + int(free), nu

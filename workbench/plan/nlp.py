@@ -273,7 +273,11 @@ class TranscribedNLP:
             # and its stage q̈ (MultipleShooting.lifted_states)
             A = ca.reshape(ws[[int(sl.pos_Z[r, k]) for k in range(N) for r in sl.z_accels]],
                            nq, N * sl.z_accels.size // nq)
-            Zx = sl.lifted.map(N)(h, Vk, A)                                # (n_zx, N)
+            # each substep's start: the knot's state, then Z's substep ends
+            x0 = [[int(pv[k * m * L.nv + r]) for r in range(nx)]
+                  + [int(sl.pos_Z[r, k]) for r in sl.z_ends] for k in range(N)]
+            X0 = ca.reshape(ws[[i for c in x0 for i in c]], nx, N * sch.substeps)
+            Zx = sl.lifted.map(N)(h, X0, A)                                # (n_zx, N)
             derived.append(ca.vec(Zx))
             both = ca.vertcat(ws, ca.vec(Zx))
             at = np.where(pz >= 0, pz, 0)

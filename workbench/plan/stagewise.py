@@ -54,11 +54,14 @@ class StageLayout:
     and the interior states' variable bounds become rows of their stage (``held``,
     ``held_rows``; :meth:`to_stage_gbounds`, their multipliers back as the plain bound
     multipliers). :meth:`from_stage_x` evaluates them (``derived_fn``). Implicit multiple
-    shooting's lifted RK4 stage states are linear in the knot state and the stage q̈ in
-    the same way (:meth:`~.transcriptions.MultipleShooting.lifted_states`): only the
-    stage q̈ stay in Z's part of u_k (``z_states`` solved out, their tie rows ``z_ties``
-    of the stage equations dropped). For the two-link arm: 6/2 (multiple shooting,
-    explicit), 6/20 (implicit, lifted RK4 with 2 substeps; 6/48 with the stage states),
+    shooting's lifted RK4 stage states are linear in their substep's start state and
+    stage q̈ in the same way (:meth:`~.transcriptions.MultipleShooting.lifted_states`):
+    the stage q̈ and the substep ends stay in Z's part of u_k (``z_states`` solved out,
+    their tie rows ``z_ties`` of the stage equations dropped; solving the substep ends out
+    as well made every stage state read every earlier q̈ of the interval, and the Hessian
+    dense: arm3_min_time's builds took 3× as long). For the two-link arm: 6/2 (multiple
+    shooting, explicit), 6/24 (implicit, lifted RK4 with 2 substeps; 6/48 with the stage
+    states),
     8/8 (Hermite–Simpson, implicit; 8/12 with the interior states), 6/10 (explicit),
     8/12 (Radau of degree 3, implicit; 8/20).
 
@@ -112,7 +115,8 @@ class StageLayout:
         self.z_ties = np.zeros(0, int)                       # rows of c they solve
         self.lifted = None
         if not collocation and nlp.implicit and nz:
-            self.lifted, self.z_states, self.z_accels, self.z_ties = sch.lifted_states(2 * nq)
+            (self.lifted, self.z_states, self.z_accels, self.z_ends,
+             self.z_ties) = sch.lifted_states(2 * nq)
         z_kept = np.setdiff1d(np.arange(nz), self.z_states)
         carried = np.sort(np.concatenate([solved, copied]))
         local = np.setdiff1d(np.arange(nv), carried)

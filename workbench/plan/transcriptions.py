@@ -444,15 +444,19 @@ class MultipleShooting(Transcription):
         return sum(2 * nq if k == "x" else nq for k, _ in self.z_layout())
 
     def lifted_states(self, nx: int):
-        """Implicit RK4: the lifted stage states are linear in the knot state and the stage
-        q̈ (RK4 with the accelerations given), so they follow from them:
-        ``(states(h, x0 (nx, 1), A (nq, 4 S)) -> Zx, zx, za, ties)``, A the stage q̈ in Z's
-        order, Zx the stage states in Z's order, ``zx`` / ``za`` the rows of Z that are
-        states / q̈, ``ties`` the rows of the stage equations c that tie the states (the
-        others are the dynamics residual at each stage). The stage-wise layout solves the
-        stage states out of Fatrop's stages with it (:mod:`.stagewise`)."""
+        """Implicit RK4: inside a substep the lifted stage states X2, X3, X4 are linear in
+        the substep's start state and its stage q̈ (RK4 with the accelerations given), so
+        they follow from them: ``(states(h, X0 (nx, S), A (nq, 4 S)) -> Zx, zx, za, zb,
+        ties)``. X0 the substeps' start states (the knot's, then Z's substep ends), A the
+        stage q̈ in Z's order, Zx the stage states in Z's order; ``zx`` / ``za`` / ``zb``
+        the rows of Z that are stage states / stage q̈ / substep ends, ``ties`` the rows of
+        the stage equations c that tie the stage states (the residual at each stage and
+        the substep ends' ties stay rows). The substep ends stay variables, so that a stage
+        state reads only its own substep's variables and the Hessian stays block-sparse.
+        The stage-wise layout solves the stage states out of Fatrop's stages with it
+        (:mod:`.stagewise`)."""
         nq, S = nx // 2, self.substeps
-        zx, za, ties = [], [], []
+        zx, za, zb, ties = [], [], [], []
         z = c = 0
         for i in range(S):
             for _ in range(3):                     # X2, X3, X4
@@ -462,30 +466,27 @@ class MultipleShooting(Transcription):
                 za += range(z, z + nq)
                 z += nq
             c += 4 * nq                            # the residual at the four stages
-            n_ties = 3 + int(i < S - 1)
-            ties += range(c, c + n_ties * nx)
-            c += n_ties * nx
-            if i < S - 1:                          # the substep's end state
-                zx += range(z, z + nx)
+            ties += range(c, c + 3 * nx)           # X2, X3, X4 - (...)
+            c += 3 * nx
+            if i < S - 1:                          # the substep's end: a variable, its tie
+                zb += range(z, z + nx)             # a row
                 z += nx
+                c += nx
         h = ca.SX.sym("h")
-        x0 = ca.SX.sym("x0", nx)
+        X0 = ca.SX.sym("X0", nx, S)
         A = ca.SX.sym("A", nq, 4 * S)
         dt = h / S
-        x, out = x0, []
+        out = []
         for i in range(S):
+            x = X0[:, i]
             a = [A[:, 4 * i + j] for j in range(4)]
             X2 = x + dt / 2 * ca.vertcat(x[nq:], a[0])
             X3 = x + dt / 2 * ca.vertcat(X2[nq:], a[1])
             X4 = x + dt * ca.vertcat(X3[nq:], a[2])
-            K = [ca.vertcat(v[nq:], a[j]) for j, v in enumerate((x, X2, X3, X4))]
             out += [X2, X3, X4]
-            x = x + dt / 6 * (K[0] + 2 * K[1] + 2 * K[2] + K[3])
-            if i < S - 1:
-                out.append(x)
-        fn = ca.Function("lifted_states_rk4", [h, x0, A], [ca.vertcat(*out)],
-                         ["h", "x0", "A"], ["Zx"])
-        return fn, np.array(zx, int), np.array(za, int), np.array(ties, int)
+        fn = ca.Function("lifted_states_rk4", [h, X0, A], [ca.vertcat(*out)],
+                         ["h", "X0", "A"], ["Zx"])
+        return fn, np.array(zx, int), np.array(za, int), np.array(zb, int), np.array(ties, int)
 
     def defect_function(self, nx, nu, ne, dyn):
         """``dyn`` is a :class:`~workbench.plan.ocp.Dynamics` (explicit ``acceleration`` or
