@@ -44,6 +44,14 @@ class _Symbols(NamedTuple):
     T: ca.MX                  # the final time (a variable when it is free)
 
 
+def _gather(ws: ca.MX, pos: np.ndarray, solved: ca.MX, shape: tuple[int, int]) -> ca.MX:
+    """The matrix (``shape``, column-major) whose entry i is ``ws[pos[i]]``, or, where
+    ``pos[i]`` is −1 (solved out of the stage-wise layout), the next entry of ``solved``."""
+    at = np.where(pos >= 0, pos, 0)
+    at[pos < 0] = ws.shape[0] + np.arange(int(np.sum(pos < 0)))
+    return ca.reshape(ca.vertcat(ws, solved)[[int(i) for i in at]], *shape)
+
+
 class TranscribedNLP:
     """The NLP of an :class:`OCP` on a mesh with a scheme, built once.
 
@@ -261,10 +269,7 @@ class TranscribedNLP:
             Xu = sch.interval_state_function(nx).map(N)(h, Vk, Aint)       # (nx, N m)
             Xint = Xu[:, [k * m + j for k in range(N) for j in range(m - 1)]]
             derived.append(ca.vec(Xint))
-            both = ca.vertcat(ws, derived[0])
-            at = np.where(pv >= 0, pv, 0)
-            at[pv < 0] = sl.n + np.arange(n_pd)
-            V = ca.reshape(both[[int(i) for i in at]], L.nv, P)
+            V = _gather(ws, pv, derived[-1], (L.nv, P))
         else:
             V = ca.reshape(ws[list(pv)], L.nv, P)
         pz = sl.pos_Z.reshape(-1, order="F")
@@ -279,10 +284,7 @@ class TranscribedNLP:
             X0 = ca.reshape(ws[[i for c in x0 for i in c]], nx, N * sch.substeps)
             Zx = sl.lifted.map(N)(h, X0, A)                                # (n_zx, N)
             derived.append(ca.vec(Zx))
-            both = ca.vertcat(ws, ca.vec(Zx))
-            at = np.where(pz >= 0, pz, 0)
-            at[pz < 0] = sl.n + np.arange(int(np.sum(pz < 0)))
-            Z = ca.reshape(both[[int(i) for i in at]], L.nz, N)
+            Z = _gather(ws, pz, derived[-1], (L.nz, N))
         else:
             Z = ca.reshape(ws[list(pz)], L.nz, N) if L.nz else ca.MX(0, N)
         if derived:

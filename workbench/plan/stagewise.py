@@ -61,9 +61,8 @@ class StageLayout:
     as well made every stage state read every earlier q̈ of the interval, and the Hessian
     dense: arm3_min_time's builds took 3× as long). For the two-link arm: 6/2 (multiple
     shooting, explicit), 6/24 (implicit, lifted RK4 with 2 substeps; 6/48 with the stage
-    states),
-    8/8 (Hermite–Simpson, implicit; 8/12 with the interior states), 6/10 (explicit),
-    8/12 (Radau of degree 3, implicit; 8/20).
+    states), 8/8 (Hermite–Simpson, implicit; 8/12 with the interior states), 6/10
+    (explicit), 8/12 (Radau of degree 3, implicit; 8/20).
 
     The same NLP as the plain layout: with d_g = A x_s + b the last point's rows (A
     constant in x; :meth:`end_state_function`), d_g(v_{k+1}) = A (v_{k+1}[solved] − Φ_k),
@@ -108,11 +107,12 @@ class StageLayout:
                     else np.zeros(0, int))
         self.interior = interior
         kept = np.setdiff1d(np.arange(nv), interior)        # an interior point's inputs
-        # implicit multiple shooting: the lifted RK4 stage states are linear in the knot
-        # state and the stage q̈ (MultipleShooting.lifted_states): solved out the same way,
-        # their tie rows dropped
-        self.z_states = np.zeros(0, int)                     # rows of Z solved out
-        self.z_ties = np.zeros(0, int)                       # rows of c they solve
+        # implicit multiple shooting: the lifted RK4 stage states are linear in their
+        # substep's start state and stage q̈ (MultipleShooting.lifted_states): solved out
+        # the same way, their tie rows dropped
+        none = np.zeros(0, int)
+        self.z_states, self.z_accels, self.z_ends = none, none, none   # rows of Z
+        self.z_ties = none                                   # rows of c the states solve
         self.lifted = None
         if not collocation and nlp.implicit and nz:
             (self.lifted, self.z_states, self.z_accels, self.z_ends,
