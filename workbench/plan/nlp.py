@@ -21,7 +21,7 @@ from .dense_bounds import dense_row_blocks
 from .derivatives import assembled_derivatives as _assembled_derivatives
 from .layout import Block, Layout
 from .ocp import OCP
-from .stagewise import StageLayout
+from .stagewise import StageLayout, gather
 from .taskspace import task_space_blocks
 from .clearance import ClearRow, collision_blocks
 from .transcriptions import Transcription
@@ -42,14 +42,6 @@ class _Symbols(NamedTuple):
     Ei: np.ndarray            # and f_env
     h: ca.MX                  # (1, N) interval lengths
     T: ca.MX                  # the final time (a variable when it is free)
-
-
-def _gather(ws: ca.MX, pos: np.ndarray, solved: ca.MX, shape: tuple[int, int]) -> ca.MX:
-    """The matrix (``shape``, column-major) whose entry i is ``ws[pos[i]]``, or, where
-    ``pos[i]`` is −1 (solved out of the stage-wise layout), the next entry of ``solved``."""
-    at = np.where(pos >= 0, pos, 0)
-    at[pos < 0] = ws.shape[0] + np.arange(int(np.sum(pos < 0)))
-    return ca.reshape(ca.vertcat(ws, solved)[[int(i) for i in at]], *shape)
 
 
 class TranscribedNLP:
@@ -268,8 +260,9 @@ class TranscribedNLP:
             Aint = ca.reshape(ws[[i for a in at_a for i in a]], nq, N * (m + 1))
             Xu = sch.interval_state_function(nx).map(N)(h, Vk, Aint)       # (nx, N m)
             Xint = Xu[:, [k * m + j for k in range(N) for j in range(m - 1)]]
+            Xend = Xu[:, [k * m + m - 1 for k in range(N)]]          # Φ_k, solved with them
             derived.append(ca.vec(Xint))
-            V = _gather(ws, pv, derived[-1], (L.nv, P))
+            V = gather(ws, pv, derived[-1], (L.nv, P))
         else:
             V = ca.reshape(ws[list(pv)], L.nv, P)
         pz = sl.pos_Z.reshape(-1, order="F")
@@ -284,7 +277,7 @@ class TranscribedNLP:
             X0 = ca.reshape(ws[[i for c in x0 for i in c]], nx, N * sch.substeps)
             Zx = sl.lifted.map(N)(h, X0, A)                                # (n_zx, N)
             derived.append(ca.vec(Zx))
-            Z = _gather(ws, pz, derived[-1], (L.nz, N))
+            Z = gather(ws, pz, derived[-1], (L.nz, N))
         else:
             Z = ca.reshape(ws[list(pz)], L.nz, N) if L.nz else ca.MX(0, N)
         if derived:
@@ -315,8 +308,10 @@ class TranscribedNLP:
         Ui = ca.horzcat(TAU, TAUc)[:, jdx]
         Ei = E[:, whole]
         y = copies(sl.end_reads) if sl.end_reads.size else ca.MX(0, N)
-        end = sch.end_state_function(nx, self.nu, self.ne, ocp.dyn, implicit=self.implicit)
-        Xend = end.map(N)(h, X[:, first], F[:, first], Ui, Z, ca.DM(Ei), y) if N else ca.MX(nx, 0)
+        if not n_pd:                 # else Φ_k came with the interior states, above
+            end = sch.end_state_function(nx, self.nu, self.ne, ocp.dyn, implicit=self.implicit)
+            Xend = (end.map(N)(h, X[:, first], F[:, first], Ui, Z, ca.DM(Ei), y) if N
+                    else ca.MX(nx, 0))
         sl.x_end = Xend
         Eend = E[:, ends]
         if not self.implicit:

@@ -20,6 +20,14 @@ if TYPE_CHECKING:
     from .nlp import TranscribedNLP
 
 
+def gather(v: ca.MX, pos: np.ndarray, solved: ca.MX, shape: tuple[int, int]) -> ca.MX:
+    """The matrix (``shape``, column-major) whose entry i is ``v[pos[i]]``, or, where
+    ``pos[i]`` is −1 (solved out of the stage-wise layout), the next entry of ``solved``."""
+    at = np.where(pos >= 0, pos, 0)
+    at[pos < 0] = v.shape[0] + np.arange(int(np.sum(pos < 0)))
+    return ca.reshape(ca.vertcat(v, solved)[[int(i) for i in at]], *shape)
+
+
 class StageLayout:
     """The NLP of a :class:`~.nlp.TranscribedNLP` laid out stage by stage, as Fatrop's Riccati
     recursion needs it (and CasADi's ``structure_detection: manual`` describes it), with a
@@ -263,13 +271,9 @@ class StageLayout:
         self.lbg[self.held_rows], self.ubg[self.held_rows] = lb_d[held], ub_d[held]
         # the plain layout's expressions, through the stage vector (the rows solved out:
         # the plain rows themselves, zero up to rounding)
-        if ng_plain:
-            both = ca.vertcat(self.g, g_plain[[int(i) for i in inner]])
-            at = np.where(has, gpos, 0)
-            at[inner] = row + np.arange(inner.size)
-            g_of_plain = both[[int(i) for i in at]]
-        else:
-            g_of_plain = ca.MX(0, 1)
+        inner = np.sort(inner)                           # gather reads them in row order
+        g_of_plain = (gather(self.g, gpos, g_plain[[int(i) for i in inner]], (ng_plain, 1))
+                      if ng_plain else ca.MX(0, 1))
         fn = ca.Function("stage_nlp", [ws], [g_of_plain, nlp.J])
         ws_of_w = nlp.w[list(self.src)]
         nlp.g, nlp.J = fn(ws_of_w)
