@@ -12,7 +12,6 @@ prints what it measured, and exits 0.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -54,7 +53,7 @@ def main(argv=None) -> int:
                  f"{tr['plain_pinocchio_loop_s']:.3f} s)", "<= 0.5x", tr["ratio"] <= 0.5))
 
     # the explicit form's build at N = 200 (beside CasADi's own derivatives)
-    (N, r), = plan_bench.build_compare(Ns=(200,), reps=3)
+    (_, r), = plan_bench.build_compare(Ns=(200,), reps=3)
     b_own, b_cas = r["assembled"][0], r["casadi"][0]
     rows.append(("explicit build, two-link HS N=200", f"{b_own:.3f} s (CasADi's own: "
                  f"{b_cas:.3f} s)", "<= 0.2 s", b_own <= 0.2))
@@ -67,7 +66,7 @@ def main(argv=None) -> int:
                      r["ratio"] <= 0.8 and r["ok"] and r["rel"] <= 1e-6))
 
     # the Panda HS N = 100 solve (median of 5 after a warm-up)
-    b, s, p = plan_bench.run_case(plan_bench.panda(100))
+    _, s, p = plan_bench.run_case(plan_bench.panda(100))
     rows.append(("Panda HS N=100 solve", f"{s:.3f} s ({p.iterations} it, objective "
                  f"{p.objective:.2f})", "<= 0.3 s", s <= 0.3))
 
