@@ -372,3 +372,26 @@ def test_lifted_rk4_states_solve_the_tie_rows(substeps):
     assert np.abs(c[ties]).max() < 1e-13
     # the rest: the residual at every stage and the substep ends' ties
     assert ties.size == c.size - 4 * substeps * nq - (substeps - 1) * nx
+
+
+def test_the_dynamics_are_built_once_per_model():
+    """OCP takes the model's Dynamics from the model when they were built before (every
+    plan() call, bound pass and start on one model); a model with other limits only shares
+    them, and another model (other Functions) builds its own, which give its own residual."""
+    from workbench.plan.ocp import Dynamics
+    pr = _problem()
+    model = pr.build_model()
+    a, b = OCP(pr, model), OCP(pr, model)
+    assert a.dyn is b.dyn
+    lim = model.limits.updated(tau_max=np.full(model.nu, 7.0))
+    assert OCP(pr, model.with_limits(lim)).dyn is a.dyn
+    # a model whose Functions differ: its own Dynamics, with its own values
+    raw = _problem().raw
+    stiff = problem_from_dict({**raw, "model": {"lagrangian": {
+        **raw["model"]["lagrangian"], "params": {"k": 5.0, "g": G}}}})
+    other = Dynamics.of(stiff.build_model())
+    assert other is not a.dyn
+    q, dq, ddq = np.array([0.3, -0.2]), np.array([0.1, 0.4]), np.array([1.0, 2.0])
+    for dyn, k in ((a.dyn, K), (other, 5.0)):
+        r = np.array(dyn.res_fn(q, dq, ddq, np.zeros(2), np.zeros(0))).ravel()
+        np.testing.assert_allclose(r, [ddq[0] + k * q[0], ddq[1] + G])

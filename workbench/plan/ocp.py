@@ -25,6 +25,27 @@ EVENT_TOL = 1e-9
 class Dynamics:
     """The model's dynamics as SX Functions of one point (q, q̇, q̈, τ, f_env)."""
 
+    @classmethod
+    def of(cls, model) -> "Dynamics":
+        """The model's Dynamics, built once per model: every ``plan()`` call, bound pass and
+        start on it shares them (building them, with the common-subexpression pass, was
+        0.9 ms of each two-link ``plan()`` call, 3 % of its time outside the build). Kept
+        on the model, keyed by the Functions they are built from, so that a model whose
+        dynamics differ (``without_friction``, ``with_payload``: new Functions) builds its
+        own, and one with other limits only (``with_limits``: the same Functions) shares
+        them."""
+        key = (model.inverse_dynamics, model.forward_dynamics,
+               getattr(model, "inverse_dynamics_ext", None),
+               getattr(model, "forward_dynamics_ext", None),
+               np.asarray(model.B, float).tobytes())
+        got = model.__dict__.get("_plan_dynamics")
+        if got is not None and len(got[0]) == len(key) and all(
+                a is b for a, b in zip(got[0][:4], key[:4])) and got[0][4] == key[4]:
+            return got[1]
+        dyn = cls(model)
+        model.__dict__["_plan_dynamics"] = (key, dyn)
+        return dyn
+
     def __init__(self, model):
         self.model = model
         nq, nu = model.nq, model.nu
@@ -87,7 +108,7 @@ class OCP:
             self.T_bounds = (float(d), float(d))
             self.T_guess = float(d)
         self.objective = task.objective
-        self.dyn = Dynamics(model)
+        self.dyn = Dynamics.of(model)
         # what the task keeps clear; the links' pairs and rows (None: the tool point only)
         self.collision = problem.collision() if hasattr(problem, "collision") else None
         self.plan_collision = None
