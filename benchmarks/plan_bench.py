@@ -131,30 +131,29 @@ def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
             statistics.median(shares), p)
 
 
-def build_compare(Ns=(100, 200, 400), reps=5):
+def build_compare(Ns=(100, 200, 400), reps=5, method="hermite_simpson"):
     """The explicit form's build and solve with its assembled derivatives
-    (``workbench.plan.derivatives.explicit_derivatives``) beside CasADi's own derivatives of
-    the expanded NLP, in this process, interleaved: median build of 3, median solve of
-    ``reps`` (wall seconds) after a warm-up."""
+    (``workbench.plan.derivatives``: per-point blocks for collocation, per-interval blocks
+    for multiple shooting) beside CasADi's own derivatives of the expanded NLP, in this
+    process, interleaved: median build of 3, median solve of ``reps`` (wall seconds) after
+    a warm-up."""
+    import contextlib
+
     from workbench.plan import derivatives
-    real = derivatives.explicit_derivatives
     g = swing_guess()
     out = []
     for N in Ns:
-        pr = two_link(N, dynamics="explicit")
+        pr = two_link(N, method=method, dynamics="explicit")
         model = pr.build_model()
         row = {}
         for mode in ("assembled", "casadi"):
-            derivatives.explicit_derivatives = real if mode == "assembled" else (lambda nlp: None)
-            try:
+            with derivatives.casadis_own() if mode == "casadi" else contextlib.nullcontext():
                 bs = []
                 for _ in range(3):
                     t0 = time.perf_counter()
                     ocp = OCP(pr, model)
                     b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(N), pr.plan)
                     bs.append(time.perf_counter() - t0)
-            finally:
-                derivatives.explicit_derivatives = real
             b.solve(g)
             row[mode] = (statistics.median(bs), b)
         solves, last = {m: [] for m in row}, {}
@@ -180,11 +179,15 @@ def main(argv=None):
         x = ca.SX.sym("x")
         ca.nlpsol("warm", "ipopt", {"x": x, "f": x**2},
                   {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}})
-        for N, r in build_compare():
-            (ba, sa, ia, oa), (bc, sc, ic, oc) = r["assembled"], r["casadi"]
-            print(f"explicit HS N={N}: build {ba:.3f} s assembled vs {bc:.3f} s CasADi's "
-                  f"({ba / bc:.2f}x; target <= 0.2 s at N=200); solve {sa:.4f} vs {sc:.4f} s "
-                  f"({sa / sc:.2f}x); {ia} / {ic} iterations, objective {oa:.6f} / {oc:.6f}")
+        for method, tag, Ns_b in (("hermite_simpson", "HS", (100, 200, 400)),
+                                  ("multiple_shooting", "MS", (100, 200))):
+            for N, r in build_compare(Ns=Ns_b, method=method):
+                (ba, sa, ia, oa), (bc, sc, ic, oc) = r["assembled"], r["casadi"]
+                print(f"explicit {tag} N={N}: build {ba:.3f} s assembled vs {bc:.3f} s "
+                      f"CasADi's ({ba / bc:.2f}x" + ("; target <= 0.2 s at N=200" if tag == "HS"
+                                                     else "") +
+                      f"); solve {sa:.4f} vs {sc:.4f} s ({sa / sc:.2f}x); {ia} / {ic} "
+                      f"iterations, objective {oa:.6f} / {oc:.6f}")
         return
     if a.whole:
         for dyn in ("implicit", "explicit"):

@@ -1,8 +1,10 @@
 """The explicit form's Jacobian and Lagrangian Hessian assembled from per-point blocks
-(workbench/plan/derivatives.py: explicit_derivatives). Oracle: CasADi's own derivatives of
-the same NLP's expanded SX graph, at random points and multipliers."""
+(workbench/plan/derivatives.py: explicit_derivatives) or, for multiple shooting, from
+per-interval blocks (interval_derivatives). Oracle: CasADi's own derivatives of the same
+NLP's expanded SX graph, at random points and multipliers."""
 from __future__ import annotations
 
+import contextlib
 import time
 
 import casadi as ca
@@ -48,9 +50,29 @@ def _reference(nlp):
     ("radau", None, None),                                      # τ at the start extrapolated
     ("hermite_simpson", {"effort": 1.0, "energy": 0.5}, None),  # a running cost in q̇ and τ
     ("hermite_simpson", None, {"tau": {"max": 20.0}, "ddq": {"max": 30.0}}),   # rows of q̈
+    ("multiple_shooting", None, None),                          # per-interval blocks
+    ("multiple_shooting", {"effort": 1.0, "energy": 0.5}, None),
+    ("multiple_shooting", None, {"tau": {"max": 20.0}, "ddq": {"max": 30.0}}),
 ])
 def test_assembled_derivatives_equal_casadis(method, objective, limits):
     nlp = _nlp(_problem(method, objective=objective, limits=limits))
+    _check_against_casadi(nlp)
+
+
+def test_multiple_shootings_blocks_read_the_contact_force():
+    """With a contact force f_env(t) (linear in each interval, as the RK4 steps read it) the
+    per-interval blocks equal CasADi's own derivatives too."""
+    from workbench.problem import load_problem
+    pr = load_problem("problems/two_link_press.yaml")
+    raw = pr.raw
+    pr = problem_from_dict({**raw, "plan": {"method": "multiple_shooting", "intervals": 12,
+                                            "dynamics": "explicit"}}, path=pr._path)
+    nlp = _nlp(pr)
+    assert nlp.ne and np.any(np.asarray(nlp.E) != 0)
+    _check_against_casadi(nlp)
+
+
+def _check_against_casadi(nlp):
     d = D.assembled_derivatives(nlp)
     assert d is not None and nlp.g_oracle is not None
     jr, hr, gr = _reference(nlp)
@@ -70,28 +92,42 @@ def test_assembled_derivatives_equal_casadis(method, objective, limits):
         assert np.allclose(np.array(d["grad_f"](w, [])[1]), np.array(gr(w)), atol=1e-12)
 
 
-def test_free_time_and_multiple_shooting_keep_casadis_derivatives():
-    pr = _problem(duration={"free": True, "min": 1.0, "max": 3.0})
-    assert D.assembled_derivatives(_nlp(pr)) is None
-    assert D.assembled_derivatives(_nlp(_problem("multiple_shooting"))) is None
+def test_free_time_keeps_casadis_derivatives():
+    for method in ("hermite_simpson", "multiple_shooting"):
+        pr = _problem(method, duration={"free": True, "min": 1.0, "max": 3.0})
+        assert D.assembled_derivatives(_nlp(pr)) is None
+
+
+def test_multiple_shooting_with_interval_blocks_reaches_the_same_optimum():
+    """The per-interval blocks against CasADi's own derivatives in a solve: the same
+    iterations and optimum (their build, 0.23 s against 1.3 s at N = 100, is measured in
+    benchmarks/plan_bench.py, not here)."""
+    pr = _problem("multiple_shooting", N=30)
+    model = pr.build_model()
+    plans = []
+    for mode in ("interval", "casadi"):
+        with D.casadis_own() if mode == "casadi" else contextlib.nullcontext():
+            ocp = OCP(pr, model)
+            b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(30), pr.plan)
+        assert (b.nlp.g_oracle is not None) == (mode == "interval")
+        plans.append(b.solve())
+    new, old = plans
+    assert new.success and old.success
+    assert new.iterations == old.iterations
+    assert new.objective == pytest.approx(old.objective, rel=1e-9)
 
 
 def test_the_assembled_build_is_faster_at_the_same_optimum():
     pr = _problem(N=100)
     model = pr.build_model()
-    real = D.explicit_derivatives
-
     def build():
         c0 = time.process_time()
         ocp = OCP(pr, model)
         b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(100), pr.plan)
         return b, time.process_time() - c0
-    try:
-        new, t_new = build()
-        D.explicit_derivatives = lambda nlp: None          # CasADi's own derivatives
+    new, t_new = build()
+    with D.casadis_own():
         old, t_old = build()
-    finally:
-        D.explicit_derivatives = real
     assert new.nlp.g_oracle is not None and old.nlp.g_oracle is None
     p_new, p_old = new.solve(), old.solve()
     assert p_new.success and p_old.success

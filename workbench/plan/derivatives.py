@@ -4,6 +4,7 @@ per-interval blocks (explicit dynamics: the interval's defects and running cost,
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 from typing import TYPE_CHECKING
 
@@ -16,6 +17,21 @@ from .layout import Block
 
 if TYPE_CHECKING:
     from .nlp import TranscribedNLP
+
+
+#: inside :func:`casadis_own`: the explicit forms keep CasADi's own derivatives
+_OWN = [False]
+
+
+@contextlib.contextmanager
+def casadis_own():
+    """Solvers built inside take CasADi's own derivatives of the explicit form's expanded
+    NLP instead of the assembled ones (the reference of the tests and benchmarks)."""
+    _OWN[0], was = True, _OWN[0]
+    try:
+        yield
+    finally:
+        _OWN[0] = was
 
 
 def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
@@ -39,8 +55,10 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
     if nlp.stagewise:
         return None
     if not nlp.implicit:
+        if _OWN[0]:
+            return None
         try:
-            return explicit_derivatives(nlp)
+            return explicit_derivatives(nlp) or interval_derivatives(nlp)
         except RuntimeError as exc:     # e.g. a block calls compiled code: CasADi's own
             logging.getLogger(__name__).info("assembled derivatives unavailable: %s", exc)
             return None
@@ -287,35 +305,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
     fJ = ca.Function("point_jac_nz", [v, ej], [Fj, cse(ca.vertcat(*JF.nonzeros()))])
     fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HF.nonzeros()))])
-    # the running cost of one interval: its Hessian in the interval's slice of w
-    vk = ca.SX.sym("vk", nv * (m + 1))
-    Vk = ca.reshape(vk, nv, m + 1)
-    sig = ca.SX.sym("sig")
-    HJ = ca.triu(ca.hessian(sig * nlp._running_cost(h, Vk[rw["tau"], :], Vk[rw["dq"], :]),
-                            vk)[0])
-    fHJ = ca.Function("interval_cost_hess_nz", [vk, h, sig], [ca.vertcat(*HJ.nonzeros())])
-    # the rest (defect and local rows zero, no objective) as one SX graph
-    skip = {id(blk)} | {id(b) for b in locs}
-    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
-                          for b in nlp.blocks])
-    rest = ca.Function("rest", [nlp.w], [g_rest]).expand()
-    ws = ca.SX.sym("w", nx)
-    lg = ca.SX.sym("lam_g", ng)
-    gs = rest(ws)
-    Jr = ca.jacobian(gs, ws)
-    Hr = ca.triu(ca.hessian(ca.dot(lg, gs), ws)[0])
-    # (terms that are structurally zero, e.g. no other block, are left out of the graph)
-    rest_g = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
-    jac_rest = ca.Function("jac_rest", [ws], [Jr])
-    hess_rest = ca.Function("hess_rest", [ws, lg], [Hr])
-    jac_rest_of = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
-    hess_rest_of = (lambda w, lam: hess_rest(w, lam)) if Hr.nnz() else \
-        (lambda w, lam: ca.MX(nx, nx))
-    # the gradient of f, from the running cost alone (f is the sum of its intervals)
-    f_sx = ca.Function("f", [nlp.w], [nlp.J]).expand()
-    fs = f_sx(ws)
-    grad_f = ca.Function("nlp_grad_f", [ws, ca.SX.sym("p", 0, 1)], [fs, ca.gradient(fs, ws)],
-                         ["x", "p"], ["f", "grad_f_x"])
+    rest = _Rest(nlp, blk, locs, hk)
+    rest_g = rest.g
     # assembled: points' blocks on the diagonal
     W = ca.reshape(nlp.w[:nv * P], nv, P)
     E = ca.DM(np.asarray(nlp.E)) if ne else ca.DM(0, P)
@@ -323,12 +314,6 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Fall, JFnz = fJ.map(P)(W, E)
     # the solver's g (nlp.nlp()): the same rows from the points' F alone (no Jacobian)
     fF = ca.Function("point_F", [v, ej], [Fj])
-    if locs:                           # the local blocks' values, in their rows
-        lids = {id(b) for b in locs}
-        g_loc = ca.vertcat(*[ca.vec(b.expr) if id(b) in lids else ca.MX.zeros(b.size, 1)
-                             for b in nlp.blocks])
-        rest_g0 = rest_g
-        rest_g = lambda w: rest_g0(w) + g_loc          # noqa: E731
     nlp.g_oracle = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) \
         + ca.mtimes(GF, ca.vec(fF.map(P)(W, E)))
     JFg = _place(JF.sparsity(), pts, lambda j: j * nxs, lambda j: j * nv, JFnz, nxs * P, nx)
@@ -339,31 +324,176 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Jl, Hl = local_derivatives(nlp, locs, lam_g)
     Mu = ca.reshape(ca.mtimes(GF.T, lam_g), nxs, P)
     Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
-                fH.map(P)(W, E, Mu), nx, nx)
-    if N and HJ.nnz() and not ca.depends_on(HJ, vk):
-        # a running cost quadratic in the variables (effort): its Hessian is σ times a
-        # constant matrix, summed here once
-        from scipy.sparse import coo_matrix
-        fHc = ca.Function("cost_hess_nz", [h, sig], [ca.vertcat(*HJ.nonzeros())])
-        vals = np.array(fHc.map(N)(ca.DM(hk).T, 1.0))      # (nnz, N) at σ = 1 (linear in σ)
-        pr_, pc_ = (np.asarray(a) for a in HJ.sparsity().get_triplet())
-        k_ = np.arange(N)[:, None]
-        Hc = coo_matrix((vals.T.reshape(-1), ((k_ * m * nv + pr_[None, :]).reshape(-1),
-                                              (k_ * m * nv + pc_[None, :]).reshape(-1))),
-                        shape=(nx, nx)).tocsc()            # the shared knots summed
-        Hd = Hd + lam_f * ca.DM(Hc)
-    elif N:
-        # each interval's slice of w as a column (one index node, not N slices)
-        Wi = ca.reshape(W[:, list(nlp.interval_idx)], nv * (m + 1), N)
-        HJv = fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
-        if HJ.nnz():                      # a knot two intervals share: summed by _place
-            Hd = Hd + _place(HJ.sparsity(), np.arange(N), lambda j: j * m * nv,
-                             lambda j: j * m * nv, HJv, nx, nx)
+                fH.map(P)(W, E, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
     p = ca.MX.sym("p", 0, 1)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
-                        [g_all, jac_rest_of(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg) + Jl],
+                        [g_all, rest.jac(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg) + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [hess_rest_of(nlp.w, lam_g) + Hd + Hl],
+                       [rest.hess(nlp.w, lam_g) + Hd + Hl],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": grad_f}
+    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": rest.grad_f}
+
+
+def interval_derivatives(nlp: "TranscribedNLP") -> dict | None:
+    """The explicit form's Jacobian and Lagrangian Hessian from per-interval blocks where
+    the defects are not linear in the points' states and derivatives (multiple shooting:
+    d_k = x_{k+1} − Φ_h(x_k; τ_k, τ_{k+1}), RK4 through the forward dynamics), or None where
+    they do not apply (the cases of :func:`explicit_derivatives`, which takes the linear
+    ones).
+
+    Interval k's defect rows read only its own points' variables v_k = (v_{k,0}, ...,
+    v_{k,m}): ∂d/∂w holds one (nd, nv (m + 1)) block per interval and ∇²(λᵀd) one
+    triu(∇²(μ_kᵀd_k)) per interval (μ_k its rows' multipliers), the knot two intervals share
+    summed. Each is one small SX Function of an interval, mapped over the N intervals and
+    placed; the rest of the NLP keeps CasADi's derivatives (:class:`_Rest`). CasADi's own
+    Hessian of the whole expanded graph copied it once per colour: 1.24-1.35 s of the
+    two-link's build at N = 100, for the same values (``tests/plan/test_perf_explicit_build.py``)
+    and the same evaluation cost."""
+    ocp, sch, L = nlp.ocp, nlp.scheme, nlp.layout
+    if (nlp.implicit or ocp.free_time or L.nz or nlp.ocp.dyn.fd_fn.name() in nlp.compiled
+            or getattr(nlp, "_running_cost", None) is None):
+        return None
+    locs = local_blocks(nlp)
+    per = [b for b in nlp.blocks if b.per_interval and b.local is None]
+    if [b.name for b in per] != ["defect"]:
+        return None
+    blk = per[0]
+    N, m, nv, P = nlp.N, nlp.m, L.nv, nlp.P
+    nq, nu, ne = nlp.nq, nlp.nu, nlp.ne
+    nxs = 2 * nq
+    ng, nx = nlp.g.shape[0], nlp.w.shape[0]
+    rw = L.rows
+    # one interval: its points' variables as one column, the defects read from them
+    h = ca.SX.sym("h")
+    vk = ca.SX.sym("vk", nv * (m + 1))
+    ek = ca.SX.sym("ek", ne * (m + 1))
+    Vk, Ek = ca.reshape(vk, nv, m + 1), ca.reshape(ek, ne, m + 1)
+    X, U = ca.vertcat(Vk[rw["q"], :], Vk[rw["dq"], :]), Vk[rw["tau"], :]
+    F = ca.vertcat(*[ca.horzcat(*[ca.vertcat(
+        Vk[rw["dq"], j], ocp.dyn.fd_fn(Vk[rw["q"], j], Vk[rw["dq"], j], Vk[rw["tau"], j],
+                                        Ek[:, j])) for j in range(m + 1)])]) \
+        if sch.defect_reads_F else ca.SX.zeros(nxs, m + 1)
+    d, c = sch.defect_function(nxs, nu, ne, ocp.dyn)(h, X, F, U, ca.SX(0, 1), Ek)
+    nd = d.shape[0]
+    if c.shape[0] or nd * N != blk.size:
+        return None
+    mu = ca.SX.sym("mu", nd)
+    Jk = ca.jacobian(d, vk)
+    Hk = ca.triu(ca.hessian(ca.dot(mu, d), vk)[0])
+    cse = getattr(ca, "cse", lambda x: x)
+    fD = ca.Function("interval_defect", [vk, h, ek], [d])
+    fJ = ca.Function("interval_jac_nz", [vk, h, ek], [d, cse(ca.vertcat(*Jk.nonzeros()))])
+    fH = ca.Function("interval_hess_nz", [vk, h, ek, mu], [cse(ca.vertcat(*Hk.nonzeros()))])
+    hk = np.diff(nlp.mesh) * ocp.T_guess                   # (N,) interval lengths
+    rest = _Rest(nlp, blk, locs, hk)
+    idx = list(nlp.interval_idx)
+    W = ca.reshape(nlp.w[:nv * P], nv, P)
+    Wi = ca.reshape(W[:, idx], nv * (m + 1), N)           # interval k's points: column k
+    E = np.asarray(nlp.E) if ne else np.zeros((0, P))
+    Ei = ca.DM(E[:, idx].reshape(ne * (m + 1), N, order="F"))
+    Hd_ = ca.DM(hk).T
+
+    def placed_rows(vals):
+        """The defect rows' values (nd, N) in the NLP's g (ng, 1)."""
+        return ca.vertcat(ca.MX(blk.offset, 1), ca.vec(vals),
+                          ca.MX(ng - blk.offset - blk.size, 1))
+
+    nlp.g_oracle = rest.g(nlp.w) + placed_rows(fD.map(N)(Wi, Hd_, Ei))
+    Dv, Jnz = fJ.map(N)(Wi, Hd_, Ei)
+    ks = np.arange(N)
+    Jd = _place(Jk.sparsity(), ks, lambda j: blk.offset + j * nd, lambda j: j * m * nv,
+                Jnz, ng, nx)
+    lam_g = ca.MX.sym("lam_g", ng)
+    lam_f = ca.MX.sym("lam_f")
+    Jl, Hl = local_derivatives(nlp, locs, lam_g)
+    Mu = ca.reshape(lam_g[blk.offset:blk.offset + blk.size], nd, N)
+    Hd = _place(Hk.sparsity(), ks, lambda j: j * m * nv, lambda j: j * m * nv,
+                fH.map(N)(Wi, Hd_, Ei, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
+    p = ca.MX.sym("p", 0, 1)
+    jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
+                        [rest.g(nlp.w) + placed_rows(Dv), rest.jac(nlp.w) + Jd + Jl],
+                        ["x", "p"], ["g", "jac_g_x"])
+    hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
+                       [rest.hess(nlp.w, lam_g) + Hd + Hl],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": rest.grad_f}
+
+
+class _Rest:
+    """What the explicit forms' assembled derivatives share (:func:`explicit_derivatives`,
+    :func:`interval_derivatives`): the NLP less the rows they place themselves (the defect
+    block ``blk`` and the local blocks ``locs``) as one SX graph with CasADi's derivatives
+    (``g``: its values with the local blocks' own; ``jac``, ``hess``), the gradient of f,
+    and the running cost's Hessian (σ times a constant matrix when it is quadratic in the
+    variables, else per interval, the knots two intervals share summed)."""
+
+    def __init__(self, nlp: "TranscribedNLP", blk: Block, locs: list[Block], hk: np.ndarray):
+        skip = {id(blk)} | {id(b) for b in locs}
+        L, N, m, nv = nlp.layout, nlp.N, nlp.m, nlp.layout.nv
+        ng, nx = nlp.g.shape[0], nlp.w.shape[0]
+        rw = L.rows
+        self.nlp, self.hk = nlp, hk
+        h = ca.SX.sym("h")
+        # the running cost of one interval: its Hessian in the interval's slice of w
+        vk = ca.SX.sym("vk", nv * (m + 1))
+        Vk = ca.reshape(vk, nv, m + 1)
+        sig = ca.SX.sym("sig")
+        self.HJ = HJ = ca.triu(ca.hessian(
+            sig * nlp._running_cost(h, Vk[rw["tau"], :], Vk[rw["dq"], :]), vk)[0])
+        self.quadratic = bool(HJ.nnz()) and not ca.depends_on(HJ, vk)
+        self.fHJ = ca.Function("interval_cost_hess_nz", [vk, h, sig], [ca.vertcat(*HJ.nonzeros())])
+        self.fHc = ca.Function("cost_hess_nz", [h, sig], [ca.vertcat(*HJ.nonzeros())]) \
+            if self.quadratic else None
+        # the rest (the skipped rows zero, no objective) as one SX graph
+        g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
+                              for b in nlp.blocks])
+        rest = ca.Function("rest", [nlp.w], [g_rest]).expand()
+        ws = ca.SX.sym("w", nx)
+        lg = ca.SX.sym("lam_g", ng)
+        gs = rest(ws)
+        Jr = ca.jacobian(gs, ws)
+        Hr = ca.triu(ca.hessian(ca.dot(lg, gs), ws)[0])
+        # (terms that are structurally zero, e.g. no other block, are left out of the graph)
+        g_of = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
+        if locs:                           # the local blocks' values, in their rows
+            lids = {id(b) for b in locs}
+            g_loc = ca.vertcat(*[ca.vec(b.expr) if id(b) in lids else ca.MX.zeros(b.size, 1)
+                                 for b in nlp.blocks])
+            self.g = lambda w: g_of(w) + g_loc          # noqa: E731
+        else:
+            self.g = g_of
+        jac_rest = ca.Function("jac_rest", [ws], [Jr])
+        hess_rest = ca.Function("hess_rest", [ws, lg], [Hr])
+        self.jac = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
+        self.hess = (lambda w, lam: hess_rest(w, lam)) if Hr.nnz() else \
+            (lambda w, lam: ca.MX(nx, nx))
+        # the gradient of f, from the running cost alone (f is the sum of its intervals)
+        f_sx = ca.Function("f", [nlp.w], [nlp.J]).expand()
+        fs = f_sx(ws)
+        self.grad_f = ca.Function("nlp_grad_f", [ws, ca.SX.sym("p", 0, 1)],
+                                  [fs, ca.gradient(fs, ws)], ["x", "p"], ["f", "grad_f_x"])
+
+    def cost_hessian(self, W: ca.MX, lam_f: ca.MX) -> ca.MX:
+        """The running cost's part of the Lagrangian's Hessian (nx, nx); ``W`` the (nv, P)
+        point variables."""
+        nlp, HJ, hk = self.nlp, self.HJ, self.hk
+        N, m, nv, nx = nlp.N, nlp.m, nlp.layout.nv, nlp.w.shape[0]
+        if not N or not HJ.nnz():
+            return ca.MX(nx, nx)
+        if self.quadratic:
+            # a running cost quadratic in the variables (effort): its Hessian is σ times a
+            # constant matrix, summed here once
+            from scipy.sparse import coo_matrix
+            vals = np.array(self.fHc.map(N)(ca.DM(hk).T, 1.0))   # (nnz, N) at σ = 1
+            pr_, pc_ = (np.asarray(a) for a in HJ.sparsity().get_triplet())
+            k_ = np.arange(N)[:, None]
+            Hc = coo_matrix((vals.T.reshape(-1), ((k_ * m * nv + pr_[None, :]).reshape(-1),
+                                                  (k_ * m * nv + pc_[None, :]).reshape(-1))),
+                            shape=(nx, nx)).tocsc()            # the shared knots summed
+            return lam_f * ca.DM(Hc)
+        # each interval's slice of w as a column (one index node, not N slices)
+        Wi = ca.reshape(W[:, list(nlp.interval_idx)], nv * (m + 1), N)
+        HJv = self.fHJ.map(N)(Wi, ca.DM(hk).T, ca.repmat(lam_f, 1, N))
+        return _place(HJ.sparsity(), np.arange(N), lambda j: j * m * nv,
+                      lambda j: j * m * nv, HJv, nx, nx)
