@@ -35,13 +35,15 @@ def main(argv=None) -> int:
     # share; the default form's iterations beside the explicit form's
     whole = {}
     for dyn in ("implicit", "explicit"):
-        w, ps, ratio, share, p = plan_bench.whole_call(rounds=rounds, dynamics=dyn)
+        w, ps, ratio, share, p, own = plan_bench.whole_call(rounds=rounds, dynamics=dyn)
         whole[dyn] = (w, ps, ratio, share, p)
         rows.append((f"whole plan() ÷ plain solve, two-link HS N=100, {dyn}"
                      + (" (the default)" if dyn == "implicit" else ""),
                      f"{ratio:.2f}x ({w:.4f} s / {ps:.4f} s)", "<= 0.8x", ratio <= 0.8))
         rows.append((f"  verification after the solve, {dyn}", f"{100 * share:.1f} % of the solve",
                      "<= 10 %", share <= 0.10))
+        rows.append((f"  of which the solver's own time (no function evaluations), {dyn}",
+                     f"{own:.4f} s = {own / ps:.2f}x the plain solve", "(a floor)", None))
     it_i, it_e = whole["implicit"][4].iterations, whole["explicit"][4].iterations
     rows.append(("default form's iterations (swing guess) vs explicit's", f"{it_i} vs {it_e}",
                  "<=", it_i <= it_e))
@@ -69,13 +71,20 @@ def main(argv=None) -> int:
     _, s, p = plan_bench.run_case(plan_bench.panda(100))
     rows.append(("Panda HS N=100 solve", f"{s:.3f} s ({p.iterations} it, objective "
                  f"{p.objective:.2f})", "<= 0.3 s", s <= 0.3))
+    own = plan_bench.solver_own_s(p)
+    rows.append(("  of which the solver's own time (no function evaluations)",
+                 f"{own:.3f} s ({1e3 * own / max(p.iterations, 1):.1f} ms an iteration)",
+                 "(a floor)", None))
 
     w = max(len(r[0]) for r in rows)
     print(f"issue 14 targets, {rounds} round(s), {time.perf_counter() - t_all:.0f} s in all")
     for what, fig, bar, met in rows:
-        print(f"{what:<{w}}  {fig:<44} target {bar:<8} {'met' if met else 'NOT met'}")
-    met = sum(r[3] for r in rows)
-    print(f"{met} of {len(rows)} lines met")
+        if met is None:                     # a measured floor, not a target
+            print(f"{what:<{w}}  {fig:<44} {bar}")
+        else:
+            print(f"{what:<{w}}  {fig:<44} target {bar:<8} {'met' if met else 'NOT met'}")
+    targets = [r for r in rows if r[3] is not None]
+    print(f"{sum(r[3] for r in targets)} of {len(targets)} lines met")
     return 0
 
 

@@ -82,13 +82,24 @@ def plain(N):
     return float(out[0]), float(out[1]), int(out[2])
 
 
+def solver_own_s(plan) -> float:
+    """A solve's time less the NLP's function evaluations (CasADi's t_wall_nlp_* counters):
+    the solver's own work, mostly the KKT factorizations. No change to the NLP's functions
+    can take a solve below it."""
+    ev = sum(v for k, v in plan.stats.items()
+             if k.startswith("t_wall_nlp") and isinstance(v, (int, float)))
+    return float(plan.solve_s) - ev
+
+
 def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
     """The whole ``plan()`` call (two-link HS, the swing-back guess given: one start) less
     its build (``build_s``: the transcription and the solver), ÷ the plain script's solve,
     each round beside a fresh run of the plain script; and the share of the solve that the
     verification after it takes (``PlanSolver._make_plan``: the constraint values, the
     interval errors, the bounds on the 10× grid; ``hold_bounds``: the limits between the
-    knots). Medians over the rounds."""
+    knots). Medians over the rounds. Returns (wall, plain, ratio, share, plan, own): ``own``
+    the median over every call of its solve less the NLP's function evaluations (CasADi's
+    t_wall_nlp_* counters), the solver's own work."""
     from workbench.plan import dense_bounds
     from workbench.plan import solve as solve_mod
     pr, g = two_link(N, dynamics=dynamics), swing_guess()
@@ -105,7 +116,7 @@ def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
                 spent.append(time.perf_counter() - t0)
         return run
 
-    ratios, shares, walls, plains = [], [], [], []
+    ratios, shares, walls, plains, owns = [], [], [], [], []
     solve_mod.PlanSolver._make_plan = timed(make)
     solve_mod.hold_bounds = timed(hold)
     try:
@@ -119,6 +130,7 @@ def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
                 p = solve_mod.plan(pr, model=model, guess=g)
                 wall = time.perf_counter() - t0
                 rows.append((wall - p.build_s, sum(spent) / p.solve_s))
+                owns.append(solver_own_s(p))
             w = statistics.median(r[0] for r in rows)
             ratios.append(w / ps)
             shares.append(statistics.median(r[1] for r in rows))
@@ -128,7 +140,7 @@ def whole_call(N=100, rounds=3, reps=5, dynamics="implicit"):
         solve_mod.PlanSolver._make_plan, solve_mod.hold_bounds = make, hold
     assert dense_bounds.hold_bounds is hold
     return (statistics.median(walls), statistics.median(plains), statistics.median(ratios),
-            statistics.median(shares), p)
+            statistics.median(shares), p, statistics.median(owns))
 
 
 def build_compare(Ns=(100, 200, 400), reps=5, method="hermite_simpson"):
@@ -191,7 +203,7 @@ def main(argv=None):
         return
     if a.whole:
         for dyn in ("implicit", "explicit"):
-            w, ps, ratio, share, p = whole_call(dynamics=dyn)
+            w, ps, ratio, share, p, _ = whole_call(dynamics=dyn)
             print(f"whole plan() two-link HS N=100 {dyn} (swing guess), build excluded: "
                   f"{w:.4f} s; plain solve {ps:.4f} s; ratio {ratio:.2f}x (target <= 0.8x); "
                   f"verification {100 * share:.1f} % of the solve (target <= 10 %); "
@@ -239,7 +251,7 @@ def main(argv=None):
     ocp = OCP(pr, pr.build_model())
     Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(100), pr.plan)
     print(f"  panda build again (new OCP, library cached): {time.perf_counter() - t0:.3f} s")
-    w, ps, ratio, share, p = whole_call()
+    w, ps, ratio, share, p, _ = whole_call()
     print(f"  whole plan() two-link HS N=100 (swing guess, one start), build excluded: "
           f"{w:.4f} s = {ratio:.2f}x the plain solve ({ps:.4f} s, same run; target <= 0.8x); "
           f"verification after the solve {100 * share:.1f} % of the solve ({p.iterations} "
