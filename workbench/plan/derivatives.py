@@ -230,6 +230,23 @@ def _place(sp_block, js, row0, col0, vals, nrow, ncol):
     return _scatter(rows, cols, ca.vec(vals), nrow, ncol)
 
 
+def _explicit_case(nlp: "TranscribedNLP") -> tuple | None:
+    """(the defect block, the local blocks, the sizes N, m, nv, P, nq, nu, ne, ng, nx and the
+    layout's rows) where the explicit form's assembled derivatives apply: a fixed final
+    time, no stage variables, forward dynamics that are not compiled, a running cost of the
+    intervals, and no per-interval rows but the defects; else None."""
+    ocp, L = nlp.ocp, nlp.layout
+    if (nlp.implicit or ocp.free_time or L.nz or ocp.dyn.fd_fn.name() in nlp.compiled
+            or getattr(nlp, "_running_cost", None) is None):
+        return None
+    per = [b for b in nlp.blocks if b.per_interval and b.local is None]
+    if [b.name for b in per] != ["defect"]:
+        return None
+    sizes = (nlp.N, nlp.m, L.nv, nlp.P, nlp.nq, nlp.nu, nlp.ne, nlp.g.shape[0],
+             nlp.w.shape[0], L.rows)
+    return per[0], local_blocks(nlp), sizes
+
+
 def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     """The explicit form's Jacobian and Lagrangian Hessian from per-point blocks, or None
     where they do not apply (a free final time, stage variables, per-interval rows other
@@ -249,20 +266,11 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     a loaded machine): the symbolic sweeps copy its 33,000 instructions once per colour.
     Values equal CasADi's own (``tests/plan/test_perf_explicit_build.py``).
     """
-    ocp, sch, L = nlp.ocp, nlp.scheme, nlp.layout
-    if (ocp.free_time or L.nz or nlp.ocp.dyn.fd_fn.name() in nlp.compiled
-            or getattr(nlp, "_running_cost", None) is None):
+    case = _explicit_case(nlp)
+    if case is None:
         return None
-    locs = local_blocks(nlp)
-    per = [b for b in nlp.blocks if b.per_interval and b.local is None]
-    if [b.name for b in per] != ["defect"]:
-        return None
-    blk = per[0]
-    N, m, nv, P = nlp.N, nlp.m, L.nv, nlp.P
-    nq, nu, ne = nlp.nq, nlp.nu, nlp.ne
-    nxs = 2 * nq
-    ng, nx = nlp.g.shape[0], nlp.w.shape[0]
-    rw = L.rows
+    blk, locs, (N, m, nv, P, nq, nu, ne, ng, nx, rw) = case
+    ocp, sch, nxs = nlp.ocp, nlp.scheme, 2 * nq
     # the defects of one interval: linear in (X, F), with numbers A(h), B(h)
     h = ca.SX.sym("h")
     X, F = ca.SX.sym("X", nxs, m + 1), ca.SX.sym("F", nxs, m + 1)
@@ -347,26 +355,18 @@ def interval_derivatives(nlp: "TranscribedNLP") -> dict | None:
     triu(∇²(μ_kᵀd_k)) per interval (μ_k its rows' multipliers), the knot two intervals share
     summed. Each is one small SX Function of an interval, mapped over the N intervals and
     placed; the rest of the NLP keeps CasADi's derivatives (:class:`_Rest`). CasADi's own
-    Hessian of the whole expanded graph copied it once per colour: 1.24-1.35 s of the
-    two-link's build at N = 100, for the same values (``tests/plan/test_perf_explicit_build.py``)
-    and the same evaluation cost."""
-    ocp, sch, L = nlp.ocp, nlp.scheme, nlp.layout
-    if (nlp.implicit or ocp.free_time or L.nz or nlp.ocp.dyn.fd_fn.name() in nlp.compiled
-            or getattr(nlp, "_running_cost", None) is None):
+    Hessian of the whole expanded graph copied it once per colour: 1.3-1.5 s of the
+    two-link's build at N = 100 against 0.12 s, for the same values
+    (``tests/plan/test_perf_explicit_build.py``); the mapped blocks evaluate 10-15 % slower
+    than that one expanded graph (the solve: 6-8 %)."""
+    case = _explicit_case(nlp)
+    if case is None:
         return None
-    locs = local_blocks(nlp)
-    per = [b for b in nlp.blocks if b.per_interval and b.local is None]
-    if [b.name for b in per] != ["defect"]:
-        return None
-    blk = per[0]
-    N, m, nv, P = nlp.N, nlp.m, L.nv, nlp.P
-    nq, nu, ne = nlp.nq, nlp.nu, nlp.ne
-    nxs = 2 * nq
-    ng, nx = nlp.g.shape[0], nlp.w.shape[0]
-    rw = L.rows
+    blk, locs, (N, m, nv, P, nq, nu, ne, ng, nx, rw) = case
+    ocp, sch, nxs = nlp.ocp, nlp.scheme, 2 * nq
     # one interval: its points' variables as one column, the defects read from them
-    h = ca.SX.sym("h")
     vk = ca.SX.sym("vk", nv * (m + 1))
+    h = ca.SX.sym("h")
     ek = ca.SX.sym("ek", ne * (m + 1))
     Vk, Ek = ca.reshape(vk, nv, m + 1), ca.reshape(ek, ne, m + 1)
     X, U = ca.vertcat(Vk[rw["q"], :], Vk[rw["dq"], :]), Vk[rw["tau"], :]
