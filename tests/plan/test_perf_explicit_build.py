@@ -135,3 +135,42 @@ def test_the_assembled_build_is_faster_at_the_same_optimum():
     assert p_new.objective == pytest.approx(p_old.objective, rel=1e-9)
     # measured 0.07 s against 0.37 s of CPU (N = 100, a loaded 2-core machine)
     assert t_new < 0.5 * t_old, (t_new, t_old)
+
+
+def test_multiple_shootings_stages_call_the_compiled_forward_dynamics():
+    """Where the points' forward dynamics run compiled, explicit multiple shooting's RK4
+    stages call the same compiled Function (an MX defect graph) instead of inlining its SX:
+    the constraint values, the Jacobian and the Hessian equal those of the NLP with nothing
+    compiled, and a solve reaches the same optimum in as many iterations."""
+    import shutil
+
+    from workbench.plan import compiled
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+    raw = _problem("multiple_shooting", N=8).raw
+    plans, nlps = [], []
+    for comp in (True, False):
+        pr = problem_from_dict({**raw, "plan": {**raw["plan"], "options": {
+            **raw["plan"]["options"], "compile": comp}}})
+        ocp = OCP(pr, pr.build_model())
+        b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(8), pr.plan)
+        nlps.append(b.nlp)
+        plans.append(b.solve())
+    fast, ref = nlps
+    assert ref.ocp.dyn.fd_fn.name() in fast.compiled and not ref.compiled
+    dfun = fast._defect_function(fast.ocp.dyn)
+    assert dfun.is_a("MXFunction") and not ref._defect_function(ref.ocp.dyn).is_a("MXFunction")
+    rng = np.random.default_rng(5)
+    x, lam = rng.normal(size=fast.w.shape[0]) * 0.3, rng.normal(size=fast.g.shape[0])
+    lf, lg = ca.MX.sym("lf"), ca.MX.sym("lg", fast.g.shape[0])
+    for name, make in (
+            ("g", lambda n: ca.Function("g", [n.w], [n.g])(x)),
+            ("J", lambda n: ca.Function("j", [n.w], [ca.jacobian(n.g, n.w)])(x)),
+            ("H", lambda n: ca.Function("h", [n.w, lf, lg], [ca.triu(ca.hessian(
+                lf * n.J + ca.dot(lg, n.g), n.w)[0])])(x, 0.7, lam))):
+        a, b = np.asarray(ca.densify(make(fast))), np.asarray(ca.densify(make(ref)))
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-10), name
+    p_fast, p_ref = plans
+    assert p_fast.success and p_ref.success
+    assert p_fast.iterations == p_ref.iterations
+    assert p_fast.objective == pytest.approx(p_ref.objective, rel=1e-9)

@@ -130,7 +130,7 @@ class TranscribedNLP:
         blocks: list[Block] = []
 
         # collocation defects, mapped over the intervals
-        dfun = sch.defect_function(nx, nu, ne, dyn)
+        dfun = self._defect_function(dyn)
         d, c = dfun.map(N)(sym.h, sym.Xi, sym.Fi, TAUi, sym.Z, ca.DM(sym.Ei))
         names = [f"{v}[{i}]" for v in ("q", "dq") for i in range(nq)]
         drows = [f"{nm} defect" + (f" (point {j})" if m > 1 else "") for j in range(m)
@@ -198,6 +198,23 @@ class TranscribedNLP:
         self.ubg = np.concatenate([b.ub.reshape(-1, order="F") for b in blocks]) if blocks else np.zeros(0)
         if self.stagewise:
             self.stage.finish(self)
+
+    def _defect_function(self, dyn) -> ca.Function:
+        """The scheme's defect function of one interval. An explicit integrator whose stages
+        evaluate the forward dynamics between the points (multiple shooting) calls them
+        compiled where the points do (``compile``): inlined as SX, a 6-joint arm's 5,453
+        instructions eight times an interval made CasADi's MX derivatives take 3 s an
+        iteration (so101, N = 30: 177 s for 59 iterations)."""
+        sch, fd = self.scheme, dyn.fd_fn
+        if (self.implicit or self.stagewise or sch.defect_reads_F
+                or fd.name() not in self.compiled):
+            return sch.defect_function(self.nx, self.nu, self.ne, dyn)
+        from . import compiled as cc
+        ext = cc.compiled(fd)                    # the points' library, loaded once
+        if ext is None:
+            return sch.defect_function(self.nx, self.nu, self.ne, dyn)
+        return sch.defect_function(self.nx, self.nu, self.ne, _CompiledAcceleration(ext),
+                                   sym=ca.MX)
 
     # The NLP is an MX graph of per-point and per-interval SX Functions mapped over the
     # horizon: derivatives are taken once per Function, not once per copy; nlpsol's
@@ -516,3 +533,14 @@ class TranscribedNLP:
 
 
 Transcribed = TranscribedNLP      # the name workbench.plan has exported
+
+
+class _CompiledAcceleration:
+    """The explicit ``acceleration`` of :class:`~.ocp.Dynamics` through a compiled
+    forward-dynamics Function (for :meth:`TranscribedNLP._defect_function`)."""
+
+    def __init__(self, fd: ca.Function):
+        self.fd = fd
+
+    def acceleration(self, q, dq, u, e):
+        return self.fd(q, dq, u, e)

@@ -488,17 +488,18 @@ class MultipleShooting(Transcription):
                          ["h", "X0", "A"], ["Zx"])
         return fn, np.array(zx, int), np.array(za, int), np.array(zb, int), np.array(ties, int)
 
-    def defect_function(self, nx, nu, ne, dyn):
+    def defect_function(self, nx, nu, ne, dyn, sym=ca.SX):
         """``dyn`` is a :class:`~workbench.plan.ocp.Dynamics` (explicit ``acceleration`` or
-        implicit ``residual``)."""
+        implicit ``residual``); ``sym`` ``ca.MX`` builds it as an MX graph, for a ``dyn``
+        whose Functions are compiled (they cannot be called on SX)."""
         nq = nx // 2
         S = self.substeps
-        h = ca.SX.sym("h")
-        X = ca.SX.sym("X", nx, 2)
-        F = ca.SX.sym("F", nx, 2)
-        U = ca.SX.sym("U", nu, 2)
-        Z = ca.SX.sym("Z", self.nz(nq), 1)
-        E = ca.SX.sym("E", ne, 2)
+        h = sym.sym("h")
+        X = sym.sym("X", nx, 2)
+        F = sym.sym("F", nx, 2)
+        U = sym.sym("U", nu, 2)
+        Z = sym.sym("Z", self.nz(nq), 1)
+        E = sym.sym("E", ne, 2)
         dt = h / S
         cons = []
 
@@ -544,7 +545,7 @@ class MultipleShooting(Transcription):
                 k4 = f(x + dt * k3, s0 + 1.0 / S)
                 x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         d = X[:, 1] - x
-        c = ca.vertcat(*cons) if cons else ca.SX(0, 1)
+        c = ca.vertcat(*cons) if cons else sym(0, 1)
         return ca.Function("defect_multiple_shooting", [h, X, F, U, Z, E], [d, c],
                            ["h", "X", "F", "U", "Z", "E"], ["d", "c"])
 
