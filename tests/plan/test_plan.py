@@ -417,7 +417,9 @@ def test_sqp_reaches_ipopts_objective_on_a_swingup():
 
 @pytest.mark.parametrize("name,method", [("two_link_press", "hermite_simpson"),
                                          ("two_link_swingup", "radau"),
-                                         ("arm3_min_time", "trapezoidal")])
+                                         ("arm3_min_time", "trapezoidal"),
+                                         ("two_link_press", "multiple_shooting"),
+                                         ("arm3_min_time", "multiple_shooting")])
 def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
     """The Jacobian and Lagrangian Hessian assembled from compiled per-point blocks are
     CasADi's own derivatives of the same NLP (press forces, free time, every scheme)."""
@@ -542,3 +544,35 @@ def test_the_plan_reads_the_solvers_own_constraint_values(dynamics):
     sol = ps.solver(x0=w, lbx=ps.nlp.lbx, ubx=ps.nlp.ubx, lbg=ps.nlp.lbg, ubg=ps.nlp.ubg)
     np.testing.assert_array_equal(np.array(sol["g"]).ravel(),
                                   ps._constraint_values(np.array(sol["x"]).ravel()))
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_multiple_shootings_stage_residuals_are_placed_per_stage(substeps, problems_dir):
+    """Implicit multiple shooting's residual rows at the lifted RK4 stages get per-stage
+    blocks (q, q̇ from the knot or Z, q̈ from Z, τ linear between the knots), like the
+    points' rows: the assembled Jacobian and Hessian equal CasADi's own derivatives of the
+    same NLP (nothing compiled; a press force, linear between the knots too)."""
+    import casadi as ca
+
+    from workbench.plan import OCP, Built, make_transcription
+    from workbench.plan import derivatives
+    pr = wb.load_problem(problems_dir / "two_link_press.yaml",
+                         overrides={"plan.intervals": 5, "plan.method": "multiple_shooting",
+                                    "plan.substeps": substeps})
+    ocp = OCP(pr, pr.build_model())
+    built = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(5), pr.plan)
+    nlp = built.nlp
+    st = derivatives._residual_stages(nlp)
+    assert st is not None and st["n"] == 5 * 4 * substeps and not nlp.compiled
+    d = nlp.assembled_derivatives()
+    rng = np.random.default_rng(2)
+    x, lg = rng.normal(size=nlp.w.shape[0]), rng.normal(size=nlp.g.shape[0])
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", nlp.g.shape[0])
+    J_ref = ca.Function("j", [nlp.w], [ca.jacobian(nlp.g, nlp.w)])(x)
+    H_ref = ca.Function("h", [nlp.w, lam_f, lam_g], [ca.triu(ca.hessian(
+        lam_f * nlp.J + ca.dot(lam_g, nlp.g), nlp.w)[0])])(x, 0.7, lg)
+    g, J = d["jac_g"](x, [])
+    H = d["hess_lag"](x, [], 0.7, lg)
+    assert np.allclose(np.asarray(ca.densify(J)), np.asarray(ca.densify(J_ref)), atol=1e-9)
+    assert np.allclose(np.asarray(ca.densify(H)), np.asarray(ca.densify(H_ref)), atol=1e-9)
+    assert built.solve().success

@@ -84,10 +84,19 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     p = ca.MX.sym("p", 0, 1)
     locs = local_blocks(nlp)
     Jl, Hl = local_derivatives(nlp, locs, lam_g)
+    # multiple shooting's lifted RK4 stages: their residual rows are placed per stage like
+    # the points' (below), the rest of their block (the ties) stays in the rest
+    stages = _residual_stages(nlp) if blk is not None else None
     # the rest of the NLP (dynamics and local rows zero) as one SX graph
     skip = {id(b) for b in locs} | ({id(blk)} if blk is not None else set())
-    g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
-                          for b in nlp.blocks])
+
+    def rest_rows(b):
+        if id(b) in skip:
+            return ca.MX.zeros(b.size, 1)
+        if stages is not None and b is stages["block"]:
+            return ca.vec(b.expr) * ca.DM(stages["keep"])   # the residual rows zero
+        return ca.vec(b.expr)
+    g_rest = ca.vertcat(*[rest_rows(b) for b in nlp.blocks])
     rest = ca.Function("rest", [nlp.w], [nlp.J, g_rest])
     try:
         rest = rest.expand()
@@ -132,12 +141,111 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     Jd = place(Jp.sparsity(), lambda j: blk.offset + j * nr, 0, fJ.map(P)(V, E), ng)
     Lam = ca.reshape(lam_g[blk.offset:blk.offset + nr * P], nr, P)
     Hd = place(Hp.sparsity(), lambda j: j * nv, 0, fH.map(P)(V, E, Lam), nx)
+    if stages is not None:
+        # each stage's v = A w (q, q̇ from the knot or Z, q̈ from Z, τ between the knots)
+        Es, rows, ns = stages["E"], stages["rows"], stages["n"]
+        Vs = _stage_inputs(stages, nlp.w, nv)
+        Ls = ca.reshape(lam_g[rows.reshape(-1).tolist()], nr, ns)
+        Jd = Jd + _place_through(Jp.sparsity(), stages, rows, fJ.map(ns)(Vs, Es), ng, nx)
+        Hd = Hd + _place_through(Hp.sparsity(), stages, None, fH.map(ns)(Vs, Es, Ls), nx, nx)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jd + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
                        [hess_rest(nlp.w, lam_f, lam_g) + Hd + Hl],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
     return {"jac_g": jac_g, "hess_lag": hess}
+
+
+def _residual_stages(nlp: "TranscribedNLP") -> dict | None:
+    """Implicit multiple shooting: its lifted RK4 stages' residual rows, for placing their
+    derivatives like the points' (:func:`assemble`), or None for the other schemes.
+    ``cols``, ``wts`` (Ns, nv, 2): each stage's v = [q; q̇; q̈; τ] as at most two weighted
+    entries of w each (q, q̇ the interval's first knot's or a lifted state in Z, q̈ from Z,
+    τ linear between the interval's knots; an unused second entry has weight 0); ``E``
+    (ne, Ns) f_env there; ``rows`` (Ns, nr) their rows of g; ``keep`` the stage block's
+    rows that stay in the rest (all but the residuals). Inside the rest's one SX graph the
+    stage residuals' Hessian was a sweep of the graph per colour: UR5, N = 30, 1.6 s of a
+    2.5 s build."""
+    sch, L = nlp.scheme, nlp.layout
+    blk = next((b for b in nlp.blocks if b.name == "stage_dynamics"), None)
+    if blk is None or not hasattr(sch, "residual_stages") or not L.nz:
+        return None
+    nq, ne, N, m, nv = nlp.nq, nlp.ne, nlp.N, nlp.m, L.nv
+    rw, nV, nz = L.rows, L.n_point_vars, L.nz
+    st = sch.residual_stages(2 * nq)
+    n_st, ncr = st["row"].size, blk.expr.shape[0]
+    keep = np.ones(ncr)
+    for r in st["row"]:
+        keep[r:r + nq] = 0.0
+    k = np.repeat(np.arange(N), n_st)                     # (Ns,) each stage's interval
+    i = np.tile(np.arange(n_st), N)                       # its place in the interval
+    xz, az, sl = st["xz"][i], st["az"][i], st["s"][i]
+    a0, a1, zk = k * m * nv, (k + 1) * m * nv, nV + k * nz
+    iq = np.arange(nq)[None, :]
+    knot = (xz < 0)[:, None]
+    cols = np.zeros((k.size, nv, 2), np.int64)
+    wts = np.zeros((k.size, nv, 2))
+    cols[:, rw["q"], 0] = np.where(knot, a0[:, None] + rw["q"].start, (zk + xz)[:, None]) + iq
+    cols[:, rw["dq"], 0] = np.where(knot, a0[:, None] + rw["dq"].start,
+                                    (zk + xz + nq)[:, None]) + iq
+    cols[:, rw["ddq"], 0] = (zk + az)[:, None] + iq
+    wts[:, rw["q"], 0] = wts[:, rw["dq"], 0] = wts[:, rw["ddq"], 0] = 1.0
+    it = np.arange(rw["tau"].stop - rw["tau"].start)[None, :]
+    cols[:, rw["tau"], 0] = a0[:, None] + rw["tau"].start + it
+    cols[:, rw["tau"], 1] = a1[:, None] + rw["tau"].start + it
+    wts[:, rw["tau"], 0] = (1.0 - sl)[:, None]
+    wts[:, rw["tau"], 1] = sl[:, None]
+    cols[:, :, 1] = np.where(wts[:, :, 1] != 0, cols[:, :, 1], cols[:, :, 0])
+    rows = blk.offset + (k * ncr + st["row"][i])[:, None] + iq
+    Ep = np.asarray(nlp.E, float)
+    E = (Ep[:, k * m] * (1.0 - sl) + Ep[:, (k + 1) * m] * sl) if ne else np.zeros((0, k.size))
+    return {"block": blk, "keep": np.tile(keep, N), "cols": cols, "wts": wts,
+            "E": ca.DM(E), "rows": rows, "n": int(k.size)}
+
+
+def _stage_inputs(stages: dict, w: ca.MX, nv: int) -> ca.MX:
+    """The stages' v (nv, Ns) from w: one constant sparse matrix times w."""
+    cols, wts, ns = stages["cols"], stages["wts"], stages["n"]
+    r = np.repeat(np.arange(ns * nv), 2)
+    keep = wts.reshape(-1) != 0
+    A = ca.DM.triplet(r[keep].tolist(), cols.reshape(-1)[keep].tolist(),
+                      ca.DM(wts.reshape(-1)[keep]), ns * nv, w.shape[0])
+    return ca.reshape(ca.mtimes(A, w), nv, ns)
+
+
+def _place_through(sp_block, stages: dict, rows, vals, nrow: int, ncol: int) -> ca.MX:
+    """Per-stage blocks ``vals`` (nnz, Ns) of a function of each stage's v_j = A_j w (see
+    :func:`_residual_stages`): a Jacobian block (``rows`` (Ns, nr) its rows of g) carried
+    to w as J_j A_j, or, with ``rows`` None, the triu of a Hessian block as A_jᵀ H_j A_j;
+    one sparse (nrow, ncol) MX, entries at one place summed."""
+    cols, wts = stages["cols"], stages["wts"]               # (Ns, nv, 2)
+    ns = vals.shape[1]
+    pr, pc = (np.asarray(a, np.int64) for a in sp_block.get_triplet())
+    nnz = pr.size
+    if not nnz or not ns:                                 # e.g. a residual linear in v
+        return ca.MX(nrow, ncol)
+    src = (np.arange(ns)[:, None] * nnz + np.arange(nnz)[None, :])        # (Ns, nnz)
+    if rows is not None:                                  # J_j A_j: two entries per column
+        R = np.repeat(rows[:, pr][:, :, None], 2, axis=2)
+        C, W = cols[:, pc, :], wts[:, pc, :]
+        S = np.repeat(src[:, :, None], 2, axis=2)
+    else:                                                 # A_jᵀ H_j A_j, upper triangle
+        x, wx = cols[:, pr, :][:, :, :, None], wts[:, pr, :][:, :, :, None]
+        y, wy = cols[:, pc, :][:, :, None, :], wts[:, pc, :][:, :, None, :]
+        X, Y = np.broadcast_arrays(x, y)
+        W = wx * wy
+        # a diagonal entry of H_j spread over two columns: each pair once
+        W = np.where((pr == pc)[None, :, None, None] & (Y < X), 0.0, W)
+        R, C = np.minimum(X, Y), np.maximum(X, Y)
+        S = np.broadcast_to(src[:, :, None, None], W.shape)
+    R, C, S, W = (a.reshape(-1) for a in (R, C, S, W))
+    nzw = W != 0
+    R, C, S, W = R[nzw].astype(np.int64), C[nzw].astype(np.int64), S[nzw], W[nzw]
+    key = C * nrow + R
+    uniq, inv = np.unique(key, return_inverse=True)
+    sp = ca.Sparsity.triplet(nrow, ncol, (uniq % nrow).tolist(), (uniq // nrow).tolist())
+    M = ca.DM.triplet(inv.tolist(), S.tolist(), ca.DM(W), uniq.size, nnz * ns)
+    return ca.MX(sp, ca.mtimes(M, ca.vec(vals)))
 
 
 def local_blocks(nlp: "TranscribedNLP") -> list[Block]:

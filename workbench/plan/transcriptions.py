@@ -488,6 +488,33 @@ class MultipleShooting(Transcription):
                          ["h", "X0", "A"], ["Zx"])
         return fn, np.array(zx, int), np.array(za, int), np.array(zb, int), np.array(ties, int)
 
+    def residual_stages(self, nx: int) -> dict:
+        """Implicit RK4: where each stage's dynamics residual sits (see
+        :meth:`defect_function`), for derivatives assembled per stage: ``row`` its first row
+        in the interval's stage equations c, ``xz`` the row of Z holding its state (q, then
+        q̇), −1 for the interval's first knot, ``az`` the row of Z holding its q̈, ``s`` its
+        local time in the interval (τ and f_env are linear between the knots there)."""
+        nq, S = nx // 2, self.substeps
+        row, xz, az, sl = [], [], [], []
+        z = c = 0
+        x_at = -1                                   # the substep's start state
+        for i in range(S):
+            s0, sm, s1 = i / S, (i + 0.5) / S, (i + 1) / S
+            states = [x_at, z, z + nx, z + 2 * nx]  # x, X2, X3, X4
+            for j, t in enumerate((s0, sm, sm, s1)):
+                row.append(c + j * nq)
+                xz.append(states[j])
+                az.append(z + 3 * nx + j * nq)
+                sl.append(t)
+            z += 3 * nx + 4 * nq
+            c += 4 * nq + 3 * nx
+            if i < S - 1:
+                x_at = z                            # the substep's end: the next start
+                z += nx
+                c += nx
+        return {"row": np.array(row, int), "xz": np.array(xz, int), "az": np.array(az, int),
+                "s": np.array(sl, float)}
+
     def defect_function(self, nx, nu, ne, dyn, sym=ca.SX):
         """``dyn`` is a :class:`~workbench.plan.ocp.Dynamics` (explicit ``acceleration`` or
         implicit ``residual``); ``sym`` ``ca.MX`` builds it as an MX graph, for a ``dyn``
