@@ -7,7 +7,6 @@
 """
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from .interpolant import DenseInterpolant
@@ -38,7 +37,7 @@ def interval_errors(dense: DenseInterpolant, tk: np.ndarray, ocp: OCP, scheme) -
     # forces: use the planned (piecewise) values at the interval's own points, so that the
     # step at a window edge is not counted as an error of the interpolant
     E = _interval_force(dense, tk, ss) if ocp.ne else np.zeros((0, X.shape[1]))
-    a = _acceleration(ocp.dyn, X[:nq], X[nq:], U, E)
+    a = ocp.dyn.acceleration_num(X[:nq], X[nq:], U, E)
     r = np.abs(XD - np.vstack([X[nq:], a]))             # (nx, N*S)
     r = r.reshape(r.shape[0], N, ss.size)
     eta = np.max(np.einsum("ikj,j->ik", r[:, :, :-1], _GL_W) * H[None, :], axis=0)
@@ -50,32 +49,6 @@ _GL_SS = np.concatenate([_GL_S, [0.5]])
 #: the local times the verification after a solve samples in every interval: the error
 #: estimate's (Gauss–Legendre and the midpoint), the 10× bound grid, the dense-bounds screen
 VERIFY_GRIDS = (_GL_SS, np.arange(10) / 10.0, np.linspace(0.0, 1.0, 49))
-
-#: id(Function) -> [Function, calls, numpy version]: the model's forward dynamics as numpy
-#: rows (:mod:`workbench.compute.numpy_source`: the same instructions, the same numbers),
-#: made on a Function's second use here (mesh and bound passes, plans of one model)
-_VECTORIZED: dict[int, list] = {}
-
-
-def _acceleration(dyn, q, dq, u, e) -> np.ndarray:
-    """``dyn.acceleration_num`` at many columns; from a Function's second use on, through
-    its numpy translation (several times faster than the SX VM's column by column)."""
-    fn = getattr(dyn, "_fd_num", None)
-    if not isinstance(fn, ca.Function) or q.ndim != 2:
-        return dyn.acceleration_num(q, dq, u, e)
-    ent = _VECTORIZED.get(id(fn))
-    if ent is None or ent[0] is not fn:
-        if len(_VECTORIZED) > 64:
-            _VECTORIZED.clear()
-        _VECTORIZED[id(fn)] = [fn, 1, None]
-        return dyn.acceleration_num(q, dq, u, e)
-    if ent[2] is None:
-        from ..compute.numpy_source import vectorize
-        ent[2] = vectorize(fn)
-    args = (q, dq, u, e) if dyn.ne else (q, dq, u)
-    out = ent[2](*args)
-    return np.asarray(out[0] if isinstance(out, (list, tuple)) else out, float)
-
 
 def _interval_force(dense, tk, ss):
     """f_env inside each interval: linear between the values at its own end points (all

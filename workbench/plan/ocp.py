@@ -79,12 +79,22 @@ class Dynamics:
         return self.fd_fn(q, dq, u, e)
 
     def acceleration_num(self, q, dq, u, e) -> np.ndarray:
-        """Numeric q̈ for (n,) or (n, K) inputs."""
-        if self.ne:
-            out = self._fd_num(q, dq, u, e)
-        else:
-            out = self._fd_num(q, dq, u)
-        out = np.array(out)
+        """Numeric q̈ for (n,) or (n, K) inputs. From the second call with many columns on,
+        through the forward dynamics' numpy translation (:mod:`workbench.compute.
+        numpy_source`: the same instructions on whole rows, several times faster than the SX
+        VM's column by column; the explicit plan's q̈ at its points took 0.3 ms of each
+        two-link ``plan()``'s 1.9 ms of verification through CasADi)."""
+        args = (q, dq, u, e) if self.ne else (q, dq, u)
+        fn = self._fd_num
+        if np.ndim(q) == 2 and isinstance(fn, ca.Function):
+            self._uses = getattr(self, "_uses", 0) + 1
+            if self._uses >= 2:
+                if getattr(self, "_fd_vec", None) is None:
+                    from ..compute.numpy_source import vectorize
+                    self._fd_vec = vectorize(fn)
+                out = self._fd_vec(*args)
+                return np.asarray(out[0] if isinstance(out, (list, tuple)) else out, float)
+        out = np.array(fn(*args))
         return out.reshape(-1) if np.ndim(q) == 1 else out
 
 
