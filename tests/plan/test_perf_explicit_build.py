@@ -174,3 +174,56 @@ def test_multiple_shootings_stages_call_the_compiled_forward_dynamics():
     assert p_fast.success and p_ref.success
     assert p_fast.iterations == p_ref.iterations
     assert p_fast.objective == pytest.approx(p_ref.objective, rel=1e-9)
+
+
+def _needs_compiler():
+    import shutil
+
+    from workbench.plan import compiled
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+
+
+@pytest.mark.parametrize("model", [
+    {"builtin": "two_link_planar"},
+    {"builtin": "cart_pole", "params": {"mc": 1.0, "mp": 0.3, "l": 0.5}},
+])
+def test_the_points_blocks_run_compiled_where_they_pay(monkeypatch, model):
+    """Where a solve evaluates enough of them (codegen.MIN_MAPPED: instructions times
+    points), the explicit form's per-point blocks run compiled (one library per model,
+    whatever N), with CasADi's own values; two models' libraries of the same Function names
+    live side by side in one process."""
+    _needs_compiler()
+    from workbench.compute import codegen
+    monkeypatch.setattr(codegen, "MIN_MAPPED", 0)
+    raw = _problem().raw
+    if model["builtin"] == "cart_pole":
+        raw = {**raw, "model": model, "limits": {"tau": {"max": 20.0}},
+               "task": {**raw["task"], "start": {"q": [0.0, 0.0], "dq": [0.0, 0.0]},
+                        "goal": {"q": [0.5, np.pi], "dq": [0.0, 0.0]}}}
+    nlp = _nlp(problem_from_dict(raw))
+    _check_against_casadi(nlp)
+    assert {"point_jac_nz", "point_hess_nz", "point_F"} <= set(nlp.compiled)
+    assert nlp.ocp.dyn.fd_fn.name() not in nlp.compiled      # the dynamics stay in SX
+
+
+def test_compiled_points_reach_the_same_optimum(monkeypatch):
+    """A solve with the points' blocks compiled against one without: the same iterations
+    and optimum; below codegen.MIN_MAPPED (a short horizon) nothing is compiled."""
+    _needs_compiler()
+    from workbench.compute import codegen
+    pr = _problem(N=30)
+    model = pr.build_model()
+    plans = []
+    for floor in (0, 10**9):
+        monkeypatch.setattr(codegen, "MIN_MAPPED", floor)
+        ocp = OCP(pr, model)
+        b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(30), pr.plan)
+        assert ("point_jac_nz" in b.nlp.compiled) == (floor == 0)
+        plans.append(b.solve())
+    fast, ref = plans
+    assert fast.success and ref.success
+    assert fast.stats["compiled"] and not ref.stats["compiled"]
+    assert fast.iterations == ref.iterations
+    assert fast.objective == pytest.approx(ref.objective, rel=1e-9)
+    assert np.allclose(fast.points["tau"], ref.points["tau"], atol=1e-7)

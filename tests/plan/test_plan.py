@@ -339,7 +339,8 @@ def test_compiled_point_functions_give_the_same_plan(tmp_path, monkeypatch):
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     for dyn in ("implicit", "explicit"):
         base = {**_two_link().raw, "plan": {"intervals": 30, "dynamics": dyn}}
-        ref = plan(problem_from_dict(base))
+        ref = plan(problem_from_dict({**base, "plan": {**base["plan"],
+                                                       "options": {"compile": False}}}))
         p = plan(problem_from_dict({**base, "plan": {**base["plan"],
                                                      "options": {"compile": True}}}))
         assert p.stats["compiled"] and not ref.stats["compiled"]

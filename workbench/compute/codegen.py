@@ -33,6 +33,10 @@ NOTICE = None
 #: where a Function is worth compiling: below this many SX instructions the interpreter
 #: (or an expanded SX graph) is as fast and costs no compile time
 MIN_INSTRUCTIONS = 400
+#: where a small Function mapped over many points is worth compiling: its instructions
+#: times the points at least this (the interpreter's per-call cost is paid at every point;
+#: two links at N = 100, 466 instructions at 201 points, evaluate 2-3x faster compiled)
+MIN_MAPPED = 20_000
 
 _loaded: dict[str, ca.Function] = {}
 _failed: set[str] = set()

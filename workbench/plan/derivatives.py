@@ -355,6 +355,30 @@ def _explicit_case(nlp: "TranscribedNLP") -> tuple | None:
     return per[0], local_blocks(nlp), sizes
 
 
+def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fF) -> tuple:
+    """The explicit form's per-point Functions (F_j with its Jacobian, the Hessian of μᵀF_j,
+    F_j alone) compiled to C where a solve evaluates enough of them to pay for it
+    (``compile: auto``: their instructions times the points at least
+    :data:`~workbench.compute.codegen.MIN_MAPPED`) or where asked (``compile: true``); else
+    as they are. They depend on the model alone (not on N, the mesh or the task), so one
+    library per model serves every later plan of it (cached on disk). Two links, HS,
+    N = 100 (466 instructions at 201 points): the NLP's evaluations 8 -> 3.5 ms of a 28 ms
+    solve. F_j alone carries its first derivatives (nlpsol's gradient of the Lagrangian at
+    the answer differentiates g once)."""
+    comp = nlp.compile
+    if comp is False or comp in ("false", "no", "off"):
+        return fJ, fH, fF
+    work = (codegen.n_instructions(fJ) + codegen.n_instructions(fH)) * P
+    if comp is not True and work < codegen.MIN_MAPPED:
+        return fJ, fH, fF
+    cJ, cH = codegen.compiled(fJ, flags=CFLAGS), codegen.compiled(fH, flags=CFLAGS)
+    cF = codegen.compiled(fF, derivatives="first", flags=CFLAGS)
+    if cJ is None or cH is None or cF is None:       # no compiler here: the interpreter
+        return fJ, fH, fF
+    nlp.compiled.extend(f.name() for f in (fJ, fH, fF))
+    return cJ, cH, cF
+
+
 def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     """The explicit form's Jacobian and Lagrangian Hessian from per-point blocks, or None
     where they do not apply (a free final time, stage variables, per-interval rows other
@@ -421,6 +445,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
     fJ = ca.Function("point_jac_nz", [v, ej], [Fj, cse(ca.vertcat(*JF.nonzeros()))])
     fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HF.nonzeros()))])
+    fF = ca.Function("point_F", [v, ej], [Fj])
+    fJ, fH, fF = _compiled_points(nlp, P, fJ, fH, fF)
     rest = _Rest(nlp, blk, locs, hk)
     rest_g = rest.g
     # assembled: points' blocks on the diagonal
@@ -429,7 +455,6 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     pts = np.arange(P)
     Fall, JFnz = fJ.map(P)(W, E)
     # the solver's g (nlp.nlp()): the same rows from the points' F alone (no Jacobian)
-    fF = ca.Function("point_F", [v, ej], [Fj])
     nlp.g_oracle = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) \
         + ca.mtimes(GF, ca.vec(fF.map(P)(W, E)))
     JFg = _place(JF.sparsity(), pts, lambda j: j * nxs, lambda j: j * nv, JFnz, nxs * P, nx)
