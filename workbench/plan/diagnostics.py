@@ -56,6 +56,8 @@ def _interval_force(dense, tk, ss):
     m = dense.m
     E = dense.E
     N = tk.size - 1
+    if not np.any(E):                       # no force on the tool: nothing to interpolate
+        return np.zeros((E.shape[0], N * ss.size))
     k0 = np.arange(N) * m
     e0, e1 = E[:, k0], E[:, k0 + m]                                  # (ne, N)
     if m > 1:
