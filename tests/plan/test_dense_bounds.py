@@ -131,3 +131,48 @@ def test_the_passes_hold_the_held_intervals_exactly():
     rows = on.stats["bound_rows"]
     assert rows > 0 and on.bound_passes <= 2
     assert max(_dense_speed(on, 2.5)) <= 1 + 1e-6        # held, not only within BOUND_TOL
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_multiple_shootings_substep_ends_hold_the_limits(solver):
+    """Implicit multiple shooting's substep ends (lifted states on the trajectory, at
+    s = i/S inside each interval) carry the q̇ limits, the RK4 stage states do not (they are
+    not points of the trajectory); a plan that rides the limit holds it there, Ipopt and
+    Fatrop alike (Fatrop has the substep ends in its stages)."""
+    from workbench.plan import Built, make_transcription
+    pr = two_link(12, "multiple_shooting", dq=4.0)
+    pr = problem_from_dict({**pr.raw, "plan": {**pr.raw["plan"], "solver": solver,
+                                               "options": {"tol": 1e-8}}})
+    ocp = OCP(pr, pr.build_model())
+    b = Built(ocp, make_transcription(pr.plan), ocp.initial_mesh(12), pr.plan)
+    nlp, L = b.nlp, b.nlp.layout
+    _, zx, _, zb, _ = nlp.scheme.lifted_states(2 * nlp.nq)
+    sl = slice(L.n_point_vars, L.n_point_vars + L.nz * L.N)
+    lbz = nlp.lbx[sl].reshape(L.nz, L.N, order="F")
+    ubz = nlp.ubx[sl].reshape(L.nz, L.N, order="F")
+    dq_rows = zb.reshape(-1, 2 * nlp.nq)[:, nlp.nq:].reshape(-1)
+    assert np.all(ubz[dq_rows] == 4.0) and np.all(lbz[dq_rows] == -4.0)
+    assert np.all(np.isinf(ubz[zx])) and np.all(np.isinf(lbz[zx]))
+    p = b.solve()
+    assert p.success
+    _, Z, _ = nlp.unpack(b.last_w)
+    assert np.max(np.abs(Z[dq_rows])) <= 4.0 + 1e-6
+    assert np.max(np.abs(Z[dq_rows])) >= 4.0 - 1e-3           # the limit binds there
+    assert p.objective == pytest.approx(91.3223402, rel=1e-6)  # Ipopt's and Fatrop's
+
+
+@pytest.mark.slow
+def test_minimum_time_multiple_shooting_holds_its_speed_limits_in_few_passes(problems_dir):
+    """problems/arm3_min_time.yaml with implicit multiple shooting (N = 20): with the
+    limits at the substep ends the first plan exceeds q̇'s limit between the knots by about
+    2 % (98 % with the knots alone, and five bound passes of 222-633 iterations each, 4.5
+    minutes, left it 3 % over); the passes hold it within BOUND_TOL."""
+    from workbench.problem import load_problem
+    pr = load_problem(problems_dir / "arm3_min_time.yaml")
+    pr = problem_from_dict({**pr.raw, "plan": {"method": "multiple_shooting", "intervals": 20}},
+                           path=pr._path)
+    p = plan(pr)
+    assert p.success
+    assert p.stats["bound_passes"] <= 3, p.stats["bound_pass_iterations"]
+    assert p.dense_violation <= BOUND_TOL
+    assert not [v for v in p.violations if "between knots" in v]

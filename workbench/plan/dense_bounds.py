@@ -32,7 +32,10 @@ objectives are up to 0.2 % higher (the point rows let 1e-4 of excess stand betwe
 where the optimum rides a limit). A scheme whose curves have no Bernstein form of degree
 ≤ 6 falls back to the point rows.
 Schemes whose interpolant is not linear in the point values (multiple shooting, which
-integrates the model between the knots) split the offending intervals instead.
+integrates the model between the knots) split the offending intervals instead. Implicit
+multiple shooting holds q and q̇ at its substep ends from the first solve on (they are
+lifted variables: :meth:`~.nlp.TranscribedNLP._substep_bounds`), so that what is left
+between them is small (``arm3_min_time``, N = 20: 2 % over q̇'s limit where it was 98 %).
 
 Tolerance: :data:`BOUND_TOL` = 1e-3 of the limit (of the joint's range for q).  That is the
 retimer's own position tolerance (``Q_OVERSHOOT_TOL``) and a tenth of the pipeline's dense

@@ -420,12 +420,31 @@ class TranscribedNLP:
         bad = lb > ub + 1e-12
         for i, j in zip(*np.nonzero(bad)):
             self.bad_bounds.append((int(i), int(j)))
-        lbx = np.concatenate([lb.reshape(-1, order="F"), np.full(L.nz * L.N, -np.inf)])
-        ubx = np.concatenate([ub.reshape(-1, order="F"), np.full(L.nz * L.N, np.inf)])
+        lbz, ubz = self._substep_bounds(lim)
+        lbx = np.concatenate([lb.reshape(-1, order="F"), lbz.reshape(-1, order="F")])
+        ubx = np.concatenate([ub.reshape(-1, order="F"), ubz.reshape(-1, order="F")])
         if L.free_T:
             lbx = np.append(lbx, ocp.T_bounds[0])
             ubx = np.append(ubx, ocp.T_bounds[1])
         return lbx, ubx
+
+    def _substep_bounds(self, lim) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of Z (nz, N): implicit multiple shooting's substep ends (lifted states on
+        the trajectory, at s = i/S inside each interval) get the q and q̇ limits, so that a
+        plan cannot ride above a limit between the knots (a minimum-time arm went 98 % over
+        its q̇ limit there, and the bound passes that split its intervals chased it for
+        minutes); the RK4 stage states and q̈ stay free (they are not points of the
+        trajectory)."""
+        L, nq = self.layout, self.nq
+        lbz, ubz = np.full((L.nz, L.N), -np.inf), np.full((L.nz, L.N), np.inf)
+        if not L.nz or not hasattr(self.scheme, "lifted_states"):
+            return lbz, ubz
+        ends = self.scheme.lifted_states(2 * nq)[3].reshape(-1, 2 * nq)   # (ends, q; q̇)
+        for rows_, lo, hi in ((ends[:, :nq], lim.q_lower, lim.q_upper),
+                              (ends[:, nq:], -lim.dq_max, lim.dq_max)):
+            lbz[rows_.reshape(-1), :] = np.tile(np.asarray(lo, float), ends.shape[0])[:, None]
+            ubz[rows_.reshape(-1), :] = np.tile(np.asarray(hi, float), ends.shape[0])[:, None]
+        return lbz, ubz
 
     def point_at(self, t: float) -> int:
         """Index of the knot at time t (the mesh puts one there)."""
