@@ -360,6 +360,37 @@ def test_compile_failure_falls_back_to_the_interpreter(tmp_path, monkeypatch):
     assert p.success and p.stats["compiled"] == []
 
 
+def test_a_large_library_compiles_unoptimised_unless_compile_is_true(tmp_path, monkeypatch):
+    """Beyond codegen.MAX_OPTIMIZED instructions a planner library compiles with -O0 (a
+    6-joint arm's explicit dynamics with their derivatives: 81 s at -O1, 6 s at -O0), with
+    ``compile: true`` at -O1 however large; below it at -O1. The plan is the same."""
+    import shutil
+
+    from workbench.compute import codegen
+    from workbench.plan import compiled
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
+    seen = []
+    real = codegen.compile_library
+    monkeypatch.setattr(codegen, "compile_library",
+                        lambda name, funcs, flags=("-O1",), extra_c="":
+                        seen.append((name, tuple(flags))) or real(name, funcs, flags, extra_c))
+    monkeypatch.setattr(codegen, "_loaded", {})
+    monkeypatch.setattr(codegen, "MAX_OPTIMIZED", 1)         # every library is "large"
+    base = {**_two_link().raw, "plan": {"intervals": 30, "dynamics": "explicit"}}
+    plans = {}
+    for comp in ("auto", True):
+        seen.clear()
+        plans[comp] = plan(problem_from_dict({**base, "plan": {**base["plan"],
+                                                               "options": {"compile": comp}}}))
+        assert seen, comp
+        want = ("-O1",) if comp is True else ("-O0",)
+        assert all(f == want for _, f in seen), (comp, seen)
+    assert plans["auto"].success and plans[True].success
+    assert plans["auto"].objective == pytest.approx(plans[True].objective, rel=1e-8)
+
+
 # ---------------------------------------------------------------------------------------
 # fatrop on the stage-wise layout (StageLayout): Riccati over the N stages, same optimum
 @pytest.mark.parametrize("method", METHODS)

@@ -37,6 +37,11 @@ MIN_INSTRUCTIONS = 400
 #: times the points at least this (the interpreter's per-call cost is paid at every point;
 #: two links at N = 100, 466 instructions at 201 points, evaluate 2-3x faster compiled)
 MIN_MAPPED = 20_000
+#: the planner's libraries of more SX instructions than this compile with -O0: a 6-joint
+#: arm's forward dynamics with their first and second derivatives (144,000 instructions)
+#: took 81 s at -O1 and take 6.3 s at -O0, the solve 0.6 -> 0.87 s (UR5, explicit HS,
+#: N = 30); below it -O1 compiles in half a minute or less
+MAX_OPTIMIZED = 50_000
 
 _loaded: dict[str, ca.Function] = {}
 _failed: set[str] = set()
@@ -112,15 +117,19 @@ def compile_library(name: str, funcs: list[ca.Function], flags=("-O1",), extra_c
     return lib
 
 
-def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> ca.Function | None:
+def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",),
+             max_optimized: int | None = None) -> ca.Function | None:
     """``fn`` as an external Function from a compiled library, or None.
 
     ``derivatives``: also compile what CasADi asks for when it differentiates an MX graph
     that calls ``fn`` twice (its Jacobian, its reverse derivative and that one's Jacobian,
     i.e. the per-point Hessian of a Lagrangian), so that no derivative falls back to the VM;
     ``"first"``: the Jacobian and the reverse derivative only (gradients, no Hessians).
+    ``max_optimized``: a library of more SX instructions than this is compiled with -O0
+    instead of ``flags`` (gcc's optimising passes grow faster than the code: see
+    :data:`MAX_OPTIMIZED`).
     """
-    key = (fn.serialize(), derivatives, tuple(flags), compiler())
+    key = (fn.serialize(), derivatives, tuple(flags), max_optimized, compiler())
     k = hashlib.sha256(repr(key).encode()).hexdigest()
     if k in _loaded:
         return _loaded[k]
@@ -128,6 +137,8 @@ def compiled(fn: ca.Function, *, derivatives: bool = False, flags=("-O1",)) -> c
     if derivatives:
         adj = fn.reverse(1)
         funcs += [fn.jacobian(), adj] + ([] if derivatives == "first" else [adj.jacobian()])
+    if max_optimized is not None and sum(n_instructions(f) for f in funcs) > max_optimized:
+        flags = ("-O0",)
     lib = compile_library(fn.name(), funcs, flags)
     if lib is None:
         return None

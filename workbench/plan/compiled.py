@@ -18,8 +18,19 @@ from ..compute.codegen import LOG, MIN_INSTRUCTIONS, compiler, worth_compiling  
 CFLAGS = ("-O1",)
 
 
-def compiled(fn: ca.Function, derivatives: bool | str = True) -> ca.Function | None:
+def compiled(fn: ca.Function, derivatives: bool | str = True, optimize_all: bool = False
+             ) -> ca.Function | None:
     """``fn`` with its first and second derivatives from one compiled library (first ones
     only when ``derivatives`` is ``"first"``); None when it cannot be compiled here (the
-    caller keeps the interpreted Function)."""
-    return codegen.compiled(fn, derivatives=derivatives, flags=CFLAGS)
+    caller keeps the interpreted Function). A library beyond
+    :data:`~workbench.compute.codegen.MAX_OPTIMIZED` instructions compiles with -O0 unless
+    ``optimize_all`` (``compile: true``)."""
+    return codegen.compiled(fn, derivatives=derivatives, flags=CFLAGS,
+                            max_optimized=None if optimize_all else codegen.MAX_OPTIMIZED)
+
+
+def max_optimized(nlp) -> int | None:
+    """The ``max_optimized`` of :func:`workbench.compute.codegen.compiled` for ``nlp``'s
+    per-point libraries: none with ``compile: true`` (every library at -O1, however long
+    gcc takes), else :data:`~workbench.compute.codegen.MAX_OPTIMIZED`."""
+    return None if nlp.compile is True else codegen.MAX_OPTIMIZED

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from ..compute import codegen
-from .compiled import CFLAGS
+from .compiled import CFLAGS, max_optimized
 from .layout import Block
 
 if TYPE_CHECKING:
@@ -129,7 +129,9 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     fJ = ca.Function(f"{rf.name()}_jac_nz", [v, e], [ca.vertcat(*Jp.nonzeros())])
     fH = ca.Function(f"{rf.name()}_hess_nz", [v, e, lam], [ca.vertcat(*Hp.nonzeros())])
     if rf.name() in nlp.compiled:      # a large model's residual runs compiled: so do these
-        fJ, fH = codegen.compiled(fJ, flags=CFLAGS), codegen.compiled(fH, flags=CFLAGS)
+        big = max_optimized(nlp)
+        fJ = codegen.compiled(fJ, flags=CFLAGS, max_optimized=big)
+        fH = codegen.compiled(fH, flags=CFLAGS, max_optimized=big)
         if fJ is None or fH is None:
             return None
     E = ca.DM(nlp.E)
@@ -371,8 +373,10 @@ def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fF) -> tuple:
     work = (codegen.n_instructions(fJ) + codegen.n_instructions(fH)) * P
     if comp is not True and work < codegen.MIN_MAPPED:
         return fJ, fH, fF
-    cJ, cH = codegen.compiled(fJ, flags=CFLAGS), codegen.compiled(fH, flags=CFLAGS)
-    cF = codegen.compiled(fF, derivatives="first", flags=CFLAGS)
+    big = max_optimized(nlp)
+    cJ = codegen.compiled(fJ, flags=CFLAGS, max_optimized=big)
+    cH = codegen.compiled(fH, flags=CFLAGS, max_optimized=big)
+    cF = codegen.compiled(fF, derivatives="first", flags=CFLAGS, max_optimized=big)
     if cJ is None or cH is None or cF is None:       # no compiler here: the interpreter
         return fJ, fH, fF
     nlp.compiled.extend(f.name() for f in (fJ, fH, fF))

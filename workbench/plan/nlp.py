@@ -110,7 +110,7 @@ class TranscribedNLP:
         if self.compile is False or self.compile in ("false", "no", "off"):
             return fn
         if self.compile is True or cc.worth_compiling(fn):
-            ext = cc.compiled(fn, derivatives=derivatives)
+            ext = cc.compiled(fn, derivatives=derivatives, optimize_all=self.compile is True)
             if ext is not None:
                 self.compiled.append(fn.name())
                 return ext
@@ -210,7 +210,7 @@ class TranscribedNLP:
                 or fd.name() not in self.compiled):
             return sch.defect_function(self.nx, self.nu, self.ne, dyn)
         from . import compiled as cc
-        ext = cc.compiled(fd)                    # the points' library, loaded once
+        ext = cc.compiled(fd, optimize_all=self.compile is True)   # the points' library
         if ext is None:
             return sch.defect_function(self.nx, self.nu, self.ne, dyn)
         return sch.defect_function(self.nx, self.nu, self.ne, _CompiledAcceleration(ext),
