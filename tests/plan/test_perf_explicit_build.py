@@ -28,10 +28,10 @@ def _problem(method="hermite_simpson", N=12, objective=None, limits=None, durati
                  "options": {"tol": 1e-8}}})
 
 
-def _nlp(pr):
+def _nlp(pr, dense_rows=()):
     ocp = OCP(pr, pr.build_model())
     return TranscribedNLP(ocp, make_transcription(pr.plan), ocp.initial_mesh(pr.plan.intervals),
-                          implicit=False, assemble=True)
+                          implicit=False, assemble=True, dense_rows=dense_rows)
 
 
 def _reference(nlp):
@@ -203,7 +203,7 @@ def test_the_points_blocks_run_compiled_where_they_pay(monkeypatch, model):
                         "goal": {"q": [0.5, np.pi], "dq": [0.0, 0.0]}}}
     nlp = _nlp(problem_from_dict(raw))
     _check_against_casadi(nlp)
-    assert {"point_jac_nz", "point_hess_nz", "point_F"} <= set(nlp.compiled)
+    assert {"point_jac_nz", "point_hess_nz", "point_ddq"} <= set(nlp.compiled)
     assert nlp.ocp.dyn.fd_fn.name() not in nlp.compiled      # the dynamics stay in SX
 
 
@@ -227,3 +227,35 @@ def test_compiled_points_reach_the_same_optimum(monkeypatch):
     assert fast.iterations == ref.iterations
     assert fast.objective == pytest.approx(ref.objective, rel=1e-9)
     assert np.allclose(fast.points["tau"], ref.points["tau"], atol=1e-7)
+
+
+def test_rows_between_the_knots_keep_the_points_blocks():
+    """A bound pass's rows on the interpolant between the knots (q̇ and q̈ curves, hull and
+    point rows) read the points' q̈ linearly too: the per-point blocks still apply, with
+    CasADi's own values."""
+    from workbench.plan.dense_bounds import DenseRow
+    rows = [DenseRow("dq", 0, 2, 0.3), DenseRow("dq", 1, 5, 0.0, 1), DenseRow("ddq", 0, 7, 0.5),
+            DenseRow("q", 1, 3, 0.6), DenseRow("tau", 0, 4, 0.25)]
+    pr = _problem(limits={"tau": {"max": 20.0}, "dq": {"max": 4.0}, "ddq": {"max": 30.0}})
+    nlp = _nlp(pr, dense_rows=rows)
+    assert any(b.name.startswith("dense_") for b in nlp.blocks)
+    _check_against_casadi(nlp)
+
+
+def test_large_dynamics_are_not_compiled_for_the_points_of_the_explicit_form(problems_dir):
+    """A URDF arm's forward dynamics (above codegen.MIN_INSTRUCTIONS) in the explicit
+    collocation form: the solver takes the per-point blocks, so the dynamics get no library
+    of their own with derivatives (a 6-joint arm's took 54-81 s of gcc at -O1); values
+    equal CasADi's own."""
+    from workbench.compute import codegen
+    from workbench.problem import load_problem
+    pr = load_problem(problems_dir / "arm3_min_time.yaml")
+    pr = problem_from_dict({**pr.raw, "task": {**pr.raw["task"], "duration": 1.0},
+                            "plan": {"method": "hermite_simpson", "intervals": 6,
+                                     "dynamics": "explicit"}}, path=pr._path)
+    ocp = OCP(pr, pr.build_model())
+    assert codegen.worth_compiling(ocp.dyn.fd_fn)
+    nlp = TranscribedNLP(ocp, make_transcription(pr.plan), ocp.initial_mesh(6),
+                         implicit=False, assemble=True)
+    assert nlp.points_assembled and ocp.dyn.fd_fn.name() not in nlp.compiled
+    _check_against_casadi(nlp)

@@ -357,122 +357,118 @@ def _explicit_case(nlp: "TranscribedNLP") -> tuple | None:
     return per[0], local_blocks(nlp), sizes
 
 
-def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fF) -> tuple:
-    """The explicit form's per-point Functions (F_j with its Jacobian, the Hessian of μᵀF_j,
-    F_j alone) compiled to C where a solve evaluates enough of them to pay for it
+def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fA) -> tuple:
+    """The explicit form's per-point Functions (q̈_j with its Jacobian, the Hessian of
+    μᵀq̈_j, q̈_j alone) compiled to C where a solve evaluates enough of them to pay for it
     (``compile: auto``: their instructions times the points at least
     :data:`~workbench.compute.codegen.MIN_MAPPED`) or where asked (``compile: true``); else
     as they are. They depend on the model alone (not on N, the mesh or the task), so one
     library per model serves every later plan of it (cached on disk). Two links, HS,
     N = 100 (466 instructions at 201 points): the NLP's evaluations 8 -> 3.5 ms of a 28 ms
-    solve. F_j alone carries its first derivatives (nlpsol's gradient of the Lagrangian at
-    the answer differentiates g once)."""
+    solve. q̈_j alone (the solver's g) carries its first derivatives (nlpsol's gradient of
+    the Lagrangian at the answer differentiates g once); for large dynamics (at least
+    :data:`~workbench.compute.codegen.MIN_INSTRUCTIONS`) it stays in the interpreter, since
+    its Jacobian's library would double the compile time (a UR5: 10 s) to save a few ms."""
     comp = nlp.compile
     if comp is False or comp in ("false", "no", "off"):
-        return fJ, fH, fF
+        return fJ, fH, fA
     work = (codegen.n_instructions(fJ) + codegen.n_instructions(fH)) * P
     if comp is not True and work < codegen.MIN_MAPPED:
-        return fJ, fH, fF
+        return fJ, fH, fA
     big = max_optimized(nlp)
     cJ = codegen.compiled(fJ, flags=CFLAGS, max_optimized=big)
     cH = codegen.compiled(fH, flags=CFLAGS, max_optimized=big)
-    cF = codegen.compiled(fF, derivatives="first", flags=CFLAGS, max_optimized=big)
-    if cJ is None or cH is None or cF is None:       # no compiler here: the interpreter
-        return fJ, fH, fF
-    nlp.compiled.extend(f.name() for f in (fJ, fH, fF))
-    return cJ, cH, cF
+    if cJ is None or cH is None:                     # no compiler here: the interpreter
+        return fJ, fH, fA
+    nlp.compiled.extend([fJ.name(), fH.name()])
+    if comp is True or codegen.n_instructions(fA) < codegen.MIN_INSTRUCTIONS:
+        cA = codegen.compiled(fA, derivatives="first", flags=CFLAGS, max_optimized=big)
+        if cA is not None:
+            nlp.compiled.append(fA.name())
+            fA = cA
+    return cJ, cH, fA
 
 
 def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     """The explicit form's Jacobian and Lagrangian Hessian from per-point blocks, or None
-    where they do not apply (a free final time, stage variables, per-interval rows other
-    than the defects, defects not linear in the points' states and derivatives, or
-    compiled forward dynamics).
+    where they do not apply (a free final time, stage variables, a scheme whose defects do
+    not read the points' derivatives (multiple shooting: :func:`interval_derivatives`), or
+    rows or an objective not linear in the points' q̈).
 
-    A collocation defect is linear in the interval's states X and their derivatives F,
-    d_k = A_k X + B_k F (A_k, B_k numbers, the interval length h_k fixed), and F at point
-    j, F_j = [q̇_j; fd(q_j, q̇_j, τ_j)], depends on that point's variables v_j only. So
-    ∂d/∂w = A + B·blockdiag(∂F_j/∂v_j) and ∇²(λᵀd) = blockdiag(∇²(μ_jᵀF_j)), μ = Bᵀλ: one
-    small SX Function of a point for each, mapped over the P points (each point's dynamics
-    differentiated once, where one Function per interval would do the shared knots twice),
-    and the running cost's Hessian per interval (the even and the odd intervals placed
-    apart, so that a shared knot is summed). The rest of the NLP (every other block, with
-    the defect rows zero) keeps CasADi's derivatives of its expanded SX graph.  Taking the
-    derivatives of the whole expanded graph instead cost 0.6 + 0.7 s at N = 200 (two links,
-    a loaded machine): the symbolic sweeps copy its 33,000 instructions once per colour.
+    Every row of the collocation NLP reads the forward dynamics only through the points'
+    q̈_j = fd(q_j, q̇_j, τ_j) (the defects d_k = A_k X + B_k F with numbers A_k, B_k, the q̈
+    limits, the rows between the knots of a bound pass), and reads them linearly:
+    g(w) = R(w) + G·vec(q̈(w)), G constant. G and R come from the NLP itself: the one call
+    node of the dynamics at the points (``nlp.point_ddq``) is replaced by a symbol, the
+    rest expanded into an SX graph without any dynamics in it, and G is its constant
+    Jacobian in that symbol. So ∂g/∂w = ∂R/∂w + G·blockdiag(∂q̈_j/∂v_j) and ∇²(λᵀg) =
+    ∇²(λᵀR) + blockdiag(∇²(μ_jᵀq̈_j)), μ = Gᵀλ: one small SX Function of a point for each,
+    mapped over the P points (each point's dynamics differentiated once), compiled to C
+    where it pays (:func:`_compiled_points`), and the running cost's Hessian per interval.
+    CasADi's own derivatives of the whole expanded graph cost 0.6 + 0.7 s at N = 200 (two
+    links): the symbolic sweeps copy its 33,000 instructions once per colour; with a
+    6-joint arm's compiled dynamics (UR5, HS, N = 30) its solve took 0.6 s against 0.2 s.
     Values equal CasADi's own (``tests/plan/test_perf_explicit_build.py``).
     """
-    case = _explicit_case(nlp)
-    if case is None:
+    ocp, L = nlp.ocp, nlp.layout
+    D = getattr(nlp, "point_ddq", None)
+    if (D is None or nlp.implicit or ocp.free_time or L.nz or not nlp.scheme.defect_reads_F
+            or getattr(nlp, "_running_cost", None) is None):
         return None
-    blk, locs, (N, m, nv, P, nq, nu, ne, ng, nx, rw) = case
-    ocp, sch, nxs = nlp.ocp, nlp.scheme, 2 * nq
-    # the defects of one interval: linear in (X, F), with numbers A(h), B(h)
-    h = ca.SX.sym("h")
-    X, F = ca.SX.sym("X", nxs, m + 1), ca.SX.sym("F", nxs, m + 1)
-    U, e = ca.SX.sym("U", nu, m + 1), ca.SX.sym("e", ne, m + 1)
-    d, _ = sch.defect_function(nxs, nu, ne, ocp.dyn)(h, X, F, U, ca.SX(0, 1), e)
-    xf = ca.vertcat(ca.vec(X), ca.vec(F))
-    if ca.depends_on(d, ca.vertcat(ca.vec(U), ca.vec(e))) or not ca.is_linear(d, xf):
+    N, m, nv, P, nq = nlp.N, nlp.m, L.nv, nlp.P, nlp.nq
+    ng, nx, ne, rw = nlp.g.shape[0], nlp.w.shape[0], nlp.ne, L.rows
+    locs = local_blocks(nlp)
+    lids = {id(b) for b in locs}
+    # the rows with q̈ at the points as a symbol: R(w) + G s, or None where not linear in s
+    S = ca.MX.sym("ddq_points", nq, P)
+    g_rows = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in lids else ca.vec(b.expr)
+                          for b in nlp.blocks])
+    if ca.depends_on(ca.graph_substitute(nlp.J, [D], [S]), ca.vec(S)):
+        return None                                  # an objective of q̈: not this case
+    rows = ca.Function("rows", [nlp.w, ca.vec(S)],
+                       [ca.graph_substitute(g_rows, [D], [S])]).expand()
+    ws, ss = ca.SX.sym("w", nx), ca.SX.sym("s", nq * P)
+    Rs = rows(ws, ss)
+    Jws = ca.jacobian(Rs, ca.vertcat(ws, ss))               # one sweep for both parts
+    Gs = Jws[:, nx:]
+    if ca.depends_on(Gs, ca.vertcat(ws, ss)):
         return None
-    nd = d.shape[0]
-    if nd * N != blk.size:
-        return None
-    Axf = ca.jacobian(d, xf)                               # (nd, 2 nxs (m + 1)), in h
-    fA = ca.Function("defect_coefficients", [h], [ca.vertcat(*Axf.nonzeros())])
-    hk = np.diff(nlp.mesh) * ocp.T_guess                   # (N,) interval lengths
-    vals = np.array(fA.map(N)(ca.DM(hk).T)) if N else np.zeros((Axf.nnz(), 0))
-    ar, ac = (np.asarray(a) for a in Axf.sparsity().get_triplet())
-    # global columns: X part -> w (q, q̇ rows of point k m + i); F part -> vec of the (nxs, P)
-    # point derivatives
-    k = np.arange(N)[:, None]
-    isF = ac >= nxs * (m + 1)
-    loc = np.where(isF, ac - nxs * (m + 1), ac)
-    pt, r = loc // nxs, loc % nxs                          # point in the interval, state row
-    rows = (blk.offset + k * nd + ar[None, :])
-    state_row = np.where(r < nq, rw["q"].start + r, rw["dq"].start + r - nq)
-    colx = (k * m + pt[None, :]) * nv + state_row[None, :]
-    colf = (k * m + pt[None, :]) * nxs + r[None, :]
-    V = vals.T                                             # (N, nnz)
-    mx, mf = ~isF, isF
-    Gx = ca.DM.triplet(rows[:, mx].reshape(-1).tolist(), colx[:, mx].reshape(-1).tolist(),
-                       ca.DM(V[:, mx].reshape(-1)), ng, nx)
-    GF = ca.DM.triplet(rows[:, mf].reshape(-1).tolist(), colf[:, mf].reshape(-1).tolist(),
-                       ca.DM(V[:, mf].reshape(-1)), ng, nxs * P)
-    # one point: F_j(v_j), its Jacobian and the Hessian of μᵀF_j
+    G = ca.Function("G", [], [Gs])()["o0"]          # (ng, nq P), numbers
+    zero = ca.SX.zeros(ss.shape)
+    rest_rows = ca.Function("rest_rows", [ws], [ca.substitute(Rs, ss, zero)])
+    rest_jac = ca.Function("jac_rest", [ws], [ca.substitute(Jws[:, :nx], ss, zero)])
+    # one point: q̈_j(v_j), its Jacobian and the Hessian of μᵀq̈_j
     v = ca.SX.sym("v", nv)
     ej = ca.SX.sym("e", ne)
-    Fj = ca.vertcat(v[rw["dq"]], ocp.dyn.fd_fn(v[rw["q"]], v[rw["dq"]], v[rw["tau"]], ej))
-    mu = ca.SX.sym("mu", nxs)
-    JF = ca.jacobian(Fj, v)
-    HF = ca.triu(ca.hessian(ca.dot(mu, Fj), v)[0])
+    Aj = ocp.dyn.fd_fn(v[rw["q"]], v[rw["dq"]], v[rw["tau"]], ej)
+    mu = ca.SX.sym("mu", nq)
+    JA = ca.jacobian(Aj, v)
+    HA = ca.triu(ca.hessian(ca.dot(mu, Aj), v)[0])
     cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
-    fJ = ca.Function("point_jac_nz", [v, ej], [Fj, cse(ca.vertcat(*JF.nonzeros()))])
-    fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HF.nonzeros()))])
-    fF = ca.Function("point_F", [v, ej], [Fj])
-    fJ, fH, fF = _compiled_points(nlp, P, fJ, fH, fF)
-    rest = _Rest(nlp, blk, locs, hk)
-    rest_g = rest.g
-    # assembled: points' blocks on the diagonal
+    fJ = ca.Function("point_jac_nz", [v, ej], [Aj, cse(ca.vertcat(*JA.nonzeros()))])
+    fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HA.nonzeros()))])
+    fA = ca.Function("point_ddq", [v, ej], [Aj])
+    fJ, fH, fA = _compiled_points(nlp, P, fJ, fH, fA)
+    hk = np.diff(nlp.mesh) * ocp.T_guess                   # (N,) interval lengths
+    rest = _Rest(nlp, None, locs, hk, rows=rest_rows, jac=rest_jac)
     W = ca.reshape(nlp.w[:nv * P], nv, P)
     E = ca.DM(np.asarray(nlp.E)) if ne else ca.DM(0, P)
     pts = np.arange(P)
-    Fall, JFnz = fJ.map(P)(W, E)
-    # the solver's g (nlp.nlp()): the same rows from the points' F alone (no Jacobian)
-    nlp.g_oracle = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) \
-        + ca.mtimes(GF, ca.vec(fF.map(P)(W, E)))
-    JFg = _place(JF.sparsity(), pts, lambda j: j * nxs, lambda j: j * nv, JFnz, nxs * P, nx)
-    # g from the same evaluation: the rest, and the defects A w + B vec(F)
-    g_all = rest_g(nlp.w) + ca.mtimes(ca.DM(Gx), nlp.w) + ca.mtimes(GF, ca.vec(Fall))
+    Aall, JAnz = fJ.map(P)(W, E)
+    Gm = ca.DM(G)
+    # the solver's g (nlp.nlp()): the same rows from the points' q̈ alone (no Jacobian)
+    nlp.g_oracle = rest.g(nlp.w) + ca.mtimes(Gm, ca.vec(fA.map(P)(W, E)))
+    JAg = _place(JA.sparsity(), pts, lambda j: j * nq, lambda j: j * nv, JAnz, nq * P, nx)
+    g_all = rest.g(nlp.w) + ca.mtimes(Gm, ca.vec(Aall))
     lam_g = ca.MX.sym("lam_g", ng)
     lam_f = ca.MX.sym("lam_f")
     Jl, Hl = local_derivatives(nlp, locs, lam_g)
-    Mu = ca.reshape(ca.mtimes(GF.T, lam_g), nxs, P)
-    Hd = _place(HF.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
+    Mu = ca.reshape(ca.mtimes(Gm.T, lam_g), nq, P)
+    Hd = _place(HA.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
     p = ca.MX.sym("p", 0, 1)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
-                        [g_all, rest.jac(nlp.w) + ca.DM(Gx) + ca.mtimes(GF, JFg) + Jl],
+                        [g_all, rest.jac(nlp.w) + ca.mtimes(Gm, JAg) + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
                        [rest.hess(nlp.w, lam_g) + Hd + Hl],
@@ -565,7 +561,9 @@ class _Rest:
     and the running cost's Hessian (σ times a constant matrix when it is quadratic in the
     variables, else per interval, the knots two intervals share summed)."""
 
-    def __init__(self, nlp: "TranscribedNLP", blk: Block, locs: list[Block], hk: np.ndarray):
+    def __init__(self, nlp: "TranscribedNLP", blk: Block | None, locs: list[Block],
+                 hk: np.ndarray, rows: ca.Function | None = None,
+                 jac: ca.Function | None = None):
         skip = {id(blk)} | {id(b) for b in locs}
         L, N, m, nv = nlp.layout, nlp.N, nlp.m, nlp.layout.nv
         ng, nx = nlp.g.shape[0], nlp.w.shape[0]
@@ -582,17 +580,33 @@ class _Rest:
         self.fHJ = ca.Function("interval_cost_hess_nz", [vk, h, sig], [ca.vertcat(*HJ.nonzeros())])
         self.fHc = ca.Function("cost_hess_nz", [h, sig], [ca.vertcat(*HJ.nonzeros())]) \
             if self.quadratic else None
-        # the rest (the skipped rows zero, no objective) as one SX graph
-        g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
-                              for b in nlp.blocks])
-        rest = ca.Function("rest", [nlp.w], [g_rest]).expand()
+        # the rest (the skipped rows zero, no objective) as one SX graph; ``rows``: that
+        # graph given (explicit_derivatives: every row less its q̈ terms), ``jac`` its
+        # Jacobian where already taken
+        if rows is None:
+            g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
+                                  for b in nlp.blocks])
+            rows = ca.Function("rest", [nlp.w], [g_rest]).expand()
+        rest = rows
         ws = ca.SX.sym("w", nx)
         lg = ca.SX.sym("lam_g", ng)
         gs = rest(ws)
-        Jr = ca.jacobian(gs, ws)
-        Hr = ca.triu(ca.hessian(ca.dot(lg, gs), ws)[0])
+        Jr = jac(ws) if jac is not None else ca.jacobian(gs, ws)
+        # rows linear in w (the explicit collocation rows less their q̈ terms): their
+        # Jacobian is numbers, their values a sparse product, no Hessian
+        linear = jac is not None and not ca.depends_on(Jr, ws)
+        Hr = ca.SX(nx, nx) if linear else ca.triu(ca.hessian(ca.dot(lg, gs), ws)[0])
+        jac_rest = ca.Function("jac_rest", [ws], [Jr])
+        hess_rest = ca.Function("hess_rest", [ws, lg], [Hr])
         # (terms that are structurally zero, e.g. no other block, are left out of the graph)
-        g_of = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
+        if linear:
+            Jc = ca.DM(jac_rest(ca.DM.zeros(nx)))
+            c0 = ca.DM(rest(ca.DM.zeros(nx)))
+            g_of = lambda w: ca.mtimes(Jc, w) + c0                # noqa: E731
+            self.jac = lambda w: Jc                               # noqa: E731
+        else:
+            g_of = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
+            self.jac = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
         if locs:                           # the local blocks' values, in their rows
             lids = {id(b) for b in locs}
             g_loc = ca.vertcat(*[ca.vec(b.expr) if id(b) in lids else ca.MX.zeros(b.size, 1)
@@ -600,9 +614,6 @@ class _Rest:
             self.g = lambda w: g_of(w) + g_loc          # noqa: E731
         else:
             self.g = g_of
-        jac_rest = ca.Function("jac_rest", [ws], [Jr])
-        hess_rest = ca.Function("hess_rest", [ws, lg], [Hr])
-        self.jac = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
         self.hess = (lambda w, lam: hess_rest(w, lam)) if Hr.nnz() else \
             (lambda w, lam: ca.MX(nx, nx))
         # the gradient of f, from the running cost alone (f is the sum of its intervals)

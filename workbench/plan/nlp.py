@@ -67,6 +67,11 @@ class TranscribedNLP:
         self.stagewise = bool(stagewise)
         self.stage: StageLayout | None = None
         self.compile = compile
+        # the explicit collocation form with assembled derivatives: the points' q̈ enter
+        # every row linearly, and the solver gets per-point blocks (explicit_derivatives)
+        self.points_assembled = bool(assemble and not implicit and not stagewise
+                                     and not ocp.free_time and scheme.defect_reads_F
+                                     and compile is not True)
         self.compiled: list[str] = []          # per-point Functions running compiled C
         self.mesh = np.asarray(mesh, float)             # (N+1,) knot fractions
         self.N = N = self.mesh.size - 1
@@ -127,6 +132,9 @@ class TranscribedNLP:
         dyn = ocp.dyn
         sym = self._stagewise_symbols(E) if self.stagewise else self._plain_symbols(E)
         Q, DQ, DDQ, TAU, TAUi = sym.Q, sym.DQ, sym.DDQ, sym.TAU, sym.TAUi
+        # the explicit form's q̈ at the points (nq, P): the forward dynamics' one call node,
+        # which .derivatives.explicit_derivatives replaces by a symbol
+        self.point_ddq = None if self.implicit or self.stagewise else DDQ
         blocks: list[Block] = []
 
         # collocation defects, mapped over the intervals
@@ -233,6 +241,10 @@ class TranscribedNLP:
         Q, DQ, TAU = V[L.rows["q"], :], V[L.rows["dq"], :], V[L.rows["tau"], :]
         if self.implicit:
             DDQ = V[L.rows["ddq"], :]
+        elif self.points_assembled:
+            # the solver takes the points' own blocks (.derivatives.explicit_derivatives):
+            # it never evaluates this call, so the dynamics need no library of their own
+            DDQ = ocp.dyn.fd_fn.map(P)(Q, DQ, TAU, ca.DM(E))
         else:
             DDQ = self._point_fn(ocp.dyn.fd_fn).map(P)(Q, DQ, TAU, ca.DM(E))
         X = ca.vertcat(Q, DQ)

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ..compute import codegen
 from ..errors import ConfigError
 from ..plain import to_plain
 from ..trajectory import Trajectory
@@ -66,9 +67,12 @@ class PlanSolver:
                                         stagewise=stagewise, assemble=assemble, energy_eps=eps,
                                         dense_rows=dense_rows)
         derivs = nlp.assembled_derivatives() if nlp.assemble else None
-        if nlp.assemble and derivs is None and ocp.dyn.res_fn.name() in nlp.compiled:
+        if nlp.assemble and derivs is None and (
+                ocp.dyn.res_fn.name() in nlp.compiled
+                or (nlp.points_assembled and comp is not False
+                    and codegen.worth_compiling(ocp.dyn.fd_fn))):
             # the blocks could not be built: CasADi's own derivatives need the compiled
-            # residual's derivatives after all
+            # residual's (or forward dynamics') derivatives after all
             self.nlp = nlp = TranscribedNLP(ocp, scheme, mesh, implicit=implicit, compile=comp,
                                             stagewise=stagewise, energy_eps=eps,
                                             dense_rows=dense_rows)
