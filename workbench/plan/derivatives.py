@@ -1,6 +1,7 @@
 """The Ipopt Jacobian and Lagrangian Hessian of a :class:`~.nlp.TranscribedNLP` assembled
-from per-point blocks (implicit dynamics of a large model: compiled per-point residual) or
-per-interval blocks (explicit dynamics: the interval's defects and running cost, SX).
+from per-point blocks (implicit dynamics: the residual at each point; explicit collocation:
+the forward dynamics' q̈ at each point, which every row reads linearly) or per-interval
+blocks (explicit multiple shooting: the interval's RK4 defects and running cost, SX).
 """
 from __future__ import annotations
 
@@ -342,9 +343,10 @@ def _place(sp_block, js, row0, col0, vals, nrow, ncol):
 
 def _explicit_case(nlp: "TranscribedNLP") -> tuple | None:
     """(the defect block, the local blocks, the sizes N, m, nv, P, nq, nu, ne, ng, nx and the
-    layout's rows) where the explicit form's assembled derivatives apply: a fixed final
-    time, no stage variables, forward dynamics that are not compiled, a running cost of the
-    intervals, and no per-interval rows but the defects; else None."""
+    layout's rows) where explicit multiple shooting's per-interval blocks
+    (:func:`interval_derivatives`) apply: a fixed final time, no stage variables, forward
+    dynamics that are not compiled, a running cost of the intervals, and no per-interval
+    rows but the defects; else None."""
     ocp, L = nlp.ocp, nlp.layout
     if (nlp.implicit or ocp.free_time or L.nz or ocp.dyn.fd_fn.name() in nlp.compiled
             or getattr(nlp, "_running_cost", None) is None):
