@@ -59,13 +59,15 @@ def test_assembled_derivatives_equal_casadis(method, objective, limits):
     _check_against_casadi(nlp)
 
 
-def test_multiple_shootings_blocks_read_the_contact_force():
+@pytest.mark.parametrize("method", ["multiple_shooting", "hermite_simpson"])
+def test_multiple_shootings_blocks_read_the_contact_force(method):
     """With a contact force f_env(t) (linear in each interval, as the RK4 steps read it) the
-    per-interval blocks equal CasADi's own derivatives too."""
+    per-interval blocks equal CasADi's own derivatives too; so do collocation's per-point
+    blocks (the force at each point a number)."""
     from workbench.problem import load_problem
     pr = load_problem("problems/two_link_press.yaml")
     raw = pr.raw
-    pr = problem_from_dict({**raw, "plan": {"method": "multiple_shooting", "intervals": 12,
+    pr = problem_from_dict({**raw, "plan": {"method": method, "intervals": 12,
                                             "dynamics": "explicit"}}, path=pr._path)
     nlp = _nlp(pr)
     assert nlp.ne and np.any(np.asarray(nlp.E) != 0)
