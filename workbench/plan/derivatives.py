@@ -35,6 +35,23 @@ def casadis_own():
         _OWN[0] = was
 
 
+def _memo(dyn, key: tuple, make):
+    """``make()`` once per model (its :class:`~.ocp.Dynamics`, shared by every plan of it)
+    and ``key``: the per-point Functions depend on the model and the layout's rows alone,
+    and their symbolic derivatives (with the common-subexpression pass) and the hash of
+    their code took 1.3 s of each of a Panda's explicit builds (0.1 s of an implicit one)."""
+    memo = dyn.__dict__.setdefault("_per_point", {})
+    if key not in memo:
+        memo[key] = make()
+    return memo[key]
+
+
+def _layout_key(nlp: "TranscribedNLP") -> tuple:
+    """What a point's Functions depend on besides the model: the rows of v and f_env's."""
+    L = nlp.layout
+    return (L.nv, nlp.ne) + tuple((k, s.start, s.stop) for k, s in L.rows.items())
+
+
 def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
     """``{"jac_g": ..., "hess_lag": ...}`` for nlpsol, or None where they do not apply.
 
@@ -117,22 +134,30 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
                            [hess_rest(nlp.w, lam_f, lam_g) + Hl],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         return {"jac_g": jac_g, "hess_lag": hess}
-    rf = nlp.ocp.dyn.res_fn
+    dyn = nlp.ocp.dyn
+    rf = dyn.res_fn
     nr = rf.size1_out(0)
-    # one point: v = [q; q̇; q̈; τ] (the rows of V), r = the residual
-    v = ca.SX.sym("v", nv)
-    e = ca.SX.sym("e", rf.size1_in(4))
-    lam = ca.SX.sym("lam", nr)
-    rw = L.rows
-    r = rf(v[rw["q"]], v[rw["dq"]], v[rw["ddq"]], v[rw["tau"]], e)
-    Jp = ca.jacobian(r, v)
-    Hp = ca.triu(ca.hessian(ca.dot(lam, r), v)[0])
-    fJ = ca.Function(f"{rf.name()}_jac_nz", [v, e], [ca.vertcat(*Jp.nonzeros())])
-    fH = ca.Function(f"{rf.name()}_hess_nz", [v, e, lam], [ca.vertcat(*Hp.nonzeros())])
+    key = ("residual",) + _layout_key(nlp)
+
+    def blocks():
+        # one point: v = [q; q̇; q̈; τ] (the rows of V), r = the residual
+        v = ca.SX.sym("v", nv)
+        e = ca.SX.sym("e", rf.size1_in(4))
+        lam = ca.SX.sym("lam", nr)
+        rw = L.rows
+        r = rf(v[rw["q"]], v[rw["dq"]], v[rw["ddq"]], v[rw["tau"]], e)
+        Jp = ca.jacobian(r, v)
+        Hp = ca.triu(ca.hessian(ca.dot(lam, r), v)[0])
+        return (Jp.sparsity(), Hp.sparsity(),
+                ca.Function(f"{rf.name()}_jac_nz", [v, e], [ca.vertcat(*Jp.nonzeros())]),
+                ca.Function(f"{rf.name()}_hess_nz", [v, e, lam], [ca.vertcat(*Hp.nonzeros())]))
+
+    Jsp, Hsp, fJ, fH = _memo(dyn, key, blocks)
     if rf.name() in nlp.compiled:      # a large model's residual runs compiled: so do these
         big = max_optimized(nlp)
-        fJ = codegen.compiled(fJ, flags=CFLAGS, max_optimized=big)
-        fH = codegen.compiled(fH, flags=CFLAGS, max_optimized=big)
+        fJ, fH = _memo(dyn, key + ("compiled", big), lambda: (
+            codegen.compiled(fJ, flags=CFLAGS, max_optimized=big),
+            codegen.compiled(fH, flags=CFLAGS, max_optimized=big)))
         if fJ is None or fH is None:
             return None
     E = ca.DM(nlp.E)
@@ -141,16 +166,16 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     def place(sp_point, row0, col0, vals, nrow):
         return _place(sp_point, np.arange(P), row0, lambda j: j * nv + col0, vals, nrow, nx)
 
-    Jd = place(Jp.sparsity(), lambda j: blk.offset + j * nr, 0, fJ.map(P)(V, E), ng)
+    Jd = place(Jsp, lambda j: blk.offset + j * nr, 0, fJ.map(P)(V, E), ng)
     Lam = ca.reshape(lam_g[blk.offset:blk.offset + nr * P], nr, P)
-    Hd = place(Hp.sparsity(), lambda j: j * nv, 0, fH.map(P)(V, E, Lam), nx)
+    Hd = place(Hsp, lambda j: j * nv, 0, fH.map(P)(V, E, Lam), nx)
     if stages is not None:
         # each stage's v = A w (q, q̇ from the knot or Z, q̈ from Z, τ between the knots)
         Es, rows, ns = stages["E"], stages["rows"], stages["n"]
         Vs = _stage_inputs(stages, nlp.w, nv)
         Ls = ca.reshape(lam_g[rows.reshape(-1).tolist()], nr, ns)
-        Jd = Jd + _place_through(Jp.sparsity(), stages, rows, fJ.map(ns)(Vs, Es), ng, nx)
-        Hd = Hd + _place_through(Hp.sparsity(), stages, None, fH.map(ns)(Vs, Es, Ls), nx, nx)
+        Jd = Jd + _place_through(Jsp, stages, rows, fJ.map(ns)(Vs, Es), ng, nx)
+        Hd = Hd + _place_through(Hsp, stages, None, fH.map(ns)(Vs, Es, Ls), nx, nx)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jd + Jl],
                         ["x", "p"], ["g", "jac_g_x"])
     hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
@@ -359,7 +384,7 @@ def _explicit_case(nlp: "TranscribedNLP") -> tuple | None:
     return per[0], local_blocks(nlp), sizes
 
 
-def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fA) -> tuple:
+def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fA, key: tuple) -> tuple:
     """The explicit form's per-point Functions (q̈_j with its Jacobian, the Hessian of
     μᵀq̈_j, q̈_j alone) compiled to C where a solve evaluates enough of them to pay for it
     (``compile: auto``: their instructions times the points at least
@@ -378,17 +403,16 @@ def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fA) -> tuple:
     if comp is not True and work < codegen.MIN_MAPPED:
         return fJ, fH, fA
     big = max_optimized(nlp)
-    cJ = codegen.compiled(fJ, flags=CFLAGS, max_optimized=big)
-    cH = codegen.compiled(fH, flags=CFLAGS, max_optimized=big)
+    with_A = comp is True or codegen.n_instructions(fA) < codegen.MIN_INSTRUCTIONS
+    cJ, cH, cA = _memo(nlp.ocp.dyn, key + ("compiled", big, with_A), lambda: (
+        codegen.compiled(fJ, flags=CFLAGS, max_optimized=big),
+        codegen.compiled(fH, flags=CFLAGS, max_optimized=big),
+        codegen.compiled(fA, derivatives="first", flags=CFLAGS, max_optimized=big)
+        if with_A else None))
     if cJ is None or cH is None:                     # no compiler here: the interpreter
         return fJ, fH, fA
-    nlp.compiled.extend([fJ.name(), fH.name()])
-    if comp is True or codegen.n_instructions(fA) < codegen.MIN_INSTRUCTIONS:
-        cA = codegen.compiled(fA, derivatives="first", flags=CFLAGS, max_optimized=big)
-        if cA is not None:
-            nlp.compiled.append(fA.name())
-            fA = cA
-    return cJ, cH, fA
+    nlp.compiled.extend([fJ.name(), fH.name()] + ([fA.name()] if cA is not None else []))
+    return cJ, cH, cA if cA is not None else fA
 
 
 def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
@@ -435,38 +459,43 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Gs = Jws[:, nx:]
     if ca.depends_on(Gs, ca.vertcat(ws, ss)):
         return None
-    G = ca.Function("G", [], [Gs])()["o0"]          # (ng, nq P), numbers
+    Gm = ca.Function("G", [], [Gs])()["o0"]         # (ng, nq P), numbers
     zero = ca.SX.zeros(ss.shape)
     rest_rows = ca.Function("rest_rows", [ws], [ca.substitute(Rs, ss, zero)])
     rest_jac = ca.Function("jac_rest", [ws], [ca.substitute(Jws[:, :nx], ss, zero)])
-    # one point: q̈_j(v_j), its Jacobian and the Hessian of μᵀq̈_j
-    v = ca.SX.sym("v", nv)
-    ej = ca.SX.sym("e", ne)
-    Aj = ocp.dyn.fd_fn(v[rw["q"]], v[rw["dq"]], v[rw["tau"]], ej)
-    mu = ca.SX.sym("mu", nq)
-    JA = ca.jacobian(Aj, v)
-    HA = ca.triu(ca.hessian(ca.dot(mu, Aj), v)[0])
-    cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
-    fJ = ca.Function("point_jac_nz", [v, ej], [Aj, cse(ca.vertcat(*JA.nonzeros()))])
-    fH = ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HA.nonzeros()))])
-    fA = ca.Function("point_ddq", [v, ej], [Aj])
-    fJ, fH, fA = _compiled_points(nlp, P, fJ, fH, fA)
+    key = ("ddq",) + _layout_key(nlp)
+
+    def blocks():
+        # one point: q̈_j(v_j), its Jacobian and the Hessian of μᵀq̈_j
+        v = ca.SX.sym("v", nv)
+        ej = ca.SX.sym("e", ne)
+        Aj = ocp.dyn.fd_fn(v[rw["q"]], v[rw["dq"]], v[rw["tau"]], ej)
+        mu = ca.SX.sym("mu", nq)
+        JA = ca.jacobian(Aj, v)
+        HA = ca.triu(ca.hessian(ca.dot(mu, Aj), v)[0])
+        cse = getattr(ca, "cse", lambda x: x)        # ~10 % fewer instructions
+        return (JA.sparsity(), HA.sparsity(),
+                ca.Function("point_jac_nz", [v, ej], [Aj, cse(ca.vertcat(*JA.nonzeros()))]),
+                ca.Function("point_hess_nz", [v, ej, mu], [cse(ca.vertcat(*HA.nonzeros()))]),
+                ca.Function("point_ddq", [v, ej], [Aj]))
+
+    JAsp, HAsp, fJ, fH, fA = _memo(ocp.dyn, key, blocks)
+    fJ, fH, fA = _compiled_points(nlp, P, fJ, fH, fA, key)
     hk = np.diff(nlp.mesh) * ocp.T_guess                   # (N,) interval lengths
     rest = _Rest(nlp, None, locs, hk, rows=rest_rows, jac=rest_jac)
     W = ca.reshape(nlp.w[:nv * P], nv, P)
     E = ca.DM(np.asarray(nlp.E)) if ne else ca.DM(0, P)
     pts = np.arange(P)
     Aall, JAnz = fJ.map(P)(W, E)
-    Gm = ca.DM(G)
     # the solver's g (nlp.nlp()): the same rows from the points' q̈ alone (no Jacobian)
     nlp.g_oracle = rest.g(nlp.w) + ca.mtimes(Gm, ca.vec(fA.map(P)(W, E)))
-    JAg = _place(JA.sparsity(), pts, lambda j: j * nq, lambda j: j * nv, JAnz, nq * P, nx)
+    JAg = _place(JAsp, pts, lambda j: j * nq, lambda j: j * nv, JAnz, nq * P, nx)
     g_all = rest.g(nlp.w) + ca.mtimes(Gm, ca.vec(Aall))
     lam_g = ca.MX.sym("lam_g", ng)
     lam_f = ca.MX.sym("lam_f")
     Jl, Hl = local_derivatives(nlp, locs, lam_g)
     Mu = ca.reshape(ca.mtimes(Gm.T, lam_g), nq, P)
-    Hd = _place(HA.sparsity(), pts, lambda j: j * nv, lambda j: j * nv,
+    Hd = _place(HAsp, pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
     p = ca.MX.sym("p", 0, 1)
     jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
