@@ -107,14 +107,8 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     stages = _residual_stages(nlp) if blk is not None else None
     # the rest of the NLP (dynamics and local rows zero) as one SX graph
     skip = {id(b) for b in locs} | ({id(blk)} if blk is not None else set())
-
-    def rest_rows(b):
-        if id(b) in skip:
-            return ca.MX.zeros(b.size, 1)
-        if stages is not None and b is stages["block"]:
-            return ca.vec(b.expr) * ca.DM(stages["keep"])   # the residual rows zero
-        return ca.vec(b.expr)
-    g_rest = ca.vertcat(*[rest_rows(b) for b in nlp.blocks])
+    g_rest = _rows(nlp, lambda b: id(b) not in skip,      # the stages' residual rows zero
+                   {id(stages["block"]): ca.DM(stages["keep"])} if stages else None)
     rest = ca.Function("rest", [nlp.w], [nlp.J, g_rest])
     try:
         rest = rest.expand()
@@ -274,6 +268,19 @@ def _place_through(sp_block, stages: dict, rows, vals, nrow: int, ncol: int) -> 
     sp = ca.Sparsity.triplet(nrow, ncol, (uniq % nrow).tolist(), (uniq // nrow).tolist())
     M = ca.DM.triplet(inv.tolist(), S.tolist(), ca.DM(W), uniq.size, nnz * ns)
     return ca.MX(sp, ca.mtimes(M, ca.vec(vals)))
+
+
+def _rows(nlp: "TranscribedNLP", keep, scale: dict | None = None) -> ca.MX:
+    """The NLP's g with the rows of the blocks that ``keep(b)`` refuses zero (what an
+    assembly places itself is left out of the graph it differentiates); ``scale``: id of a
+    block -> a 0/1 mask of its rows."""
+    scale = scale or {}
+
+    def rows_of(b):
+        if not keep(b):
+            return ca.MX.zeros(b.size, 1)
+        return ca.vec(b.expr) * scale[id(b)] if id(b) in scale else ca.vec(b.expr)
+    return ca.vertcat(*[rows_of(b) for b in nlp.blocks])
 
 
 def local_blocks(nlp: "TranscribedNLP") -> list[Block]:
@@ -447,8 +454,7 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     lids = {id(b) for b in locs}
     # the rows with q̈ at the points as a symbol: R(w) + G s, or None where not linear in s
     S = ca.MX.sym("ddq_points", nq, P)
-    g_rows = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in lids else ca.vec(b.expr)
-                          for b in nlp.blocks])
+    g_rows = _rows(nlp, lambda b: id(b) not in lids)
     if ca.depends_on(ca.graph_substitute(nlp.J, [D], [S]), ca.vec(S)):
         return None                                  # an objective of q̈: not this case
     rows = ca.Function("rows", [nlp.w, ca.vec(S)],
@@ -615,13 +621,11 @@ class _Rest:
         # graph given (explicit_derivatives: every row less its q̈ terms), ``jac`` its
         # Jacobian where already taken
         if rows is None:
-            g_rest = ca.vertcat(*[ca.MX.zeros(b.size, 1) if id(b) in skip else ca.vec(b.expr)
-                                  for b in nlp.blocks])
-            rows = ca.Function("rest", [nlp.w], [g_rest]).expand()
-        rest = rows
+            rows = ca.Function("rest", [nlp.w], [_rows(nlp, lambda b: id(b) not in skip)]
+                               ).expand()
         ws = ca.SX.sym("w", nx)
         lg = ca.SX.sym("lam_g", ng)
-        gs = rest(ws)
+        gs = rows(ws)
         Jr = jac(ws) if jac is not None else ca.jacobian(gs, ws)
         # rows linear in w (the explicit collocation rows less their q̈ terms): their
         # Jacobian is numbers, their values a sparse product, no Hessian
@@ -632,16 +636,15 @@ class _Rest:
         # (terms that are structurally zero, e.g. no other block, are left out of the graph)
         if linear:
             Jc = ca.DM(jac_rest(ca.DM.zeros(nx)))
-            c0 = ca.DM(rest(ca.DM.zeros(nx)))
+            c0 = ca.DM(rows(ca.DM.zeros(nx)))
             g_of = lambda w: ca.mtimes(Jc, w) + c0                # noqa: E731
             self.jac = lambda w: Jc                               # noqa: E731
         else:
-            g_of = (lambda w: rest(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
+            g_of = (lambda w: rows(w)) if gs.nnz() else (lambda w: ca.MX(ng, 1))
             self.jac = (lambda w: jac_rest(w)) if Jr.nnz() else (lambda w: ca.MX(ng, nx))
         if locs:                           # the local blocks' values, in their rows
             lids = {id(b) for b in locs}
-            g_loc = ca.vertcat(*[ca.vec(b.expr) if id(b) in lids else ca.MX.zeros(b.size, 1)
-                                 for b in nlp.blocks])
+            g_loc = _rows(nlp, lambda b: id(b) in lids)
             self.g = lambda w: g_of(w) + g_loc          # noqa: E731
         else:
             self.g = g_of
