@@ -404,7 +404,7 @@ def _compiled_points(nlp: "TranscribedNLP", P: int, fJ, fH, fA, key: tuple) -> t
     :data:`~workbench.compute.codegen.MIN_INSTRUCTIONS`) it stays in the interpreter, since
     its Jacobian's library would double the compile time (a UR5: 10 s) to save a few ms."""
     comp = nlp.compile
-    if comp is False or comp in ("false", "no", "off"):
+    if not nlp.compiling:
         return fJ, fH, fA
     work = (codegen.n_instructions(fJ) + codegen.n_instructions(fH)) * P
     if comp is not True and work < codegen.MIN_MAPPED:

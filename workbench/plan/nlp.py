@@ -73,6 +73,7 @@ class TranscribedNLP:
                                      and not ocp.free_time and scheme.defect_reads_F
                                      and compile is not True)
         self.compiled: list[str] = []          # per-point Functions running compiled C
+        self._externals: dict[str, ca.Function] = {}     # name -> the one _point_fn loaded
         self.mesh = np.asarray(mesh, float)             # (N+1,) knot fractions
         self.N = N = self.mesh.size - 1
         self.m = m = scheme.m
@@ -108,16 +109,22 @@ class TranscribedNLP:
 
 
     # -- construction -----------------------------------------------------------------------
+    @property
+    def compiling(self) -> bool:
+        """Whether anything may be compiled (``compile`` is not off)."""
+        return not (self.compile is False or self.compile in ("false", "no", "off"))
+
     def _point_fn(self, fn: ca.Function, derivatives: bool | str = True) -> ca.Function:
         """``fn`` compiled to C (see :mod:`.compiled`) when it is large enough to pay for it
         (``compile: auto``) or when asked (``compile: true``); else ``fn`` itself."""
         from . import compiled as cc
-        if self.compile is False or self.compile in ("false", "no", "off"):
+        if not self.compiling:
             return fn
         if self.compile is True or cc.worth_compiling(fn):
             ext = cc.compiled(fn, derivatives=derivatives, optimize_all=self.compile is True)
             if ext is not None:
                 self.compiled.append(fn.name())
+                self._externals[fn.name()] = ext
                 return ext
         return fn
 
@@ -213,13 +220,9 @@ class TranscribedNLP:
         compiled where the points do (``compile``): inlined as SX, a 6-joint arm's 5,453
         instructions eight times an interval made CasADi's MX derivatives take 3 s an
         iteration (so101, N = 30: 177 s for 59 iterations)."""
-        sch, fd = self.scheme, dyn.fd_fn
-        if (self.implicit or self.stagewise or sch.defect_reads_F
-                or fd.name() not in self.compiled):
-            return sch.defect_function(self.nx, self.nu, self.ne, dyn)
-        from . import compiled as cc
-        ext = cc.compiled(fd, optimize_all=self.compile is True)   # the points' library
-        if ext is None:
+        sch = self.scheme
+        ext = self._externals.get(dyn.fd_fn.name())       # the points' library
+        if self.implicit or self.stagewise or sch.defect_reads_F or ext is None:
             return sch.defect_function(self.nx, self.nu, self.ne, dyn)
         return sch.defect_function(self.nx, self.nu, self.ne, _CompiledAcceleration(ext),
                                    sym=ca.MX)

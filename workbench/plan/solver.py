@@ -69,7 +69,7 @@ class PlanSolver:
         derivs = nlp.assembled_derivatives() if nlp.assemble else None
         if nlp.assemble and derivs is None and (
                 ocp.dyn.res_fn.name() in nlp.compiled
-                or (nlp.points_assembled and comp is not False
+                or (nlp.points_assembled and nlp.compiling
                     and codegen.worth_compiling(ocp.dyn.fd_fn))):
             # the blocks could not be built: CasADi's own derivatives need the compiled
             # residual's (or forward dynamics') derivatives after all
