@@ -452,9 +452,9 @@ class TranscribedNLP:
         trajectory)."""
         L, nq = self.layout, self.nq
         lbz, ubz = np.full((L.nz, L.N), -np.inf), np.full((L.nz, L.N), np.inf)
-        if not L.nz or not hasattr(self.scheme, "lifted_states"):
+        if not L.nz or not hasattr(self.scheme, "substep_ends"):
             return lbz, ubz
-        ends = self.scheme.lifted_states(2 * nq)[3].reshape(-1, 2 * nq)   # (ends, q; q̇)
+        ends = self.scheme.substep_ends(2 * nq).reshape(-1, 2 * nq)      # (ends, q; q̇)
         for rows_, lo, hi in ((ends[:, :nq], lim.q_lower, lim.q_upper),
                               (ends[:, nq:], -lim.dq_max, lim.dq_max)):
             lbz[rows_.reshape(-1), :] = np.tile(np.asarray(lo, float), ends.shape[0])[:, None]

@@ -443,6 +443,27 @@ class MultipleShooting(Transcription):
     def nz(self, nq):
         return sum(2 * nq if k == "x" else nq for k, _ in self.z_layout())
 
+    def _substep_offsets(self, nx: int) -> list[tuple[int, int, int | None]]:
+        """Implicit RK4's layout, substep by substep (see :meth:`defect_function`):
+        ``(z, c, end)``, z the row of Z where its stage states X2, X3, X4 start (then its
+        four stage q̈), c the row of the stage equations where its four residuals start
+        (then the ties of X2, X3, X4), ``end`` the row of Z of its end state (a variable,
+        tied by a row after them; None for the last substep, whose end is the knot)."""
+        nq, S = nx // 2, self.substeps
+        out, z, c = [], 0, 0
+        for i in range(S):
+            end = z + 3 * nx + 4 * nq if i < S - 1 else None
+            out.append((z, c, end))
+            z += 3 * nx + 4 * nq + (nx if end is not None else 0)
+            c += 4 * nq + 3 * nx + (nx if end is not None else 0)
+        return out
+
+    def substep_ends(self, nx: int) -> np.ndarray:
+        """The rows of Z that hold the substeps' end states (q, then q̇, substep by
+        substep): states on the trajectory, at s = i/S (the nlp bounds them)."""
+        return np.array([r for _, _, e in self._substep_offsets(nx) if e is not None
+                         for r in range(e, e + nx)], int)
+
     def lifted_states(self, nx: int):
         """Implicit RK4: inside a substep the lifted stage states X2, X3, X4 are linear in
         the substep's start state and its stage q̈ (RK4 with the accelerations given), so
@@ -456,22 +477,12 @@ class MultipleShooting(Transcription):
         The stage-wise layout solves the stage states out of Fatrop's stages with it
         (:mod:`.stagewise`)."""
         nq, S = nx // 2, self.substeps
-        zx, za, zb, ties = [], [], [], []
-        z = c = 0
-        for i in range(S):
-            for _ in range(3):                     # X2, X3, X4
-                zx += range(z, z + nx)
-                z += nx
-            for _ in range(4):                     # the stage q̈
-                za += range(z, z + nq)
-                z += nq
-            c += 4 * nq                            # the residual at the four stages
-            ties += range(c, c + 3 * nx)           # X2, X3, X4 - (...)
-            c += 3 * nx
-            if i < S - 1:                          # the substep's end: a variable, its tie
-                zb += range(z, z + nx)             # a row
-                z += nx
-                c += nx
+        zx, za, ties = [], [], []
+        for z, c, _ in self._substep_offsets(nx):
+            zx += range(z, z + 3 * nx)                       # X2, X3, X4
+            za += range(z + 3 * nx, z + 3 * nx + 4 * nq)     # the stage q̈
+            ties += range(c + 4 * nq, c + 4 * nq + 3 * nx)   # X2, X3, X4 - (...)
+        zb = self.substep_ends(nx)
         h = ca.SX.sym("h")
         X0 = ca.SX.sym("X0", nx, S)
         A = ca.SX.sym("A", nq, 4 * S)
@@ -486,7 +497,7 @@ class MultipleShooting(Transcription):
             out += [X2, X3, X4]
         fn = ca.Function("lifted_states_rk4", [h, X0, A], [ca.vertcat(*out)],
                          ["h", "X0", "A"], ["Zx"])
-        return fn, np.array(zx, int), np.array(za, int), np.array(zb, int), np.array(ties, int)
+        return fn, np.array(zx, int), np.array(za, int), zb, np.array(ties, int)
 
     def residual_stages(self, nx: int) -> dict:
         """Implicit RK4: where each stage's dynamics residual sits (see
@@ -496,9 +507,8 @@ class MultipleShooting(Transcription):
         local time in the interval (τ and f_env are linear between the knots there)."""
         nq, S = nx // 2, self.substeps
         row, xz, az, sl = [], [], [], []
-        z = c = 0
         x_at = -1                                   # the substep's start state
-        for i in range(S):
+        for i, (z, c, end) in enumerate(self._substep_offsets(nx)):
             s0, sm, s1 = i / S, (i + 0.5) / S, (i + 1) / S
             states = [x_at, z, z + nx, z + 2 * nx]  # x, X2, X3, X4
             for j, t in enumerate((s0, sm, sm, s1)):
@@ -506,12 +516,7 @@ class MultipleShooting(Transcription):
                 xz.append(states[j])
                 az.append(z + 3 * nx + j * nq)
                 sl.append(t)
-            z += 3 * nx + 4 * nq
-            c += 4 * nq + 3 * nx
-            if i < S - 1:
-                x_at = z                            # the substep's end: the next start
-                z += nx
-                c += nx
+            x_at = end                              # the substep's end: the next start
         return {"row": np.array(row, int), "xz": np.array(xz, int), "az": np.array(az, int),
                 "s": np.array(sl, float)}
 
