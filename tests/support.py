@@ -79,3 +79,14 @@ def example_plan(name: str):
     prob = wb.load_problem(PROBLEMS / f"{name}.yaml")
     model = prob.build_model()
     return prob, model, plan(prob, model=model)
+
+
+def needs_compiler():
+    """Skip the calling test where no C compiler is found (what codegen would run)."""
+    import shutil
+
+    import pytest
+
+    from workbench.plan import compiled
+    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
+        pytest.skip("no C compiler")

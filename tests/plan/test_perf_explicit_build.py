@@ -16,6 +16,8 @@ from workbench.plan import derivatives as D
 from workbench.plan.nlp import TranscribedNLP
 from workbench.problem import problem_from_dict
 
+from support import needs_compiler  # noqa: E402
+
 
 def _problem(method="hermite_simpson", N=12, objective=None, limits=None, duration=2.0):
     return problem_from_dict({
@@ -144,11 +146,7 @@ def test_multiple_shootings_stages_call_the_compiled_forward_dynamics():
     stages call the same compiled Function (an MX defect graph) instead of inlining its SX:
     the constraint values, the Jacobian and the Hessian equal those of the NLP with nothing
     compiled, and a solve reaches the same optimum in as many iterations."""
-    import shutil
-
-    from workbench.plan import compiled
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
+    needs_compiler()
     raw = _problem("multiple_shooting", N=8).raw
     plans, nlps = [], []
     for comp in (True, False):
@@ -178,14 +176,6 @@ def test_multiple_shootings_stages_call_the_compiled_forward_dynamics():
     assert p_fast.objective == pytest.approx(p_ref.objective, rel=1e-9)
 
 
-def _needs_compiler():
-    import shutil
-
-    from workbench.plan import compiled
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
-
-
 @pytest.mark.parametrize("model", [
     {"builtin": "two_link_planar"},
     {"builtin": "cart_pole", "params": {"mc": 1.0, "mp": 0.3, "l": 0.5}},
@@ -195,7 +185,7 @@ def test_the_points_blocks_run_compiled_where_they_pay(monkeypatch, model):
     points), the explicit form's per-point blocks run compiled (one library per model,
     whatever N), with CasADi's own values; two models' libraries of the same Function names
     live side by side in one process."""
-    _needs_compiler()
+    needs_compiler()
     from workbench.compute import codegen
     monkeypatch.setattr(codegen, "MIN_MAPPED", 0)
     raw = _problem().raw
@@ -212,7 +202,7 @@ def test_the_points_blocks_run_compiled_where_they_pay(monkeypatch, model):
 def test_compiled_points_reach_the_same_optimum(monkeypatch):
     """A solve with the points' blocks compiled against one without: the same iterations
     and optimum; below codegen.MIN_MAPPED (a short horizon) nothing is compiled."""
-    _needs_compiler()
+    needs_compiler()
     from workbench.compute import codegen
     pr = _problem(N=30)
     model = pr.build_model()

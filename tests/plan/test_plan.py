@@ -13,7 +13,7 @@ import workbench as wb
 from workbench.plan import TRANSCRIPTIONS, Plan, plan
 from workbench.problem import problem_from_dict
 
-from support import EXAMPLES, example_param, example_plan  # noqa: E402
+from support import EXAMPLES, example_param, example_plan, needs_compiler  # noqa: E402
 
 PROBLEMS = Path(__file__).resolve().parents[2] / "problems"
 METHODS = sorted(TRANSCRIPTIONS)
@@ -331,11 +331,7 @@ def test_ctrl_c_during_a_solve_raises_keyboard_interrupt():
 
 
 def test_compiled_point_functions_give_the_same_plan(tmp_path, monkeypatch):
-    import shutil
-
-    from workbench.plan import compiled
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
+    needs_compiler()
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     for dyn in ("implicit", "explicit"):
         base = {**_two_link().raw, "plan": {"intervals": 30, "dynamics": dyn}}
@@ -364,12 +360,8 @@ def test_a_large_library_compiles_unoptimised_unless_compile_is_true(tmp_path, m
     """Beyond codegen.MAX_OPTIMIZED instructions a planner library compiles with -O0 (a
     6-joint arm's explicit dynamics with their derivatives: 81 s at -O1, 6 s at -O0), with
     ``compile: true`` at -O1 however large; below it at -O1. The plan is the same."""
-    import shutil
-
     from workbench.compute import codegen
-    from workbench.plan import compiled
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
+    needs_compiler()
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
     seen = []
     real = codegen.compile_library
@@ -455,12 +447,9 @@ def test_sqp_reaches_ipopts_objective_on_a_swingup():
 def test_assembled_derivatives_equal_casadis(name, method, problems_dir):
     """The Jacobian and Lagrangian Hessian assembled from compiled per-point blocks are
     CasADi's own derivatives of the same NLP (press forces, free time, every scheme)."""
-    import shutil
-
     import casadi as ca
-    from workbench.plan import OCP, Built, compiled, make_transcription
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
+    from workbench.plan import OCP, Built, make_transcription
+    needs_compiler()
     pr = wb.load_problem(problems_dir / f"{name}.yaml",
                          overrides={"plan.intervals": 6, "plan.method": method,
                                     "plan.options": "{compile: true}"})
@@ -493,12 +482,9 @@ def test_without_assembled_derivatives_the_residual_is_rebuilt_with_its_own(prob
                                                                            monkeypatch):
     """Where the blocks cannot be built, CasADi's derivatives take over (and need the compiled
     residual's second derivatives, compiled then)."""
-    import shutil
-
-    from workbench.plan import OCP, Built, compiled, make_transcription
+    from workbench.plan import OCP, Built, make_transcription
     from workbench.plan import derivatives
-    if compiled.compiler() is None or shutil.which(compiled.compiler()) is None:
-        pytest.skip("no C compiler")
+    needs_compiler()
 
     def broken(nlp, blk):
         raise RuntimeError("no blocks today")

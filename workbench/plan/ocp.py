@@ -34,16 +34,15 @@ class Dynamics:
         dynamics differ (``without_friction``, ``with_payload``: new Functions) builds its
         own, and one with other limits only (``with_limits``: the same Functions) shares
         them."""
-        key = (model.inverse_dynamics, model.forward_dynamics,
+        fns = (model.inverse_dynamics, model.forward_dynamics,
                getattr(model, "inverse_dynamics_ext", None),
-               getattr(model, "forward_dynamics_ext", None),
-               np.asarray(model.B, float).tobytes())
+               getattr(model, "forward_dynamics_ext", None))
+        B = np.asarray(model.B, float).tobytes()
         got = model.__dict__.get("_plan_dynamics")
-        if got is not None and len(got[0]) == len(key) and all(
-                a is b for a, b in zip(got[0][:4], key[:4])) and got[0][4] == key[4]:
-            return got[1]
+        if got is not None and all(a is b for a, b in zip(got[0], fns)) and got[1] == B:
+            return got[2]
         dyn = cls(model)
-        model.__dict__["_plan_dynamics"] = (key, dyn)
+        model.__dict__["_plan_dynamics"] = (fns, B, dyn)
         return dyn
 
     def __init__(self, model):

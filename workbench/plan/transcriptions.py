@@ -260,11 +260,9 @@ class _Collocation(Transcription):
         if Jvq.nnz() and not (Jvq.is_constant() and ca.DM(Jvq).is_zero()):
             raise ValueError(f"{self.name}: the q̇ rows read q")
 
-        def inv_const(blk, what):
-            return _inverse_of_constant(blk, f"{self.name}: the {what} block of the defect rows")
-
-        v = -ca.mtimes(inv_const(Jvv, "q̇"), b[rv])
-        q = -ca.mtimes(inv_const(Jqq, "q"), b[rq] + ca.mtimes(Jqv, v))
+        what = f"{self.name}: the %s block of the defect rows"
+        v = -ca.mtimes(_inverse_of_constant(Jvv, what % "q̇"), b[rv])
+        q = -ca.mtimes(_inverse_of_constant(Jqq, what % "q"), b[rq] + ca.mtimes(Jqv, v))
         Xu = ca.vertcat(ca.reshape(q, nq, m), ca.reshape(v, nq, m))
         return ca.Function(f"interval_states_{self.name}", [h, x0, A], [Xu],
                            ["h", "x0", "A"], ["X"])
