@@ -444,9 +444,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Values equal CasADi's own (``tests/plan/test_perf_explicit_build.py``).
     """
     ocp, L = nlp.ocp, nlp.layout
-    D = getattr(nlp, "point_ddq", None)
-    if (D is None or nlp.implicit or ocp.free_time or L.nz or not nlp.scheme.defect_reads_F
-            or getattr(nlp, "_running_cost", None) is None):
+    D = nlp.point_ddq
+    if not nlp.explicit_collocation or D is None or getattr(nlp, "_running_cost", None) is None:
         return None
     N, m, nv, P, nq = nlp.N, nlp.m, L.nv, nlp.P, nlp.nq
     ng, nx, ne, rw = nlp.g.shape[0], nlp.w.shape[0], nlp.ne, L.rows

@@ -67,10 +67,12 @@ class TranscribedNLP:
         self.stagewise = bool(stagewise)
         self.stage: StageLayout | None = None
         self.compile = compile
-        # the explicit collocation form with assembled derivatives: the points' q̈ enter
-        # every row linearly, and the solver gets per-point blocks (explicit_derivatives)
-        self.points_assembled = bool(assemble and not implicit and not stagewise
-                                     and not ocp.free_time and scheme.defect_reads_F
+        # the explicit collocation form (a fixed duration): the points' q̈ enter every row
+        # linearly (.derivatives.explicit_derivatives); with assembled derivatives the
+        # solver gets per-point blocks of them
+        self.explicit_collocation = bool(not implicit and not stagewise and not ocp.free_time
+                                         and scheme.defect_reads_F)
+        self.points_assembled = bool(self.assemble and self.explicit_collocation
                                      and compile is not True)
         self.compiled: list[str] = []          # per-point Functions running compiled C
         self._externals: dict[str, ca.Function] = {}     # name -> the one _point_fn loaded
