@@ -90,6 +90,19 @@ def assembled_derivatives(nlp: "TranscribedNLP") -> dict | None:
         return None
 
 
+def _for_nlpsol(nlp: "TranscribedNLP", g, jac, hess, lam_f, lam_g, grad_f=None) -> dict:
+    """nlpsol's ``jac_g`` (x, p) -> (g, ∂g/∂x) and ``hess_lag`` (x, p, λ_f, λ_g) ->
+    triu(∇²L) from the assembled expressions (and ``grad_f`` where given)."""
+    p = ca.MX.sym("p", 0, 1)
+    out = {"jac_g": ca.Function("nlp_jac_g", [nlp.w, p], [g, jac], ["x", "p"],
+                                ["g", "jac_g_x"]),
+           "hess_lag": ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g], [hess],
+                                   ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
+    if grad_f is not None:
+        out["grad_f"] = grad_f
+    return out
+
+
 def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     """The derivatives of :func:`assembled_derivatives`, built; None when a per-point block
     cannot be compiled. Raises RuntimeError where CasADi cannot build them. ``blk``: the
@@ -99,7 +112,6 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     ng, nx = nlp.g.shape[0], nlp.w.shape[0]
     lam_g = ca.MX.sym("lam_g", ng)
     lam_f = ca.MX.sym("lam_f")
-    p = ca.MX.sym("p", 0, 1)
     locs = local_blocks(nlp)
     Jl, Hl = local_derivatives(nlp, locs, lam_g)
     # multiple shooting's lifted RK4 stages: their residual rows are placed per stage like
@@ -122,12 +134,8 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
     hess_rest = ca.Function("hess_rest", [ws, lf, lg],
                             [ca.triu(ca.hessian(lf * f_s + ca.dot(lg, g_s), ws)[0])])
     if blk is None:
-        jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jl],
-                            ["x", "p"], ["g", "jac_g_x"])
-        hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                           [hess_rest(nlp.w, lam_f, lam_g) + Hl],
-                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-        return {"jac_g": jac_g, "hess_lag": hess}
+        return _for_nlpsol(nlp, nlp.g, jac_rest(nlp.w) + Jl,
+                           hess_rest(nlp.w, lam_f, lam_g) + Hl, lam_f, lam_g)
     dyn = nlp.ocp.dyn
     rf = dyn.res_fn
     nr = rf.size1_out(0)
@@ -170,12 +178,8 @@ def assemble(nlp: "TranscribedNLP", blk: Block | None) -> dict | None:
         Ls = ca.reshape(lam_g[rows.reshape(-1).tolist()], nr, ns)
         Jd = Jd + _place_through(Jsp, stages, rows, fJ.map(ns)(Vs, Es), ng, nx)
         Hd = Hd + _place_through(Hsp, stages, None, fH.map(ns)(Vs, Es, Ls), nx, nx)
-    jac_g = ca.Function("nlp_jac_g", [nlp.w, p], [nlp.g, jac_rest(nlp.w) + Jd + Jl],
-                        ["x", "p"], ["g", "jac_g_x"])
-    hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [hess_rest(nlp.w, lam_f, lam_g) + Hd + Hl],
-                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return {"jac_g": jac_g, "hess_lag": hess}
+    return _for_nlpsol(nlp, nlp.g, jac_rest(nlp.w) + Jd + Jl,
+                       hess_rest(nlp.w, lam_f, lam_g) + Hd + Hl, lam_f, lam_g)
 
 
 def _residual_stages(nlp: "TranscribedNLP") -> dict | None:
@@ -502,14 +506,8 @@ def explicit_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Mu = ca.reshape(ca.mtimes(Gm.T, lam_g), nq, P)
     Hd = _place(HAsp, pts, lambda j: j * nv, lambda j: j * nv,
                 fH.map(P)(W, E, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
-    p = ca.MX.sym("p", 0, 1)
-    jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
-                        [g_all, rest.jac(nlp.w) + ca.mtimes(Gm, JAg) + Jl],
-                        ["x", "p"], ["g", "jac_g_x"])
-    hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [rest.hess(nlp.w, lam_g) + Hd + Hl],
-                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": rest.grad_f}
+    return _for_nlpsol(nlp, g_all, rest.jac(nlp.w) + ca.mtimes(Gm, JAg) + Jl,
+                       rest.hess(nlp.w, lam_g) + Hd + Hl, lam_f, lam_g, rest.grad_f)
 
 
 def interval_derivatives(nlp: "TranscribedNLP") -> dict | None:
@@ -579,14 +577,8 @@ def interval_derivatives(nlp: "TranscribedNLP") -> dict | None:
     Mu = ca.reshape(lam_g[blk.offset:blk.offset + blk.size], nd, N)
     Hd = _place(Hk.sparsity(), ks, lambda j: j * m * nv, lambda j: j * m * nv,
                 fH.map(N)(Wi, Hd_, Ei, Mu), nx, nx) + rest.cost_hessian(W, lam_f)
-    p = ca.MX.sym("p", 0, 1)
-    jac_g = ca.Function("nlp_jac_g", [nlp.w, p],
-                        [rest.g(nlp.w) + placed_rows(Dv), rest.jac(nlp.w) + Jd + Jl],
-                        ["x", "p"], ["g", "jac_g_x"])
-    hess = ca.Function("nlp_hess_l", [nlp.w, p, lam_f, lam_g],
-                       [rest.hess(nlp.w, lam_g) + Hd + Hl],
-                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    return {"jac_g": jac_g, "hess_lag": hess, "grad_f": rest.grad_f}
+    return _for_nlpsol(nlp, rest.g(nlp.w) + placed_rows(Dv), rest.jac(nlp.w) + Jd + Jl,
+                       rest.hess(nlp.w, lam_g) + Hd + Hl, lam_f, lam_g, rest.grad_f)
 
 
 class _Rest:
