@@ -251,3 +251,23 @@ def test_large_dynamics_are_not_compiled_for_the_points_of_the_explicit_form(pro
                          implicit=False, assemble=True)
     assert nlp.points_assembled and ocp.dyn.fd_fn.name() not in nlp.compiled
     _check_against_casadi(nlp)
+
+
+def test_the_points_functions_are_built_once_per_model():
+    """The per-point Functions depend on the model and the layout's rows alone: a second
+    NLP of the same model (another N, as a bound pass or another plan() builds) reuses
+    them from the model's Dynamics, and its derivatives are still CasADi's own."""
+    pr = _problem(N=12)
+    model = pr.build_model()
+    first = OCP(pr, model)
+    a = TranscribedNLP(first, make_transcription(pr.plan), first.initial_mesh(12),
+                       implicit=False, assemble=True)
+    assert D.assembled_derivatives(a) is not None
+    memo = dict(first.dyn._per_point)
+    second = OCP(pr, model)
+    b = TranscribedNLP(second, make_transcription(pr.plan), second.initial_mesh(20),
+                       implicit=False, assemble=True)
+    assert second.dyn is first.dyn
+    _check_against_casadi(b)
+    assert [k[0] for k in memo] == ["ddq"]               # the symbolic blocks, uncompiled
+    assert all(second.dyn._per_point[k] is memo[k] for k in memo)
