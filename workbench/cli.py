@@ -57,12 +57,51 @@ def _load(args):
 
 # -- commands ------------------------------------------------------------------------------
 def cmd_validate(args) -> int:
+    path = Path(args.file)
+    if path.is_dir():
+        return _validate_folder(args, path)
     prob = _load(args)
     model = prob.build_model()
     stages = ["plan"] + [s for s in ("retime", "track", "checks", "report")
                          if getattr(prob, s) is not None]
     print(f"ok: {safe(args.file)}: model '{safe(model.name)}' (nq={model.nq}, nu={model.nu}), "
           f"stages: {' -> '.join(stages)}")
+    return 0
+
+
+def _validate_folder(args, folder: Path) -> int:
+    """``validate FOLDER``: every ``*.yaml`` in it (not its subfolders), a problem or a bench
+    suite each; exit 2 when one is invalid (each gets its line), 0 when all are valid."""
+    files = sorted(p for p in folder.glob("*.yaml") if p.is_file())
+    subs = sorted(p.name for p in folder.iterdir() if p.is_dir() and any(p.glob("*.yaml")))
+    if not files:
+        return _err(f"{folder} is a folder with no *.yaml file; name a problem file"
+                    + (f" (or a subfolder: {', '.join(subs)})" if subs else ""))
+    print(f"{safe(folder)} is a folder: validating its {len(files)} *.yaml file(s)"
+          + (f" (not its subfolders {', '.join(safe(s) for s in subs)})" if subs else ""))
+    bad = 0
+    for f in files:
+        try:
+            from .problem import load_problem, parse_set_args
+            from .problem.yaml_io import read_yaml_file
+            raw = read_yaml_file(f, "file")
+            if isinstance(raw, dict) and "problems" in raw and "task" not in raw \
+                    and "model" not in raw:
+                from .bench.suite import load_suite
+                suite = load_suite(f)
+                print(f"ok: {safe(f)}: bench suite '{safe(suite.name)}' "
+                      f"({len(suite.cases())} case(s))")
+                continue
+            prob = load_problem(f, overrides=parse_set_args(getattr(args, "set", None)))
+            model = prob.build_model()
+            print(f"ok: {safe(f)}: model '{safe(model.name)}' (nq={model.nq}, nu={model.nu})")
+        except (ConfigError, FileNotFoundError) as exc:
+            bad += 1
+            msg = str(exc)
+            print(f"error: {safe(f)}: {safe(msg, lines=True)}", file=sys.stderr)
+    if bad:
+        print(f"{bad} of {len(files)} file(s) invalid", file=sys.stderr)
+        return 2
     return 0
 
 

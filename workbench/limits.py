@@ -154,9 +154,24 @@ def _durations(prob: "Problem") -> tuple[float, float]:
     return float(prob.task.T_guess), float(prob.task.T_max)
 
 
-def check_problem(prob: "Problem") -> None:
+def _samples_blame(prob: "Problem", changed) -> str:
+    """The key a refusal of track.samples names: the one of task.duration and track.rate
+    that ``changed`` (the ``--set`` keys) set, else the rate when it is above its default
+    1000 Hz, else the duration."""
+    dur = "task.duration.max" if prob.task.free_time else "task.duration"
+    keys = {str(k).strip(".") for k in changed or ()}
+    dur_set = any(k in ("task", "task.duration") or k.startswith("task.duration.")
+                  for k in keys)
+    rate_set = any(k in ("track", "track.rate") for k in keys)
+    if dur_set != rate_set:
+        return dur if dur_set else "track.rate"
+    return "track.rate" if prob.track.rate > 1000.0 else dur
+
+
+def check_problem(prob: "Problem", changed=()) -> None:
     """The limits that need more than one key (run by the loader, before the model is built):
-    tracking samples over the motion, and the refined mesh."""
+    tracking samples over the motion, and the refined mesh. ``changed``: the keys set on
+    the command line (a refusal names the one that made it)."""
     pl = prob.plan
     if pl.refine is not None and pl.intervals > pl.refine.max_intervals:
         raise ConfigError(f"plan.intervals = {pl.intervals} is more than the refined mesh may "
@@ -169,9 +184,12 @@ def check_problem(prob: "Problem") -> None:
         n_max = tr.rate * (t_max + settle)
         span = f"({t_max:g} + {settle:g}) s" if settle else f"{t_max:g} s"
         if not math.isfinite(n_max) or exceeds("track.samples", n_max):
-            raise ConfigError(message("track.samples", n_max,
-                                      f"track.rate x (task duration + settle) = {tr.rate:g} Hz"
-                                      f" x {span}"), "track.rate")
+            blame = _samples_blame(prob, changed)
+            dur = "task.duration.max" if prob.task.free_time else "task.duration"
+            raise ConfigError(f"{dur} = {t_max:g} s at track.rate = {tr.rate:g} Hz: "
+                              + message("track.samples", n_max,
+                                        f"track.rate x (task duration + settle) = {tr.rate:g} Hz"
+                                        f" x {span}"), blame)
         n_min = tr.rate * t_min
         if n_min < MIN_TRACK_SAMPLES:
             raise ConfigError(f"{tr.rate:g} Hz gives {n_min:.3g} samples over the "

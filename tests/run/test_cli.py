@@ -60,3 +60,34 @@ def test_console_script_runs():
 def test_missing_file_exits_2(capsys):
     assert main(["validate", "no/such/file.yaml"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_validate_a_folder_validates_each_file(tmp_path, capsys):
+    assert main(["validate", str(PROBLEMS)]) == 0
+    out = capsys.readouterr().out
+    assert "is a folder: validating its" in out
+    assert "ok: " in out and "two_link_swingup.yaml" in out and "mass_spring_damper.yaml" in out
+    (tmp_path / "good.yaml").write_text((PROBLEMS / "mass_spring_damper.yaml").read_text())
+    (tmp_path / "bad.yaml").write_text("model: {builtin: pendulum}\ntask: {duraton: 1}\n")
+    assert main(["validate", str(tmp_path)]) == 2
+    cap = capsys.readouterr()
+    assert "ok: " in cap.out and "good.yaml" in cap.out
+    assert "bad.yaml: task: unknown key 'duraton'; did you mean 'duration'?" in cap.err
+    assert "1 of 2 file(s) invalid" in cap.err and "not found" not in cap.err
+
+
+def test_run_of_a_folder_says_it_is_a_folder(capsys):
+    assert main(["run", str(PROBLEMS), "--no-save"]) == 2
+    err = capsys.readouterr().err
+    assert "is a folder, not a problem file" in err and "not found" not in err
+
+
+def test_a_long_duration_is_blamed_on_the_duration(capsys):
+    assert main(["validate", str(PROBLEMS / "two_link_swingup.yaml"),
+                 "--set", "task.duration=2000"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: task.duration: task.duration = 2000 s at track.rate = 1000 Hz")
+    assert "2,000,500 is over the limit 1,000,000" in err
+    assert main(["validate", str(PROBLEMS / "two_link_swingup.yaml"),
+                 "--set", "track.rate=1e7"]) == 2
+    assert capsys.readouterr().err.startswith("error: track.rate: ")

@@ -163,10 +163,12 @@ def _as_excludes(v, where: str) -> list[dict]:
 
 
 def _unknown(d: dict, allowed: set, where: str):
+    from ..problem.suggest import did_you_mean
     for k in d:
         if k not in allowed:
-            raise ConfigError(f"unknown key '{k}' (expected one of {', '.join(sorted(allowed))})",
-                              where)
+            hint = did_you_mean(k, sorted(allowed))
+            raise ConfigError(f"unknown key '{k}'" + (f"; {hint}" if hint else "")
+                              + f" (expected one of {', '.join(sorted(allowed))})", where)
 
 
 def _positive(v, where: str, integer=False, zero_ok=False):

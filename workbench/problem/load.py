@@ -47,6 +47,24 @@ def _resolve_paths(data: dict, base: Path, overrides: Mapping[str, Any] | None) 
         plan["guess"] = str(gp)
 
 
+def _with_hints(exc: ValidationError) -> ConfigError:
+    """The ConfigError of a validation error, each unknown key followed by the known keys
+    close to it (``task: unknown key 'duraton'; did you mean 'duration'?``)."""
+    from .suggest import unknown_key_hints
+    err = format_validation_error(exc)
+    lines = list(getattr(err, "errors", [str(err)]))
+    hints = unknown_key_hints(exc, Problem)
+    if len(hints) != len(lines) or not any(hints):
+        return err
+    lines = [ln if not h else f"{ln} {h}" if h.startswith("(") else f"{ln}; {h}"
+             for ln, h in zip(lines, hints)]
+    # a typo first: it explains the "missing required key" of the key it meant
+    lines = sorted(lines, key=lambda ln: "did you mean" not in ln)
+    out = ConfigError("\n".join(lines))
+    out.errors = lines
+    return out
+
+
 def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path | None = None,
                       overrides: Mapping[str, Any] | None = None, resolve: bool = True) -> Problem:
     """Validate a problem mapping (``path``, when given, is the file it came from: relative
@@ -60,8 +78,8 @@ def problem_from_dict(raw: Mapping, *, name: str = "problem", path: str | Path |
     try:
         prob = Problem.model_validate(data)
     except ValidationError as exc:
-        raise format_validation_error(exc) from None
-    check_problem(prob)
+        raise _with_hints(exc) from None
+    check_problem(prob, changed=overrides or ())
     prob._name = name
     prob._path = Path(path).resolve() if path is not None else None
     prob._raw = raw
@@ -74,6 +92,9 @@ def load_problem(path: str | Path, overrides: Mapping[str, Any] | None = None,
                  resolve: bool = True) -> Problem:
     """Read, validate and resolve a problem file. Raises :class:`ConfigError`."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a folder, not a problem file: name one of its "
+                          f"*.yaml files (`workbench validate {path}` validates each)")
     if not path.is_file():
         raise ConfigError(f"problem file not found: {str(path)!r}")
     raw = read_yaml_file(path, "problem file")
