@@ -8,10 +8,13 @@ DEMO ?= problems/two_link_swingup.yaml
 .PHONY: demo test test-slow test-all bench install clean
 
 $(STAMP): pyproject.toml
+	@echo "workbench: first use: creating $(VENV) and installing the project and its dependencies"
+	@echo "workbench: (casadi, pinocchio, coal, toppra, osqp, matplotlib, dask; about 1-2 min, once)"
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test,dask]"
 	touch $(STAMP)
+	@echo "workbench: installed in $(VENV); next time this step is skipped"
 
 install: $(STAMP)
 
