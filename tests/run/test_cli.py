@@ -91,3 +91,88 @@ def test_a_long_duration_is_blamed_on_the_duration(capsys):
     assert main(["validate", str(PROBLEMS / "two_link_swingup.yaml"),
                  "--set", "track.rate=1e7"]) == 2
     assert capsys.readouterr().err.startswith("error: track.rate: ")
+
+
+# -- compare ------------------------------------------------------------------------------
+def _fake_run(root: Path, problem: str, run_id: str, nq: int, tau_max: float,
+              extra_yaml: str = "") -> Path:
+    """A run folder as `run` leaves it, small: problem.yaml, metrics.json, tracked.npz."""
+    import json
+
+    import numpy as np
+
+    from workbench.trajectory import Trajectory
+    d = root / problem / run_id
+    d.mkdir(parents=True)
+    text = (PROBLEMS / f"{problem}.yaml").read_text() + extra_yaml
+    (d / "problem.yaml").write_text(text)
+    (d / "metrics.json").write_text(json.dumps({
+        "problem": problem, "status": "passed",
+        "plan": {"method": "hermite_simpson", "success": True, "objective": 1.0 + nq},
+        "checks": {"max_tau_ratio": {"value": 0.5, "limit": 1.0, "passed": True}}}))
+    t = np.linspace(0, 1, 21)
+    q = np.vstack([np.sin(t + k) for k in range(nq)])
+    Trajectory(t, q, np.gradient(q, t, axis=1), tau=0.5 * tau_max * q).save(d / "tracked.npz")
+    return d
+
+
+def test_compare_of_different_problems_warns_and_draws_what_it_can(tmp_path, capsys,
+                                                                   monkeypatch):
+    from matplotlib.figure import Figure
+    a = _fake_run(tmp_path, "mass_spring_damper", "20260101T000000-000-aaaa", 1, 30.0)
+    b = _fake_run(tmp_path, "two_link_press", "20260101T000001-000-bbbb", 2, 80.0)
+    seen = {}
+    real = Figure.savefig
+
+    def grab(self, *args, **kw):
+        seen["fig"] = self
+        return real(self, *args, **kw)
+    monkeypatch.setattr(Figure, "savefig", grab)
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "IndexError" not in cap.err
+    assert "warning: the runs are of different problems" in cap.err
+    assert "mass_spring_damper" in cap.err and "two_link_press" in cap.err
+    assert "different joints" in cap.err and "has 1 (x)" in cap.err
+    # settings one per line, each short, not one 2 kB line
+    lines = cap.out.split("settings that differ (")[1].splitlines()
+    assert len(lines) > 5 and max(len(ln) for ln in lines) < 200
+    assert any(ln.startswith("  model.builtin: - vs two_link_planar") for ln in lines)
+    # both runs' τ limits drawn on the first torque row: ±30 and ±80
+    fig = seen["fig"]
+    tau_ax = fig.axes[1]
+    levels = {round(abs(ln.get_ydata()[0]), 6) for ln in tau_ax.lines if ln.get_linestyle() == ":"}
+    assert {30.0, 80.0} <= levels
+    assert "B only" in fig.axes[2].get_ylabel()
+
+
+def test_compare_draws_both_runs_tau_limits_of_one_problem(tmp_path, capsys, monkeypatch):
+    from matplotlib.figure import Figure
+    a = _fake_run(tmp_path, "two_link_press", "20260101T000000-000-aaaa", 2, 80.0)
+    b = _fake_run(tmp_path, "two_link_press", "20260101T000001-000-bbbb", 2, 50.0,
+                  extra_yaml="")
+    text = (b / "problem.yaml").read_text().replace("tau: {max: 80", "tau: {max: 50")
+    (b / "problem.yaml").write_text(text)
+    seen = {}
+    real = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a_, **k: (seen.update(fig=self),
+                                                                   real(self, *a_, **k))[1])
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    assert "different problems" not in cap.err
+    levels = {round(abs(ln.get_ydata()[0]), 6) for ln in seen["fig"].axes[1].lines
+              if ln.get_linestyle() == ":"}
+    assert {50.0, 80.0} <= levels, levels
+    assert "limits.tau.max: 80 vs 50" in cap.out
+
+
+def test_a_closed_output_pipe_exits_quietly():
+    exe = Path(sys.executable).parent / "workbench"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "workbench.cli"]
+    proc = subprocess.Popen(cmd + ["model", str(PROBLEMS / "two_link_swingup.yaml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()          # the reader went away (`| head -1` after its line)
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Broken pipe" not in err and "error" not in err and "Exception" not in err, err
+    assert proc.returncode == 141
