@@ -43,6 +43,11 @@ def _guess_for(name, solver, problem, user_guess, seed):
     if head == "toppra":
         g, _ = toppra_guess(problem, solver.ocp.model)
         return g
+    if head == "seed":
+        from .seed import seed_path
+        r = seed_path(solver.ocp, seed=seed)
+        solver.last_seed = r
+        return r.trajectory
     if head == "coarse":
         spec = solver.spec
         n = max(4, spec.intervals // 4)
@@ -54,12 +59,23 @@ def _guess_for(name, solver, problem, user_guess, seed):
 
 
 def _solve_one(solver, problem, name, user_guess, seed, max_iter=None) -> tuple[dict, object]:
+    from .seed import SeedRefused
     t0 = time.perf_counter()
+    extra = {}
     try:
         g = _guess_for(name, solver, problem, user_guess, seed)
+        if name == "seed":
+            r = solver.last_seed
+            extra["seed"] = {"nodes": int(r.nodes), "seconds": float(r.seconds),
+                             "waypoints": int(r.path.shape[1]),
+                             "raw_waypoints": int(r.raw_waypoints)}
         p = solver.solve(g, max_iter=max_iter) if max_iter is not None else solver.solve(g)
     except ConfigError:
         raise
+    except SeedRefused as exc:            # no seed: the start is refused, the others stand
+        rec = {"start": name, "objective": math.nan, "iterations": -1, "success": False,
+               "status": f"refused: {exc}", "seconds": time.perf_counter() - t0}
+        return rec, None
     except Exception as exc:              # one start failing is a result, not a crash
         rec = {"start": name, "objective": math.nan, "iterations": -1, "success": False,
                "status": f"error: {type(exc).__name__}: {str(exc)[:200]}",
@@ -68,7 +84,7 @@ def _solve_one(solver, problem, name, user_guess, seed, max_iter=None) -> tuple[
     rec = {"start": name, "objective": float(p.objective), "iterations": int(p.iterations),
            "success": bool(p.success), "status": p.status,
            "seconds": time.perf_counter() - t0,
-           "t": np.asarray(p.trajectory.t), "q": np.asarray(p.trajectory.q)}
+           "t": np.asarray(p.trajectory.t), "q": np.asarray(p.trajectory.q), **extra}
     return rec, p
 
 
@@ -78,6 +94,9 @@ ESCALATE = 8
 #: a later start (with the links' clearance) stops after BUDGET_FACTOR x the iterations of
 #: the fastest successful start so far + BUDGET_EXTRA
 BUDGET_FACTOR, BUDGET_EXTRA = 1, 100
+#: the passes (limits between the knots, clearance) run for at most this many of the best
+#: distinct optima of the first solves; the winner is chosen after them (.solve)
+PASS_BEST = 2
 
 
 def _budget(records: list[dict]) -> int | None:
@@ -129,16 +148,29 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
                          ranges=rng)
     auto = given in (None, "auto") and names == ["linear", "rest"]
     seed = int(getattr(spec, "seed", 0) or 0)
+    if auto and getattr(ocp, "plan_collision", None) is not None:
+        from .seed import line_collides
+        if line_collides(ocp):
+            # the straight guess goes through an obstacle (or a link): a collision-free
+            # path from the sampling planner is solved first (see .seed)
+            names = ["seed"] + names
     # with the links' clearance, a later start may spend thousands of iterations failing
     # to leave an obstacle the straight guess goes through: it is stopped at a budget
     budget = len(names) > 1 and getattr(ocp, "plan_collision", None) is not None
     solver = PlanSolver(ocp, scheme, mesh, spec, progress, budget=budget)
     if len(names) == 1:
-        g = guess if names[0] == "user" else _guess_for(names[0], solver, problem, guess, seed)
+        from .seed import SeedRefused
+        refused = None
+        try:
+            g = guess if names[0] == "user" else _guess_for(names[0], solver, problem, guess,
+                                                            seed)
+        except SeedRefused as exc:           # no seed: the linear guess instead, said so
+            g, refused = None, f"refused: {exc}; solved from the linear guess instead"
         p = solver.solve(g)
         rec = {"start": names[0], "objective": float(p.objective),
                "iterations": int(p.iterations), "success": bool(p.success),
-               "status": p.status, "seconds": p.solve_s}
+               "status": p.status if refused is None else f"{p.status} ({refused})",
+               "seconds": p.solve_s}
         p.starts = [rec]
         p.optima = [{"objective": rec["objective"], "count": 1, "starts": [names[0]],
                      "best_start": names[0], "iterations": rec["iterations"]}] if p.success else []
@@ -157,7 +189,7 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
             records.append(rec)
             if p is not None:
                 plans[name] = p
-        if budget and auto and not any(r["success"] for r in records):
+        if budget and auto and not any(r["success"] for r in records):  # seed, linear, rest
             # both straight starts failed to leave the obstacles they go through: the
             # next ones of the family (coarse, mirrors, detours) until one succeeds
             more = [n for n in parse_starts(ESCALATE, ocp.nq, False, ranges=rng) if n not in names]
@@ -221,10 +253,22 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
                                       best["success"], best["iterations"], best["seconds"])
     else:                                     # nothing ran to a result: one plain solve
         result = solver.solve(None)
+    # the best few distinct optima, each from the first start that reached it: plan() runs
+    # their passes and chooses after them (see .solve._passed_winner)
+    cands = [(name, result)]
+    for o in optima[1:PASS_BEST]:
+        r = next(x for x in records if x["start"] == o["best_start"])
+        if r["start"] in plans:
+            cands.append((r["start"], plans[r["start"]]))
+        elif "w" in r:
+            cands.append((r["start"], solver.from_solution(
+                r["w"], r["objective"], r["status"], r["success"], r["iterations"],
+                r["seconds"])))
     for r in records:
         r.pop("w", None)
     result.starts = [{k: v for k, v in r.items() if k not in ("q", "t")} for r in records]
     result.optima = optima
     result.best_start = name
     result.solve_s = time.perf_counter() - t0
+    result.candidates = cands if optima else []
     return result

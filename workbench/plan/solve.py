@@ -20,8 +20,17 @@ warm-started from the interpolant, until none does (or ``max_passes``). Then the
 between the knots (:mod:`.dense_bounds`): where the interpolant leaves them, a row at the
 worst point and a warm-started re-solve, at most ``BOUND_PASSES`` times; none when it holds
 them (the plan is then the first solve's).
+
+With several starts (``plan.starts``) the passes run for the best few distinct optima of the
+first solves (:data:`~.multistart.PASS_BEST`, in the order of their objectives, a start
+left out once its first solve is no better than the best passed plan: passes only add rows)
+and the winner is the best successful plan after its passes; each start's record says
+whether it was passed and its objective after the passes, so the summary compares like
+with like.
 """
 from __future__ import annotations
+
+import time
 
 from .clearance import hold_clearance
 from .dense_bounds import BOUND_PASSES, hold_bounds
@@ -44,6 +53,8 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
     single start). ``dask``: a scheduler address or Client for the starts of ``plan.starts``.
     ``bound_passes``: at most this many re-solves to hold the limits between the knots
     (:func:`.dense_bounds.hold_bounds`); 0 only checks (and reports) them.
+
+    With several starts the winner is chosen after the passes (:func:`_passed_winner`).
     """
     model = model if model is not None else problem.build_model()
     model = model.friction_reserve()     # Coulomb friction as a torque reserve (see there)
@@ -53,7 +64,75 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
     g = resolve_guess(problem, guess)
     mesh = ocp.initial_mesh(spec.intervals)
     result = first_solve(problem, ocp, scheme, mesh, spec, g, progress, dask)   # plan.starts
-    found = (result.starts, result.optima, result.best_start)   # kept through the passes
+    found = [result.starts, result.optima, result.best_start]   # kept through the passes
+    cands = list(getattr(result, "candidates", None) or [])
+    if len(cands) > 1:
+        result = _passed_winner(cands, found, ocp, scheme, spec, progress, int(bound_passes),
+                                first_s=result.solve_s)
+        found[2] = result.best_start
+    else:
+        result = _passes(result, ocp, scheme, spec, progress, int(bound_passes))
+    result.starts, result.optima, result.best_start = found
+    result.__dict__.pop("candidates", None)        # the other starts' Plans go
+    if ocp.plan_collision is not None:
+        from ..collision.verify import verify_plan
+
+        pc = ocp.plan_collision
+        result.stats["clearance_notes"] = list(pc.notes)
+        t0 = time.perf_counter()
+        verify_plan(result, ocp.collision, model)     # coal on the dense samples
+        result.stats["exact_check_s"] = time.perf_counter() - t0
+    return result
+
+
+def _passed_winner(cands, found, ocp, scheme, spec, progress, bound_passes,
+                   first_s: float = 0.0) -> Plan:
+    """The passes (:func:`_passes`) of the best starts, in the order of their first solve's
+    objective; the winner is the best successful plan after its passes (ties: the first in
+    that order). A start whose first solve is already no better than the best passed plan
+    so far is not passed (its passes only add rows: its objective can only rise); each
+    record says what was done (``passed``, ``passed_objective``, ``passed_success``,
+    ``pass_iterations``, or ``not_passed``). The winner's ``solve_s`` / ``build_s`` are the
+    whole work: every start's first solve (``first_s``) and every start's passes."""
+    records, optima, _ = found
+    by_name = {r["start"]: r for r in records}
+    best, best_name = None, None
+    pass_s = pass_b = 0.0
+    build0 = {}
+    for k, (name, cand) in enumerate(cands):
+        if best is not None and best.success and cand.objective >= best.objective:
+            for nm, c in cands[k:]:
+                by_name.get(nm, {})["not_passed"] = (
+                    f"its first solve's objective {c.objective:.6g} is already no better "
+                    f"than {best.objective:.6g}, the best after its passes")
+            break
+        first_it, s0, b0 = int(cand.iterations), float(cand.solve_s), float(cand.build_s)
+        build0[name] = b0
+        p = _passes(cand, ocp, scheme, spec, progress, bound_passes)
+        pass_s += float(p.solve_s) - s0
+        pass_b += float(p.build_s) - b0
+        by_name.get(name, {}).update(
+            passed=True, passed_objective=float(p.objective), passed_success=bool(p.success),
+            pass_iterations=int(p.iterations) - first_it)
+        if best is None or (p.success and (not best.success or p.objective < best.objective)):
+            best, best_name = p, name
+    for o in optima:
+        r = by_name.get(o.get("best_start"), {})
+        if r.get("passed"):
+            o["passed_objective"] = r["passed_objective"]
+            o["passed_success"] = r["passed_success"]
+    best.solve_s = float(first_s) + pass_s
+    best.build_s = build0[best_name] + pass_b
+    best.stats["winner"] = {"start": best_name, "chosen": "after the passes",
+                            "passed": sum(1 for r in records if r.get("passed")),
+                            "pass_seconds": pass_s}
+    best.best_start = best_name
+    return best
+
+
+def _passes(result: Plan, ocp, scheme, spec, progress, bound_passes: int) -> Plan:
+    """Mesh refinement, the links' clearance and the limits between the knots after the
+    first solve of one start (see the module docstring)."""
     passes = 0
     build_s, solve_s = result.build_s, result.solve_s
     ref = spec.refine
@@ -110,13 +189,6 @@ def plan(problem, model=None, guess=None, progress=None, dask=None,
         result = hold_bounds(result, resolve, ocp, scheme, max_passes=int(bound_passes))
         for k, v in kept.items():           # a bound pass's plan has its own stats
             result.stats.setdefault(k, v)
-    result.starts, result.optima, result.best_start = found
-    if ocp.plan_collision is not None:
-        from ..collision.verify import verify_plan
-
-        pc = ocp.plan_collision
-        result.stats["clearance_notes"] = list(pc.notes)
-        verify_plan(result, ocp.collision, model)     # coal on the dense samples
     return result
 
 

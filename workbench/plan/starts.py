@@ -19,6 +19,9 @@ feasible one is the plan:
                 linear guess, its solution followed on the full mesh
 ``toppra``      the time-optimal motion along the spline through start and goal
 ``user``        the file in ``plan.guess``
+``seed``        a collision-free path among the links' capsules (RRT-Connect, shortened,
+                timed to the duration: :mod:`.seed`); refused, and said so in its record,
+                when none is found within its time and node budget
 ==============  ===========================================================================
 
 A guess given (``plan.guess`` file, or ``plan(problem, guess=...)``) is always the start
@@ -28,7 +31,10 @@ of the joints in order, the full turns of the joints whose range is over 2π, th
 default) is ``[user]`` when ``plan.guess`` names a file (a warm start is one start) and
 ``[linear, rest]`` otherwise: on the shipped and benchmark problems neither of those two
 alone reaches the best optimum on every one (see the README's multi-start table), and
-the pair costs one more solve on an NLP built once.
+the pair costs one more solve on an NLP built once. With the links' clearance, when the
+straight motion start -> goal comes within a pair's planned distance, ``auto`` is
+``[seed, linear, rest]`` (:func:`~.multistart.first_solve`): the NLP also starts outside the
+obstacles, and the seed is solved first, so its iterations bound the others' (the budget).
 """
 from __future__ import annotations
 

@@ -244,7 +244,8 @@ def _check_value(where: str, opt: Opt, value: Any) -> None:
 
 # ---------------------------------------------------------------------------------------
 # plan.starts (the strategies are built in workbench/plan/starts.py)
-START_STRATEGIES = ("linear", "rest", "mirror", "turn", "detour", "coarse", "toppra", "user")
+START_STRATEGIES = ("linear", "rest", "mirror", "turn", "detour", "coarse", "toppra", "user",
+                    "seed")
 MAX_STARTS = 256
 
 
