@@ -176,7 +176,9 @@ def _checks_table(checks: dict) -> str:
     def when(v):
         return None if v is None or (isinstance(v, float) and v != v) else v
     rows = [[k, c.get("value"), c.get("limit"), "PASS" if c.get("passed") else "FAIL",
-             c.get("where", ""), when(c.get("when"))] for k, c in checks.items()]
+             c.get("where", ""), when(c.get("when"))] if c.get("checked", True) else
+            [k, None, None, "not checked", str(c.get("detail", "")).removeprefix("not checked: "),
+             None] for k, c in checks.items()]
     return _table(rows, ["check", "value", "limit", "verdict", "where", "t [s]"])
 
 
@@ -247,6 +249,8 @@ def cmd_run(args) -> int:
         if res.checks:
             print()
             print(_checks_table(res.checks))
+        for a in res.metrics.get("assumptions") or []:
+            print(f"assumes  {safe(a.get('text', ''))}")
     for w in res.metrics.get("warnings", []):
         _warn(w)
     if res.status == "error":
@@ -262,9 +266,12 @@ def cmd_run(args) -> int:
             for k, c in res.failed_checks.items())
         print(f"FAILED checks: {safe(worst)}", file=sys.stderr)
     elif res.status == "passed":
-        n = len(res.checks)
+        n = sum(1 for c in res.checks.values() if c.get("checked", True))
+        off = len(res.checks) - n
         print(f"passed: {safe(prob.name)}: "
-              + (f"all {n} check(s) passed" if n else "every stage succeeded (no checks)")
+              + (f"all {n} check{'s' if n != 1 else ''} passed" if n
+                 else "every stage succeeded (no checks)")
+              + (f", {off} not checked" if off else "")
               + (f" ({safe(res.run_dir)})" if res.run_dir is not None and args.quiet else ""))
     if res.run_dir is not None and not args.quiet:
         print(f"\nwrote {safe(res.run_dir)}")
@@ -310,14 +317,18 @@ def _flat(d, prefix=""):
 
 
 def cmd_compare(args) -> int:
-    from .compare import differing_settings, optimum_verdict
+    from .compare import (comparability, differing_settings, load_side, optimum_verdict,
+                          settings_lines)
     from .results import find_run, load_metrics
     root = Path(args.out)
     dirs = [find_run(root, r, warn=_warn) for r in args.runs]
     mets = [load_metrics(d) for d in dirs]
-    keys = ["status", "plan.method", "plan.status", "plan.objective", "plan.iterations",
-            "plan.T", "plan.solve_s", "plan.max_defect", "retime.duration", "track.controller",
-            "times.plan", "times.retime", "times.track"]
+    sides = [load_side(d) for d in dirs]
+    for w in comparability(mets, sides):
+        _warn(w)
+    keys = ["problem", "status", "plan.method", "plan.status", "plan.objective",
+            "plan.iterations", "plan.T", "plan.solve_s", "plan.max_defect", "retime.duration",
+            "track.controller", "times.plan", "times.retime", "times.track"]
     checks = sorted(set().union(*[set((m.get("checks") or {})) for m in mets]))
     flats = [_flat(m) for m in mets]
     rows = [[k] + [f.get(k) for f in flats] for k in keys if any(k in f for f in flats)]
@@ -329,31 +340,20 @@ def cmd_compare(args) -> int:
     print(_table(rows, ["metric"] + [d.name for d in dirs]))
     differ = differing_settings(dirs)
     if differ:
-        print("\nsettings that differ: " + "; ".join(
-            f"{k}: {' vs '.join(safe(_fmt(v)) for v in vals)}" for k, vals in differ))
+        print(f"\nsettings that differ ({len(differ)}):")
+        print("\n".join(safe(ln) for ln in settings_lines(differ, _fmt)))
     verdict = optimum_verdict(dirs, mets, _fmt)
     if verdict:
         print("\n" + verdict)
-    from .report import compare_plot
-    from .trajectory import Trajectory
-    trajs = {}
-    for d in dirs:
-        for name in ("tracked", "retimed", "plan"):
-            if (d / f"{name}.npz").exists():
-                trajs[f"{d.name} ({name})"] = Trajectory.load(d / f"{name}.npz")
-                break
+    from .report.compare_runs import compare_runs_plot
     out = root / "compare" / ("_vs_".join(d.name for d in dirs) + ".png")
     out.parent.mkdir(parents=True, exist_ok=True)
-    model = limits = None
-    try:       # joint names, units and limits from the first run's problem, when it loads
-        from .problem import problem_from_dict, yaml_load
-        pr = problem_from_dict(yaml_load((dirs[0] / "problem.yaml").read_text()),
-                               path=dirs[0] / "problem.yaml")
-        model, limits = pr.build_model(), pr.bounds
-    except Exception:  # noqa: BLE001 - the plot still draws, with q[i] labels
-        pass
-    compare_plot(trajs, out, model=model, limits=limits,
-                 title=f"{mets[0].get('problem', '')}: " + " vs ".join(d.name for d in dirs))
+    for s in sides:
+        if s["kind"] is not None:
+            s["label"] = f"{s['label']} ({s['kind']})"
+    names = list(dict.fromkeys(str(m.get("problem", "")) for m in mets))
+    compare_runs_plot(sides, out, title=" vs ".join(names) + ": "
+                      + " vs ".join(d.name for d in dirs))
     print(f"\nwrote {safe(out)}")
     return 0
 
@@ -505,6 +505,25 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: the exit status of a command whose output pipe was closed (``| head``): 128 + SIGPIPE,
+#: what a shell reports for a process the signal ended
+EXIT_CLOSED_PIPE = 141
+
+
+def _closed_pipe() -> int:
+    """Stop quietly when the reader of stdout went away (``workbench compare A B | head -1``):
+    no message, stdout pointed at /dev/null so that the interpreter's last flush cannot fail
+    again, exit 141."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):     # stdout is not a file descriptor (a test's capture)
+        pass
+    return EXIT_CLOSED_PIPE
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "allow_large", False):
@@ -513,7 +532,11 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()          # a closed pipe shows here, not at the interpreter's exit
+        return code
+    except BrokenPipeError:
+        return _closed_pipe()
     except ConfigError as exc:
         return _err(str(exc))
     except FileNotFoundError as exc:
