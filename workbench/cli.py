@@ -373,8 +373,23 @@ _RAN = {"ok", "failed", "passed"}
 
 
 def _not_ran(records: list[dict], expected: int, what: str) -> int:
-    """Exit 1 (with a line saying which) when a case or point did not run, else 0."""
-    bad = [r for r in records if r.get("status") not in _RAN]
+    """Exit 1 (with a line saying which) when a case or point did not run, else 0. A case
+    that ended the way its suite's ``expect`` says (an SQP timeout by design) ran: it gets
+    a line of its own, with the suite's reason, and is not counted."""
+    from .bench.summary import as_expected
+    for r in records:
+        exp = r.get("expected") if isinstance(r.get("expected"), dict) else None
+        if exp is None or r.get("status") in ("ok",):
+            if exp is not None:
+                print(f"note: {safe(r.get('problem'))} {safe(_params(r))}: ran ok although the "
+                      f"suite expects {safe(exp.get('status'))} ({safe(exp.get('why'))})",
+                      file=sys.stderr)
+            continue
+        if as_expected(r):
+            print(f"{what[:-1]} {safe(r.get('problem'))} {safe(_params(r))}: "
+                  f"{safe(r.get('status'))}, as the suite expects: {safe(exp.get('why'))}",
+                  file=sys.stderr)
+    bad = [r for r in records if r.get("status") not in _RAN and not as_expected(r)]
     missing = max(0, expected - len(records))
     if not bad and not missing:
         return 0
@@ -387,6 +402,12 @@ def _not_ran(records: list[dict], expected: int, what: str) -> int:
     print(f"{what}: {len(bad) + missing} of {expected} did not run ({', '.join(parts)})",
           file=sys.stderr)
     return 1
+
+
+def _params(r: dict) -> str:
+    from .text import compact, short_key
+    return " ".join(f"{short_key(k)}={compact(v, none='None')}"
+                    for k, v in (r.get("params") or {}).items())
 
 
 def _log(m: str) -> None:

@@ -86,7 +86,7 @@ def _child_env() -> dict:
 
 def _base_record(spec: dict) -> dict:
     keep = ("case_id", "suite", "problem", "file", "stage", "params", "repeats", "warmup",
-            "timeout_s", "point")
+            "timeout_s", "point", "expected")
     return {k: spec[k] for k in keep if k in spec}
 
 

@@ -27,6 +27,8 @@ Format (one YAML mapping; unknown keys are an error that names the key)::
     scale: plan.intervals          # the key of the solve-time-against-N plot (default: guessed)
     metric: solve_s                # the time that profiles, slopes and "best" use (default solve_s)
     best: solve_s                  # the record field whose smallest value is bold per problem
+    expect:                        # optional: cases that end otherwise by design, and why
+      - {plan.solver: sqp, status: timeout, why: "SQP's QP per step is too slow here"}
     problems:
       - file: ../two_link_swingup.yaml     # relative to this suite file
         name: swingup                       # optional label (default: the file's stem)
@@ -34,12 +36,20 @@ Format (one YAML mapping; unknown keys are an error that names the key)::
         grid: {plan.intervals: [25, 50]}   # optional, replaces those keys of the suite grid
         exclude: [...]                      # optional, added to the suite's
         timeout_s: 60                       # optional, this problem's cases only
+        expect: [...]                       # optional, added to the suite's (first match wins)
 
 Grid values are YAML values (numbers, strings, lists, mappings) and are set with
 :func:`workbench.problem.apply_overrides`, so ``plan.options: [{}, {hessian_approximation:
 limited-memory}]`` swaps whole option sets. A case is identified by a hash of its problem
 (label and file as written), stage, overrides, repeats and warm-ups: ``--resume`` skips every
 case whose id already has a record in the run folder.
+
+``expect``: an entry matches a case like an ``exclude`` entry (all its grid keys equal) and
+says how that case ends by design: ``status`` (``timeout``, ``error``, ``crashed`` or
+``failed``) and ``why`` (a sentence, required). The case still runs and is recorded as it
+ends; one that ends as expected is reported as expected (``bench`` exits 0 for it, the
+summary marks it), one that ends otherwise is what it is: a timeout expected but an error
+got is a failure, an expected timeout that ran is a note.
 """
 from __future__ import annotations
 
@@ -59,8 +69,11 @@ from ..problem.yaml_io import read_yaml_file
 
 SUITE_KEYS = {"name", "description", "stage", "repeats", "warmup", "repeat_budget_s",
               "timeout_s", "overrides",
-              "grid", "exclude", "compare", "scale", "metric", "best", "problems"}
-PROBLEM_KEYS = {"file", "name", "overrides", "grid", "exclude", "timeout_s"}
+              "grid", "exclude", "compare", "scale", "metric", "best", "problems", "expect"}
+PROBLEM_KEYS = {"file", "name", "overrides", "grid", "exclude", "timeout_s", "expect"}
+#: the statuses an ``expect`` entry may name (the case ends otherwise than ``ok`` by design)
+EXPECT_STATUSES = ("timeout", "error", "crashed", "failed")
+EXPECT_KEYS = {"status", "why"}
 BUILTIN_STAGES = ("plan", "retime", "run", "peers")
 DEFAULT_TIMEOUT_S = 300.0
 
@@ -74,6 +87,7 @@ class SuiteProblem:
     grid: dict[str, list]
     exclude: list[dict]
     timeout_s: float
+    expect: list[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -96,6 +110,7 @@ class Suite:
     repeat_budget_s: float | None = None
     text: str = ""                  # the file's text (hashed into the run id)
     grid_keys: list[str] = field(default_factory=list)   # every swept key, in order
+    expect: list[dict] = field(default_factory=list)      # {"match", "status", "why"}
 
     def cases(self) -> list[dict]:
         """Every case of the suite, in a stable order (problem, then grid order)."""
@@ -104,6 +119,7 @@ class Suite:
             grid = {**self.grid, **prob.grid}
             keys = list(grid)
             excl = self.exclude + prob.exclude
+            expect = prob.expect + self.expect
             for values in itertools.product(*(grid[k] for k in keys)):
                 point = dict(zip(keys, values))
                 if any(all(k in point and point[k] == v for k, v in e.items()) for e in excl):
@@ -123,6 +139,10 @@ class Suite:
                     "timeout_s": prob.timeout_s,
                 }
                 spec["case_id"] = case_id(spec)
+                for e in expect:
+                    if all(k in point and point[k] == v for k, v in e["match"].items()):
+                        spec["expected"] = {"status": e["status"], "why": e["why"]}
+                        break
                 out.append(spec)
         return out
 
@@ -160,6 +180,28 @@ def _as_excludes(v, where: str) -> list[dict]:
     if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
         raise ConfigError("expected a list of mappings (key: value to drop)", where)
     return [{str(k): val for k, val in e.items()} for e in v]
+
+
+def _as_expects(v, where: str) -> list[dict]:
+    """``expect`` entries: ``{"match": {grid key: value}, "status": ..., "why": ...}``."""
+    if v is None:
+        return []
+    if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
+        raise ConfigError("expected a list of mappings (grid keys to match, status, why)", where)
+    out = []
+    for i, e in enumerate(v):
+        at = f"{where}[{i}]"
+        status = e.get("status")
+        if status not in EXPECT_STATUSES:
+            raise ConfigError(f"expected a status of {', '.join(EXPECT_STATUSES)}, got "
+                              f"{status!r}", f"{at}.status")
+        why = e.get("why")
+        if not isinstance(why, str) or not why.strip():
+            raise ConfigError("say why the case ends so (a sentence): an expected outcome "
+                              "without a reason hides a failure", f"{at}.why")
+        match = {str(k): val for k, val in e.items() if k not in EXPECT_KEYS}
+        out.append({"match": match, "status": status, "why": why.strip()})
+    return out
 
 
 def _unknown(d: dict, allowed: set, where: str):
@@ -208,6 +250,7 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
     overrides = _as_dict(raw.get("overrides"), "overrides")
     grid = _as_grid(raw.get("grid"), "grid")
     exclude = _as_excludes(raw.get("exclude"), "exclude")
+    expect = _as_expects(raw.get("expect"), "expect")
     probs_raw = raw.get("problems")
     if not isinstance(probs_raw, list) or not probs_raw:
         raise ConfigError("expected a non-empty list of {file: ..., ...}", "problems")
@@ -238,7 +281,8 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
             overrides=_as_dict(p.get("overrides"), f"{where}.overrides"),
             grid=_as_grid(p.get("grid"), f"{where}.grid"),
             exclude=_as_excludes(p.get("exclude"), f"{where}.exclude"),
-            timeout_s=float(_positive(t, f"{where}.timeout_s"))))
+            timeout_s=float(_positive(t, f"{where}.timeout_s")),
+            expect=_as_expects(p.get("expect"), f"{where}.expect")))
     keys = list(grid)
     for p in problems:
         keys += [k for k in p.grid if k not in keys]
@@ -249,12 +293,23 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
                   description=str(raw.get("description", "") or "").strip(),
                   compare=raw.get("compare"), scale=raw.get("scale"),
                   metric=str(raw.get("metric", "solve_s")), best=str(raw.get("best", "solve_s")),
-                  text=text or json.dumps(raw, sort_keys=True, default=str), grid_keys=keys)
+                  text=text or json.dumps(raw, sort_keys=True, default=str), grid_keys=keys,
+                  expect=expect)
     for opt in ("compare", "scale"):
         v = getattr(suite, opt)
         if v is not None and v not in keys:
             raise ConfigError(f"{v!r} is not a grid key (grid keys: {', '.join(keys) or 'none'})",
                               opt)
+    for at, entries in [("expect", expect)] + [(f"problems[{i}].expect", p.expect)
+                                                for i, p in enumerate(problems)]:
+        for j, e in enumerate(entries):
+            bad = [k for k in e["match"] if k not in keys]
+            if bad:
+                from ..problem.suggest import did_you_mean
+                hint = did_you_mean(bad[0], keys + sorted(EXPECT_KEYS))
+                raise ConfigError(f"'{bad[0]}' is not a grid key" + (f"; {hint}" if hint else "")
+                                  + f" (grid keys: {', '.join(keys) or 'none'}; and status, "
+                                  "why)", f"{at}[{j}]")
     # the product of the grid sizes, before the cases are listed (excludes only drop some)
     total = sum(math.prod(len(v) for v in {**grid, **p.grid}.values()) for p in problems)
     limits.check("sweep.points", total, "grid", "cases of the suite (the product of the grid "

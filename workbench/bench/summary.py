@@ -77,6 +77,17 @@ def _ok(r: dict) -> bool:
     return r.get("status") == "ok"
 
 
+def as_expected(r: dict) -> bool:
+    """The case ended otherwise than ``ok`` the way its suite's ``expect`` says it does."""
+    exp = r.get("expected")
+    return isinstance(exp, dict) and r.get("status") != "ok" and r.get("status") == exp.get("status")
+
+
+def _status_cell(r: dict) -> str:
+    s = "" if r.get("status") is None else str(r.get("status"))
+    return f"{s} (expected)" if as_expected(r) else s
+
+
 def _metric(r: dict, metric: str) -> float:
     v = r.get(metric)
     if not _ok(r) or v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -280,11 +291,14 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
     if suite.description:
         md += [suite.description, ""]
     n_ok = sum(_ok(r) for r in records)
+    n_exp = sum(as_expected(r) for r in records)
     where = (f"a Dask cluster at `{meta['dask']}`" if meta.get("dask")
              else f"{meta.get('jobs', '?')} local worker process(es)")
     budget = (f" (fewer, at least one, once they took {suite.repeat_budget_s:g} s: see "
               "`n_timed` in cases.csv)" if suite.repeat_budget_s else "")
-    md += [f"{len(records)} cases ({n_ok} ok), stage `{suite.stage}`, {suite.repeats} timed "
+    ok_text = f"{n_ok} ok" + (f", {n_exp} ended as the suite expects: see the end" if n_exp
+                              else "")
+    md += [f"{len(records)} cases ({ok_text}), stage `{suite.stage}`, {suite.repeats} timed "
            f"repeat(s){budget} after {suite.warmup} warm-up(s) in a fresh process per case, "
            "time limit "
            f"{suite.timeout_s:g} s, run on {where}; started {meta.get('started', '')}.", "",
@@ -307,7 +321,8 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
         for i, r in enumerate(rs):
             params = r.get("params") or {}
             row = [compact(params.get(k)) for k in keys]
-            row += [("" if r.get(f) is None else str(r.get(f))) if kind == "s"
+            row += [_status_cell(r) if f == "status" else
+                    ("" if r.get(f) is None else str(r.get(f))) if kind == "s"
                     else _num(r.get(f), kind) for _, f, kind in cols]
             rows.append(row)
             v = _metric(r, best_field)
@@ -370,7 +385,12 @@ def write_summary(suite: Suite, records: list[dict], out_dir: Path, *, meta: dic
             params = ", ".join(f"{short_key(k)}={compact(v)}" for k, v in
                                (r.get("params") or {}).items())
             msg = (r.get("error") or r.get("solver_status") or "").splitlines()
-            md.append(f"- `{r.get('problem')}` {params}: **{r.get('status')}**"
+            exp = r.get("expected") if isinstance(r.get("expected"), dict) else None
+            note = ""
+            if exp is not None:
+                note = (f" (expected: {exp.get('why', '')})" if as_expected(r) else
+                        f" (the suite expects {exp.get('status')} here: {exp.get('why', '')})")
+            md.append(f"- `{r.get('problem')}` {params}: **{r.get('status')}**{note}"
                       + (f" — {msg[0][:300]}" if msg else ""))
         md.append("")
     md += ["## Environment", ""] + _env_lines(envs) + [""]
