@@ -437,15 +437,24 @@ def test_a_failed_plan_says_its_checks_were_not_evaluated(tmp_path, press):
         assert name in text
 
 
-def test_plan_and_retimed_on_normalised_time_when_they_last_differently(press):
+def test_every_time_plot_is_in_seconds_with_a_marker_at_each_check(press):
+    """Plan and retimed last differently (2 s and 1.4 s): both are drawn against t [s],
+    each ending at its own duration, and each check's `when` is marked on every panel."""
     prob, model, trajs = press
+    for name in ("joints", "torques", "tracking", "ee_force"):
+        fig = PLOT_FUNCTIONS[name](trajs, model, problem=prob, checks=CHECKS)
+        visible = [ax for ax in fig.axes if ax.get_visible()]
+        assert any(ax.get_xlabel() == "t [s]" for ax in visible), name
+        assert not any("T" in ax.get_xlabel() for ax in visible), name
+        for ax in visible:
+            xs = {round(float(line.get_xdata()[0]), 6) for line in ax.get_lines()
+                  if len(line.get_xdata()) == 2 and line.get_xdata()[0] == line.get_xdata()[1]}
+            assert {0.84, 0.1, 1.3} <= xs, (name, xs)
+        texts = " ".join(t.get_text() for ax in visible for t in ax.texts)
+        assert "max_tau_ratio" in texts and "max_tracking_error" in texts, name
     fig = plots.joints(trajs, model, problem=prob)
-    assert fig.axes[-1].get_xlabel().startswith("t / T")
-    xmax = [line.get_xdata()[-1] for line in fig.axes[0].get_lines() if line.get_label() == "plan"]
-    assert xmax and xmax[0] == pytest.approx(1.0)
-    same = {"plan": trajs["plan"]}
-    assert plots.joints(same, model, problem=prob).axes[-1].get_xlabel() == "t [s]"
-    assert plots.torques(trajs, model, problem=prob).axes[-1].get_xlabel().startswith("t / T")
+    ends = {line.get_label(): line.get_xdata()[-1] for line in fig.axes[0].get_lines()}
+    assert ends["plan"] == pytest.approx(2.0) and ends["retimed"] == pytest.approx(1.4)
 
 
 def test_torque_plot_draws_the_retime_margin(press):
@@ -460,6 +469,27 @@ def test_torque_plot_draws_the_retime_margin(press):
     assert round(0.85 * 80.0, 6) in ys
     fig = plots.torques(trajs, model, problem=prob)         # margin 1: no margin line
     assert not any("margin" in l.get_label() for l in fig.axes[0].get_lines())
+
+
+def test_retime_margin_drawn_on_the_limits_the_retimer_constrains(press):
+    """retime.margin scales every limit in retime.constraints: drawn on q̇ where "dq" is
+    one of them, on τ only where "tau" is."""
+    prob, model, trajs = press
+
+    def labels(fig):
+        return {l.get_label() for ax in fig.axes for l in ax.get_lines()}
+    dq_only = problem_from_dict(dict(PRESS, retime={"margin": 0.85, "constraints": ["dq"]}),
+                                name="dq_only")
+    assert "retime margin 0.85 × q̇ max" in labels(plots.joints(trajs, model, problem=dq_only))
+    assert not any("margin" in lb for lb in labels(plots.torques(trajs, model, problem=dq_only)))
+    fig = plots.joints(trajs, model, problem=dq_only)
+    ys = {round(abs(float(l.get_ydata()[0])), 6) for l in fig.axes[1].get_lines()
+          if len(l.get_ydata()) == 2 and l.get_ydata()[0] == l.get_ydata()[1]}
+    assert round(0.85 * 6.0, 6) in ys                      # 0.85 × dq max (6 rad/s)
+    tau_only = problem_from_dict(dict(PRESS, retime={"margin": 0.85, "constraints": ["tau"]}),
+                                 name="tau_only")
+    assert not any("margin" in lb for lb in labels(plots.joints(trajs, model, problem=tau_only)))
+    assert "retime margin 0.85 × τ max" in labels(plots.torques(trajs, model, problem=tau_only))
 
 
 def test_force_plot_shades_the_press_window(press):

@@ -2,8 +2,10 @@
 
 The page holds everything inline — CSS in a ``<style>`` block, every image a base64 data
 URI, no script, no external link — so it can be mailed, archived or opened offline.
-Sections: summary, checks (green/red; "not evaluated" where the run stopped before them),
-margins to the limits (per trajectory and joint), plots, animation, then the problem (a
+Sections: summary (the worst margins on a green/amber/red headroom scale, each with the
+robot at its instant; the run's cards), "what this verdict assumes" (``metrics
+["assumptions"]``), checks (green/red; grey "NOT CHECKED" for a limit no check covers, "not
+evaluated" where the run stopped before them; the clearance of each link pair), margins to the limits (per trajectory and joint), plots, animation, then the problem (a
 task table), model (dimensions, limits with units, equations of motion), plan solver
 statistics, retiming, trajectories, and the run (stage times, tracking) with the raw
 problem file and metrics.json in one ``<details>`` block.
@@ -22,7 +24,8 @@ from .markup import PNG_DPI, data_uri, esc, figure_png
 from .margins import margins_section
 from .sections import (_checks_section, _limits_of, _model_section, _plan_section,
                        _problem_section, _retime_section, _run_section, _trajectories_section,
-                       asked_checks, checks_summary)
+                       asked_checks, checks_summary, not_checked_count)
+from .summary import assumptions_html, cards_html, worst_margins
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +72,23 @@ tr.fail td { background:var(--failbg) !important; }
 tr.pass td.verdict { color:var(--pass); font-weight:700; }
 tr.fail td.verdict { color:var(--fail); font-weight:700; }
 tr.na td.verdict { color:var(--muted); }
+tr.nc td { background:#eef1f5 !important; color:var(--muted); }
+tr.nc td.verdict { color:#5f6b7a; font-weight:700; }
+tr.warn td { background:#fff6e5 !important; }
+.assumes { border-left:5px solid #d9a441; }
+.assumes ul { margin:4px 0; padding-left:20px; }
+.assumes li { margin:3px 0; }
+.assumes .kind { display:inline-block; min-width:120px; color:#8a4b00; font-weight:650;
+                 font-size:13px; }
+.card.worst { min-width:190px; max-width:240px; border-width:2px; }
+.card.worst.green { border-color:#a8d5b5; background:var(--passbg); }
+.card.worst.amber { border-color:#f3d19e; background:#fff6e5; }
+.card.worst.red { border-color:#f1b0aa; background:var(--failbg); }
+.card.worst.grey { border-color:var(--line); background:#f3f5f8; color:var(--muted); }
+.card.worst .v { font-size:18px; }
+.card.worst .where, .card.worst .note { font-size:12px; color:#3b4556; }
+.card.worst img.pose { display:block; width:100%; max-width:220px; height:auto; margin-top:6px;
+                       border:1px solid var(--line); border-radius:4px; background:#fff; }
 td.detail { font-size:13px; color:#3b4556; }
 td.hot { background:#fff1d6; color:#8a4b00; font-weight:650; }
 .warnline { background:#fff6e5; border:1px solid #f3d19e; border-radius:6px; padding:6px 10px; }
@@ -127,8 +147,11 @@ def _status_html(metrics: Mapping) -> str:
 
 
 def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, figures,
-                skipped, animation_gif: bytes | None, created: str | None = None) -> str:
-    """The page. ``figures``: [(name, caption, png bytes, wide)]; ``skipped``: {name: why}."""
+                skipped, animation_gif: bytes | None, created: str | None = None,
+                collision=None) -> str:
+    """The page. ``figures``: [(name, caption, png bytes, wide)]; ``skipped``: {name: why};
+    ``collision``: the links' CollisionModel (the robot's capsules on the worst-margin
+    cards), if any."""
     margins = (metrics or {}).get("margins") or _margins_of(trajs, model, problem)
     name = getattr(problem, "name", None) or getattr(model, "name", "run")
     lim = _limits_of(problem, model)
@@ -145,6 +168,9 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
     else:
         verdict = f'<span class="badge pass">all {p} checks passed</span>' + (
             f' <span class="badge na">{n} not evaluated</span>' if n else "")
+    nc = not_checked_count(checks)
+    if nc:
+        verdict += f' <span class="badge na">{nc} not checked</span>'
     metrics = metrics or {}
     created = created or str(metrics.get("created") or _dt.datetime.now().strftime("%Y-%m-%d %H:%M"))
     if metrics.get("run_id"):
@@ -156,8 +182,10 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
         traj = trajs.get(key)
         if traj is not None:
             cards.append((f"{key} duration", f"{traj.duration:.3f} s"))
-    cards_html = "".join(f'<div class="card"><div class="k">{esc(k)}</div><div class="v">'
+    run_cards = "".join(f'<div class="card"><div class="k">{esc(k)}</div><div class="v">'
                          f'{esc(v)}</div></div>' for k, v in cards)
+    worst_html = cards_html(worst_margins(margins, checks), model=model, trajs=trajs,
+                             problem=problem, collision=collision)
 
     figs = []
     for fname, caption, png, wide in figures:
@@ -179,7 +207,8 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
                      f"{esc(_animation.pick_trajectory(trajs)[0])} trajectory (stick figure where "
                      "the model gives its joint positions, else the tool and its trace)"
                      "</figcaption></figure></section>")
-    nav = [("summary", "Summary"), ("checks", "Checks"), ("margins", "Margins"), ("plots", "Plots")]
+    nav = [("summary", "Summary"), ("assumptions", "Assumes"), ("checks", "Checks"),
+           ("margins", "Margins"), ("plots", "Plots")]
     if anim_html:
         nav.append(("animation", "Animation"))
     nav += [("problem", "Problem"), ("model", "Model"), ("plan", "Plan"), ("retime", "Retime"),
@@ -196,7 +225,8 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
 <div class="sub">workbench report · {esc(created)} · {verdict}</div></header>
 <nav>{nav_html}</nav>
 <main>
-<section id="summary"><h2>Summary</h2>{_status_html(metrics or {})}<div class="cards">{cards_html}</div></section>
+<section id="summary"><h2>Summary</h2>{_status_html(metrics or {})}{worst_html}<h3>Run</h3><div class="cards">{run_cards}</div></section>
+{assumptions_html(metrics)}
 <section id="checks"><h2>Checks</h2><p>{verdict}</p>{_checks_section(checks, asked, metrics, plan_info)}</section>
 <section id="margins"><h2>Margins to the limits</h2>{margins_section(margins)}</section>
 <section id="plots"><h2>Plots</h2>{plots_html}</section>
@@ -228,8 +258,8 @@ CAPTIONS = {
     "torques": "actuator inputs against ±τ max (tracked: commanded and applied)",
     "phase": "q̇ against q per joint; ○ start, × end",
     "ee_path": "the tool's path with obstacles, waypoints and the contact surface",
-    "clearance": "the true (coal) distance over time of the link pairs that come closest, "
-                 "and the margin",
+    "clearance": "the distance (coal) over time of the link pairs that come closest, on the "
+                 "links' collision geometry, and the margin",
     "velocity_profile": "toppra phase plane: controllable sets, maximum velocity curve, "
                         "the chosen ṡ coloured by the active constraint",
     "tracking": "tracking error of the simulation against its reference",
@@ -237,6 +267,31 @@ CAPTIONS = {
     "optima": "the joint paths of the distinct local optima the starts reached; the plan "
               "is the best (solid)",
 }
+
+
+def clearance_caption(metrics: Mapping | None, collision_model=None) -> str:
+    """The clearance plot's caption: the exact (coal) distance of the links' geometry where
+    every link has its own; where some are fallback capsules (``metrics["assumptions"]``
+    has a "geometry" entry, or ``collision_model.fallback_links`` names links), it says the
+    distance is measured on those capsules, never "the true geometry"."""
+    fallback = list(getattr(collision_model, "fallback_links", None) or [])
+    geometry = [a for a in ((metrics or {}).get("assumptions") or [])
+                if isinstance(a, Mapping) and a.get("kind") == "geometry"]
+    if fallback:
+        names = ", ".join(fallback[:6]) + (f" and {len(fallback) - 6} more"
+                                           if len(fallback) > 6 else "")
+        return ("the distance (coal) over time of the link pairs that come closest, and the "
+                f"margin; measured on fallback capsules for {len(fallback)} "
+                f"link{'s' if len(fallback) != 1 else ''} ({names}), not on their true "
+                "geometry (see what this verdict assumes)")
+    if geometry:
+        return ("the distance (coal) over time of the link pairs that come closest, and the "
+                "margin; measured on the collision geometry as built, with the stand-ins "
+                "listed under what this verdict assumes (geometry), not the true geometry")
+    if collision_model is not None:
+        return ("the exact (coal) distance over time of the link pairs that come closest, "
+                "on the links' own collision geometry, and the margin")
+    return CAPTIONS["clearance"]
 
 
 def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, plan_info=None,
@@ -262,7 +317,7 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
         plot_names.append("optima")           # the starts found other optima: show them
     formats = [f.lower().lstrip(".") for f in formats] or ["png"]
     lim = _limits_of(problem, model)
-    ctx = dict(problem=problem, phase=phase, limits=lim)
+    ctx = dict(problem=problem, phase=phase, limits=lim, checks=checks or {})
     if optima is not None:
         ctx["optima"] = optima
     col = problem.collision() if hasattr(problem, "collision") else None
@@ -306,7 +361,9 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
         if png is None:
             png = figure_png(fig)
         wide = fig.get_size_inches()[0] > WIDE_INCHES
-        figures.append((pname, CAPTIONS.get(pname, ""), png, wide))
+        caption = (clearance_caption(metrics, ctx.get("collision")) if pname == "clearance"
+                   else CAPTIONS.get(pname, ""))
+        figures.append((pname, caption, png, wide))
         fig.clear()
     gif_bytes = None
     if animation:
@@ -323,7 +380,8 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
             gif_bytes = gif.read_bytes()
     page = render_html(problem=problem, model=model, trajs=trajs, plan_info=plan_info or {},
                        checks=checks or {}, phase=phase, metrics=metrics or {},
-                       figures=figures, skipped=skipped, animation_gif=gif_bytes)
+                       figures=figures, skipped=skipped, animation_gif=gif_bytes,
+                       collision=ctx.get("collision"))
     report = out_dir / "report.html"
     report.write_text(page, encoding="utf-8")
     written["report.html"] = report

@@ -9,19 +9,23 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from .styling import (LIMIT_COLOR, _actuator_names, _band, _joint_name, _legend, _limits,
-                      _new_figure, _stride, _styled, _title, _unit, time_axis)
+                      _new_figure, _stride, _styled, _title, _unit, mark_check_times, time_axis)
 
 
-def joints(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | None:
-    """q and q̇ of every joint against time, one row per joint, the trajectories overlaid,
-    the region beyond each joint's position and speed limit shaded red."""
+def joints(trajs: dict, model, *, limits=None, problem=None, checks=None, **_) -> Figure | None:
+    """q and q̇ of every joint against time [s], one row per joint, the trajectories
+    overlaid, the region beyond each joint's position and speed limit shaded red, the
+    retimer's speed margin (``retime.margin`` × q̇ max, where ``dq`` is among
+    ``retime.constraints``) dashed, and a marker at each check's time (``checks``)."""
     items = _styled(trajs)
     if not items:
         return None
     lim = _limits(model, limits)
     nq = int(model.nq)
     scale, xlabel = time_axis(items)
-    fig, axes = _new_figure(nq, 2, 10.0, 1.9, sharex="col", max_height=18)
+    dq_margin = _retime_margin(problem, "dq")
+    fig, axes = _new_figure(nq, 2, 10.0 if nq <= 3 else 12.0, 1.9, sharex="col",
+                            max_height=18)
     for i in range(nq):
         axq, axd = axes[i]
         for name, traj, st in items:
@@ -35,15 +39,27 @@ def joints(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | No
         if lim is not None:
             _band(axq, lim.q_lower[i], lim.q_upper[i], label="limit")
             _band(axd, -lim.dq_max[i], lim.dq_max[i], label="limit")
+            _margin_lines(axd, dq_margin, lim.dq_max[i], "q̇ max")
         for ax in (axq, axd):
             ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel(xlabel)
     axes[-1, 1].set_xlabel(xlabel)
     axes[0, 0].set_title("position", fontsize="small")
     axes[0, 1].set_title("velocity", fontsize="small")
+    marks = mark_check_times(axes.ravel(), checks, label_axis=axes[0, 0])
     _title(fig, "Joint positions and velocities", problem)
-    _legend(fig, axes.ravel())
+    _legend(fig, axes.ravel(), marks)
     return fig
+
+
+def _margin_lines(ax, margin, limit, what):
+    """The retimer's margin ± ``margin`` × ``limit`` as dashed lines (nothing where either
+    is None or the limit is infinite)."""
+    if margin is None or limit is None or not np.isfinite(limit):
+        return
+    for sign in (-1, 1):
+        ax.axhline(sign * margin * limit, color=LIMIT_COLOR, lw=0.9, ls=(0, (4, 3)),
+                   alpha=0.8, label=f"retime margin {margin:g} × {what}" if sign > 0 else None)
 
 
 def _torque_series(name, traj):
@@ -60,9 +76,12 @@ def _torque_series(name, traj):
     return out
 
 
-def torques(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | None:
-    """Actuator inputs against time, one row per actuator: the planned and retimed τ, the
-    tracking controller's commanded τ and the applied (saturated) τ, with ±τ_max."""
+def torques(trajs: dict, model, *, limits=None, problem=None, checks=None, **_) -> Figure | None:
+    """Actuator inputs against time [s], one panel per actuator (one column up to three
+    actuators, two columns of a wide figure beyond): the planned and retimed τ, the
+    tracking controller's commanded τ and the applied (saturated) τ, with ±τ_max, the
+    retimer's torque margin (``retime.margin`` × τ max, where ``tau`` is among
+    ``retime.constraints``) and a marker at each check's time (``checks``)."""
     items = [(n, traj, st, _torque_series(n, traj)) for n, traj, st in _styled(trajs)]
     items = [it for it in items if it[3]]
     if not items:
@@ -71,8 +90,15 @@ def torques(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | N
     nu = max(s[1].shape[0] for it in items for s in it[3])
     labels = _actuator_names(model)
     scale, xlabel = time_axis([it[:3] for it in items])
-    margin = _retime_margin(problem)
-    fig, axes = _new_figure(nu, 1, 7.5, 2.0, sharex=True)
+    margin = _retime_margin(problem, "tau")
+    ncols = 1 if nu <= 3 else 2
+    nrows = int(math.ceil(nu / ncols))
+    fig, grid = _new_figure(nrows, ncols, 7.5 if ncols == 1 else 12.0, 2.0 if ncols == 1
+                            else 2.3, sharex=True)
+    flat = grid.ravel()
+    for ax in flat[nu:]:
+        ax.set_visible(False)
+    axes = flat[:nu].reshape(-1, 1)
     for j in range(nu):
         ax = axes[j, 0]
         for name, traj, st, series in items:
@@ -90,26 +116,27 @@ def torques(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | N
                 ax.plot(x, arr[j, ::s], **kw)
         if lim is not None and j < len(lim.tau_max):
             _band(ax, -lim.tau_max[j], lim.tau_max[j], label="limit")
-            if margin is not None and np.isfinite(lim.tau_max[j]):
-                for sign in (-1, 1):
-                    ax.axhline(sign * margin * lim.tau_max[j], color=LIMIT_COLOR, lw=0.9,
-                               ls=(0, (4, 3)), alpha=0.8,
-                               label=f"retime margin {margin:g} × τ max" if sign > 0 else None)
+            _margin_lines(ax, margin, lim.tau_max[j], "τ max")
         unit = "N" if j < len(labels) and _is_prismatic_actuator(model, j) else "N·m"
         ax.set_ylabel(f"{labels[j] if j < len(labels) else f'u{j + 1}'}\nτ [{unit}]")
         ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel(xlabel)
+    for c in range(min(ncols, nu)):
+        last = flat[max(range(c, nu, ncols))]     # the bottom panel of each column
+        last.set_xlabel(xlabel)
+        last.xaxis.set_tick_params(labelbottom=True)
+    marks = mark_check_times(list(axes[:, 0]), checks)
     _title(fig, "Actuator torques", problem)
-    _legend(fig, axes.ravel())
+    _legend(fig, axes.ravel(), marks)
     return fig
 
 
-def _retime_margin(problem):
-    """The retimer's torque margin (``retime.margin`` < 1, with torque among its
-    constraints): the fraction of τ_max the retimed trajectory was held to; else None."""
+def _retime_margin(problem, which: str):
+    """The retimer's margin on the limit ``which`` ("dq", "ddq" or "tau"): ``retime.margin``
+    where it is < 1 and ``which`` is among ``retime.constraints`` (the retimed trajectory
+    was held to that fraction of the limit); else None."""
     rt = getattr(problem, "retime", None) if problem is not None else None
     m = getattr(rt, "margin", None)
-    if m is None or not 0 < float(m) < 1 or "tau" not in (getattr(rt, "constraints", None) or ()):
+    if m is None or not 0 < float(m) < 1 or which not in (getattr(rt, "constraints", None) or ()):
         return None
     return float(m)
 

@@ -13,14 +13,16 @@ from matplotlib.figure import Figure
 
 from ..compute.memo import memo
 
-from ..text import readable
+from ..text import readable, safe
 
 PNG_DPI = 100
 
 
 # -- small formatting helpers -----------------------------------------------------------
 def esc(x) -> str:
-    return _html.escape(str(x), quote=True)
+    """``str(x)`` for HTML: control characters (C0 but newline and tab, DEL, C1) written as
+    ``\\xNN`` text, then ``& < > " '`` escaped."""
+    return _html.escape(safe(x, lines=True), quote=True)
 
 
 def data_uri(data: bytes, mime: str) -> str:

@@ -17,6 +17,7 @@ from mpl_toolkits.mplot3d import proj3d
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ..collision.shapes import Shape, frame_from_axis
+from ..text import safe
 
 OBSTACLE_FACE = "#7f7f7f"
 OBSTACLE_EDGE = "#404040"
@@ -291,7 +292,7 @@ def draw_shape_2d(ax, shape: Shape, axes_ij=(0, 1), bounds=None, *, depth: float
         artists.append(ax.add_patch(patch))
         at = _anchor(shape)[[a, b]]
     if annotate and shape.name and at is not None:
-        artists.append(ax.annotate(shape.name, at, fontsize="x-small", color=edge,
+        artists.append(ax.annotate(safe(shape.name), at, fontsize="x-small", color=edge,
                                    ha="center", va="center", annotation_clip=True))
     return artists
 
@@ -394,7 +395,7 @@ def draw_shape_3d(ax, shape: Shape, bounds, *, label=None, annotate: bool = True
     if annotate and shape.name:
         at = (halfspace_patch(shape, lo, hi).mean(axis=0) if shape.kind == "halfspace"
               else _anchor(shape))
-        artists.append(ax.text(*at, shape.name, fontsize="x-small", color=OBSTACLE_EDGE))
+        artists.append(ax.text(*at, safe(shape.name), fontsize="x-small", color=OBSTACLE_EDGE))
     return artists
 
 

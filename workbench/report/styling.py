@@ -6,6 +6,8 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..text import safe
+
 # -- styles -----------------------------------------------------------------------------
 STYLES = {
     "plan": dict(color="#1f77b4", ls="--", lw=1.6, label="plan"),
@@ -44,38 +46,73 @@ def _styled(trajs: dict):
     return [(n, trajs[n], style(n, i)) for i, n in enumerate(names)]
 
 
-#: plan and retimed durations differing by more than this (relative) get normalised time
-TIME_SPLIT = 0.01
-
-
-def _reference_duration(name, traj) -> float:
-    """The duration a trajectory's time is measured against: its own, or for a tracked one
-    the end of the reference it followed (the settle after it runs past t/T = 1)."""
-    T = float(traj.duration)
-    if name == "tracked":
-        end = traj.meta.get("reference_end")
-        if end is None and traj.meta.get("settle_s") is not None:
-            end = T - float(traj.meta["settle_s"])
-        if end is not None and float(end) > 0:
-            T = float(end) - float(traj.t[0])
-    return T if T > 0 else 1.0
-
-
 def time_axis(items) -> tuple[dict, str]:
-    """(name -> time scale, x label) for overlaid trajectories (``_styled`` items).
+    """(name -> time scale, x label) for overlaid trajectories (``_styled`` items): every
+    trajectory against time in seconds (scale 1), the axis every check's ``when`` and every
+    other plot is read in, so that "t = 0.518 s" of a check can be found on any plot. A
+    retimed trajectory shorter than the plan ends earlier on the same axis."""
+    return {n: 1.0 for n, _, _ in items}, "t [s]"
 
-    Where the plan and the retimed trajectory last differently (toppra or a time-optimal
-    retiming shortens or stretches the same path) they are drawn against normalised time
-    t / T, each against its own duration (a tracked one against its reference's): the same
-    path then starts and ends at the same x, so the two can be compared point by point,
-    where on a common time axis one would be squeezed into part of the other's span.
-    Otherwise (one duration, the usual case) time stays in seconds."""
-    T = {n: _reference_duration(n, tr) for n, tr, _ in items}
-    if "plan" in T and "retimed" in T and abs(T["plan"] - T["retimed"]) > TIME_SPLIT * max(
-            T["plan"], T["retimed"]):
-        label = "t / T  (" + ", ".join(f"{n} T = {v:.3g} s" for n, v in T.items()) + ")"
-        return T, label
-    return {n: 1.0 for n in T}, "t [s]"
+
+#: the colour of a check's time marker: failed, passed, not checked
+CHECK_COLORS = {"fail": "#c62828", "pass": "#5f6b7a", "na": "#9aa5b1"}
+
+
+def check_times(checks) -> list[tuple[float, str, str]]:
+    """(t [s], check name, "pass" | "fail" | "na") of each check whose ``when`` is a finite
+    time, sorted by time (``checks``: name -> verdict dict, as in ``metrics["checks"]``)."""
+    out = []
+    for name, c in (checks or {}).items():
+        if not hasattr(c, "get"):
+            continue
+        when = c.get("when")
+        if isinstance(when, bool) or not isinstance(when, (int, float, np.number)):
+            continue
+        if not np.isfinite(when):
+            continue
+        passed = c.get("passed")
+        kind = ("na" if passed is None or c.get("checked", True) is False
+                else "pass" if passed else "fail")
+        out.append((float(when), safe(name), kind))
+    return sorted(out)
+
+
+def mark_check_times(axes, checks, *, label_axis=None) -> list:
+    """A thin vertical line at each check's time on every axis of ``axes`` (a time axis in
+    seconds), red where the check failed, grey otherwise; the check names written, small,
+    at the top of ``label_axis`` (default the first axis), checks within 1 % of the span of
+    each other on one label. Returns the proxy handle for a legend (one entry, "check
+    time"), or [] without any."""
+    marks = check_times(checks)
+    axes = [ax for ax in axes if ax is not None]
+    if not marks or not axes:
+        return []
+    for ax in axes:
+        lo, hi = ax.get_xlim()
+        for t, _, kind in marks:
+            ax.axvline(t, color=CHECK_COLORS[kind], lw=0.9, ls=(0, (1, 2)), alpha=0.9,
+                       zorder=1.5)
+        ax.set_xlim(min(lo, min(m[0] for m in marks)), max(hi, max(m[0] for m in marks)))
+    top = label_axis if label_axis is not None else axes[0]
+    lo, hi = top.get_xlim()
+    tol = 0.01 * max(hi - lo, 1e-9)
+    groups: list[list] = []
+    for m in marks:
+        if groups and m[0] - groups[-1][0][0] <= tol:
+            groups[-1].append(m)
+        else:
+            groups.append([m])
+    for g in groups:
+        kind = "fail" if any(m[2] == "fail" for m in g) else g[0][2]
+        t = g[0][0]
+        # downwards from the top, beside the line: on its right, on its left near the end
+        side = "bottom" if t > lo + 0.92 * (hi - lo) else "top"
+        top.text(t, 0.97, ", ".join(m[1] for m in g), rotation=90, rotation_mode="anchor",
+                 ha="right", va=side, fontsize=6.5, color=CHECK_COLORS[kind],
+                 transform=top.get_xaxis_transform(), clip_on=False, zorder=6)
+    from matplotlib.lines import Line2D
+    return [Line2D([], [], color=CHECK_COLORS["pass"], lw=0.9, ls=(0, (1, 2)),
+                   label="check at its time (red: failed)")]
 
 
 def _stride(K: int) -> int:
@@ -102,7 +139,7 @@ def _unit(model, i: int) -> str:
 
 def _joint_name(model, i: int) -> str:
     names = getattr(model, "joint_names", None) or []
-    return names[i] if i < len(names) else f"q{i + 1}"
+    return safe(names[i]) if i < len(names) else f"q{i + 1}"
 
 
 def _actuator_names(model) -> list[str]:
@@ -150,8 +187,52 @@ def _band(ax, lo=None, hi=None, *, orient="h", label=None, reach=math.inf):
     return True
 
 
+def declutter_texts(fig, axes) -> int:
+    """Hide the text labels (``ax.texts``, annotations) of each axis that overlap a label
+    drawn before them on the same axis, after a layout pass of ``fig`` (so the sizes are
+    those of the saved figure). Returns how many were hidden."""
+    fig.draw_without_rendering()
+    renderer = _renderer(fig)
+    hidden = 0
+    for ax in axes:
+        kept = []
+        for txt in list(ax.texts):
+            if not txt.get_visible() or not txt.get_text().strip():
+                continue
+            bb = _text_extent(ax, txt, renderer)
+            if any(bb.overlaps(k) for k in kept):
+                txt.set_visible(False)
+                hidden += 1
+            else:
+                kept.append(bb)
+    return hidden
+
+
+def _text_extent(ax, txt, renderer):
+    """The window extent of a text of ``ax``; of a 3-D axis' text at its projected
+    position (a Text3D keeps its 2-D position only while it is drawn)."""
+    if not hasattr(txt, "get_position_3d") or not hasattr(ax, "get_proj"):
+        return txt.get_window_extent(renderer)
+    from matplotlib import cbook
+    from mpl_toolkits.mplot3d import proj3d
+    x, y, _ = proj3d.proj_transform(*txt.get_position_3d(), ax.get_proj())
+    with cbook._setattr_cm(txt, _x=x, _y=y):
+        return txt.get_window_extent(renderer)
+
+
+def _renderer(fig):
+    """A renderer of ``fig`` for measuring text (an Agg canvas attached where the figure
+    has none that renders)."""
+    if not hasattr(fig.canvas, "get_renderer"):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        FigureCanvasAgg(fig)
+    return fig.canvas.get_renderer()
+
+
 def _legend(fig, axes_flat, extra_handles=(), loc="outside lower center", ncol=None):
-    """One legend for the figure, from the labelled artists of all axes."""
+    """One legend for the figure, from the labelled artists of all axes: as many columns
+    (at most ``ncol``, default 6) as fit in the figure's width, so it is never clipped at
+    its edges; long labels get one column each."""
     seen, handles, labels = set(), [], []
     for ax in axes_flat:
         for h, l in zip(*ax.get_legend_handles_labels()):
@@ -164,11 +245,27 @@ def _legend(fig, axes_flat, extra_handles=(), loc="outside lower center", ncol=N
             seen.add(h.get_label())
             handles.append(h)
             labels.append(h.get_label())
-    if handles:
-        fig.legend(handles, labels, loc=loc, ncol=ncol or min(len(handles), 6), frameon=False,
-                   fontsize="small")
+    if not handles:
+        return None
+    renderer = _renderer(fig)
+    room = 0.97 * fig.bbox.width
+    n = max(1, min(len(handles), ncol or 6))
+    while True:
+        leg = fig.legend(handles, labels, loc=loc, ncol=n, frameon=False, fontsize="small")
+        if n == 1 or leg.get_window_extent(renderer).width <= room:
+            return leg
+        leg.remove()
+        n -= 1
+
+
+def plain(text) -> str:
+    """A user string (a problem, joint or obstacle name) for a figure: control characters
+    written as ``\\xNN`` (:func:`workbench.text.safe`), so that matplotlib never receives
+    (nor warns with) a raw escape byte."""
+    return safe(text)
 
 
 def _title(fig, text, problem=None):
     name = getattr(problem, "name", None) if problem is not None else None
-    fig.suptitle(f"{text} — {name}" if name else text, fontsize="medium", fontweight="bold")
+    text = plain(f"{text} — {name}" if name else text)
+    fig.suptitle(text, fontsize="medium", fontweight="bold")

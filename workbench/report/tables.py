@@ -23,12 +23,16 @@ def _fmt(v) -> str:
     return readable(v)
 
 
+def _num_attr(v) -> str:
+    """`` class="num"`` for a number (right-aligned, tabular figures), else nothing."""
+    return ' class="num"' if isinstance(v, (int, float, np.number)) and not isinstance(
+        v, (bool, np.bool_)) else ""
+
+
 def quantity_table(rows, cls="grid narrow qty") -> str:
-    """rows: (quantity, value, unit); rows whose value is None are left out."""
-    def cls(v):
-        return ' class="num"' if isinstance(v, (int, float, np.number)) and not isinstance(
-            v, bool) else ""
-    body = "".join(f"<tr><th>{esc(q)}</th><td{cls(v)}>{esc(_fmt(v))}</td>"
+    """rows: (quantity, value, unit); rows whose value is None are left out. ``cls``: the
+    table's class attribute."""
+    body = "".join(f"<tr><th>{esc(q)}</th><td{_num_attr(v)}>{esc(_fmt(v))}</td>"
                    f"<td class=\"unit\">{esc(u)}</td></tr>" for q, v, u in rows if v is not None)
     if not body:
         return '<p class="muted">none</p>'

@@ -9,7 +9,7 @@ from .scene import (_draw_scene_projection, _equal_bounds, _task, capsule_extent
                     draw_link_capsules, draw_scene_2d, draw_scene_3d, link_capsules_at, points_at,
                     scene_points, tool_positions)
 from .styling import (LIMIT_COLOR, _band, _joint_name, _legend, _limits, _new_figure, _stride,
-                      _styled, _title, _unit)
+                      _styled, _title, _unit, declutter_texts, mark_check_times)
 
 
 def ee_path(trajs: dict, model, *, problem=None, collision=None, **_) -> Figure | None:
@@ -67,10 +67,11 @@ def ee_path(trajs: dict, model, *, problem=None, collision=None, **_) -> Figure 
         axes_for_legend = [ax]
     else:
         fig = Figure(figsize=(13.0, 4.8), layout="constrained")
-        gs = fig.add_gridspec(1, 3, width_ratios=[1.25, 1, 1])
+        # the 3-D view, a gap for its z labels, the top and the side view
+        gs = fig.add_gridspec(1, 4, width_ratios=[1.4, 0.12, 1, 1])
         ax3 = fig.add_subplot(gs[0, 0], projection="3d")
-        axt = fig.add_subplot(gs[0, 1])
-        axs = fig.add_subplot(gs[0, 2])
+        axt = fig.add_subplot(gs[0, 2])
+        axs = fig.add_subplot(gs[0, 3])
         for label, pts in poses:
             ax3.plot(*pts, "-o", color="#555555", alpha=0.5, lw=2.5, ms=3,
                      label=f"robot at {label}")
@@ -97,7 +98,7 @@ def ee_path(trajs: dict, model, *, problem=None, collision=None, **_) -> Figure 
         ax3.set_xlim(lo[0], hi[0])
         ax3.set_ylim(lo[1], hi[1])
         ax3.set_zlim(lo[2], hi[2])
-        ax3.set_box_aspect((1, 1, 1))
+        ax3.set_box_aspect((1, 1, 1), zoom=0.8)    # its tick labels inside its slot
         ax3.set_xlabel("x [m]")
         ax3.set_ylabel("y [m]")
         ax3.set_zlabel("z [m]", labelpad=2)
@@ -111,10 +112,15 @@ def ee_path(trajs: dict, model, *, problem=None, collision=None, **_) -> Figure 
             ax.set_title(title, fontsize="small")
             ax.grid(True, alpha=0.3)
         axes_for_legend = [ax3, axt, axs]
+        # a 3-D axis' tight box (its panes and labels beyond its slot) is not one the
+        # constrained layout can fit: left out of it, so the 2-D views' titles get their
+        # room under the figure's title
+        ax3.set_in_layout(False)
     _title(fig, "Tool path in the workspace", problem)
     marks = [Line2D([], [], marker="o", mfc="none", color="k", ls="none", label="start"),
              Line2D([], [], marker="x", color="k", ls="none", label="end")]
     _legend(fig, axes_for_legend, marks, ncol=4)
+    declutter_texts(fig, axes_for_legend)        # obstacle names that overlap: the first kept
     return fig
 
 
@@ -137,9 +143,10 @@ def _check_limit(problem, key):
     return float(v) if v is not None else None
 
 
-def tracking(trajs: dict, model, *, problem=None, **_) -> Figure | None:
-    """Tracking errors of the simulated trajectory, q − q_ref and q̇ − q̇_ref per joint, with
-    the tracking-error limit of the checks."""
+def tracking(trajs: dict, model, *, problem=None, checks=None, **_) -> Figure | None:
+    """Tracking errors of the simulated trajectory against time [s], q − q_ref and
+    q̇ − q̇_ref per joint, with the tracking-error limit of the checks and a marker at each
+    check's time (``checks``)."""
     traj = trajs.get("tracked")
     if traj is None or len(traj) == 0:
         return None
@@ -174,16 +181,19 @@ def tracking(trajs: dict, model, *, problem=None, **_) -> Figure | None:
         axd.set_ylabel("q̇ − q̇_ref [" + "/".join(sorted(u + "/s" for u in units)) + "]")
         axd.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
+    marks = mark_check_times(list(axes[:, 0]), checks)
     ctrl = getattr(getattr(problem, "track", None), "controller", None) if problem else None
     _title(fig, "Tracking error" + (f" ({ctrl})" if ctrl else ""), problem)
-    _legend(fig, [ax], ncol=min(nq + 1, 3))
+    _legend(fig, [ax], marks, ncol=min(nq + 1, 3))
     return fig
 
 
-def ee_force(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | None:
-    """The force on the tool: the simulated contact force f_ee and its estimate f̂ = (Jᵀ)⁺ τ
-    read back through the Jacobian transpose, magnitude against the limit, then per
-    component; and σ_min(J), which says how well conditioned that estimate is."""
+def ee_force(trajs: dict, model, *, limits=None, problem=None, checks=None,
+             **_) -> Figure | None:
+    """The force on the tool against time [s]: the simulated contact force f_ee and its
+    estimate f̂ = (Jᵀ)⁺ τ read back through the Jacobian transpose, magnitude against the
+    limit, then per component; and σ_min(J), which says how well conditioned that estimate
+    is; a marker at each check's time (``checks``)."""
     lim = _limits(model, limits)
     fmax = getattr(lim, "ee_force_max", np.inf) if lim is not None else np.inf
     chk = _check_limit(problem, "max_ee_force")
@@ -260,6 +270,7 @@ def ee_force(trajs: dict, model, *, limits=None, problem=None, **_) -> Figure | 
         axs.set_ylim(bottom=0)
         axs.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
+    marks = mark_check_times(list(axes[:, 0]), checks)
     _title(fig, "Tool force: true and read back through Jᵀ", problem)
-    _legend(fig, [axn] + ([axes[2, 0]] if have_sv else []), ncol=3)
+    _legend(fig, [axn] + ([axes[2, 0]] if have_sv else []), marks, ncol=3)
     return fig
