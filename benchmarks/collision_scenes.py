@@ -495,6 +495,304 @@ def _f(v, fmt="{:.4g}"):
     return "-" if v is None or (isinstance(v, float) and v != v) else fmt.format(v)
 
 
+# -- issue 26: named scenes, the targets and the peer ------------------------------------------
+#: the targets of issue 26 (s; the verification as a fraction of the plan time)
+TARGETS = {"median_run_s": 10.0, "median_plan_s": 5.0, "max_run_s": 60.0, "verify_frac": 0.20}
+EXAMPLES = ROOT / "problems" / "collision"
+RUN_BLOCK = {"retime": {"path": "plan", "constraints": ["dq", "tau"], "margin": 0.85},
+             "track": {"trajectory": "retimed", "controller": "computed_torque", "rate": 1000,
+                       "gains": {"kp": 400.0, "kd": 40.0}},
+             "checks": {"max_tracking_error": 0.02, "max_tau_ratio": 1.0, "max_defect": 1e-6,
+                        "min_clearance": 0.0},
+             "report": {"plots": ["joints", "torques", "clearance"]}}
+
+
+def _arm(robot: str):
+    """The arm's model (no obstacles) for the scenes' inverse kinematics."""
+    return probe_problem(robot).build_model()
+
+
+def ik(model, target, q0, iters: int = 200) -> np.ndarray:
+    """Joint positions whose tool is at ``target`` (base frame, m): damped least squares on
+    the tool position from ``q0``, clipped to the position limits."""
+    q = np.asarray(q0, float).copy()
+    lo, hi = np.asarray(model.limits.q_lower, float), np.asarray(model.limits.q_upper, float)
+    for _ in range(iters):
+        e = np.asarray(target, float) - np.asarray(model.fk(q), float).ravel()
+        if np.linalg.norm(e) < 1e-5:
+            break
+        J = np.asarray(model.J(q), float)[:3]
+        q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), e), lo + 1e-3, hi - 1e-3)
+    return q
+
+
+def _box(name, center, size):
+    return {"name": name, "box": {"center": [float(c) for c in center],
+                                  "size": [float(s) for s in size]}}
+
+
+def _capsule(name, a, b, r):
+    return {"name": name, "capsule": {"a": [float(x) for x in a], "b": [float(x) for x in b],
+                                      "radius": float(r)}}
+
+
+def named_scenes(seed: int = 0) -> list[tuple[str, dict]]:
+    """The scenes of issue 26's kind, each jittered by ``seed`` (a few cm): Panda into a bin,
+    through a gate, between the levels of a shelf; UR5 around a pole; UR5 folding to park
+    with self-collision. Each a problem mapping: default geometry, the whole pipeline."""
+    rng = np.random.default_rng([int(seed), 26])
+    j = lambda s=0.02: float(rng.uniform(-s, s))  # noqa: E731
+    out = []
+    pm = _arm("panda")
+    up = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785]
+    # Panda bin: from beside the table into an open bin in front (tool 8 cm below its rim)
+    bx, by = 0.5 + j(), 0.0 + j()
+    q0 = ik(pm, [0.25, 0.45, 0.45], [0.9] + up[1:])
+    q1 = ik(pm, [bx, by, 0.14], up)
+    walls = [_box("bin +x", [bx + 0.16, by, 0.11], [0.02, 0.34, 0.22]),
+             _box("bin -x", [bx - 0.16, by, 0.11], [0.02, 0.34, 0.22]),
+             _box("bin +y", [bx, by + 0.16, 0.11], [0.34, 0.02, 0.22]),
+             _box("bin -y", [bx, by - 0.16, 0.11], [0.34, 0.02, 0.22])]
+    out.append(("panda bin", _scene_dict("panda", q0, q1, 3.0, walls, False)))
+    # Panda gate: two posts and a lintel between the start's side and the goal's
+    gx = 0.48 + j()
+    q0 = ik(pm, [0.3, 0.42, 0.35], [0.9] + up[1:])
+    q1 = ik(pm, [0.3, -0.42, 0.35], [-0.9] + up[1:])
+    gate = [_capsule("post +y", [gx, 0.16, 0.0], [gx, 0.16, 0.6], 0.025),
+            _capsule("post -y", [gx, -0.16, 0.0], [gx, -0.16, 0.6], 0.025),
+            _capsule("lintel", [gx, 0.16, 0.6], [gx, -0.16, 0.6], 0.025)]
+    out.append(("panda gate", _scene_dict("panda", q0, q1, 3.0, gate, False)))
+    # Panda two-level shelf: the hand level, from the lower level to the upper one
+    yaw = j(0.05)
+    q0 = np.array([yaw, 0.25, 0.0, -2.29, 0.0, 3.5, 0.785])
+    q1 = np.array([yaw, -0.25, 0.0, -2.29, 0.0, 3.25, 0.785])
+    sx = 0.715 + j(0.01)
+    shelf = [_box("shelf board low", [sx, 0.0, 0.17], [0.25, 0.6, 0.02]),
+             _box("shelf board mid", [sx, 0.0, 0.45], [0.25, 0.6, 0.02]),
+             _box("shelf board top", [sx, 0.0, 0.72], [0.25, 0.6, 0.02]),
+             _box("shelf back", [sx + 0.135, 0.0, 0.45], [0.02, 0.6, 0.6])]
+    out.append(("panda shelf", _scene_dict("panda", q0, q1, 3.0, shelf, False)))
+    # UR5 pole: a pole between the start's side and the goal's
+    um = _arm("ur5")
+    u0 = [0.9, -1.2, 1.6, -1.9, -1.57, 0.0]
+    px = 0.45 + j()
+    q0 = ik(um, [0.3, 0.38, 0.25], u0)
+    q1 = ik(um, [0.3, -0.38, 0.25], [-0.9] + u0[1:])
+    pole = [_capsule("pole", [px, j(), -0.1], [px, 0.0, 1.0], 0.04)]
+    out.append(("ur5 pole", _scene_dict("ur5", q0, q1, 3.0, pole, False)))
+    # UR5 fold to park (self-collision on): from reaching out to folded, over a box
+    q0 = np.array([0.0, -0.6, 0.8, -1.8, -1.57, 0.0])
+    q1 = np.array([0.0 + j(0.1), -2.6, 2.5, -1.6, -1.57, 0.0])
+    out.append(("ur5 fold (self)", _scene_dict(
+        "ur5", q0, q1, 3.0, [_box("crate", [0.45, 0.0, -0.15], [0.3, 0.4, 0.3])], True)))
+    return out
+
+
+def _scene_dict(robot, q0, q1, T, obstacles, self_collision):
+    d = scene_dict(robot, q0, q1, T, obstacles, self_collision, 20)
+    d["task"]["obstacles"] = [dict(o) for o in obstacles]
+    d.update({k: dict(v) for k, v in RUN_BLOCK.items()})
+    return d
+
+
+def _example(name: str) -> tuple[str, dict]:
+    import yaml
+    path = EXAMPLES / name
+    d = yaml.safe_load(path.read_text())
+    d["model"]["urdf"] = str((path.parent / d["model"]["urdf"]).resolve())
+    return (f"example {path.stem}", d)
+
+
+def run_workbench(d: dict, folder: Path, timeout: float = 600.0) -> dict:
+    """``workbench run`` on the problem mapping ``d`` in a fresh process (what a user waits
+    for): whole wall time, the stages' times from metrics.json, success, the true clearance
+    (the min_clearance check: coal on the exact geometry), the plan's exact check time and
+    the starts."""
+    import subprocess
+    import yaml
+    folder.mkdir(parents=True, exist_ok=True)
+    f = folder / "problem.yaml"
+    f.write_text(yaml.safe_dump(d, sort_keys=False))
+    exe = Path(sys.executable).with_name("workbench")
+    t0 = time.perf_counter()
+    try:
+        cp = subprocess.run([str(exe), "run", str(f), "--out", str(folder / "runs"), "--quiet"],
+                            capture_output=True, text=True, timeout=timeout)
+        rc, err = cp.returncode, (cp.stderr or cp.stdout).strip().splitlines()
+    except subprocess.TimeoutExpired:
+        rc, err = 124, [f"timeout after {timeout:g} s"]
+    out = {"run_s": time.perf_counter() - t0, "rc": rc, "error": err[-1][:140] if err and rc else ""}
+    mets = sorted((folder / "runs").glob("**/metrics.json"), key=lambda p: p.stat().st_mtime)
+    if not mets:
+        return out
+    import json
+    m = json.loads(mets[-1].read_text())
+    times = m.get("times") or {}
+    plan = m.get("plan") or {}
+    st = plan.get("stats") or {}
+    chk = (m.get("checks") or {}).get("min_clearance") or {}
+    out.update(status=m.get("status"), plan_s=times.get("plan"), checks_s=times.get("checks"),
+               report_s=times.get("report"), exact_s=st.get("exact_check_s"),
+               iterations=plan.get("iterations"), objective=plan.get("objective"),
+               clearance=chk.get("value"), starts=plan.get("starts") or [],
+               plan_status=plan.get("status"), run_dir=str(mets[-1].parent),
+               report_clearance_s=(m.get("report_times") or {}).get("clearance"))
+    # the verification: the checks stage, the plan's exact check and the report (its
+    # clearance plot's own time where metrics has it, else the whole report stage)
+    rep = out["report_clearance_s"] if out["report_clearance_s"] is not None else out["report_s"]
+    out["verify_s"] = sum(v for v in (out["checks_s"], out["exact_s"], rep) if v is not None)
+    return out
+
+
+# -- the peer: OMPL RRTConnect + shortcutting + toppra (what a MoveIt user gets) -------------
+def peer(d: dict, oracle: Oracle, budget_s: float = 5.0, resolution: float = 0.01,
+         seed: int = 0) -> dict:
+    """RRTConnect (OMPL) on the oracle's exact geometry (a state is valid when every link
+    shape is ``min_distance`` from every obstacle; self-collision not checked), OMPL's path
+    simplification (shortcutting, then B-spline smoothing), then toppra with the joints'
+    speed and acceleration limits, as MoveIt does: planning time, motion duration, effort
+    ∫ τᵀτ dt (inverse dynamics of the project's model) and the most |τ|/τ_max, and the
+    true clearance on 2000 samples."""
+    from ompl import base as ob, geometric as og, util as ou
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+    from workbench.problem import problem_from_dict
+    ou.setLogLevel(ou.LOG_WARN)
+    pr = problem_from_dict(d, path=HERE / "peer.yaml")
+    model = pr.build_model()
+    lim = model.limits
+    margin = float(d["model"].get("collision", {}).get("min_distance", 0.01))
+    obstacles = d["task"]["obstacles"]
+    qs, qg = np.asarray(d["task"]["start"]["q"], float), np.asarray(d["task"]["goal"]["q"], float)
+    n = qs.size
+    lo, hi = np.asarray(lim.q_lower, float).copy(), np.asarray(lim.q_upper, float).copy()
+    wide = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo > 4 * math.pi)
+    lo[wide], hi[wide] = np.minimum(qs, qg)[wide] - math.pi, np.maximum(qs, qg)[wide] + math.pi
+    space = ob.RealVectorStateSpace(n)
+    b = ob.RealVectorBounds(n)
+    for i in range(n):
+        b.setLow(i, float(lo[i]))
+        b.setHigh(i, float(hi[i]))
+    space.setBounds(b)
+    ss = og.SimpleSetup(space)
+
+    def valid(s):
+        q = np.array([s[i] for i in range(n)])
+        return bool(oracle.distances(q.reshape(-1, 1), obstacles)[0].min() >= margin)
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(resolution)
+    st, gl = space.allocState(), space.allocState()
+    for i in range(n):
+        st[i], gl[i] = float(qs[i]), float(qg[i])
+    ss.setStartAndGoalStates(st, gl)
+    ss.setPlanner(og.RRTConnect(si))
+    t0 = time.perf_counter()
+    solved = bool(ss.solve(budget_s))
+    out = {"peer_solved": solved, "peer_plan_s": time.perf_counter() - t0}
+    if not solved:
+        return out
+    ss.simplifySolution(1.0)
+    path = ss.getSolutionPath()
+    P = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+    t_s = time.perf_counter() - t0
+    ss_ = np.linspace(0, 1, P.shape[0])
+    spl = ta.SplineInterpolator(ss_, P) if P.shape[0] > 2 else ta.SplineInterpolator(
+        ss_, P, bc_type="natural")
+    v = np.asarray(lim.dq_max, float)
+    a = np.asarray(lim.ddq_max, float)
+    cons = [constraint.JointVelocityConstraint(np.column_stack([-v, v]))]
+    if np.all(np.isfinite(a)):
+        cons.append(constraint.JointAccelerationConstraint(np.column_stack([-a, a])))
+    inst = algo.TOPPRA(cons, spl, parametrizer="ParametrizeConstAccel")
+    jt = inst.compute_trajectory()
+    out["peer_plan_s"] = time.perf_counter() - t0
+    out["peer_path_s"] = t_s
+    if jt is None:
+        out["peer_solved"] = False
+        out["peer_error"] = "toppra failed"
+        return out
+    T = float(jt.duration)
+    t = np.linspace(0, T, 2000)
+    q, dq, ddq = jt(t).T, jt(t, 1).T, jt(t, 2).T
+    tau = np.column_stack([np.asarray(model.inverse_dynamics(q[:, k], dq[:, k], ddq[:, k]),
+                                      float).ravel() for k in range(t.size)])
+    tmax = np.asarray(lim.tau_max, float)[:, None]
+    out.update(peer_T=T, peer_effort=float(np.trapezoid(np.sum(tau**2, axis=0), t)),
+               peer_tau_ratio=float(np.max(np.abs(tau) / tmax)),
+               peer_clearance=float(oracle.distances(q, obstacles)[0].min()))
+    return out
+
+
+def plan_effort(run_dir: str) -> tuple[float, float]:
+    """(duration, ∫ τᵀτ dt) of the run's retimed motion (the one it executes)."""
+    from workbench.trajectory import Trajectory
+    f = Path(run_dir) / "retimed.npz"
+    if not f.exists():
+        return math.nan, math.nan
+    tr = Trajectory.load(f)
+    return float(tr.duration), float(np.trapezoid(np.sum(np.asarray(tr.tau) ** 2, axis=0), tr.t))
+
+
+def targets_main(a) -> int:
+    import tempfile
+    scenes = named_scenes(a.seed) + [_example("panda_shelf.yaml"), _example("ur5_table_edge.yaml")]
+    if a.quick:
+        keep = ("panda bin", "ur5 pole", "ur5 fold (self)")
+        scenes = [s for s in scenes if s[0] in keep]
+    tmp = Path(tempfile.mkdtemp(prefix="wb_scenes_"))
+    print(f"# issue 26 scenes, seed {a.seed}: whole `workbench run` per scene (a fresh "
+          f"process), and the peer (OMPL RRTConnect + simplify + toppra)")
+    print("| scene | geom | status | starts (first solve it) | run s | plan s | verify s | "
+          "verify / plan | true clearance mm | T s | effort | peer plan s | peer T s | "
+          "peer effort | peer max τ/τmax | peer clearance mm |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    rows = []
+    oracles = {}
+    for k, (name, d) in enumerate(scenes):
+        robot = "panda" if "panda" in d["model"]["urdf"] else "ur5"
+        r = run_workbench(d, tmp / f"s{k}", timeout=a.timeout)
+        T, eff = plan_effort(r["run_dir"]) if r.get("run_dir") else (math.nan, math.nan)
+        r.update(name=name, T=T, effort=eff)
+        if not a.no_peer:
+            if robot not in oracles:
+                oracles[robot] = Oracle(robot, (), fallback=probe_problem(robot).collision().links)
+            try:
+                r.update(peer(d, oracles[robot], seed=a.seed))
+            except Exception as exc:  # noqa: BLE001 - the peer failing is a row
+                r["peer_error"] = f"{type(exc).__name__}: {exc}"[:100]
+            r["geom"] = oracles[robot].source
+        rows.append(r)
+        st = ", ".join(f"{s['start']} {s.get('iterations')}" + ("" if s.get("success") else " x")
+                       for s in r.get("starts", []))
+        mm = lambda v: _f(v * 1e3 if v is not None else None, "{:.1f}")  # noqa: E731
+        frac = (r.get("verify_s") or math.nan) / r["plan_s"] if r.get("plan_s") else math.nan
+        print(f"| {name} | {r.get('geom', '-')} | {r.get('status') or r.get('error')} | {st} | "
+              f"{_f(r['run_s'], '{:.1f}')} | {_f(r.get('plan_s'), '{:.1f}')} | "
+              f"{_f(r.get('verify_s'), '{:.1f}')} | {_f(frac, '{:.2f}')} | "
+              f"{mm(r.get('clearance'))} | {_f(T, '{:.2f}')} | {_f(eff, '{:.4g}')} | "
+              f"{_f(r.get('peer_plan_s'), '{:.2f}')} | {_f(r.get('peer_T'), '{:.2f}')} | "
+              f"{_f(r.get('peer_effort'), '{:.4g}')} | {_f(r.get('peer_tau_ratio'), '{:.2f}')} | "
+              f"{mm(r.get('peer_clearance'))} |", flush=True)
+    run_s = [r["run_s"] for r in rows]
+    plan_s = [r["plan_s"] for r in rows if r.get("plan_s") is not None]
+    fr = [r["verify_s"] / r["plan_s"] for r in rows if r.get("plan_s") and r.get("verify_s")]
+    ok = sum(1 for r in rows if r.get("status") == "passed")
+    med_run, med_plan = float(np.median(run_s)), float(np.median(plan_s)) if plan_s else math.nan
+    print(f"\npassed {ok}/{len(rows)}; median whole run {med_run:.1f} s (target <= "
+          f"{TARGETS['median_run_s']:g}), median plan {_f(med_plan, '{:.1f}')} s (<= "
+          f"{TARGETS['median_plan_s']:g}), slowest run {max(run_s):.1f} s (<= "
+          f"{TARGETS['max_run_s']:g}), verification / plan median "
+          f"{_f(float(np.median(fr)) if fr else math.nan, '{:.2f}')} (<= {TARGETS['verify_frac']:g})")
+    met = (med_run <= TARGETS["median_run_s"] and med_plan <= TARGETS["median_plan_s"]
+           and max(run_s) <= TARGETS["max_run_s"]
+           and bool(fr) and float(np.median(fr)) <= TARGETS["verify_frac"])
+    print("targets met" if met else "targets not met")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", default="ur5,panda,ur3")
@@ -508,7 +806,15 @@ def main(argv=None) -> int:
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--plan-only", action="store_true", default=True)
     g.add_argument("--full", action="store_true", help="the whole pipeline (workbench.run)")
+    ap.add_argument("--targets", action="store_true",
+                    help="issue 26: the named scenes and the shipped examples, whole runs, the "
+                         "targets and the peer")
+    ap.add_argument("--quick", action="store_true", help="--targets on 3 scenes")
+    ap.add_argument("--no-peer", action="store_true", help="--targets without the peer")
+    ap.add_argument("--timeout", type=float, default=600.0, help="s per workbench run")
     a = ap.parse_args(argv)
+    if a.targets or a.quick:
+        return targets_main(a)
     rows = []
     print(f"# seed {a.seed}, N = {a.intervals}, oracle {a.samples} samples / interval")
     print("| robot | # | obstacles | self | T [s] | line [mm] | status | it | time [s] | "

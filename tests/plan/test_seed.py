@@ -148,3 +148,31 @@ def test_the_winner_is_chosen_after_the_passes(monkeypatch):
     assert "not_passed" in records[2]            # 4.0 before its passes: no better than 2.5
     assert optima[1]["passed_objective"] == 2.5
     assert best.solve_s == 3.0 + 0.0 + 0.0       # the fakes' passes took no time
+
+
+def test_a_pair_closer_than_planned_plus_slack_at_an_end_keeps_what_it_has_there():
+    """A ledge 22 mm below the first link at the start (margin 20 mm, planned 20.5 mm, the
+    seed's slack 5 mm more): the start is not refused, and the seed leaves it."""
+    raw = copy.deepcopy(RAW)
+    raw["task"]["obstacles"] = [BOX, {"name": "ledge",
+                                      "box": {"center": [0.5, -0.122], "size": [0.2, 0.1]}}]
+    _, ocp = _ocp(raw)
+    fs = S.FreeSpace(ocp.plan_collision)
+    start = np.array([[0.0], [0.0]])
+    d = ocp.plan_collision.values(start)[:, 0]
+    assert 0.0205 < d.min() < 0.0205 + S.SLACK              # closer than planned + slack
+    assert fs.free(start)[0]
+    r = S.seed_path(ocp)
+    assert np.allclose(r.path[:, 0], [0.0, 0.0])
+
+
+def test_a_refused_seed_as_the_only_start_falls_back_to_the_linear_guess_and_says_so():
+    from workbench.plan import plan
+    raw = copy.deepcopy(RAW)
+    raw["task"]["waypoints"] = [{"t": 1.0, "q": [0.8, 1.2]}]
+    raw["plan"].update(starts=["seed"], intervals=10)
+    r = plan(problem_from_dict(raw))
+    (rec,) = r.starts
+    assert rec["start"] == "seed"
+    assert "refused: the seed does not pass through joint-space waypoints" in rec["status"]
+    assert "linear guess instead" in rec["status"]

@@ -74,8 +74,10 @@ class SeedResult:
 class FreeSpace:
     """Batched clearance of the plan's geometry: ``margin_of(Q)`` (n,) the least of
     ``d_w(q) - need_w`` over the pairs the plan keeps apart (m; >= slack is free), with
-    ``need_w`` the planned distance, less the part of the slack that the start or the goal
-    lacks for that pair (a link beside its table keeps what it has there)."""
+    ``need_w`` the planned distance, less what the start or the goal lacks of
+    ``planned_w + slack`` for that pair (a link beside its table keeps what it has there):
+    a sample is free when every pair keeps ``min(planned_w + slack, its distance at the
+    start and the goal)``."""
 
     def __init__(self, pc, slack: float = SLACK):
         from ..collision import distance as dist
@@ -111,8 +113,8 @@ class FreeSpace:
         ends = [np.asarray(q, float).reshape(-1, 1) for q in getattr(pc, "_fixed", [])
                 if q is not None]
         if ends:
-            w, M = self.pair_margins(np.hstack(ends))
-            self.need[w] += np.clip(M.min(axis=1), 0.0, self.slack) - self.slack - 1e-9
+            w, M = self.pair_margins(np.hstack(ends))          # d - planned there
+            self.need[w] += np.minimum(M.min(axis=1), self.slack) - self.slack - 1e-9
             self.calls = self.samples = 0
 
     def _ends(self, Q):
