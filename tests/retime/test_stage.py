@@ -265,8 +265,11 @@ def test_plan_path_carries_the_plan_force_profile():
     end = r.trajectory.sample([r.duration])
     assert np.allclose(end.extra["f_env"][:, 0], [0.0, 40.0])
     q = end.q[:, 0]
-    hold = np.asarray(model.g(q)).ravel() - np.asarray(model.J(q)).T @ np.array([0.0, 40.0])
-    assert np.allclose(end.tau[:, 0], hold, atol=1e-6)          # at rest: g − Jᵀ f
+    assert np.allclose(end.dq[:, 0], 0.0, atol=1e-9)
+    # at rest: g − Jᵀ f + M q̈, q̈ the mean over the last sample period (q̇ → 0 from it)
+    hold = (np.asarray(model.g(q)).ravel() - np.asarray(model.J(q)).T @ np.array([0.0, 40.0])
+            + np.asarray(model.M(q)) @ end.ddq[:, 0])
+    assert np.allclose(end.tau[:, 0], hold, atol=1e-6)
     tau = recomputed_tau(model, r.trajectory, dense_times(r))
     assert np.max(np.abs(tau) / 80.0) <= 1.01
 
@@ -301,7 +304,9 @@ def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, m
                                                                        problems_dir):
     """From rest |p'| rises steeply between the first grid points: bounding ṡ² only at the
     grid let ṡ |p'| overshoot by 4 % in between; the rows at thirds of the intervals keep it
-    to 0.2-0.5 %, and both methods still agree."""
+    to 0.2-0.5 %, and both methods still agree.  Without those rows the stage's refinement
+    (grid points added where the dense check finds the excess) brings it within 1 %; without
+    either the excess is reported in ``dense_excess``."""
     from workbench.plan import plan
     from workbench.retime import constraints as cons
     over = {"retime.constraints": "[dq, tau]", "retime.gridpoints": 100, "plan.intervals": 40}
@@ -311,9 +316,17 @@ def test_speed_limits_hold_inside_the_grid_intervals_of_a_planned_path(method, m
     r = retime(p, path=pl.trajectory)
     assert r.max_violation["dq"] < 0.006
     monkeypatch.setattr(cons, "INNER_FRACTIONS", ())
+    r1 = retime(p, path=pl.trajectory)      # the dense check's refinement catches it instead
+    assert r1.max_violation["dq"] <= 0.01 and r1.stats["dense_refine"]["passes"] >= 1
+    assert not r1.dense_excess
+    from workbench.retime import stage
+    monkeypatch.setattr(stage, "REFINE_PASSES", 0)
+    monkeypatch.setattr(stage, "BACKOFF_PASSES", 0)
     r0 = retime(p, path=pl.trajectory)
     assert r0.max_violation["dq"] > 0.02
     assert r0.duration < r.duration < 1.01 * r0.duration
+    assert r0.dense_excess[0]["limit"] == "dq"
+    assert r0.dense_excess[0]["excess"] == pytest.approx(r0.max_violation["dq"])
 
 
 def test_position_overshoot_names_the_joint_and_sample():

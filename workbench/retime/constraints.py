@@ -232,3 +232,24 @@ def check_positions(model: Model, pc: PathConstraints, time_label: str,
             f"{pc.p[j, i]:.6g} outside its limits [{lo:.6g}, {hi:.6g}]")
     return over
 
+
+
+def backed_off(pc: PathConstraints, row_factor: np.ndarray | None,
+               speed_factor: np.ndarray | None) -> PathConstraints:
+    """``pc`` with its limits tightened point by point: row k at grid point i reads
+    |A u + B x + C + d ṡ| ≤ lim_k / row_factor[i, k] (A, B, C, d multiplied by the factor),
+    and the speed bound x_max[i] (and x_inner of the intervals on either side) divided by
+    speed_factor[i]² (every factor ≥ 1; (n, m) and (n,); None: none)."""
+    out = replace(pc)
+    if row_factor is not None and pc.m:
+        f = np.asarray(row_factor, float)
+        out.A, out.B, out.C = pc.A * f, pc.B * f, pc.C * f
+        if pc.d is not None:
+            out.d = pc.d * f[:, pc.tau_rows]
+    if speed_factor is not None:
+        g = np.asarray(speed_factor, float)
+        out.x_max = pc.x_max / g ** 2
+        if pc.x_inner is not None:
+            gi = np.maximum(g[:-1], g[1:])
+            out.x_inner = pc.x_inner / gi[:, None] ** 2
+    return out

@@ -45,6 +45,9 @@ class PathProblem:
     scale: Scale | None = None     # None: solve in the path's own units
     npc: PathConstraints | None = None   # pc in normalised units
     nfs: FeasibleSets | None = None      # fs in normalised units
+    #: ṡ² (path units, on pc.s) about which linear damping d ṡ is linearised (the profile of
+    #: an earlier solve); None: a first pass without damping gives it
+    x_ref: np.ndarray | None = None
 
     def normalised(self):
         """(scale, pc, fs, sd_start, sd_end) as the methods solve them."""
@@ -82,8 +85,11 @@ def _run_toppra(prob: PathProblem):
     # about the pass-1 profile (see PathConstraints.with_damping_about)
     passes = [pc] if pc.d is None else [pc.without_damping(), None]
     res, solve_s = None, 0.0
+    x_ref = None
+    if pc.d is not None and prob.x_ref is not None:     # an earlier solve's profile: one pass
+        passes, x_ref = [None], np.asarray(prob.x_ref, float) / sc.c
     for pck in passes:
-        pck = pck if pck is not None else pc.with_damping_about(res.x)
+        pck = pck if pck is not None else pc.with_damping_about(res.x if res is not None else x_ref)
         res = solve_toppra(pck, sd0, sd1)
         solve_s += res.solve_s
         if not res.ok:
@@ -91,7 +97,8 @@ def _run_toppra(prob: PathProblem):
     law = TimeLaw(prob.pc.s, sc.to_x(res.x), sc.to_u(res.u), kind="const_accel")
     return law, sc.to_x(res.K), solve_s, {
         "toppra_return_code": res.code,
-        "damping": "tangent about pass 1" if pc.d is not None else "none",
+        "damping": ("none" if pc.d is None else "tangent about the previous solve"
+                    if x_ref is not None else "tangent about pass 1"),
         "discretization": "interpolation", "solver_wrapper": "seidel",
         "time_unit_s": float(sc.T0)}
 

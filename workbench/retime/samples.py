@@ -72,3 +72,83 @@ def limit_ratios(model, which, margin, d) -> dict:
             continue
         out[name] = _max_scaled_abs(v, np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0))
     return out
+
+
+def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi) -> dict:
+    """The samples ``d`` (of :func:`motion_at`, n of them) with q̈ the mean of the time law's
+    q̈ over [lo, hi] (n,) each, and τ the inverse dynamics of (q, q̇, that q̈).
+
+    q̈̄ = (q̇(hi) − q̇(lo)) / (hi − lo),  q̇ = p'(s) ṡ exact;  τ̄ = B⁻¹ (ID(q, q̇, q̈̄) − Jᵀ f).
+    With [lo, hi] the neighbouring samples (:func:`neighbour_windows`) this is the derivative
+    of the stored velocities (central between the neighbours, one-sided at the ends).  Under
+    the constant-acceleration law q̈ jumps at every grid point (and a path leaving rest with
+    p' = 0 makes s̈ very large on its first intervals, shorter than a sample period), so q̈
+    at the instant of a sample is not what its neighbours' velocities say; the mean is, to
+    O(h²) where q̈ is smooth.  Where every limit holds at every instant, |τ̄| stays within
+    them too but for the change of (q, q̇) across the window (τ is affine in q̈).  q, q̇,
+    s, ṡ, f are left as they are.
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    both = np.concatenate([lo, hi])
+    s, sd, _, _ = law.eval(both)
+    v = prob.path.velocity(s) * sd[None, :]
+    n = lo.size
+    span = np.maximum(hi - lo, 1e-300)
+    ddq = (v[:, n:] - v[:, :n]) / span[None, :]
+    model = prob.model
+    fz = d.get("f_env")
+    tau = eval_tau_gen(model, d["q"], d["dq"], ddq, fz)
+    if Binv is not None:
+        tau = Binv @ tau
+    elif model.nu != model.nq:
+        tau = np.linalg.pinv(np.asarray(model.B, float)) @ tau
+    out = dict(d)
+    out["ddq"], out["tau"] = ddq, tau
+    return out
+
+
+def neighbour_windows(t, T: float, h: float | None = None):
+    """(lo, hi) for :func:`window_mean`: the neighbouring samples of the sorted times t
+    (the sample itself at an end), or, with ``h``, t ± h within [0, T]."""
+    t = np.asarray(t, float)
+    if h is not None:
+        return np.clip(t - h, 0.0, T), np.clip(t + h, 0.0, T)
+    if t.size < 2:
+        return np.clip(t - 1e-6 * max(T, 1e-300), 0.0, T), np.clip(t + 1e-6 * max(T, 1e-300), 0.0, T)
+    return np.concatenate([t[:1], t[:-2], t[-2:-1]]), np.concatenate([t[1:2], t[2:], t[-1:]])
+
+
+#: the names of the limits in ``Retimed.dense_excess`` (the jerk is ``dddq`` in the problem)
+EXCESS_NAMES = {"dq": "dq", "ddq": "ddq", "tau": "tau", "dddq": "jerk"}
+
+
+def sample_excess(model, which, margin, d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample of d (n samples): the largest relative excess max |v| / (margin × limit) − 1
+    over every limit named in ``which`` and joint, its limit's name and its joint index
+    ((n,) float, (n,) object, (n,) int)."""
+    lim = model.limits
+    table = {"dq": (d["dq"], lim.dq_max), "ddq": (d["ddq"], lim.ddq_max),
+             "tau": (d["tau"], lim.tau_max)}
+    if "dddq" in d:
+        table["dddq"] = (d["dddq"], lim.dddq_max)
+    n = d["q"].shape[1]
+    best = np.full(n, -np.inf)
+    kind = np.full(n, "", dtype=object)
+    joint = np.zeros(n, int)
+    for name in which:
+        if name not in table:
+            continue
+        v, L = table[name]
+        L = margin * np.asarray(L, float)
+        fin = np.isfinite(L)
+        if not np.any(fin) or v.shape[0] != L.size:
+            continue
+        inv = np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0)
+        r = np.abs(v) * inv[:, None]
+        j = np.argmax(r, axis=0)
+        e = r[j, np.arange(n)] - 1.0
+        better = e > best
+        best = np.where(better, e, best)
+        kind[better] = name
+        joint[better] = j[better]
+    return best, kind, joint

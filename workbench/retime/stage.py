@@ -15,17 +15,23 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..trajectory import Trajectory
-from .constraints import (Q_OVERSHOOT_TOL, active_names, build_constraints, check_positions,
-                          describe_overshoot, position_overshoot)
+from .constraints import (Q_OVERSHOOT_TOL, active_names, backed_off, build_constraints,
+                          check_positions, describe_overshoot, position_overshoot)
 from .dynamics import actuation_inverse
 from .feasible import feasible_sets, raise_if_infeasible
 from .methods import METHODS, PathProblem
 from .path import GeometricPath, QuinticPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
-from .samples import limit_ratios, motion_at
+from .samples import (EXCESS_NAMES, limit_ratios, motion_at, neighbour_windows, sample_excess,
+                      window_mean)
 from .scale import Scale
-from .timelaw import TimeLaw, check_times
+from .timelaw import SHORT_INTERVAL, TimeLaw, check_times
 
 DENSE_FACTOR = 10     # check samples per grid interval
+#: a limit exceeded by more than this (relative) on the dense check is refined, then reported
+DENSE_TOLERANCE = 0.01
+REFINE_PASSES = 3     # re-solves with grid points added inside the intervals over the limit
+BACKOFF_PASSES = 2    # then re-solves with the limit backed off at those intervals' ends
+MAX_GRID_FACTOR = 4   # refinement stops adding points past this × retime.gridpoints
 
 
 @dataclass
@@ -39,7 +45,17 @@ class Retimed:
     ``max_violation``: constraint -> max(0, max |value| / (margin × limit) − 1) on the dense
     samples, and "q" (when the path itself leaves a position limit by less than
     ``Q_OVERSHOOT_TOL`` of the joint's range) that excursion as a fraction of the range;
-    ``stats``: JSON-serializable figures and timings.
+    ``stats``: JSON-serializable figures and timings ("dense_refine": the re-solves).
+    ``dense_excess``: what is left over the limits on the dense check after the stage's own
+    refinement (see :func:`retime`), one entry per limit and joint, worst first:
+    ``{"limit": "tau"|"dq"|"ddq"|"jerk", "joint": name, "t": s, "excess": relative}``
+    (0.824 = 82.4 % over margin × limit); empty when every limit holds within
+    ``DENSE_TOLERANCE``.
+
+    The trajectory's samples (and its ``dense`` sampler) carry q, q̇ of the time law exactly,
+    q̈ as its mean over one sample period about each sample and τ the inverse dynamics of
+    those (:func:`.samples.window_mean`): q̈ is the derivative of the stored q̇ and τ what
+    the stored motion needs, also where the law's q̈ changes within a sample period.
     """
 
     trajectory: Trajectory
@@ -51,6 +67,7 @@ class Retimed:
     max_violation: dict
     stats: dict
     law: TimeLaw = field(repr=False, default=None)
+    dense_excess: list = field(default_factory=list)
 
 
 def _as_trajectory(path) -> Trajectory:
@@ -66,7 +83,13 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     """Run the retime stage of ``problem`` (its ``retime:`` section, defaults if absent).
 
     ``path``: the planned Trajectory (or the Plan) when ``retime.path`` is ``plan``; ignored
-    for ``path: waypoints``.  ``rate``: samples per second of the output trajectory (default
+    for ``path: waypoints``.
+
+    After each solve every limit is re-evaluated at DENSE_FACTOR instants per grid interval
+    and on the output samples; where one is exceeded by more than DENSE_TOLERANCE the grid
+    gets points inside the offending intervals and the path is solved again (up to
+    REFINE_PASSES times), then the limit is backed off at those intervals' ends by the
+    excess found (BACKOFF_PASSES times); what remains is ``Retimed.dense_excess``.  ``rate``: samples per second of the output trajectory (default
     ``problem.track.rate``, else 1000 Hz).  Raises :class:`InfeasiblePathError` naming the grid
     point and the limit when no time law fits, ConfigError for an unusable set-up.
     """
@@ -105,48 +128,95 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     s = grid(gpath, spec.gridpoints)
     timings["path_s"] = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
     which = list(spec.constraints)
-    pc = build_constraints(model, gpath, s, which, spec.margin)
-    if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
-        raise ConfigError(f"nothing bounds the speed: constraints {which} have no finite "
-                          "limits on this model", "retime.constraints")
-    from_plan = (spec.path == "plan"
-                 and (getattr(gpath.traj, "meta", None) or {}).get("source") == "plan")
-    # the planner's own path may leave a position limit between its knots by what it
-    # reports (max_bound_violation): retimed, not refused; the excursion is reported below
-    check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
-    scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
-    npc = scale.constraints(pc)
-    nfs = feasible_sets(npc)
-    fs = scale.sets(nfs)
-    raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
-    Binv = actuation_inverse(model) if model.nu == model.nq else None
-    timings["constraints_s"] = time.perf_counter() - t0
+    Binv = None
+    rows_f = speed_f = None         # the back-off factors on the grid (see refine_grid)
+    x_ref = None
+    solve_s = 0.0
+    refine = {"passes": 0, "points_added": 0, "backed_off_points": 0, "excess_first": None}
+    for attempt in range(1 + REFINE_PASSES + BACKOFF_PASSES):
+        t0 = time.perf_counter()
+        pc = build_constraints(model, gpath, s, which, spec.margin)
+        if attempt == 0:
+            if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
+                raise ConfigError(f"nothing bounds the speed: constraints {which} have no "
+                                  "finite limits on this model", "retime.constraints")
+            from_plan = (spec.path == "plan"
+                         and (getattr(gpath.traj, "meta", None) or {}).get("source") == "plan")
+            # the planner's own path may leave a position limit between its knots by what it
+            # reports (max_bound_violation): retimed, not refused; the excursion is reported
+            check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
+            Binv = actuation_inverse(model) if model.nu == model.nq else None
+        if rows_f is not None or speed_f is not None:
+            pc = backed_off(pc, rows_f, speed_f)
+        scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
+        npc = scale.constraints(pc)
+        nfs = feasible_sets(npc)
+        fs = scale.sets(nfs)
+        raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
+        timings["constraints_s"] = timings.get("constraints_s", 0.0) + time.perf_counter() - t0
 
-    prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin, time_label,
-                       scale=scale, npc=npc, nfs=nfs)
-    t0 = time.perf_counter()
-    law, K, solve_s, method_stats = METHODS[spec.method](prob)
-    timings["method_s"] = time.perf_counter() - t0
+        prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin,
+                           time_label, scale=scale, npc=npc, nfs=nfs, x_ref=x_ref)
+        t0 = time.perf_counter()
+        law, K, solve_k, method_stats = METHODS[spec.method](prob)
+        solve_s += solve_k
+        timings["method_s"] = timings.get("method_s", 0.0) + time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    T = law.duration
-    n_out = int(np.floor(T * rate + 1e-9)) + 1
-    t_out = np.arange(n_out) / rate
-    if t_out[-1] < T - 1e-12:
-        t_out = np.append(t_out, T)
-    # the output samples and the check samples in one call: every grid interval gets
-    # DENSE_FACTOR check samples, the output samples inside it counting among them
-    want_jerk = law.kind == "c1_quadratic"
-    t_dense = check_times(law, t_out, DENSE_FACTOR)
-    dense = motion_at(prob, law, Binv, np.concatenate([t_out, t_dense]), want_jerk=want_jerk)
-    d = {k: v[:, :t_out.size] for k, v in dense.items()}
-    timings["sample_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        T = law.duration
+        n_out = int(np.floor(T * rate + 1e-9)) + 1
+        t_out = np.arange(n_out) / rate
+        if t_out[-1] < T - 1e-12:
+            t_out = np.append(t_out, T)
+        # the output samples and the check samples in one call: every grid interval gets
+        # DENSE_FACTOR check samples, the output samples inside it counting among them
+        want_jerk = law.kind == "c1_quadratic"
+        t_dense = check_times(law, t_out, DENSE_FACTOR)
+        t_all = np.concatenate([t_out, t_dense])
+        dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)
+        d = window_mean(prob, law, Binv, {k: v[:, :t_out.size] for k, v in dense.items()},
+                        *neighbour_windows(t_out, T))
+        timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
 
-    t0 = time.perf_counter()
+        # where the limits are exceeded at an instant (dense) or on a stored sample (d)
+        t0 = time.perf_counter()
+        e_all, k_all, j_all = sample_excess(model, which, spec.margin, dense)
+        e_out, k_out, j_out = sample_excess(model, which, spec.margin, d)
+        ex = _worst_per_interval(law.t_grid, np.concatenate([t_all, t_out]),
+                                 np.concatenate([e_all, e_out]), np.concatenate([k_all, k_out]),
+                                 np.concatenate([j_all, j_out]))
+        timings["check_s"] = timings.get("check_s", 0.0) + time.perf_counter() - t0
+        if refine["excess_first"] is None:
+            refine["excess_first"] = float(max(np.max(ex[0]), 0.0)) if ex[0].size else 0.0
+        bad = np.flatnonzero(ex[0] > DENSE_TOLERANCE)
+        if bad.size == 0 or attempt == REFINE_PASSES + BACKOFF_PASSES:
+            break
+        refine["passes"] += 1
+        x_ref_old = (law.s, law.x)
+        refining = attempt < REFINE_PASSES and s.size < MAX_GRID_FACTOR * spec.gridpoints
+        if refining:
+            s_new = refine_grid(s, bad, ex[0], SHORT_INTERVAL)
+            if s_new.size == s.size:          # nothing to split (short intervals only)
+                refining = False
+            else:
+                refine["points_added"] += int(s_new.size - s.size)
+                if rows_f is not None or speed_f is not None:
+                    rows_f, speed_f = _carry(s, s_new, rows_f, speed_f)
+                s = s_new
+        if not refining:                      # back the limit off on the offending intervals
+            rows_f, speed_f, nb = _back_off_factors(pc, s, bad, ex, rows_f, speed_f)
+            if nb == 0:                       # (a jerk row: nothing here to back off)
+                refine["passes"] -= 1
+                break
+            refine["backed_off_points"] += nb
+        x_ref = np.interp(s, *x_ref_old)
+
     ratios = limit_ratios(model, which, spec.margin, dense)
+    for k, r_ in limit_ratios(model, which, spec.margin, d).items():
+        ratios[k] = max(ratios.get(k, 0.0), r_)
     max_violation = {k: max(0.0, r - 1.0) for k, r in ratios.items()}
+    dense_excess = _dense_excess(model, law.t_grid, ex, DENSE_TOLERANCE)
     q_over, qj, qi = position_overshoot(model, dense["q"])
     q_note = None
     if q_over > 0:       # the path's own excursion past a position limit, × the joint's range
@@ -160,7 +230,6 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     else:
         u_l = u_r = law.u
     active = active_names(pc, x, u_l, u_r)
-    timings["check_s"] = time.perf_counter() - t0
 
     phase = {"s": s, "t": law.t_grid, "K": K, "mvc": np.sqrt(np.maximum(fs.hi, 0.0)),
              "sd": law.sd, "active": active}
@@ -168,9 +237,10 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     meta = {"stage": "retime", "method": spec.method, "margin": spec.margin,
             "path": spec.path, "gridpoints": spec.gridpoints, "rate": rate,
             "constraints": which, "duration": T}
-    def dense_fn(tq, _prob=prob, _law=law, _Binv=Binv):
+    def dense_fn(tq, _prob=prob, _law=law, _Binv=Binv, _h=1.0 / rate):
         tq = np.atleast_1d(np.asarray(tq, float)) - float(t_out[0])
-        return motion_at(_prob, _law, _Binv, tq)
+        return window_mean(_prob, _law, _Binv, motion_at(_prob, _law, _Binv, tq),
+                           *neighbour_windows(tq, _law.duration, _h))
 
     traj = Trajectory(t_out, d["q"], d["dq"], d["ddq"], d["tau"], f_ee=d.get("f_ee"),
                       extra=extra, meta=meta, dense=dense_fn)
@@ -189,11 +259,91 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
              "dense_samples": int(dense["q"].shape[1]),
              "max_ratio": ratios, "max_violation": max_violation,
              "active_counts": counts, "time_law": law.kind,
-             "gridpoints_used": int(s.size)}
+             "gridpoints_used": int(s.size), "dense_refine": refine,
+             "dense_excess": len(dense_excess)}
     if q_note:
         stats["q_excursion"] = q_note
     stats.update({k: (v if isinstance(v, (int, float, str, bool)) else str(v))
                   for k, v in method_stats.items()})
     return Retimed(trajectory=traj, duration=T, method=spec.method, solve_s=float(solve_s),
                    total_s=float(total_s), phase=phase, max_violation=max_violation,
-                   stats=stats, law=law)
+                   stats=stats, law=law, dense_excess=dense_excess)
+
+
+def _worst_per_interval(t_grid, t, e, kind, joint):
+    """Per grid interval (N = t_grid.size − 1): the largest excess among the samples at the
+    times t inside it, its limit, joint and time ((N,) each; −inf where no sample)."""
+    N = t_grid.size - 1
+    iv = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, N - 1)
+    order = np.lexsort((-e, iv))
+    first = order[np.concatenate([[True], np.diff(iv[order]) != 0])]
+    E = np.full(N, -np.inf)
+    Kd = np.full(N, "", dtype=object)
+    J = np.zeros(N, int)
+    Tt = np.zeros(N)
+    E[iv[first]], Kd[iv[first]], J[iv[first]], Tt[iv[first]] = (e[first], kind[first],
+                                                                 joint[first], t[first])
+    return E, Kd, J, Tt
+
+
+def refine_grid(s, bad, excess, short: float) -> np.ndarray:
+    """``s`` with points added inside the intervals ``bad`` (excess ≥ 0 each): k equally
+    spaced ones, k = ceil(√(excess / DENSE_TOLERANCE)) − 1 within 1..7 (an error O(Δ²)
+    shrinks by (k + 1)²); an interval shorter than ``short`` × the median is left alone."""
+    delta = np.diff(s)
+    med = np.median(delta)
+    add = []
+    for i in bad:
+        if delta[i] < short * med:
+            continue
+        k = int(np.clip(np.ceil(np.sqrt(max(excess[i], 0.0) / DENSE_TOLERANCE)) - 1, 1, 7))
+        add.append(s[i] + delta[i] * np.arange(1, k + 1) / (k + 1))
+    if not add:
+        return s
+    return np.unique(np.concatenate([s] + add))
+
+
+def _carry(s_old, s_new, rows_f, speed_f):
+    """Back-off factors on a refined grid: a new point takes the larger of its interval's."""
+    left = np.clip(np.searchsorted(s_old, s_new, side="right") - 1, 0, s_old.size - 1)
+    right = np.clip(np.searchsorted(s_old, s_new, side="left"), 0, s_old.size - 1)
+    rf = None if rows_f is None else np.maximum(rows_f[left], rows_f[right])
+    sf = None if speed_f is None else np.maximum(speed_f[left], speed_f[right])
+    return rf, sf
+
+
+def _back_off_factors(pc, s, bad, ex, rows_f, speed_f):
+    """Multiply the back-off at both ends of each interval of ``bad`` by 1 + its excess,
+    for the limit and joint found there; returns (rows_f, speed_f, points changed)."""
+    E, Kd, J, _ = ex
+    n = s.size
+    rows_f = np.ones((n, pc.m)) if rows_f is None else rows_f.copy()
+    speed_f = np.ones(n) if speed_f is None else speed_f.copy()
+    col = {name: k for k, name in enumerate(pc.names)}
+    changed = set()
+    for i in bad:
+        f = 1.0 + float(E[i])
+        if Kd[i] == "dq":
+            speed_f[[i, i + 1]] *= f
+        elif f"{Kd[i]}[{J[i]}]" in col:
+            rows_f[[i, i + 1], col[f"{Kd[i]}[{J[i]}]"]] *= f
+        else:
+            continue
+        changed.update((int(i), int(i) + 1))
+    return rows_f, speed_f, len(changed)
+
+
+def _dense_excess(model, t_grid, ex, tol) -> list[dict]:
+    """The intervals still over a limit by more than ``tol``: one entry per limit and joint
+    (its worst), worst first (see ``Retimed.dense_excess``)."""
+    E, Kd, J, Tt = ex
+    worst = {}
+    for i in np.flatnonzero(E > tol):
+        key = (Kd[i], int(J[i]))
+        if key not in worst or E[i] > worst[key][0]:
+            worst[key] = (float(E[i]), float(Tt[i]))
+    names = list(model.joint_names)
+    out = [{"limit": EXCESS_NAMES.get(k, k),
+            "joint": names[j] if j < len(names) else f"{k}[{j}]",
+            "t": t, "excess": e} for (k, j), (e, t) in worst.items()]
+    return sorted(out, key=lambda r: -r["excess"])

@@ -18,6 +18,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+#: an interval shorter than this fraction of the median one keeps the method's s̈ (see
+#: ``TimeLaw``): x_{i+1} − x_i there is below the solver's tolerance
+SHORT_INTERVAL = 1e-3
+
+
 @dataclass
 class TimeLaw:
     s: np.ndarray                  # (N+1,) grid
@@ -36,6 +41,15 @@ class TimeLaw:
         if self.kind == "const_accel":
             # s̈ from the x profile itself (as toppra's ParametrizeConstAccel does), so that
             # s, ṡ, s̈ stay consistent; toppra's forward pass nudges x_{i+1} below x_i + 2Δu_i.
+            # On an interval much shorter than the others (the point b − ε the grid puts
+            # before a break b) that nudge divided by 2Δ_i is no s̈ at all: there the method's
+            # u_i is kept and x_{i+1} = x_i + 2Δ_i u_i (a change of the nudge's size).
+            if self.u.size == N and N > 0:
+                short = np.flatnonzero(delta < SHORT_INTERVAL * np.median(delta))
+                if short.size:
+                    self.x = self.x.copy()
+                    for i in short:
+                        self.x[i + 1] = max(self.x[i] + 2 * delta[i] * self.u[i], 0.0)
             self.u = 0.5 * np.diff(self.x) / delta
             self._S, self._X, self._U = self.s, self.x, self.u
         elif self.kind == "c1_quadratic":
