@@ -8,14 +8,17 @@
   of ``track.settle``, the final reference held; ``when`` is that tick's time, ``detail``
   gives each joint's error there, the joint speeds and whether the error still grew over
   the last tenth of the settle;
-* ``max_tau_ratio``: max over ticks and actuators of |τ_cmd,i| / τ_max,i, τ_cmd being what the
+* ``max_tau_ratio``: max over ticks and actuators of |τ_cmd,i| / τ_max,i (the tracked run; else
+  the retimed, else the planned τ), τ_cmd being what the
   controller asked for before the actuator saturated it;
 * ``max_ee_force``: the largest tool force in simulation, max over ticks of the larger of
   |f_ee| (true) and |f̂| (the Jᵀ read-back); ``where`` says which;
 * ``max_defect``: the plan's collocation defect after the solve;
 * ``min_position_margin`` (rad or m, at least): the smallest distance to a position limit
   (lower or upper) over the tracked, else the retimed, else the planned trajectory;
-* ``max_dq_ratio``: max over samples and joints of |q̇_i| / q̇_max,i (same trajectory);
+* ``max_dq_ratio``: max over samples and joints of |q̇_i| / q̇_max,i (same trajectory); the two
+  ratios pass up to :data:`RATIO_RTOL` (1e-6, the solver's tolerance) over their limit, and
+  say so;
 * ``press_force_tolerance`` (N): max |f·n − target| over the press window of
   ``task.contact.press`` from ``start + checks.press_settle`` to ``end`` (f the true tool
   force where simulated, else its Jᵀ estimate; n the surface normal);
@@ -26,9 +29,20 @@
 :func:`margins` measures every trajectory's margins to its limits for the report and
 ``metrics["margins"]``.
 
-A check whose input is missing (no plan, no tracking run, no tool) is reported as not
-evaluated: ``passed`` False, ``value`` NaN and a ``detail`` saying why. Values are plain
-floats (JSON-serialisable); ``when`` is in seconds (NaN when it does not apply).
+Every limit the model has is checked unless the file turns the check off
+(:data:`DEFAULT_CHECKS`): ``min_position_margin`` at 0 with position limits,
+``max_dq_ratio`` at 1 with speed limits, ``max_tau_ratio`` at 1 with torque limits,
+``max_ee_force`` at ``limits.ee_force.max`` where there is such a limit, and
+``min_clearance`` at ``model.collision.min_distance`` with link geometry (at the tool's
+margin, 0, with obstacles or a contact surface only). ``checks.<name>: off`` turns one off.
+
+A check that does not apply (the model has no such limit, the file turns it off, a default
+check without its input) is listed as *not checked*: ``checked`` False, ``value`` NaN,
+``passed`` True (it never fails a run) and a ``detail`` ``"not checked: <why>"``. A check
+the file asks for whose input is missing (no plan, no tracking run, no tool) is reported as
+not evaluated: ``passed`` False, ``value`` NaN and a ``detail`` saying why. Every verdict
+has ``checked`` (True for a measured one). Values are plain floats (JSON-serialisable);
+``when`` is in seconds (NaN when it does not apply).
 """
 from __future__ import annotations
 
@@ -42,16 +56,41 @@ CHECKS = ("max_tracking_error", "max_final_error", "max_tau_ratio", "max_ee_forc
           "min_position_margin", "max_dq_ratio", "press_force_tolerance", "min_clearance")
 
 
-def _verdict(value, limit, where="", when=math.nan, detail="") -> dict:
+#: the checks of the limits a model has: on unless the file turns them off (``off``)
+DEFAULT_CHECKS = ("min_position_margin", "max_dq_ratio", "max_tau_ratio", "max_ee_force",
+                  "min_clearance")
+
+
+#: a ratio to a limit (|q̇| / q̇_max, |τ| / τ_max) passes up to this far (relative) over its
+#: limit: the solver's own tolerance (a plan on its limit sits ~1e-8 over it); beyond, it fails
+RATIO_RTOL = 1e-6
+
+
+def _verdict(value, limit, where="", when=math.nan, detail="", rtol=0.0) -> dict:
     value = float(value)
-    return {"value": value, "limit": float(limit),
-            "passed": bool(np.isfinite(value) and value <= limit),
-            "where": str(where), "when": float(when), "detail": detail}
+    ok = bool(np.isfinite(value) and value <= limit * (1.0 + rtol))
+    if ok and value > limit:
+        detail += (f"; {value - limit:.2g} over the limit, within the solver's tolerance "
+                   f"({rtol:g} of it)")
+    return {"value": value, "limit": float(limit), "passed": ok,
+            "where": str(where), "when": float(when), "detail": detail, "checked": True}
 
 
 def _not_evaluated(limit, why: str) -> dict:
     return {"value": math.nan, "limit": float(limit), "passed": False, "where": "",
-            "when": math.nan, "detail": f"not evaluated: {why}"}
+            "when": math.nan, "detail": f"not evaluated: {why}", "checked": True}
+
+
+def not_checked(limit, why: str) -> dict:
+    """A check that does not apply: listed, never failing (``passed`` True), never measured."""
+    lim = math.nan if limit is None else float(limit)
+    return {"value": math.nan, "limit": lim, "passed": True, "where": "", "when": math.nan,
+            "detail": f"not checked: {why}", "checked": False}
+
+
+def is_checked(verdict: dict) -> bool:
+    """Whether a verdict was measured (``checked`` True, or absent: older run folders)."""
+    return bool(verdict.get("checked", True))
 
 
 def _traj(tracked):
@@ -118,14 +157,16 @@ def check_final_error(limit, tracked, model) -> dict:
     return _verdict(v, limit, names[i], t_end, detail)
 
 
-def check_tau_ratio(limit, tracked, model, bounds) -> dict:
-    traj = _traj(tracked)
-    if traj is None:
-        return _not_evaluated(limit, "no tracking simulation (no track: section)")
-    tau = traj.extra.get("tau_cmd", traj.tau)
+def check_tau_ratio(limit, tracked, model, bounds, trajs=None) -> dict:
+    """max |τ| / τ_max over the tracked run's τ_cmd, else the retimed, else the plan's τ
+    (``trajs``: the trajectories by name; ``tracked`` alone: the tracked run only)."""
     tmax = np.asarray(bounds.tau_max, float)
     if not np.any(np.isfinite(tmax)):
-        return _verdict(0.0, limit, "", math.nan, "no torque limits: every ratio is 0")
+        return not_checked(limit, "the model has no torque limits")
+    name, traj = _pick(dict(trajs or {}, tracked=tracked))
+    if traj is None or traj.tau is None:
+        return _not_evaluated(limit, "no tracking simulation (no track: section)")
+    tau = traj.extra.get("tau_cmd", traj.tau)
     ratio = np.abs(tau) / tmax[:, None]
     i, k = _argmax2(ratio)
     v = ratio[i, k] if np.all(np.isfinite(ratio[np.isfinite(tmax)])) else math.inf
@@ -136,9 +177,11 @@ def check_tau_ratio(limit, tracked, model, bounds) -> dict:
     else:
         names = [f"u{j + 1}" for j in range(tau.shape[0])]
     sat = int(np.sum(np.any(ratio > 1.0, axis=0)))
-    detail = (f"|tau_cmd| / tau_max of {names[i]} = {v:.4g} ({tau[i, k]:.4g} of "
-              f"{tmax[i]:.4g}) at t = {traj.t[k]:.4g} s; {sat} ticks beyond the limit")
-    return _verdict(v, limit, names[i], traj.t[k], detail)
+    what = "|tau_cmd| / tau_max" if name == "tracked" else f"{name} trajectory: |tau| / tau_max"
+    detail = (f"{what} of {names[i]} = {v:.4g} ({tau[i, k]:.4g} of "
+              f"{tmax[i]:.4g}) at t = {traj.t[k]:.4g} s; {sat} "
+              f"{'ticks' if name == 'tracked' else 'samples'} beyond the limit")
+    return _verdict(v, limit, names[i], traj.t[k], detail, rtol=RATIO_RTOL)
 
 
 def check_ee_force(limit, tracked) -> dict:
@@ -152,7 +195,8 @@ def check_ee_force(limit, tracked) -> dict:
         f_true)
     kt, kh = int(np.nanargmax(f_true)), int(np.nanargmax(f_hat))
     vt, vh = float(f_true[kt]), float(f_hat[kh])
-    where, k, v = ("f_ee", kt, vt) if vt >= vh else ("f_ee_hat", kh, vh)
+    where, k, v = (("tool force (true)", kt, vt) if vt >= vh
+                   else ("tool force (J^T estimate)", kh, vh))
     detail = (f"true |f_ee| max {vt:.4g} N at t = {traj.t[kt]:.4g} s; J^T estimate |f_ee_hat| "
               f"max {vh:.4g} N at t = {traj.t[kh]:.4g} s")
     sv = traj.extra.get("sv")
@@ -180,42 +224,102 @@ def check_defect(limit, plan) -> dict:
                     f"{getattr(plan, 'status', '?')})")
 
 
+def default_limits(problem, model) -> dict:
+    """name -> (limit, why) of each check of :data:`DEFAULT_CHECKS`: the limit it is checked
+    at when the file does not name it, or (None, why it does not apply)."""
+    bounds = problem.bounds
+    out = {}
+    lo, hi = np.asarray(bounds.q_lower, float), np.asarray(bounds.q_upper, float)
+    out["min_position_margin"] = ((0.0, "the model has position limits")
+                                  if np.isfinite(lo).any() or np.isfinite(hi).any()
+                                  else (None, "the model has no position limits"))
+    dqm = np.asarray(bounds.dq_max, float)
+    out["max_dq_ratio"] = ((1.0, "the model has speed limits")
+                           if (np.isfinite(dqm) & (dqm > 0)).any()
+                           else (None, "the model has no speed limits"))
+    tmax = np.asarray(bounds.tau_max, float)
+    out["max_tau_ratio"] = ((1.0, "the model has torque limits") if np.isfinite(tmax).any()
+                            else (None, "the model has no torque limits"))
+    fmax = float(getattr(bounds, "ee_force_max", math.inf))
+    has_tip = bool(getattr(model, "has_tip", False))
+    if not np.isfinite(fmax):
+        pass            # no force limit: nothing to list (a tool force is not a model limit)
+    elif not has_tip:
+        out["max_ee_force"] = (None, "the model has no tool (tip), so no tool force")
+    elif problem.track is None:
+        out["max_ee_force"] = (None, "no tracking simulation measures the tool force")
+    else:
+        out["max_ee_force"] = (fmax, "the model has a tool force limit (limits.ee_force.max)")
+    col = problem.collision() if hasattr(problem, "collision") else None
+    contact = getattr(problem.task, "contact", None)
+    if col is not None and col.links is not None:
+        out["min_clearance"] = (float(col.margin), "the model has link geometry (at "
+                                "model.collision.min_distance)")
+    elif col is not None and col.obstacles:
+        out["min_clearance"] = (float(col.tool_margin), "the task has obstacles")
+    elif contact is not None and has_tip:
+        out["min_clearance"] = (0.0, "the task has a contact surface")
+    else:
+        out["min_clearance"] = (None, "the task has no obstacles, no contact surface and "
+                                "the model no link geometry")
+    return out
+
+
 def evaluate_checks(problem, plan=None, tracked=None, model=None, retimed=None) -> dict:
-    """name -> verdict, for the checks named in ``problem.checks`` (in the spec's order)."""
+    """name -> verdict, in :data:`CHECKS`' order: each check the file names, at its limit;
+    each check of :data:`DEFAULT_CHECKS` the file does not name, at its default limit (see
+    :func:`default_limits`); each check that does not apply or is turned off, not checked."""
     spec = problem.checks
-    if spec is None:
-        return {}
     if model is None:
         model = problem.build_model()
+    defaults = default_limits(problem, model)
+    trajs = {"plan": getattr(plan, "trajectory", None), "retimed": retimed, "tracked": tracked}
+    have_traj = _pick(trajs)[1] is not None
     out = {}
     for name in CHECKS:
-        limit = getattr(spec, name, None)
+        limit = getattr(spec, name, None) if spec is not None else None
+        suffix = ""
         if limit is None:
-            continue
-        if name == "max_tracking_error":
-            out[name] = check_tracking_error(limit, tracked, model)
-        elif name == "max_final_error":
-            out[name] = check_final_error(limit, tracked, model)
-        elif name == "max_tau_ratio":
-            out[name] = check_tau_ratio(limit, tracked, model, problem.bounds)
-        elif name == "max_ee_force":
-            out[name] = check_ee_force(limit, tracked)
-        elif name == "max_defect":
-            out[name] = check_defect(limit, plan)
-        else:
-            trajs = {"plan": getattr(plan, "trajectory", None), "retimed": retimed,
-                     "tracked": tracked}
-            settle = getattr(spec, "press_settle", None)
-            settle = PRESS_SETTLE if settle is None else float(settle)
-            if name == "min_position_margin":
-                out[name] = check_position_margin(limit, trajs, model, problem.bounds)
-            elif name == "max_dq_ratio":
-                out[name] = check_dq_ratio(limit, trajs, model, problem.bounds)
-            elif name == "press_force_tolerance":
-                out[name] = check_press_force(limit, trajs, problem, settle)
-            else:
-                out[name] = check_clearance(limit, trajs, problem, model, settle)
+            if spec is not None and spec.turned_off(name):
+                out[name] = not_checked(defaults.get(name, (None,))[0],
+                                        f"turned off by the file (checks.{name}: off)")
+                continue
+            if name not in defaults:
+                continue
+            limit, why = defaults[name]
+            if limit is None:
+                out[name] = not_checked(None, why)
+                continue
+            if not have_traj:
+                out[name] = not_checked(limit, "no trajectory to check")
+                continue
+            suffix = f" (checked by default: {why}; checks.{name}: off turns it off)"
+        out[name] = _evaluate_one(name, limit, problem, spec, plan, trajs, tracked, model)
+        if suffix and out[name].get("checked", True):
+            out[name]["detail"] = out[name].get("detail", "") + suffix
     return out
+
+
+def _evaluate_one(name, limit, problem, spec, plan, trajs, tracked, model) -> dict:
+    if name == "max_tracking_error":
+        return check_tracking_error(limit, tracked, model)
+    if name == "max_final_error":
+        return check_final_error(limit, tracked, model)
+    if name == "max_tau_ratio":
+        return check_tau_ratio(limit, tracked, model, problem.bounds, trajs)
+    if name == "max_ee_force":
+        return check_ee_force(limit, tracked)
+    if name == "max_defect":
+        return check_defect(limit, plan)
+    settle = getattr(spec, "press_settle", None) if spec is not None else None
+    settle = PRESS_SETTLE if settle is None else float(settle)
+    if name == "min_position_margin":
+        return check_position_margin(limit, trajs, model, problem.bounds)
+    if name == "max_dq_ratio":
+        return check_dq_ratio(limit, trajs, model, problem.bounds)
+    if name == "press_force_tolerance":
+        return check_press_force(limit, trajs, problem, settle)
+    return check_clearance(limit, trajs, problem, model, settle)
 
 
 # -- margins: how close each trajectory comes to each limit ------------------------------
@@ -378,20 +482,20 @@ def _verdict_min(value, limit, where="", when=math.nan, detail="") -> dict:
     value = float(value)
     return {"value": value, "limit": float(limit),
             "passed": bool(np.isfinite(value) and value >= limit),
-            "where": str(where), "when": float(when), "detail": detail}
+            "where": str(where), "when": float(when), "detail": detail, "checked": True}
 
 
 def check_position_margin(limit, trajs, model, bounds) -> dict:
     name, traj = _pick(trajs)
     if traj is None:
         return _not_evaluated(limit, "no trajectory")
-    m = trajectory_margins(traj, model, bounds)
-    mp = m.get("min_position_margin")
-    if mp is None:
-        return _verdict_min(math.inf, limit, "", math.nan,
-                            f"{name}: no finite position limits, so no margin to them")
+    if not (np.isfinite(np.asarray(bounds.q_lower, float)).any()
+            or np.isfinite(np.asarray(bounds.q_upper, float)).any()):
+        return not_checked(limit, "the model has no position limits")
     if not np.all(np.isfinite(traj.q)):
         return _verdict_min(-math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
+    m = trajectory_margins(traj, model, bounds)
+    mp = m["min_position_margin"]
     per = "; ".join(f"{r['joint']} {r['to_lower']:.3g} / {r['to_upper']:.3g} {r['unit']}"
                     for r in m["joints"] if r["to_lower"] is not None and r["to_upper"] is not None)
     row = next(r for r in m["joints"] if r["joint"] == mp["joint"])
@@ -409,19 +513,20 @@ def check_dq_ratio(limit, trajs, model, bounds) -> dict:
     name, traj = _pick(trajs)
     if traj is None:
         return _not_evaluated(limit, "no trajectory")
-    m = trajectory_margins(traj, model, bounds)
-    mx = m.get("max_dq_ratio")
-    if mx is None:
-        return _verdict(0.0, limit, "", math.nan, f"{name}: no speed limits: every ratio is 0")
+    dqm = np.asarray(bounds.dq_max, float)
+    if not np.any(np.isfinite(dqm) & (dqm > 0)):
+        return not_checked(limit, "the model has no speed limits")
     if not np.all(np.isfinite(traj.dq)):
         return _verdict(math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
+    m = trajectory_margins(traj, model, bounds)
+    mx = m["max_dq_ratio"]
     at = [f"{r['joint']} {r['at_dq_s']:.3g} s" for r in m["joints"] if r.get("at_dq_s")]
     detail = (f"{name} trajectory: |dq| / dq_max of {mx['joint']} = {mx['value']:.4g} at t = "
               f"{mx['t']:.4g} s; per joint: " + ", ".join(
                   f"{r['joint']} {r['dq_ratio']:.3g}" for r in m["joints"]
                   if r["dq_ratio"] is not None)
               + (f"; at the speed limit (within 1 %): {', '.join(at)}" if at else ""))
-    return _verdict(mx["value"], limit, mx["joint"], mx["t"], detail)
+    return _verdict(mx["value"], limit, mx["joint"], mx["t"], detail, rtol=RATIO_RTOL)
 
 
 def check_press_force(limit, trajs, problem, settle) -> dict:
@@ -457,9 +562,14 @@ def check_press_force(limit, trajs, problem, settle) -> dict:
 
 
 def check_clearance(limit, trajs, problem, model, settle) -> dict:
-    """The smallest clearance: the links' true geometry to every obstacle and to each other
+    """The smallest clearance: the links' geometry to every obstacle and to each other
     (coal, on every trajectory's samples: :func:`~.collision.verify.clearance_verdict`), the
-    tool point to every obstacle, and the tool to the contact surface outside the press."""
+    tool point to every obstacle, and the tool to the contact surface outside the press.
+
+    ``pairs`` (the per-pair records of ``clearance_verdict``: a, b, kind, status, min, t,
+    trajectory, margin, why) is passed through; the headline ``value`` / ``where`` /
+    ``when`` is the minimum over the pairs whose status is "moving" (a fixed pair, e.g. the
+    base on the table, or an excluded one is listed in the detail, never the headline)."""
     from .collision.verify import clearance_verdict
 
     task = problem.task
@@ -475,8 +585,21 @@ def check_clearance(limit, trajs, problem, model, settle) -> dict:
         return _not_evaluated(limit, "no trajectory")
     cands = []            # (clearance, where, t)
     parts = []
+    pairs = list(ex.get("pairs") or []) if ex is not None else []
     if ex is not None:
-        cands.append((ex["value"], ex["where"], ex["t"]))
+        moving = [r for r in pairs if r.get("status", "moving") == "moving"]
+        if moving:        # the headline: the closest moving pair, never a fixed one
+            w = min(moving, key=lambda r: r["min"] if np.isfinite(r["min"]) else -np.inf)
+            where = f"{w['a']} – {w['b']}" + (f" ({w['trajectory']})" if w.get("trajectory")
+                                              else "")
+            cands.append((float(w["min"]), where, float(w.get("t", math.nan))))
+        elif not pairs:
+            cands.append((ex["value"], ex["where"], ex["t"]))
+        apart = [r for r in pairs if r.get("status") in ("fixed", "excluded")]
+        if apart:
+            parts.append("not in the headline: " + "; ".join(
+                f"{r['a']} – {r['b']} {r['status']} ({r.get('why') or 'no reason given'}): "
+                f"{float(r['min']):.4g} m" for r in apart))
         parts.append(ex["detail"])
     q = traj.q
     if contact is not None and getattr(model, "fk", None) is not None:
@@ -502,8 +625,15 @@ def check_clearance(limit, trajs, problem, model, settle) -> dict:
         else:
             parts.append("contact surface: the whole trajectory is within the press window")
     if not cands:
-        return _not_evaluated(limit, "; ".join(parts) or "nothing to measure")
+        got = (not_checked(limit, "every pair is fixed or excluded; " + "; ".join(parts))
+               if pairs else _not_evaluated(limit, "; ".join(parts) or "nothing to measure"))
+        if pairs:
+            got["pairs"] = pairs
+        return got
     v, where, t_at = min(cands, key=lambda x: x[0] if np.isfinite(x[0]) else -np.inf)
     if not np.all(np.isfinite(q)):
         v = -math.inf
-    return _verdict_min(v, limit, where, t_at, f"{name} trajectory: " + "; ".join(parts))
+    out = _verdict_min(v, limit, where, t_at, f"{name} trajectory: " + "; ".join(parts))
+    if ex is not None:
+        out["pairs"] = pairs
+    return out

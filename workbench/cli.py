@@ -295,7 +295,7 @@ def cmd_runs(args) -> int:
         return 0
     rows = []
     for r in runs:
-        checks = r["checks"]
+        checks = {k: c for k, c in (r["checks"] or {}).items() if c.get("checked", True)}
         verdict = "-" if not checks else f"{sum(bool(c.get('passed')) for c in checks.values())}" \
                                          f"/{len(checks)}"
         rows.append([r["run_id"], r["problem"], r["created"], r["status"], r["objective"],

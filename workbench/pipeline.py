@@ -301,25 +301,16 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
                 folder.save_trajectory("tracked", tracked.trajectory, model.joint_names)
 
         # -- checks -------------------------------------------------------------------
-        col = problem.collision()
-        # the links' true clearance is checked whenever the problem has link geometry (at
-        # 0 m, no contact, unless checks.min_clearance says otherwise)
-        auto_clear = (col is not None and col.links is not None
-                      and (problem.checks is None or problem.checks.min_clearance is None))
-        if problem.checks is not None or auto_clear:
-            from .checks import PRESS_SETTLE, check_clearance, evaluate_checks
-            t0 = stage("checks")
-            res.checks = (evaluate_checks(problem, plan=p, tracked=res.track_result, model=model,
-                                          retimed=res.retimed)
-                          if problem.checks is not None else {})
-            if auto_clear:
-                c = check_clearance(0.0, {"plan": p.trajectory, "retimed": res.retimed,
-                                          "tracked": res.tracked}, problem, model, PRESS_SETTLE)
-                c["detail"] = (c.get("detail", "") + " (added with limit 0 m: the problem has "
-                               "link geometry; set checks.min_clearance for another limit)")
-                res.checks["min_clearance"] = c
-            metrics["checks"] = res.checks
-            done("checks", t0)
+        # every limit the model has is checked unless the file turns it off (checks.py)
+        from .checks import evaluate_checks
+        t0 = stage("checks")
+        res.checks = evaluate_checks(problem, plan=p, tracked=res.track_result, model=model,
+                                     retimed=res.retimed)
+        dense = retime_dense_check(res.retime_result)
+        if dense is not None:
+            res.checks["retime_dense_check"] = dense
+        metrics["checks"] = res.checks
+        done("checks", t0)
         _check_terminated()
         res.status = "passed" if all(c.get("passed") for c in res.checks.values()) else "failed"
     except KeyboardInterrupt as exc:
@@ -336,6 +327,8 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
         if isinstance(exc, OSError) and exc.errno in _WRITE_ERRNOS:
             from .results import _os_error
             res.error = f"{where}: the run folder could not be written: {_os_error(exc)}"
+        elif isinstance(exc, WorkbenchError):      # a refusal: its message names the key
+            res.error = f"{where}: {exc}"
         else:
             res.error = f"{where}: {type(exc).__name__}: {exc}"
         metrics["traceback"] = traceback.format_exc()
@@ -343,6 +336,7 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
     metrics["status"] = res.status
     metrics["error"] = res.error
     _add_margins(metrics, problem, res)
+    _add_assumptions(metrics, problem, res)
     # -- report (also after a failure: a review wants to see what went wrong) --------------
     if folder and problem.report is not None and res.model is not None and res.plan is not None:
         t0 = stage("report")
@@ -393,6 +387,57 @@ def _add_margins(metrics: dict, problem: Problem, res: RunResult) -> None:
     except Exception as exc:  # noqa: BLE001 - the margins are a summary; note and go on
         metrics.setdefault("warnings", []).append(
             f"margins not computed ({type(exc).__name__}: {exc})")
+
+
+def _add_assumptions(metrics: dict, problem: Problem, res: RunResult) -> None:
+    """``metrics["assumptions"]``: what the verdict rests on (see :mod:`.assumptions`); a
+    failure here is a warning, never the run's outcome."""
+    if res.model is None:
+        return
+    try:
+        from .assumptions import verdict_assumptions
+        metrics["assumptions"] = verdict_assumptions(problem, res.model, res)
+    except Exception as exc:  # noqa: BLE001 - a summary; note and go on
+        metrics.setdefault("warnings", []).append(
+            f"assumptions not listed ({type(exc).__name__}: {exc})")
+
+
+def dense_excess(r) -> list[dict]:
+    """The limits a retimed motion exceeds on the dense check, each ``{limit, joint, t,
+    excess}`` (excess relative: 0.824 = 82.4 % over): ``r.dense_excess`` where the retimer
+    records it, else one entry per limit of ``r.max_violation`` over
+    :data:`RETIME_TOLERANCE` (joint and time then unknown: "" and NaN)."""
+    if r is None:
+        return []
+    got = getattr(r, "dense_excess", None)
+    if got is not None:
+        return [dict(e) for e in got]
+    return [{"limit": k, "joint": "", "t": float("nan"), "excess": float(v)}
+            for k, v in (getattr(r, "max_violation", None) or {}).items()
+            if v is not None and v > RETIME_TOLERANCE]
+
+
+def retime_dense_check(r) -> dict | None:
+    """The FAILED check ``retime_dense_check`` when the retimed motion exceeds a limit on
+    the dense check (:func:`dense_excess`), else None: value the largest excess (relative),
+    limit :data:`RETIME_TOLERANCE`, where the limit and joint, when its time."""
+    ex = dense_excess(r)
+    if not ex:
+        return None
+    w = max(ex, key=lambda e: e["excess"])
+
+    def one(e):
+        at = f" of {e['joint']}" if e.get("joint") else ""
+        t = e.get("t")
+        when = f" at t = {t:.4g} s" if t is not None and np.isfinite(t) else ""
+        return f"{e['limit']}{at} by {100 * e['excess']:.1f} %{when}"
+    where = f"{w['limit']} {w['joint']}".strip()
+    t = w.get("t")
+    return {"value": float(w["excess"]), "limit": RETIME_TOLERANCE, "passed": False,
+            "where": where, "when": float(t) if t is not None else float("nan"),
+            "detail": ("the retimed motion exceeds its limits between grid points on the dense "
+                       "check, after the retimer's own refinement: " + "; ".join(map(one, ex))),
+            "checked": True}
 
 
 class _StageFailed(WorkbenchError):

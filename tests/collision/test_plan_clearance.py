@@ -120,8 +120,9 @@ def test_obstacle_shapes_of_every_kind():
 
 
 def test_the_run_checks_the_links_true_clearance_and_draws_it(tmp_path):
-    """Plan, retime, track: min_clearance (added at 0 m: the problem has link geometry)
-    measures every trajectory with coal; the report shows the closest pairs over time."""
+    """Plan, retime, track: min_clearance (checked by default at model.collision.min_distance:
+    the problem has link geometry) measures every trajectory with coal; the report shows the
+    closest pairs over time."""
     import workbench as wb
 
     raw = copy.deepcopy(RAW)
@@ -131,7 +132,7 @@ def test_the_run_checks_the_links_true_clearance_and_draws_it(tmp_path):
     raw["report"] = {"plots": ["ee_path"]}
     r = wb.run(problem_from_dict(raw, name="box"), out=tmp_path)
     c = r.checks["min_clearance"]
-    assert c["limit"] == 0.0 and c["passed"], c
+    assert c["limit"] == 0.02 and c["passed"], c
     assert "block" in c["where"] and "plan" in c["detail"] and "tracked" in c["detail"]
     run_dir = next(d for d in (tmp_path / "box").iterdir() if d.is_dir())
     assert (run_dir / "plots" / "clearance.png").stat().st_size > 1000

@@ -45,7 +45,11 @@ def test_values_limits_where_and_when():
     prob = problem_from_dict(RAW)
     c = evaluate_checks(prob, plan=SimpleNamespace(max_defect=2e-7, status="ok"),
                         tracked=_tracked())
-    assert list(c) == ["max_tracking_error", "max_tau_ratio", "max_ee_force", "max_defect"]
+    assert list(c) == ["max_tracking_error", "max_tau_ratio", "max_ee_force", "max_defect",
+                       "min_position_margin", "max_dq_ratio", "min_clearance"]
+    for name in ("min_position_margin", "max_dq_ratio", "min_clearance"):   # no such limits
+        assert c[name]["checked"] is False and c[name]["passed"], name
+        assert c[name]["detail"].startswith("not checked"), name
     e = c["max_tracking_error"]
     assert e["value"] == pytest.approx(0.03) and e["limit"] == 0.02 and not e["passed"]
     assert e["where"] == "theta2" and e["when"] == pytest.approx(0.7)
@@ -53,26 +57,41 @@ def test_values_limits_where_and_when():
     assert r["value"] == pytest.approx(1.5) and r["where"] == "theta2" and not r["passed"]
     assert r["when"] == pytest.approx(0.3)
     f = c["max_ee_force"]
-    assert f["value"] == pytest.approx(65.0) and f["where"] == "f_ee_hat" and not f["passed"]
+    assert f["value"] == pytest.approx(65.0) and not f["passed"]
+    assert f["where"] == "tool force (J^T estimate)"
     assert f["when"] == pytest.approx(0.6) and "50" in f["detail"]
     d = c["max_defect"]
     assert d["value"] == pytest.approx(2e-7) and d["passed"]
     json.dumps(c)
 
 
-def test_only_named_checks_are_reported():
+def test_named_checks_and_the_models_limits_are_reported():
     raw = dict(RAW, checks={"max_tau_ratio": 2.0})
     c = evaluate_checks(problem_from_dict(raw), tracked=_tracked())
-    assert list(c) == ["max_tau_ratio"] and c["max_tau_ratio"]["passed"]
-    assert evaluate_checks(problem_from_dict({k: v for k, v in RAW.items() if k != "checks"}),
-                           tracked=_tracked()) == {}
+    # the named check at its limit; the tool force limit the model has, at that limit; the
+    # limits the model does not have listed as not checked
+    assert list(c) == ["max_tau_ratio", "max_ee_force", "min_position_margin", "max_dq_ratio",
+                       "min_clearance"]
+    assert c["max_tau_ratio"]["passed"] and c["max_tau_ratio"]["limit"] == 2.0
+    assert c["max_ee_force"]["limit"] == 60.0 and c["max_ee_force"]["checked"]
+    assert not any(c[k]["checked"] for k in ("min_position_margin", "max_dq_ratio",
+                                             "min_clearance"))
+    # without a checks: section the model's limits are checked all the same
+    c = evaluate_checks(problem_from_dict({k: v for k, v in RAW.items() if k != "checks"}),
+                        tracked=_tracked())
+    assert c["max_tau_ratio"]["limit"] == 1.0 and not c["max_tau_ratio"]["passed"]
+    assert "checked by default" in c["max_tau_ratio"]["detail"]
 
 
 def test_missing_inputs_are_not_evaluated():
     c = evaluate_checks(problem_from_dict(RAW), plan=None, tracked=None)
-    for name, v in c.items():
+    named = [k for k, v in RAW["checks"].items()]
+    for name in named:
+        v = c[name]
         assert v["passed"] is False and math.isnan(v["value"]), name
         assert v["detail"].startswith("not evaluated"), name
+    for name in set(c) - set(named):            # the defaults have nothing to judge
+        assert c[name]["checked"] is False and c[name]["passed"], name
 
 
 def test_no_tool_force_is_not_evaluated():
@@ -108,8 +127,9 @@ def test_every_example_passes_its_own_checks(name):
         from workbench.retime import retime
         ref = retime(prob, model=model, path=p.trajectory).trajectory
     tr = track(prob, ref, model=model)
-    checks = evaluate_checks(prob, plan=p, tracked=tr, model=model)
-    assert set(checks) == {k for k, v in prob.checks.model_dump().items() if v is not None}
+    checks = evaluate_checks(prob, plan=p, tracked=tr, model=model, retimed=(
+        ref if prob.track.trajectory == "retimed" else None))
+    assert set(checks) >= {k for k, v in prob.checks.model_dump().items() if v is not None}
     failed = {k: v for k, v in checks.items() if not v["passed"]}
     assert not failed, failed
 
@@ -132,7 +152,8 @@ def test_final_error_at_the_end_of_the_settle():
     raw = dict(RAW, checks={"max_tracking_error": 0.05, "max_final_error": 0.01})
     prob = problem_from_dict(raw)
     c = evaluate_checks(prob, tracked=_settled(0.02, growing=True))
-    assert list(c) == ["max_tracking_error", "max_final_error"]
+    # the named checks first, then the model's limits (the tau and tool force ones)
+    assert list(c)[:2] == ["max_tracking_error", "max_final_error"]
     f = c["max_final_error"]
     assert f["value"] == pytest.approx(0.02) and f["limit"] == 0.01 and not f["passed"]
     assert f["where"] == "theta1" and f["when"] == pytest.approx(3.0)

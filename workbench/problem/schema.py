@@ -572,6 +572,18 @@ class TrackSpec(Strict):
         return self
 
 
+def _check_limit(v):
+    """A check's limit, or None for a check turned off (``off``, ``false`` or ``null``)."""
+    if v is None or v is False or (isinstance(v, str) and v.strip().lower() == "off"):
+        return None
+    if v is True:
+        raise ValueError("expected a number (the limit) or off, got true")
+    return to_finite(v)
+
+
+CheckLimit = Annotated[float | None, BeforeValidator(_check_limit)]
+
+
 class ChecksSpec(Strict):
     """The ``checks:`` section: each named check against its limit (see :mod:`workbench.checks`).
 
@@ -581,19 +593,23 @@ class ChecksSpec(Strict):
     ``max_defect``: the plan's collocation defect; ``min_position_margin`` (rad or m, at
     least): the smallest distance to a position limit; ``max_dq_ratio``: max |q̇| / q̇_max;
     ``press_force_tolerance`` (N): max |f − target| in the press window after
-    ``press_settle`` (s, default 0.1); ``min_clearance`` (m, at least): the tool point to
-    every obstacle and to the contact surface outside the press window.
+    ``press_settle`` (s, default 0.1); ``min_clearance`` (m, at least): the links and the
+    tool point to every obstacle and to the contact surface outside the press window.
+
+    The limits the model has are checked when the file does not name them (see
+    :data:`workbench.checks.DEFAULT_CHECKS`); ``off`` (or ``false``, or ``null``) turns a
+    check off: it is then listed as not checked.
     """
 
-    max_tracking_error: Num | None = None
-    max_final_error: Num | None = None
-    max_tau_ratio: Num | None = None
-    max_ee_force: Num | None = None
-    max_defect: Num | None = None
-    min_position_margin: Num | None = None
-    max_dq_ratio: Num | None = None
-    press_force_tolerance: Num | None = None
-    min_clearance: Num | None = None
+    max_tracking_error: CheckLimit = None
+    max_final_error: CheckLimit = None
+    max_tau_ratio: CheckLimit = None
+    max_ee_force: CheckLimit = None
+    max_defect: CheckLimit = None
+    min_position_margin: CheckLimit = None
+    max_dq_ratio: CheckLimit = None
+    press_force_tolerance: CheckLimit = None
+    min_clearance: CheckLimit = None
     press_settle: Num | None = None     # s; None: 0.1 s
 
     @field_validator("press_settle")
@@ -602,6 +618,10 @@ class ChecksSpec(Strict):
         if v is not None and v < 0:
             raise ValueError(f"press_settle must be >= 0 s, got {v}")
         return v
+
+    def turned_off(self, name: str) -> bool:
+        """Whether the file turns check ``name`` off (names it with ``off`` / ``null``)."""
+        return name in self.model_fields_set and getattr(self, name, None) is None
 
 
 PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force",
