@@ -165,6 +165,8 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
         verdict = '<span class="badge na">no checks</span>'
     elif f:
         verdict = f'<span class="badge fail">{f} of {p + f + n} checks FAILED</span>'
+    elif not p and not n:
+        verdict = '<span class="badge na">no check evaluated</span>'
     else:
         verdict = f'<span class="badge pass">all {p} checks passed</span>' + (
             f' <span class="badge na">{n} not evaluated</span>' if n else "")
@@ -323,8 +325,10 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
     col = problem.collision() if hasattr(problem, "collision") else None
     if col is not None and col.links is not None:
         ctx["collision"] = col.links
+        # the verdict's series and pair table (measured once by the checks), else a Clearance
         last = getattr(col, "last_clearances", None) or {}
-        best = last.get("tracked") or last.get("retimed") or last.get("plan")
+        best = (getattr(col, "last_verdict", None) or last.get("tracked")
+                or last.get("retimed") or last.get("plan"))
         if best is not None:
             ctx["clearance"] = best
             ctx["clearance_margin"] = col.margin

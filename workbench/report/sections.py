@@ -8,6 +8,7 @@ import numpy as np
 
 from ..text import readable
 from .markup import _equations_html, _kv_table, esc
+from .pairs import clearance_pairs_html
 from .tables import (plan_table, raw_details, retime_table, run_table, stage_times_table,
                      task_table, track_table)
 from .styling import _actuator_names, _joint_name, _styled
@@ -189,10 +190,19 @@ def _trajectories_section(trajs, lim) -> str:
     return f'<table class="grid"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
 
 
+def not_checked(c) -> bool:
+    """Whether a verdict is "not checked" (``checked: False``: a limit no check covers; its
+    ``passed`` True only so that it never fails a run)."""
+    return isinstance(c, Mapping) and c.get("checked", True) is False
+
+
 def checks_summary(checks: Mapping) -> tuple[int, int, int]:
-    """(passed, failed, not evaluated)."""
+    """(passed, failed, not evaluated); a check with ``checked: False`` is none of them
+    (:func:`not_checked_count`)."""
     p = f = n = 0
     for c in (checks or {}).values():
+        if not_checked(c):
+            continue
         v = c.get("passed") if isinstance(c, Mapping) else None
         if v is None:
             n += 1
@@ -201,6 +211,11 @@ def checks_summary(checks: Mapping) -> tuple[int, int, int]:
         else:
             f += 1
     return p, f, n
+
+
+def not_checked_count(checks: Mapping) -> int:
+    """How many of ``checks`` are "not checked"."""
+    return sum(1 for c in (checks or {}).values() if not_checked(c))
 
 
 #: the unit of each check's value and limit (and whether the limit is a maximum or a minimum)
@@ -246,17 +261,25 @@ def _checks_section(checks, asked=(), metrics=None, plan_info=None) -> str:
     for name, c in checks.items():
         c = c if isinstance(c, Mapping) else {"value": c}
         passed = c.get("passed")
-        cls, verdict = ("na", "not evaluated") if passed is None else (
-            ("pass", "✔ pass") if passed else ("fail", "✘ FAIL"))
+        if not_checked(c):
+            cls, verdict = "nc", "NOT CHECKED"
+        else:
+            cls, verdict = ("na", "not evaluated") if passed is None else (
+                ("pass", "✔ pass") if passed else ("fail", "✘ FAIL"))
         when = c.get("when")
         if isinstance(when, (int, float, np.floating)) and np.isfinite(when):
             when = f"t = {readable(when)} s"
         else:
             when = "—" if when is None or isinstance(when, (int, float, np.floating)) else readable(when)
+        value = "—" if cls == "nc" else readable(c.get("value"))
+        lim = c.get("limit")
+        limit_text = ("—" if cls == "nc" and not (isinstance(lim, (int, float)) and np.isfinite(lim))
+                      else f'{"≥" if name.startswith("min_") else "≤"} {esc(readable(lim))}')
         rows.append(f'<tr class="{cls}"><td><b>{esc(name)}</b></td><td class="num">'
-                    f'{esc(readable(c.get("value")))}</td><td class="num">'
-                    f'{"≥" if name.startswith("min_") else "≤"} {esc(readable(c.get("limit")))}</td>'
+                    f'{esc(value)}</td><td class="num">'
+                    f'{limit_text}</td>'
                     f'<td class="unit">{esc(CHECK_UNITS.get(name, ""))}</td>'
                     f'<td class="verdict">{verdict}</td><td>{esc(readable(c.get("where")))}</td>'
                     f'<td>{esc(when)}</td><td class="detail">{esc(readable(c.get("detail")) if c.get("detail") is not None else "")}</td></tr>')
-    return f'<table class="grid checks"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
+    return (f'<table class="grid checks"><thead>{head}</thead><tbody>{"".join(rows)}</tbody>'
+            "</table>" + clearance_pairs_html(checks))

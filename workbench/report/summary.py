@@ -90,7 +90,8 @@ def worst_margins(margins: Mapping | None, checks: Mapping | None) -> list[dict]
     m = m or {}
     rows = {r.get("joint"): r for r in m.get("joints", []) or []}
     cards = []
-    for key, title, what in (("tau_ratio", "torque", "τ max"), ("dq_ratio", "speed", "q̇ max")):
+    for key, title, what, kind in (("tau_ratio", "torque", "τ max", "torque"),
+                                   ("dq_ratio", "speed", "q̇ max", "speed")):
         w = m.get(f"max_{key}")
         if isinstance(w, Mapping) and _finite(w.get("value")):
             r = float(w["value"])
@@ -100,7 +101,7 @@ def worst_margins(margins: Mapping | None, checks: Mapping | None) -> list[dict]
         else:
             cards.append(dict(key=key, title=f"worst {title}", value="no limit", level="grey",
                               joint=None, t=None, trajectory=name,
-                              note=f"the model has no {what}" if m else "not measured"))
+                              note=f"the model has no {kind} limits" if m else "not measured"))
     w = m.get("min_position_margin")
     if isinstance(w, Mapping) and _finite(w.get("value")):
         row = rows.get(w.get("joint"), {})
@@ -154,10 +155,17 @@ def _clearance_card(checks) -> dict:
                     joint=None, t=None, trajectory=None, note="no clearance check")
     d = float(c["value"])
     limit = float(c["limit"]) if _finite(c.get("limit")) else 0.0
+    where, traj = c.get("where"), None
+    moving = [p for p in (c.get("pairs") or []) if isinstance(p, Mapping)
+              and p.get("status", "moving") == "moving" and _finite(p.get("min"))]
+    if moving:                       # the headline pair's record: its trajectory and time
+        p = min(moving, key=lambda r: float(r["min"]))
+        if abs(float(p["min"]) - d) <= 1e-9 + 1e-6 * abs(d):
+            where, traj = f"{p.get('a')} – {p.get('b')}", p.get("trajectory")
     return dict(key="clearance", title="least clearance",
                 value=f"{1000 * d:.1f} mm" if math.isfinite(d) else readable(d),
-                level=clearance_level(d, limit), joint=c.get("where"),
-                t=c.get("when") if _finite(c.get("when")) else None, trajectory=None,
+                level=clearance_level(d, limit), joint=where,
+                t=c.get("when") if _finite(c.get("when")) else None, trajectory=traj,
                 note=f"limit {1000 * limit:.1f} mm")
 
 
