@@ -66,7 +66,7 @@ def test_obstacle_distances_equal_coal_by_hand(arm_scene):
     rng = np.random.default_rng(11)
     Q = rng.uniform(-1.5, 1.5, (m.nq, 40))
     t = np.linspace(0, 2, 40)
-    c = sc.clearance(t, Q)
+    c = sc.clearance(t, Q, rel_tol=0.0)           # every pair's minimum coal's own
     assert c.complete
     hand = [_by_hand(cm, m, OBSTACLES, Q[:, k]) for k in range(Q.shape[1])]
     got = {(p.a, p.b): p for p in c.pairs if p.kind == "obstacle"}
@@ -91,12 +91,12 @@ def test_series_and_summary(arm_scene):
     Q = np.linspace([0.0, -1.0, 0.0, 0.5, 0.0], [1.0, 1.0, 2.0, -0.5, 1.0], 25).T
     t = np.linspace(0, 1, 25)
     c = sc.clearance(t, Q, margin=0.01)
-    ser = c.series(3)
+    ser = c.series(3, points=0)                    # every sample
     assert len(ser) == 3
     keys = list(ser)
     assert keys[0] == (c.minimum.a, c.minimum.b)
-    for (a, b), d in ser.items():
-        assert d.shape == (25,) and not np.any(np.isnan(d))
+    for (a, b), (ts, d) in ser.items():
+        assert d.shape == (25,) and not np.any(np.isnan(d)) and np.array_equal(ts, t)
         if (a, b) in [(x.a, x.b) for x in c.pairs if x.kind == "obstacle"]:
             k = 7
             assert d[k] == pytest.approx(_by_hand(cm, m, OBSTACLES, Q[:, k])[(a, b)], abs=1e-6)
@@ -116,10 +116,13 @@ def test_panda_folded_self_collision():
     fold = np.array([0, 0.3, 0, -3.0, 0, 0.2, 0])
     c = sc.clearance([0.0, 1.0], np.c_[ready, fold])
     (p,) = [p for p in c.pairs if (p.a, p.b) == ("panda_link2", "panda_hand")]
-    assert p.d_min < -0.02 and p.k_at == 1
-    # and it is the capsules' own distance (both exact shapes are capsules here)
     i, j = cm.link_index("panda_link2"), cm.link_index("panda_hand")
-    assert p.d_min == pytest.approx(cm.self_distance(fold, i, j), abs=1e-9)
+    kinds = {pc.kind for k in (i, j) for pc in cm.links[k].exact}
+    if kinds == {"capsule"}:          # no meshes found: the capsules' own distance
+        assert p.d_min < -0.02 and p.k_at == 1
+        assert p.d_min == pytest.approx(cm.self_distance(fold, i, j), abs=1e-9)
+    else:                             # the meshes (robots/example-robot-data) in contact
+        assert p.d_min <= 0 and p.k_at == 1
     assert cm.self_distance(ready, i, j) > 0.03
     assert not c.ok()
 
@@ -133,7 +136,7 @@ def test_planar_against_analytic():
     n = 60
     t = np.linspace(0, 3, n)
     Q = np.vstack([np.linspace(-0.2, 1.8, n), np.linspace(0.3, -2.4, n), np.linspace(0, 2.8, n)])
-    c = sc.clearance(t, Q)
+    c = sc.clearance(t, Q, rel_tol=0.0)
     P = np.array([np.array(m.link_points(Q[:, k])) for k in range(n)])     # (n, 2, 4)
     c3 = np.array([1.2, 0.9, 0.0])
     for p in c.pairs:
@@ -158,7 +161,7 @@ def test_budget_is_conservative(arm_scene, monkeypatch):
     rng = np.random.default_rng(2)
     Q = rng.uniform(-1.5, 1.5, (m.nq, 30))
     t = np.arange(30.0)
-    full = sc.clearance(t, Q)
+    full = sc.clearance(t, Q, rel_tol=0.0)
     monkeypatch.setattr(exact_mod, "MAX_QUERIES", 40)
     cut = sc.clearance(t, Q)
     assert not cut.complete and cut.queries <= 40 and "budget" in cut.summary()

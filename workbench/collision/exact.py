@@ -41,8 +41,20 @@ MAX_QUERIES = 2_000_000
 #: a sample whose lower bound is within this (m) of a pair's smallest distance found is not
 #: asked of coal: the reported minimum is coal's, at most this above the true one
 BOUND_TOL = 1e-9
+#: beyond the margin a pair's minimum is settled once every sample left is provably above
+#: ``best - REL_TOL (best - margin)`` (within the margin: :data:`BOUND_TOL`); the minimum
+#: reported is then the smallest bound of a skipped sample when that is lower (conservative)
+REL_TOL = 0.01
+#: samples per shape pair measured in a round: this many spread over the samples left, then
+#: twice as many each round (the gaps between measured samples halve)
+ROUND_PICKS = 16
+#: m: a convex hull's GJK distance less this is a lower bound of its mesh's distance (the
+#: hull holds the mesh; GJK stops within its tolerance, 1e-6 relative, above the distance)
+HULL_TOL = 1e-6
+#: samples of a pair's distance in :meth:`Clearance.series` (evenly spread, plus its minimum)
+SERIES_POINTS = 400
 
-__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "coal_shape"]
+__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "REL_TOL", "coal_shape"]
 
 
 def coal_shape(shape: Shape):
@@ -71,8 +83,10 @@ class PairClearance:
     """The closest approach of one pair over the samples.
 
     ``a``: a link; ``b``: an obstacle or a link (``kind`` "obstacle" | "self"). ``d_min``:
-    the smallest signed distance (m), at time ``t_at``, sample ``k_at``; ``witness``: the
-    nearest points (on a, on b) there, in the base frame.
+    the smallest signed distance (m), a lower bound: ``found``, coal's smallest distance
+    (at time ``t_at``, sample ``k_at``), or, when lower, the smallest bound of a sample the
+    search proved and skipped (``exact`` False then, at most :data:`REL_TOL` x (found -
+    margin) below); ``witness``: the nearest points (on a, on b) at ``k_at``, base frame.
     """
 
     a: str
@@ -82,6 +96,8 @@ class PairClearance:
     t_at: float
     k_at: int
     witness: tuple = (None, None)
+    exact: bool = True
+    found: float = math.nan
 
 
 @dataclass
@@ -92,7 +108,8 @@ class Clearance:
     n): the coal distances where they were evaluated (nan elsewhere: a sample whose lower
     bound could not beat the pair's minimum; :meth:`series` fills its pairs); ``complete``:
     False when the query budget ran out (those pairs report a lower bound); ``queries``:
-    coal queries made; ``margin``: the margin asked for.
+    coal queries on the true geometry; ``hull_queries``: on meshes' convex hulls (bounds);
+    ``margin``: the margin asked for.
     """
 
     pairs: list
@@ -102,6 +119,7 @@ class Clearance:
     queries: int = 0
     margin: float = 0.0
     notes: list = field(default_factory=list)
+    hull_queries: int = 0
 
     @property
     def minimum(self) -> PairClearance | None:
@@ -114,16 +132,29 @@ class Clearance:
         m = self.margin if margin is None else float(margin)
         return all(p.d_min >= m for p in self.pairs)
 
-    def series(self, n: int = 3) -> dict:
-        """``{(a, b): distances over t}`` for the ``n`` pairs that come closest (every
-        sample evaluated with coal on first call)."""
-        order = sorted(range(len(self.pairs)), key=lambda k: self.pairs[k].d_min)[:n]
+    def series(self, n: int = 3, points: int = SERIES_POINTS, pairs=None) -> dict:
+        """``{(a, b): (t_s, d_s)}`` for the ``n`` pairs that come closest (or the pairs
+        named in ``pairs``, (a, b) each): coal's distance on ``points`` samples spread
+        evenly over t and the pair's closest sample (``points`` <= 0: every sample),
+        measured once (what the search measured already is reused)."""
+        if pairs is not None:
+            at = {(p.a, p.b): k for k, p in enumerate(self.pairs)}
+            order = [at[tuple(p)] for p in pairs if tuple(p) in at]
+        else:
+            order = sorted(range(len(self.pairs)), key=lambda k: self.pairs[k].d_min)[:n]
         fill = getattr(self, "_fill", None)
+        m = self.t.size
         out = {}
         for k in order:
-            if fill is not None and np.any(np.isnan(self.D[k])):
-                self.D[k] = fill(k)
-            out[(self.pairs[k].a, self.pairs[k].b)] = self.D[k]
+            p = self.pairs[k]
+            if points <= 0 or points >= m:
+                idx = np.arange(m)
+            else:
+                idx = np.unique(np.r_[np.linspace(0, m - 1, points).round().astype(int),
+                                      p.k_at])
+            if fill is not None and np.any(np.isnan(self.D[k, idx])):
+                self.D[k, idx] = fill(k, idx)
+            out[(p.a, p.b)] = (self.t[idx], self.D[k, idx].copy())
         return out
 
     def summary(self) -> str:
@@ -221,6 +252,12 @@ class ExactScene:
         lb = np.array([b for _, b, _ in loc]).reshape(-1, 3)
         self._piece_r = np.array([r for _, _, r in loc], float)
         if self.cm.kind == "urdf":
+            f = self._ends_function(la, lb)
+            if f is not None:                    # the chain's kinematics, every sample at once
+                fm = self._ends_map.get(n) or self._ends_map.setdefault(n, f.map(n))
+                A, B = (x.full().reshape(3, -1, n, order="F").transpose(2, 1, 0)
+                        for x in fm(Q))
+                return A, B
             import pinocchio as pin
             Qp = pin_configuration(self.pm, Q)
             nb = self.pm.njoints
@@ -243,6 +280,40 @@ class ExactScene:
         Ac, Bc = self._planar_poses(Q)               # (3, k, n): the link segments
         first = [self.cm.owner.index(li) for li, _ in self.pieces]
         return Ac[:, first].transpose(2, 1, 0), Bc[:, first].transpose(2, 1, 0)
+
+    def _ends_function(self, la, lb):
+        """CasADi Function q (nq,) -> (A, B) (3, pieces): the ends of every piece's enclosing
+        capsule in the base frame, from the chain's kinematics (:func:`~workbench.models.urdf.
+        urdf_chain`, the frames the pieces are placed in); None when it cannot be built."""
+        f = getattr(self, "_ends_f", False)
+        if f is not False:
+            return f
+        f = None
+        try:
+            import casadi as ca
+
+            from ..models.chain import _tip_pose
+            from ..models.spatial import _stages
+            from ..models.urdf import urdf_chain
+            chain = urdf_chain(self.pm, base=self.cm.base)
+            if chain.n == self.model.nq:
+                q = ca.SX.sym("q", chain.n)
+                st = _stages(chain, q)
+                poses, As, Bs = {}, [], []
+                for gi, (li, _) in enumerate(self.pieces):
+                    body = self.cm.links[li].body
+                    if body not in poses:
+                        poses[body] = ((ca.SX.zeros(3, 1), ca.SX.eye(3)) if body < 0 else
+                                       _tip_pose(chain, st, body, np.eye(3), np.zeros(3)))
+                    p0, R0 = poses[body]
+                    As.append(p0 + ca.mtimes(R0, ca.DM(la[gi])))
+                    Bs.append(p0 + ca.mtimes(R0, ca.DM(lb[gi])))
+                f = ca.Function("piece_ends", [q], [ca.cse(ca.horzcat(*As)),
+                                                    ca.cse(ca.horzcat(*Bs))])
+        except Exception:  # noqa: BLE001 - pinocchio's placements below instead
+            f = None
+        self._ends_f, self._ends_map = f, {}
+        return f
 
     def _lower_bounds(self, Q):
         """LB (P, n): a lower bound of each shape pair's distance on each sample (the
@@ -274,78 +345,284 @@ class ExactScene:
                 LB[r] = np.where(gap > 0, np.maximum(LB[r], gap - r1), LB[r])
         return LB
 
+    # -- how far a piece can move between two samples ------------------------------------
+    def _piece_weights(self) -> np.ndarray | None:
+        """W (pieces, nq): a point of piece g moves at most ``sum_j |q'_j - q_j| W[g, j]``
+        (m) between configurations q and q' (model coordinates), whatever the path between.
+
+        Moving one joint at a time from q to q': a revolute joint j turning by Δ moves a
+        point x by at most |Δ| |x - o_j| (o_j its origin), and |x - o_j| <= the sum of the
+        joint placements' translations from j out to the piece's body plus the piece's
+        reach from its body's origin (the enclosing capsule's far end plus its radius); a
+        prismatic joint moves it by |Δ|, and lengthens the chain beyond it by at most the
+        largest |q| its limits allow. None for a planar model (its pieces are their
+        capsules: the capsule bound is exact there) or a joint of another kind."""
+        if self.cm.kind != "urdf":
+            return None
+        pm = self.pm
+        nq = self.model.nq
+        if pm.njoints - 1 != nq:
+            return None
+        kind = []
+        for i in range(1, pm.njoints):
+            s = pm.joints[i].shortname()
+            if "Prismatic" in s or s.startswith("JointModelP"):
+                kind.append("P")
+            elif "Revolute" in s or s.startswith("JointModelR"):
+                kind.append("R")
+            else:
+                return None
+        reach_p = np.zeros(pm.njoints)            # a prismatic joint's largest |q|
+        for i in range(1, pm.njoints):
+            if kind[i - 1] == "P":
+                jm = pm.joints[i]
+                lo = float(pm.lowerPositionLimit[jm.idx_q])
+                hi = float(pm.upperPositionLimit[jm.idx_q])
+                reach_p[i] = max(abs(lo), abs(hi))
+        W = np.zeros((len(self.pieces), nq))
+        for gi, (li, pc) in enumerate(self.pieces):
+            b = self.cm.links[li].body + 1
+            if b <= 0:
+                continue                          # on the base: never moves
+            a, e, r = _enclosure(pc)
+            out = max(np.linalg.norm(a), np.linalg.norm(e)) + r
+            j = b
+            while j > 0:                          # out = reach from joint j's origin
+                W[gi, j - 1] = 1.0 if kind[j - 1] == "P" else out
+                out += float(np.linalg.norm(pm.jointPlacements[j].translation)) + reach_p[j]
+                j = pm.parents[j]
+        return W
+
+    def _pair_weights(self) -> np.ndarray | None:
+        """W (shape pairs, nq): a shape pair's distance changes by at most
+        ``sum_j |q'_j - q_j| W[r, j]`` between two samples: the joints that move one piece
+        and not the other (a joint under both moves them rigidly together)."""
+        Wp = self._piece_weights()
+        if Wp is None:
+            return None
+        n_p = len(self.pieces)
+        W = np.zeros((len(self.shape_pairs), Wp.shape[1]))
+        for r, (gi, gj) in enumerate(self.shape_pairs):
+            if gj >= n_p:
+                W[r] = Wp[gi]
+            else:
+                common = (Wp[gi] > 0) & (Wp[gj] > 0)
+                W[r] = np.where(common, 0.0, Wp[gi] + Wp[gj])
+        return W
+
+    def _hulls(self) -> dict:
+        """{piece: coal convex hull} of every mesh piece (a lower bound of its distance)."""
+        h = getattr(self, "_hull", None)
+        if h is None:
+            h = {}
+            if self.cm.kind == "urdf":
+                for gi, (_, pc) in enumerate(self.pieces):
+                    if pc.kind == "mesh":
+                        try:
+                            pc.mesh.buildConvexHull(False, "Qt")
+                            if pc.mesh.convex is not None:
+                                h[gi] = pc.mesh.convex
+                        except Exception:  # noqa: BLE001 - a mesh qhull cannot take: no hull
+                            pass
+            self._hull = h
+            if h:
+                import coal
+                self._hull_req = coal.DistanceRequest()
+        return h
+
     # -- the query -----------------------------------------------------------------------
-    def clearance(self, t, q, margin: float = 0.0) -> Clearance:
+    def clearance(self, t, q, margin: float = 0.0, *, rel_tol: float | None = None) -> Clearance:
         """Signed distances of every pair on the samples ``q`` (nq, n) at times ``t`` (n,).
 
-        Each pair's minimum is exact (coal): the samples are visited in the order of a
-        lower bound (the distance of enclosing capsules) until the bound passes the
-        smallest distance found. Past :data:`MAX_QUERIES` coal queries the rest of a pair
-        reports its lower bound (conservative) and the result is marked incomplete.
+        A branch and bound over the samples, per shape pair, in rounds. A sample's lower
+        bound is the largest of: the enclosing capsules' distance; for each nearest measured
+        sample m on either side, ``d_m - sum_j |q_j - q_mj| W_j`` (:meth:`_pair_weights`:
+        how far the pair can move between the two); for a mesh, its convex hull's distance
+        (GJK, ~10x cheaper than the mesh) less :data:`HULL_TOL`. Each round measures, per
+        shape pair, the sample of lowest bound and a spread of the others whose bound is
+        below the pair's smallest distance found ``best`` less a tolerance; a sample whose
+        bound passes it is skipped, proved clear. The tolerance: :data:`BOUND_TOL` for a
+        pair within the margin, ``rel_tol`` (:data:`REL_TOL`) x (best - margin) beyond it.
+
+        ``PairClearance.d_min`` is min(best, the smallest bound of a skipped sample): never
+        more clearance than there is, coal's own minimum (``exact``) when no skipped
+        bound is below it. Past :data:`MAX_QUERIES` queries the pairs left report their
+        lower bound and the result is marked incomplete.
         """
         t = np.asarray(t, float).reshape(-1)
         Q = np.asarray(q, float).reshape(self.model.nq, -1)
         n = Q.shape[1]
         if t.size != n:
             raise ValueError(f"{t.size} times for {n} samples")
-        P, G = len(self.shape_pairs), len(self.groups)
+        P = len(self.shape_pairs)
         if P == 0 or n == 0:
             return Clearance([], t, np.zeros((0, n)), margin=float(margin))
+        rel = REL_TOL if rel_tol is None else float(rel_tol)
+        margin = float(margin)
         LB = self._lower_bounds(Q)
         self._Q = Q
         if self.cm.kind == "urdf":
             self._Qp = pin_configuration(self.pm, Q)
         self._placed = None
-        D = np.full((P, n), np.nan)
-        budget = MAX_QUERIES
-        queries, complete, notes = 0, True, []
+        W = self._pair_weights()
+        if W is not None and not np.all(np.isfinite(W)):
+            W = None
+        hulls = self._hulls()
+        n_p = len(self.pieces)
+        has_hull = np.array([(gi in hulls) or (gj < n_p and gj in hulls)
+                             for gi, gj in self.shape_pairs])
+        D = np.full((P, n), np.nan)             # coal's distances where measured
+        K = np.full((P, n), np.nan)             # the best known lower value (hull or exact)
+        ms = [np.zeros(0, int) for _ in range(P)]     # samples with K known, sorted
+        mx = [np.zeros(0, int) for _ in range(P)]     # samples measured exactly, sorted
+        cand = [np.arange(n) for _ in range(P)]       # samples not yet proved nor measured
+        rows_of, best, skipped = [], [], []
+        for g, (_, _, _, sp) in enumerate(self.groups):
+            rows_of.append(np.array([self.shape_pairs.index(x) for x in sp], int))
+            best.append(np.inf)
+            skipped.append(np.inf)
+        budget, queries, hull_queries, complete = MAX_QUERIES, 0, 0, True
+        active = [g for g in range(len(self.groups)) if rows_of[g].size]
+        rnd = np.zeros(P, int)                  # rounds a shape pair took part in
+
+        def bound(r, c, thr=np.inf):
+            lb = LB[r, c]
+            m = ms[r]
+            if m.size and W is not None:
+                me = mx[r]
+                if np.isfinite(thr):             # those the capsules prove need no more
+                    low = np.flatnonzero(lb < thr)
+                    if low.size < c.size:
+                        lb = lb.copy()
+                        lb[low] = bound(r, c[low])
+                        return lb
+                pos = np.searchsorted(m, c)
+                w = W[r]
+                near = [m[np.clip(pos - 1, 0, m.size - 1)], m[np.clip(pos, 0, m.size - 1)]]
+                if me.size and me.size < m.size:       # and the nearest measured exactly
+                    pe = np.searchsorted(me, c)
+                    near += [me[np.clip(pe - 1, 0, me.size - 1)], me[np.clip(pe, 0, me.size - 1)]]
+                for k in near:
+                    lb = np.maximum(lb, K[r, k] - np.abs(Q[:, c] - Q[:, k]).T @ w)
+            elif m.size:
+                known = ~np.isnan(K[r, c])
+                lb = np.where(known, np.maximum(lb, np.where(known, K[r, c], -np.inf)), lb)
+            return lb
+
+        while active:
+            picks = []
+            still = []
+            for g in active:
+                b = best[g]
+                tol = BOUND_TOL if b <= margin else max(BOUND_TOL, rel * (b - margin))
+                thr = b - tol if np.isfinite(b) else np.inf
+                left = 0
+                for r in rows_of[g]:
+                    c = cand[r]
+                    if not c.size:
+                        continue
+                    lb = bound(r, c, thr)
+                    keep = lb < thr
+                    if not keep.all():
+                        skipped[g] = min(skipped[g], float(lb[~keep].min()))
+                        c, lb = c[keep], lb[keep]
+                        cand[r] = c
+                    if not c.size:
+                        continue
+                    left += c.size
+                    s = max(1, c.size // (ROUND_PICKS << min(rnd[r], 20)))
+                    rnd[r] += 1
+                    pk = np.unique(np.r_[c[int(np.argmin(lb))], c[::s]])
+                    picks.extend((int(k), int(r), g) for k in pk)
+                if left:
+                    still.append(g)
+            active = still
+            if not picks:
+                break
+            if budget < len(picks):
+                complete = False
+                break
+            picks.sort()
+            done = {}
+            for k, r, g in picks:
+                if has_hull[r] and np.isnan(K[r, k]):
+                    h = self._query_hull(r, k) - HULL_TOL
+                    hull_queries += 1
+                    K[r, k] = h
+                else:
+                    d = self._query(r, k)
+                    queries += 1
+                    D[r, k] = K[r, k] = d
+                    if d < best[g]:
+                        best[g] = d
+                    done.setdefault(r, []).append(k)
+                budget -= 1
+            for r in {r for _, r, _ in picks}:
+                ms[r] = np.flatnonzero(~np.isnan(K[r]))
+                mx[r] = np.flatnonzero(~np.isnan(D[r]))
+                if r in done:
+                    cand[r] = np.setdiff1d(cand[r], done[r], assume_unique=True)
         pairs, keep = [], []
         for g, (a, b, kind, sp) in enumerate(self.groups):
-            if not sp:
+            rows = rows_of[g]
+            if not rows.size:
                 continue
-            rows = np.array([self.shape_pairs.index(x) for x in sp])
-            flat = LB[rows].ravel()
-            order = np.argsort(flat, kind="stable")
-            best, at = np.inf, None
-            for idx in order:
-                if flat[idx] >= best - BOUND_TOL:
-                    break
-                if budget <= 0:
-                    complete = False
-                    if flat[idx] < best:
-                        best, at = flat[idx], (rows[idx // n], idx % n)
-                    break
-                r, s_i = rows[idx // n], idx % n
-                d = self._query(r, s_i)
-                budget -= 1
-                queries += 1
-                D[r, s_i] = d
-                if d < best:
-                    best, at = d, (r, s_i)
-            r, k = at
-            pairs.append(PairClearance(a, b, kind, float(best), float(t[k]), int(k),
-                                       self._witness(Q[:, k], [self.shape_pairs[r]])))
+            low = skipped[g]
+            for r in rows:                       # pairs left by the budget: their bound
+                if cand[r].size:
+                    low = min(low, float(bound(r, cand[r]).min()))
+            sub = D[rows]
+            if np.all(np.isnan(sub)):            # nothing measured (the budget): the bound
+                r0, k0 = np.unravel_index(int(np.argmin(LB[rows])), LB[rows].shape)
+                r, k, found = rows[r0], int(k0), math.inf
+            else:
+                r0, k0 = np.unravel_index(int(np.nanargmin(sub)), sub.shape)
+                r, k, found = rows[r0], int(k0), float(sub[r0, k0])
+            d_min = min(found, low)
+            pairs.append(PairClearance(a, b, kind, float(d_min), float(t[k]), int(k),
+                                       self._witness(Q[:, k], [self.shape_pairs[r]]),
+                                       exact=bool(found <= low), found=found))
             keep.append(rows)
+        notes = []
         if not complete:
             notes.append(f"over {MAX_QUERIES} coal queries: some pairs report the lower bound "
                          "of their enclosing capsules (conservative)")
         self._D, self._LB = D, LB
-        Dg = np.vstack([np.nanmin(np.where(np.isnan(D[rows]), np.inf, D[rows]), axis=0)
-                        for rows in keep])
-        Dg[~np.isfinite(Dg)] = np.nan
+        with np.errstate(invalid="ignore"):
+            Dg = np.vstack([np.where(np.all(np.isnan(D[rows]), axis=0), np.nan,
+                                     np.nanmin(np.where(np.isnan(D[rows]), np.inf, D[rows]),
+                                               axis=0))
+                            for rows in keep])
         out = Clearance(pairs, t, Dg, complete=complete, queries=queries,
-                        margin=float(margin), notes=notes)
-        out._fill = lambda k: self._fill_series(keep[k])
+                        margin=margin, notes=notes, hull_queries=hull_queries)
+        out._fill = lambda k, idx=None: self._fill_series(keep[k], idx)
         return out
 
-    def _fill_series(self, rows) -> np.ndarray:
-        """The exact distance of one reported pair on every sample (coal)."""
+    def _fill_series(self, rows, idx=None) -> np.ndarray:
+        """The exact distance of one reported pair on the samples ``idx`` (default: every
+        sample), coal where not measured yet: (len(idx),)."""
         n = self._Q.shape[1]
-        for r in rows:
-            for s_i in range(n):
+        idx = np.arange(n) if idx is None else np.asarray(idx, int)
+        for s_i in idx:
+            for r in rows:
                 if np.isnan(self._D[r, s_i]):
                     self._D[r, s_i] = self._query(r, s_i)
-        return self._D[rows].min(axis=0)
+        return self._D[rows][:, idx].min(axis=0)
+
+    def _query_hull(self, r, s_i) -> float:
+        """coal's distance of shape pair ``r`` at sample ``s_i`` with its meshes' convex hulls
+        (GJK; at most the meshes' distance, up to GJK's tolerance)."""
+        import coal
+        gi, gj = self.shape_pairs[r]
+        if self._placed != s_i:
+            self._placements_pin(self._Qp[:, s_i])
+            self._placed = s_i
+        h = self._hull
+        g1 = h[gi] if gi in h else self.gm.geometryObjects[gi].geometry
+        g2 = h[gj] if gj in h else self.gm.geometryObjects[gj].geometry
+        req = self._hull_req
+        return float(coal.distance(g1, _transform(self.gdata.oMg[gi]), g2,
+                                   _transform(self.gdata.oMg[gj]), req, coal.DistanceResult()))
 
     def _query(self, r, s_i) -> float:
         """coal's signed distance of shape pair ``r`` at sample ``s_i``."""

@@ -74,9 +74,59 @@ def touching_at_ends(col: "Collision", model) -> set:
     return out
 
 
-def _worst(c: "Clearance", skip: set):
-    kept = [p for p in c.pairs if frozenset((p.a, p.b)) not in skip]
+def fixed_links(col: "Collision") -> set:
+    """Links whose pose does not depend on q: ``CollisionModel.fixed_links`` when the geometry
+    gives it, else the links on the base body (rigid to it)."""
+    cm = col.links
+    got = getattr(cm, "fixed_links", None)
+    if got is not None:
+        return set(got)
+    return {lk.name for lk in cm.links if lk.body < 0}
+
+
+def pair_status(p, col: "Collision", skip: set, fixed: set | None = None) -> tuple[str, str]:
+    """(status, why) of a measured pair: "fixed" (a fixed link and an obstacle, or two fixed
+    links: q cannot change their distance), "excluded" (in ``skip``: their true geometry is
+    within the margin at the start or the goal), else "moving"."""
+    fixed = fixed_links(col) if fixed is None else fixed
+    if (p.a in fixed and (p.kind != "self" or p.b in fixed)):
+        return "fixed", ("rigid to the base: its distance does not depend on q"
+                         if p.kind != "self" else "both links rigid to the base")
+    if frozenset((p.a, p.b)) in skip:
+        return "excluded", ("their true geometry is within the margin at the start or the "
+                            "goal already (a fixed q the plan cannot change)")
+    return "moving", ""
+
+
+def _worst(c: "Clearance", skip: set, col: "Collision | None" = None):
+    """The closest moving pair of ``c`` (neither excluded nor fixed), or None."""
+    fixed = fixed_links(col) if col is not None and col.links is not None else set()
+    kept = [p for p in c.pairs if pair_status(p, col, skip, fixed)[0] == "moving"] \
+        if col is not None else [p for p in c.pairs if frozenset((p.a, p.b)) not in skip]
     return min(kept, key=lambda p: p.d_min) if kept else None
+
+
+def _key(t, q) -> tuple:
+    t = np.ascontiguousarray(t, float)
+    q = np.ascontiguousarray(q, float)
+    return (t.shape, q.shape, hash(t.tobytes()), hash(q.tobytes()))
+
+
+def measure(col: "Collision", model, t, q) -> "Clearance":
+    """``ExactScene.clearance`` of the samples (t, q), measured once per collision setup:
+    the same samples again (the plan's dense samples, checked by :func:`verify_plan` and
+    by the verdict) give the Clearance already measured."""
+    sc = exact_scene(col, model)
+    memo = getattr(col, "_measured", None)
+    if memo is None:
+        memo = col._measured = {}
+    k = _key(t, q)
+    c = memo.get(k)
+    if c is None:
+        c = sc.clearance(t, q, col.margin)
+        memo[k] = c
+        col.measure_queries = getattr(col, "measure_queries", 0) + c.queries
+    return c
 
 
 def plan_samples(plan, per_interval: int = PLAN_SAMPLES):
@@ -88,29 +138,82 @@ def plan_samples(plan, per_interval: int = PLAN_SAMPLES):
 
 def verify_plan(plan, col: "Collision | None", model) -> "Clearance | None":
     """Measure the plan's true clearance; mark it failed (``success`` False, a violation
-    naming the pair, where and when) when below the margin. Returns the Clearance."""
+    naming the pair, where and when, and why the plan's rows did not hold it) when a moving
+    pair comes below the margin (a fixed pair, e.g. the base on its table, never refuses a
+    plan). Returns the Clearance."""
     sc = exact_scene(col, model)
     if sc is None or plan is None or not plan.success:
         return None
     t, q = plan_samples(plan)
-    c = sc.clearance(t, q, col.margin)
+    c = measure(col, model, t, q)
     skip = touching_at_ends(col, model)
-    m = _worst(c, skip)
-    plan.stats["exact_clearance"] = _summary(c, m, skip)
+    m = _worst(c, skip, col)
+    plan.stats["exact_clearance"] = _summary(c, m, skip, col)
     if m is not None and m.d_min < col.margin - EXACT_TOL:
         plan.success = False
         plan.status = "Clearance_Not_Held"
-        plan.violations = list(plan.violations) + [
-            f"the links' true geometry comes within {m.d_min:.4g} m of each other or of an "
-            f"obstacle ({m.a} – {m.b} at t = {m.t_at:.4g} s; model.collision.min_distance = "
-            f"{col.margin:g} m): the plan's capsules do not bound that geometry "
-            "(a model.collision.links capsule too small?)"]
+        plan.violations = list(plan.violations) + [refusal(col, model, m)]
     return c
 
 
-def _summary(c: "Clearance", m, skip) -> dict:
+def refusal(col: "Collision", model, m) -> str:
+    """The violation of a plan whose pair ``m`` (a PairClearance) came within the margin:
+    the pair, the distance, when, and the cause: a pair the planner left out of its rows
+    (``Collision.dropped_pairs``), fitted capsules that overlap at the start or goal, a
+    capsule of ``model.collision.links`` (only when the file gives one for these links),
+    else capsules that do not bound the true geometry there."""
+    head = (f"{m.a} – {m.b} comes within {m.d_min * 1e3:.2f} mm "
+            f"({'of each other' if m.kind == 'self' else 'of the obstacle'}) at "
+            f"t = {m.t_at:.4g} s on the true geometry, below model.collision.min_distance = "
+            f"{col.margin * 1e3:g} mm")
+    pair = frozenset((m.a, m.b))
+    for dp in getattr(col, "dropped_pairs", None) or []:
+        if frozenset((dp.get("a"), dp.get("b"))) == pair:
+            why = dp.get("why") or "no reason given"
+            return (f"{head}: the planner left this pair out of its rows ({why}), so nothing "
+                    "in the plan kept it apart")
+    cm = col.links
+    if m.kind == "self" and cm is not None:
+        names = cm.names
+        try:
+            i, j = names.index(m.a), names.index(m.b)
+        except ValueError:
+            i = j = None
+        task = col.task
+        for w in ("start", "goal"):
+            qw = getattr(getattr(task, w, None), "q", None)
+            if i is None or qw is None:
+                break
+            qw = np.asarray(qw, float).reshape(-1)
+            qw = np.full(model.nq, qw[0]) if qw.size == 1 else qw
+            if qw.size != model.nq:
+                continue
+            d = cm.self_distance(qw, i, j)
+            if d < col.margin:
+                return (f"{head}: their fitted capsules overlap at the {w} ({d * 1e3:.2f} mm "
+                        "apart) where the meshes do not, so the planner could not keep this "
+                        "pair apart with them; give these links tighter capsules "
+                        "(model.collision.links) or ignore the pair (model.collision.ignore)")
+    user = set((col.spec or {}).get("links") or {})
+    if {m.a, m.b} & user:
+        which = ", ".join(sorted({m.a, m.b} & user))
+        return (f"{head}: the plan's capsules do not bound that geometry (the capsule of "
+                f"{which} in model.collision.links too small?)")
+    return (f"{head}: the plan's capsules (fitted to the meshes) do not bound that geometry "
+            "there")
+
+
+def _summary(c: "Clearance", m, skip, col: "Collision | None" = None) -> dict:
+    """``plan.stats["exact_clearance"]``: the closest moving pair (pair, distance, t), the
+    pairs left out, the fixed pairs' distances, the coal queries made."""
     out = {"pairs": len(c.pairs), "complete": bool(getattr(c, "complete", True)),
-           "touching_at_ends": sorted(" – ".join(sorted(s)) for s in skip)}
+           "touching_at_ends": sorted(" – ".join(sorted(s)) for s in skip),
+           "queries": int(getattr(c, "queries", 0)),
+           "hull_queries": int(getattr(c, "hull_queries", 0))}
+    if col is not None and col.links is not None:
+        fixed = fixed_links(col)
+        out["fixed"] = [{"pair": f"{p.a} – {p.b}", "distance": float(p.d_min)}
+                        for p in c.pairs if pair_status(p, col, skip, fixed)[0] == "fixed"]
     if m is not None:
         out.update(pair=f"{m.a} – {m.b}", distance=float(m.d_min), t=float(m.t_at))
     return out
@@ -130,16 +233,29 @@ def tool_distances(p: np.ndarray, shapes) -> list[np.ndarray]:
     return [np.asarray(dist.distance(p3, p3, 0.0, sh), float).reshape(-1) for sh in shapes]
 
 
+#: pairs in ``clearance_verdict(...)["series"]`` (the report's clearance plot)
+SERIES_PAIRS = 3
+
+
 def clearance_verdict(trajs: dict, problem, model) -> dict | None:
     """The ``min_clearance`` verdict over every trajectory (plan on its dense samples,
     retimed, tracked): the links' true distance per pair (when the problem has link
     geometry) and the tool point's distance to each obstacle. None when neither applies
-    (the caller then falls back to the contact surface alone)."""
+    (the caller then falls back to the contact surface alone).
+
+    Returns ``value``, ``where``, ``t``, ``detail`` (the minimum over the moving pairs and
+    the tool point), ``pairs`` (one record per pair, its closest approach over the
+    trajectories: a, b, kind, status "moving" | "fixed" | "excluded", min, t, trajectory,
+    margin, why; sorted by min), ``series`` (``{"a – b": (t, d)}``: the closest moving pairs
+    on the most faithful trajectory, measured once here for the report) and
+    ``clearances`` ({trajectory: Clearance}). The plan's dense samples measured by
+    :func:`verify_plan` are not measured again (:func:`measure`)."""
     col = problem.collision() if hasattr(problem, "collision") else None
     if col is None or not col.obstacles and col.links is None:
         return None
     sc = exact_scene(col, model)
     skip = touching_at_ends(col, model) if sc is not None else set()
+    fixed = fixed_links(col) if sc is not None else set()
     cands, parts = [], []
     results = {}
     for name in ("plan", "retimed", "tracked"):
@@ -160,9 +276,9 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
             cands.append((-math.inf, f"{name}: not finite", name, float(t[-1])))
             continue
         if sc is not None:
-            c = sc.clearance(t, q, col.margin)
+            c = measure(col, model, t, q)
             results[name] = c
-            m = _worst(c, skip)
+            m = _worst(c, skip, col)
             if m is not None:
                 cands.append((float(m.d_min), f"{m.a} – {m.b}", name, float(m.t_at)))
                 parts.append(f"{name}: {m.a} – {m.b} {m.d_min:.4g} m at t = {m.t_at:.4g} s")
@@ -173,21 +289,59 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
                 what = sh.name if sc is None else f"tool – {sh.name}"
                 cands.append((float(d[k]), what, name, float(t[k])))
                 parts.append(f"{name}, {what}: {d[k]:.4g} m at t = {t[k]:.4g} s")
-    if not cands:
+    if not cands and not results:
         return None
-    col.last_clearances = results        # for the report's clearance plot
-    v, where, name, t_at = min(cands, key=lambda x: x[0])
+    col.last_clearances = results        # the Clearance per trajectory
+    pairs = pair_table(results, col, skip, fixed)
+    series = {}
+    last_name = next((k for k in ("tracked", "retimed", "plan") if k in results), None)
+    if last_name is not None:
+        last = results[last_name]
+        moving = [(p.a, p.b) for p in sorted(last.pairs, key=lambda p: p.d_min)
+                  if pair_status(p, col, skip, fixed)[0] == "moving"][:SERIES_PAIRS]
+        series = {f"{a} – {b}": tuv for (a, b), tuv in last.series(pairs=moving).items()}
+    col.last_verdict = {"pairs": pairs, "series": series, "trajectory": last_name,
+                        "margin": float(col.margin)}
+    if cands:
+        v, where, name, t_at = min(cands, key=lambda x: x[0])
+    else:                                 # every pair fixed or excluded
+        v, where, name, t_at = math.inf, "no moving pair", last_name, math.nan
     detail = "; ".join(parts) + ("" if sc is not None else " (the tool point; no link geometry)")
     if skip:
         detail += (". Left out (their true geometry is within the margin at the start or the "
                    "goal already): " + ", ".join(" – ".join(sorted(s)) for s in sorted(skip, key=sorted)))
+    fixed_rows = [r for r in pairs if r["status"] == "fixed"]
+    if fixed_rows:
+        detail += (". Fixed (rigid to the base, not in the headline): "
+                   + ", ".join(f"{r['a']} – {r['b']} {r['min']:.3g} m" for r in fixed_rows))
     if sc is not None and results:
-        last = results.get("tracked") or results.get("retimed") or results.get("plan")
-        worst = sorted((pc for pc in last.pairs if frozenset((pc.a, pc.b)) not in skip),
-                       key=lambda pc: pc.d_min)[:3]
-        detail += ". Closest pairs (" + ("tracked" if "tracked" in results else
-                                         "retimed" if "retimed" in results else "plan") + "): "
-        detail += ", ".join(f"{pc.a} – {pc.b} {pc.d_min:.3g} m at {pc.t_at:.3g} s" for pc in worst)
+        worst = [r for r in pairs if r["status"] == "moving"][:3]
+        if worst:
+            detail += ". Closest pairs: " + ", ".join(
+                f"{r['a']} – {r['b']} {r['min']:.3g} m at {r['t']:.3g} s ({r['trajectory']})"
+                for r in worst)
     return {"value": v, "where": where if sc is None else f"{where} ({name})", "t": t_at,
-            "detail": detail,
+            "detail": detail, "pairs": pairs, "series": series,
             "clearances": results}
+
+
+def pair_table(results: dict, col: "Collision", skip: set, fixed: set) -> list[dict]:
+    """One record per pair over the trajectories measured (``results``: {name: Clearance}):
+    its closest approach (the smallest ``d_min`` of any trajectory, which, where) and its
+    status; sorted by ``min`` (contract: ``checks["min_clearance"]["pairs"]``)."""
+    best = {}
+    for name, c in results.items():
+        for p in c.pairs:
+            k = (p.a, p.b)
+            if k not in best or p.d_min < best[k][0].d_min:
+                best[k] = (p, name)
+    out = []
+    for (a, b), (p, name) in best.items():
+        status, why = pair_status(p, col, skip, fixed)
+        # exact: min is coal's smallest distance; else a lower bound (no sample skipped can
+        # come closer), at most REL_TOL x (min - margin) below it
+        out.append({"a": a, "b": b, "kind": p.kind, "status": status, "min": float(p.d_min),
+                    "t": float(p.t_at), "trajectory": name, "margin": float(col.margin),
+                    "why": why, "exact": bool(p.exact)})
+    out.sort(key=lambda r: r["min"])
+    return out

@@ -2,9 +2,15 @@
 obstacle, or two links), against the margin the plan keeps. Matplotlib's object-oriented
 API on Agg figures, as the rest of :mod:`workbench.report`.
 
-``series``: ``{(a, b): (t, d)}``, ``t`` the sample times (s) and ``d`` the signed distance
-(m, negative: penetration) of the pair named ``a`` and ``b`` on them, e.g. what
-``Clearance.series(n=3)`` of :mod:`workbench.collision.exact` gives.
+``series``: ``{(a, b): (t, d)}`` (or ``{"a – b": (t, d)}``), ``t`` the sample times (s) and
+``d`` the signed distance (m, negative: penetration) of the pair named ``a`` and ``b`` on
+them: the ``series`` of :func:`workbench.collision.verify.clearance_verdict` (measured once
+by the checks, drawn here without measuring again), or ``Clearance.series(n=3)``.
+
+The y axis is zoomed on the margin band: from below the lowest minimum (or zero) to a few
+margins above the closest pair's minimum, so a 1 cm band is not squashed by a pair 0.5 m
+away; pairs excluded from the verdict (within the margin at the start or the goal) are
+named beneath the axis, never drawn as if they were violated.
 """
 from __future__ import annotations
 
@@ -34,14 +40,45 @@ def _shown(t: np.ndarray, d: np.ndarray, k: int) -> np.ndarray:
     return np.unique(np.r_[np.arange(0, t.size, s), k, t.size - 1])
 
 
-def plot_clearance(ax, series: Mapping, margin: float, title=None, *, legend: bool = True):
+#: the y axis reaches this many margins above the closest pair's minimum
+ZOOM_MARGINS = 4.0
+EXCLUDED_COLOR = "#9e9e9e"
+
+
+def _pair_key(key) -> tuple:
+    """(a, b) of a series key: a tuple, or a string "a – b"."""
+    if isinstance(key, str):
+        a, sep, b = key.partition(" – ")
+        return (a, b) if sep else (key, "")
+    return tuple(key)
+
+
+def y_range(dmins, margin: float, d_all=None) -> tuple[float, float]:
+    """(low, high) of the clearance axis: half a unit below the lowest minimum (or zero) to
+    :data:`ZOOM_MARGINS` units above the closest pair's minimum, no higher than half a unit
+    above the largest distance drawn (``d_all``); the unit is the margin (a tenth of the
+    largest distance drawn without one), so the margin band takes a visible part."""
+    lo_min = min(dmins) if dmins else 0.0
+    top = max(d_all) if d_all else lo_min
+    unit = margin if margin > 0 else max(1e-3, 0.1 * (top - min(0.0, lo_min)))
+    low = min(0.0, lo_min) - 0.5 * unit
+    high = min(max(margin, lo_min) + ZOOM_MARGINS * unit, top + 0.5 * unit)
+    return low, max(high, margin + unit)
+
+
+def plot_clearance(ax, series: Mapping, margin: float, title=None, *, legend: bool = True,
+                   excluded=()):
     """Draw the clearance of each pair on ``ax``: one line per pair, labelled ``a – b``; its
     minimum marked (a dot, annotated with value and time); the margin as a dashed line;
     where a pair goes below zero (penetration) the area between its line and zero shaded,
-    and the region below zero tinted. Returns {(a, b): (t_min, d_min)} of the minima."""
+    and the region below zero tinted; the y range from :func:`y_range`. ``excluded``:
+    records (a, b, why, min) of pairs the verdict leaves out, named in grey beneath the
+    axis. Returns {(a, b): (t_min, d_min)} of the minima."""
     minima = {}
     dmins = []
-    for i, ((a, b), (t, d)) in enumerate(series.items()):
+    d_all = []
+    for i, (key, (t, d)) in enumerate(series.items()):
+        a, b = _pair_key(key)
         t = np.asarray(t, float).reshape(-1)
         d = np.asarray(d, float).reshape(-1)
         if t.size != d.size:
@@ -62,14 +99,19 @@ def plot_clearance(ax, series: Mapping, margin: float, title=None, *, legend: bo
                             color=PENETRATION_COLOR, alpha=0.35, lw=0)
         minima[(a, b)] = (float(t[k]), float(d[k]))
         dmins.append(float(d[k]))
+        d_all.append(float(np.nanmax(d)))
     ax.axhline(margin, color=LIMIT_COLOR, ls="--", lw=1.0, label=f"margin {margin:g} m")
-    lo, hi = ax.get_ylim()
-    low = min([0.0, margin] + dmins)
-    span = max(hi - low, 1e-6)
-    if low < 0:
-        ax.axhspan(low - span, 0.0, color=PENETRATION_COLOR, alpha=0.08, lw=0,
+    low, high = y_range(dmins, float(margin), d_all)
+    if min(dmins, default=0.0) < 0:
+        ax.axhspan(low - (high - low), 0.0, color=PENETRATION_COLOR, alpha=0.08, lw=0,
                    label="penetration (d < 0)")
-    ax.set_ylim(low - 0.05 * span, max(hi, margin + 0.05 * span))
+    ax.set_ylim(low, high)
+    ex = [e for e in excluded]
+    if ex:
+        ax.text(0.0, -0.16, "excluded (within the margin at the start or the goal; not "
+                "checked): " + "; ".join(f"{e[0]} – {e[1]} ({e[3] * 1e3:.1f} mm)" for e in ex),
+                transform=ax.transAxes, fontsize="x-small", color=EXCLUDED_COLOR,
+                va="top", ha="left", wrap=True)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("clearance d [m]")
     ax.grid(True, alpha=0.3)
@@ -81,11 +123,11 @@ def plot_clearance(ax, series: Mapping, margin: float, title=None, *, legend: bo
 
 
 def clearance_figure(series: Mapping, margin: float, *, title: str | None = None,
-                     problem=None) -> Figure:
+                     problem=None, excluded=()) -> Figure:
     """A figure of :func:`plot_clearance` (not registered with pyplot), its legend below."""
     fig = Figure(figsize=(7.5, 3.8), layout="constrained")
     ax = fig.subplots()
-    plot_clearance(ax, series, margin, legend=False)
+    plot_clearance(ax, series, margin, legend=False, excluded=excluded)
     _title(fig, title or "Clearance of the closest pairs", problem)
     _legend(fig, [ax], ncol=min(len(series) + 1, 4))
     return fig
@@ -94,8 +136,11 @@ def clearance_figure(series: Mapping, margin: float, *, title: str | None = None
 def clearance_series(clearance, n: int = 3) -> dict:
     """``{(a, b): (t, d)}`` of the ``n`` closest pairs of an exact ``Clearance``
     (:mod:`workbench.collision.exact`: ``series(n)`` gives the distances, ``t`` the
-    times); a dict already in that form is returned as it is."""
+    times); the verdict of :func:`~workbench.collision.verify.clearance_verdict` gives its
+    ``series`` (measured once there); a dict already in that form is returned as it is."""
     if isinstance(clearance, Mapping):
+        if "series" in clearance and "pairs" in clearance:
+            return {_pair_key(k): v for k, v in dict(clearance["series"]).items()}
         return dict(clearance)
     t = np.asarray(clearance.t, float)
     out = {}
@@ -115,10 +160,15 @@ def clearance(trajs: Mapping, model, *, clearance=None, clearance_margin=None, p
     series = clearance_series(clearance, n_pairs)
     if not series:
         return None
+    excluded = []
+    if isinstance(clearance, Mapping) and "pairs" in clearance:
+        excluded = [(r["a"], r["b"], r.get("why", ""), float(r["min"]))
+                    for r in clearance["pairs"] if r.get("status") == "excluded"]
     margin = clearance_margin
     if margin is None:
         margin = getattr(clearance, "margin", None)
     if margin is None:
         checks = getattr(problem, "checks", None) if problem is not None else None
         margin = getattr(checks, "min_clearance", None) if checks is not None else None
-    return clearance_figure(series, 0.0 if margin is None else float(margin), problem=problem)
+    return clearance_figure(series, 0.0 if margin is None else float(margin), problem=problem,
+                            excluded=excluded)
