@@ -134,3 +134,36 @@ def test_pinocchio_on_the_stored_samples_keeps_the_limit(case):
     tau = rnea(pin_model(urdf), tr.q, tr.dq, np.gradient(tr.dq, tr.t, axis=1))
     lim = prob.retime.margin * np.asarray(model.limits.tau_max, float)[:, None]
     assert np.max(np.abs(tau) / lim) <= 1.01
+
+
+def test_a_re_solve_that_fails_keeps_the_last_solution_and_reports_its_excess(monkeypatch):
+    from workbench.errors import InfeasiblePathError
+    from workbench.retime import stage
+    calls = []
+    real = stage.raise_if_infeasible
+
+    def second_fails(*a, **k):
+        calls.append(1)
+        if len(calls) > 1:
+            raise InfeasiblePathError("path infeasible at grid point 3 (made up)")
+        return real(*a, **k)
+
+    monkeypatch.setattr(stage, "raise_if_infeasible", second_fails)
+    prob, model, pl = planned("double_pendulum_drop")
+    r = retime(prob, model=model, path=pl.trajectory)
+    assert len(calls) == 2
+    assert "made up" in r.stats["dense_refine"]["stopped"]
+    assert r.dense_excess and r.dense_excess[0]["limit"] == "tau"
+    assert r.dense_excess[0]["excess"] == pytest.approx(r.max_violation["tau"])
+
+
+def test_a_press_window_excess_is_backed_off(problems_dir):
+    """two_link_press retimed (defaults: margin 1, every limit) on its planned path: the
+    tool force steps on at the window's start and τ exceeded its limit by 117 % between grid
+    points; the back-off at that interval's ends brings it within 1 %."""
+    from workbench.plan import plan
+    prob = wb.load_problem(problems_dir / "two_link_press.yaml")
+    model = prob.build_model()
+    r = retime(prob, model=model, path=plan(prob, model=model).trajectory)
+    assert r.dense_excess == [] and max(r.max_violation.values()) <= 0.01
+    assert r.stats["dense_refine"]["backed_off_points"] > 0

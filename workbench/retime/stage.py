@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, InfeasiblePathError
 from ..trajectory import Trajectory
 from .constraints import (Q_OVERSHOOT_TOL, active_names, backed_off, build_constraints,
                           check_positions, describe_overshoot, position_overshoot)
@@ -134,59 +134,72 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
     x_ref = None
     solve_s = 0.0
     refine = {"passes": 0, "points_added": 0, "backed_off_points": 0, "excess_first": None}
+    kept = None                     # the last pass that solved
     for attempt in range(1 + REFINE_PASSES + BACKOFF_PASSES):
-        t0 = time.perf_counter()
-        pc = build_constraints(model, gpath, s, which, spec.margin)
-        if attempt == 0:
-            if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
-                raise ConfigError(f"nothing bounds the speed: constraints {which} have no "
-                                  "finite limits on this model", "retime.constraints")
-            from_plan = (spec.path == "plan"
-                         and (getattr(gpath.traj, "meta", None) or {}).get("source") == "plan")
-            # the planner's own path may leave a position limit between its knots by what it
-            # reports (max_bound_violation): retimed, not refused; the excursion is reported
-            check_positions(model, pc, time_label, tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
-            Binv = actuation_inverse(model) if model.nu == model.nq else None
-        if rows_f is not None or speed_f is not None:
-            pc = backed_off(pc, rows_f, speed_f)
-        scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
-        npc = scale.constraints(pc)
-        nfs = feasible_sets(npc)
-        fs = scale.sets(nfs)
-        raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
-        timings["constraints_s"] = timings.get("constraints_s", 0.0) + time.perf_counter() - t0
+        try:
+            t0 = time.perf_counter()
+            pc = build_constraints(model, gpath, s, which, spec.margin)
+            if attempt == 0:
+                if pc.m == 0 and not np.any(np.isfinite(pc.x_max)):
+                    raise ConfigError(f"nothing bounds the speed: constraints {which} have "
+                                      "no finite limits on this model", "retime.constraints")
+                from_plan = (spec.path == "plan" and (getattr(gpath.traj, "meta", None)
+                                                      or {}).get("source") == "plan")
+                # the planner's own path may leave a position limit between its knots by
+                # what it reports (max_bound_violation): retimed, not refused; the
+                # excursion is reported
+                check_positions(model, pc, time_label,
+                                tol=np.inf if from_plan else Q_OVERSHOOT_TOL)
+                Binv = actuation_inverse(model) if model.nu == model.nq else None
+            if rows_f is not None or speed_f is not None:
+                pc = backed_off(pc, rows_f, speed_f)
+            scale = Scale.estimate(pc)                   # solve in normalised units (see .scale)
+            npc = scale.constraints(pc)
+            nfs = feasible_sets(npc)
+            fs = scale.sets(nfs)
+            raise_if_infeasible(pc, fs, sd_start, sd_end, time_label)
+            timings["constraints_s"] = timings.get("constraints_s", 0.0) + time.perf_counter() - t0
 
-        prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin,
-                           time_label, scale=scale, npc=npc, nfs=nfs, x_ref=x_ref)
-        t0 = time.perf_counter()
-        law, K, solve_k, method_stats = METHODS[spec.method](prob)
-        solve_s += solve_k
-        timings["method_s"] = timings.get("method_s", 0.0) + time.perf_counter() - t0
+            prob = PathProblem(model, gpath, pc, fs, sd_start, sd_end, which, spec.margin,
+                               time_label, scale=scale, npc=npc, nfs=nfs, x_ref=x_ref)
+            t0 = time.perf_counter()
+            law, K, solve_k, method_stats = METHODS[spec.method](prob)
+            solve_s += solve_k
+            timings["method_s"] = timings.get("method_s", 0.0) + time.perf_counter() - t0
 
-        t0 = time.perf_counter()
-        T = law.duration
-        n_out = int(np.floor(T * rate + 1e-9)) + 1
-        t_out = np.arange(n_out) / rate
-        if t_out[-1] < T - 1e-12:
-            t_out = np.append(t_out, T)
-        # the output samples and the check samples in one call: every grid interval gets
-        # DENSE_FACTOR check samples, the output samples inside it counting among them
-        want_jerk = law.kind == "c1_quadratic"
-        t_dense = check_times(law, t_out, DENSE_FACTOR)
-        t_all = np.concatenate([t_out, t_dense])
-        dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)
-        d = window_mean(prob, law, Binv, {k: v[:, :t_out.size] for k, v in dense.items()},
-                        *neighbour_windows(t_out, T))
-        timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
+            t0 = time.perf_counter()
+            T = law.duration
+            n_out = int(np.floor(T * rate + 1e-9)) + 1
+            t_out = np.arange(n_out) / rate
+            if t_out[-1] < T - 1e-12:
+                t_out = np.append(t_out, T)
+            # the output samples and the check samples in one call: every grid interval gets
+            # DENSE_FACTOR check samples, the output samples inside it counting among them
+            want_jerk = law.kind == "c1_quadratic"
+            t_dense = check_times(law, t_out, DENSE_FACTOR)
+            t_all = np.concatenate([t_out, t_dense])
+            dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)
+            d = window_mean(prob, law, Binv, {k: v[:, :t_out.size] for k, v in dense.items()},
+                            *neighbour_windows(t_out, T))
+            timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
 
-        # where the limits are exceeded at an instant (dense) or on a stored sample (d)
-        t0 = time.perf_counter()
-        e_all, k_all, j_all = sample_excess(model, which, spec.margin, dense)
-        e_out, k_out, j_out = sample_excess(model, which, spec.margin, d)
-        ex = _worst_per_interval(law.t_grid, np.concatenate([t_all, t_out]),
-                                 np.concatenate([e_all, e_out]), np.concatenate([k_all, k_out]),
-                                 np.concatenate([j_all, j_out]))
-        timings["check_s"] = timings.get("check_s", 0.0) + time.perf_counter() - t0
+            # where the limits are exceeded at an instant (dense) or on a stored sample (d)
+            t0 = time.perf_counter()
+            e_all, k_all, j_all = sample_excess(model, which, spec.margin, dense)
+            e_out, k_out, j_out = sample_excess(model, which, spec.margin, d)
+            ex = _worst_per_interval(law.t_grid, np.concatenate([t_all, t_out]),
+                                     np.concatenate([e_all, e_out]), np.concatenate([k_all, k_out]),
+                                     np.concatenate([j_all, j_out]))
+            timings["check_s"] = timings.get("check_s", 0.0) + time.perf_counter() - t0
+        except (InfeasiblePathError, ValueError) as exc:
+            if kept is None:
+                raise
+            # a refined or backed-off grid the method cannot solve: the last solution stands
+            # (and its excess is reported)
+            (s, pc, fs, prob, law, K, method_stats, T, t_out, want_jerk, dense, d, ex) = kept
+            refine["stopped"] = f"re-solve failed: {exc}"[:300]
+            break
+        kept = (s, pc, fs, prob, law, K, method_stats, T, t_out, want_jerk, dense, d, ex)
         if refine["excess_first"] is None:
             refine["excess_first"] = float(max(np.max(ex[0]), 0.0)) if ex[0].size else 0.0
         bad = np.flatnonzero(ex[0] > DENSE_TOLERANCE)
@@ -326,7 +339,13 @@ def _back_off_factors(pc, s, bad, ex, rows_f, speed_f):
         if Kd[i] == "dq":
             speed_f[[i, i + 1]] *= f
         elif f"{Kd[i]}[{J[i]}]" in col:
-            rows_f[[i, i + 1], col[f"{Kd[i]}[{J[i]}]"]] *= f
+            k = col[f"{Kd[i]}[{J[i]}]"]
+            for p in (i, i + 1):
+                # never below what the row needs at rest (|C| / 0.95, C unscaled): a back-off
+                # that leaves no speed at all would make the point infeasible
+                c0 = abs(pc.C[p, k]) / rows_f[p, k]
+                cap = 0.95 * pc.lim[k] / c0 if c0 > 0 else np.inf
+                rows_f[p, k] = max(rows_f[p, k], min(rows_f[p, k] * f, cap))
         else:
             continue
         changed.update((int(i), int(i) + 1))
