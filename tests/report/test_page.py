@@ -306,7 +306,7 @@ CHROMIUM = shutil.which("chromium")
 #: appended to a copy of the page: the computed styles and boxes of what a reviewer reads,
 #: written into the DOM that --dump-dom prints
 PROBE = """<script>
-(function () {
+window.addEventListener("load", function () {
   function px(v) { return parseFloat(v) || 0; }
   var out = {sections: {}, tables: [], nc: null, cards: [], assumptions: 0, imgs: []};
   ["summary", "assumptions", "checks", "margins", "plots"].forEach(function (id) {
@@ -328,13 +328,27 @@ PROBE = """<script>
   out.assumptions = document.querySelectorAll("#assumptions li").length;
   document.querySelectorAll("figure img").forEach(function (i) {
     var f = i.closest("figure").getBoundingClientRect(), b = i.getBoundingClientRect();
-    out.imgs.push({w: i.naturalWidth, inside: b.left >= f.left - 1 && b.right <= f.right + 1});
+    // ink in the image's outermost columns: something (a legend) cut at the figure's edge
+    var w = i.naturalWidth, h = i.naturalHeight, ink = -1;
+    if (w > 4 && h > 4) {
+      var c = document.createElement("canvas");
+      c.width = w; c.height = h;
+      var g = c.getContext("2d");
+      g.drawImage(i, 0, 0);
+      ink = 0;
+      [0, 1, w - 2, w - 1].forEach(function (x) {
+        var d = g.getImageData(x, 0, 1, h).data;
+        for (var k = 0; k < d.length; k += 4) if (d[k] + d[k + 1] + d[k + 2] < 450) ink++;
+      });
+    }
+    out.imgs.push({alt: i.alt, w: w, ink: ink,
+                   inside: b.left >= f.left - 1 && b.right <= f.right + 1});
   });
   var pre = document.createElement("pre");
   pre.id = "probe";
   pre.textContent = JSON.stringify(out);
   document.body.appendChild(pre);
-})();
+});
 </script>"""
 
 
@@ -345,7 +359,7 @@ def _rendered(html_path, tmp_path) -> dict:
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
            "--disable-background-networking", "--disable-component-update", "--no-first-run",
            "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1300,2000",
-           "--dump-dom", probe.resolve().as_uri()]
+           "--virtual-time-budget=10000", "--dump-dom", probe.resolve().as_uri()]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     m = re.search(r'<pre id="probe">(.*?)</pre>', res.stdout, re.S)
     assert m, f"chromium printed no probe (rc {res.returncode}): {res.stderr[-500:]}"
@@ -362,7 +376,8 @@ def test_rendered_page_is_styled_and_has_every_section(seven, tmp_path):
                                            "stats": {"rate_hz": 500.0}})
     paths = make_report(tmp_path / "run", problem=prob, model=model, trajs=trajs,
                         plan_info={"method": "hermite_simpson", "iterations": 9},
-                        checks=CHECKS, metrics=metrics, plots=["torques"], strict=True)
+                        checks=CHECKS, metrics=metrics, plots=["torques", "tracking"],
+                        strict=True)
     dom = _rendered(paths["report.html"], tmp_path)
     for sec, height in dom["sections"].items():
         assert height > 30, f"section {sec} missing or empty in the rendered page"
@@ -376,3 +391,5 @@ def test_rendered_page_is_styled_and_has_every_section(seven, tmp_path):
     assert len({c["bg"] for c in dom["cards"]}) >= 2      # coloured by their levels
     assert dom["assumptions"] == len(ASSUMPTIONS)
     assert dom["imgs"] and all(i["w"] > 0 and i["inside"] for i in dom["imgs"])
+    clipped = [i["alt"] for i in dom["imgs"] if i["ink"] != 0]
+    assert not clipped, f"figures drawn up to their edges (a clipped legend?): {clipped}"
