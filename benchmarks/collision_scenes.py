@@ -1,10 +1,29 @@
 """Random collision scenes (issue 17's acceptance): hidden scenes (other obstacles, other
 arms) planned with default settings; every plan that reports success must clear every
-obstacle by its margin on the exact geometry, on the dense samples.
+obstacle by its margin on the exact geometry, on the dense samples. And (``--targets``,
+issue 26) named scenes with whole runs, their times against the targets, and a peer.
 
     python benchmarks/collision_scenes.py [--robots ur5,panda,ur3,...] [--scenes K]
         [--seed S] [--intervals N] [--samples M] [--package-dir DIR] [--self-prob P]
         [--plan-only | --full]
+    python benchmarks/collision_scenes.py --targets [--quick] [--seed S] [--no-peer]
+        [--timeout S]
+
+``--targets``: the scenes of :func:`named_scenes` (Panda into a bin, through a gate, from
+the lower level of a shelf to the upper one; UR5 around a pole; UR5 folding to park over a
+crate with self-collision on; each jittered by ``--seed``, start and goal by inverse
+kinematics of the tool position, default geometry, N = 20) and the two shipped examples
+(``problems/collision``). Each is one ``workbench run`` in a fresh process (what a user
+waits for, imports included); from its ``metrics.json``: the plan stage, the verification
+(the checks stage + the plan's exact check ``plan.stats.exact_check_s`` + the report stage,
+as an upper bound of its clearance plot unless ``metrics.report_times.clearance`` is there),
+the status, the true clearance (the min_clearance check: coal on the exact geometry), the
+starts' first-solve iterations, the retimed motion's duration and effort ∫ τᵀτ dt. The peer
+(:func:`peer`): OMPL's RRTConnect on the oracle's geometry (obstacles only), OMPL's path
+simplification, toppra with the speed and acceleration limits (what a MoveIt user gets):
+planning time, duration, effort, the most |τ| / τ_max, the true clearance. The targets
+(:data:`TARGETS`): median whole run ≤ 10 s, median plan ≤ 5 s, none over 60 s,
+verification ≤ 20 % of the plan. ``--quick``: three scenes (Panda bin, UR5 pole, UR5 fold).
 
 Per scene (seeded: scene k of robot r is the same on every machine): a start and a goal
 at 20-80 % of each joint's range (±0.6 π for a continuous joint), 1-4 obstacles of mixed

@@ -51,7 +51,7 @@ def test_free_space_equals_the_plans_own_distances(box_ocp):
 def test_the_seed_is_clear_on_the_plans_geometry_and_the_exact_scene(box_ocp):
     from workbench.collision.verify import exact_scene
     p, ocp = box_ocp
-    r = S.seed_path(ocp, seed=0)
+    r = S.seed_path(ocp, seed=0, time_s=120.0)   # the node limit bounds it here
     qs, qg = np.array([0.0, 0.0]), np.array([1.6, 0.0])
     assert np.allclose(r.path[:, 0], qs) and np.allclose(r.path[:, -1], qg)
     assert r.path.shape[1] <= r.raw_waypoints          # shortcutting only removes
@@ -82,7 +82,7 @@ def test_the_seed_is_bounded_and_says_why_it_refuses(box_ocp):
 
 
 def test_default_starts_add_the_seed_only_when_the_straight_guess_collides(monkeypatch):
-    """plan.starts: auto is [seed, linear, rest] when the straight motion collides (the first
+    """plan.starts: auto is [linear, rest, seed] when the straight motion collides (the first
     solves only: the passes are not what this test is about), [linear, rest] when not."""
     from workbench.plan import multistart
     from workbench.plan.transcriptions import make_transcription
@@ -100,7 +100,7 @@ def test_default_starts_add_the_seed_only_when_the_straight_guess_collides(monke
     monkeypatch.setattr(multistart, "ESCALATE", 2)
     monkeypatch.setattr(multistart.PlanSolver, "solve",
                         lambda self, g=None, **k: types.SimpleNamespace())
-    for raw, want in ((RAW, ["seed", "linear", "rest"]), (_clear_raw(), ["linear", "rest"])):
+    for raw, want in ((RAW, ["linear", "rest", "seed"]), (_clear_raw(), ["linear", "rest"])):
         p, ocp = _ocp(raw)
         seen.clear()
         spec = p.plan
@@ -162,7 +162,7 @@ def test_a_pair_closer_than_planned_plus_slack_at_an_end_keeps_what_it_has_there
     d = ocp.plan_collision.values(start)[:, 0]
     assert 0.0205 < d.min() < 0.0205 + S.SLACK              # closer than planned + slack
     assert fs.free(start)[0]
-    r = S.seed_path(ocp)
+    r = S.seed_path(ocp, time_s=120.0)
     assert np.allclose(r.path[:, 0], [0.0, 0.0])
 
 

@@ -152,8 +152,9 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
         from .seed import line_collides
         if line_collides(ocp):
             # the straight guess goes through an obstacle (or a link): a collision-free
-            # path from the sampling planner is solved first (see .seed)
-            names = ["seed"] + names
+            # path from the sampling planner is a third start (see .seed), last, so that
+            # the others' iterations bound it (the budget)
+            names = names + ["seed"]
     # with the links' clearance, a later start may spend thousands of iterations failing
     # to leave an obstacle the straight guess goes through: it is stopped at a budget
     budget = len(names) > 1 and getattr(ocp, "plan_collision", None) is not None
@@ -189,7 +190,7 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
             records.append(rec)
             if p is not None:
                 plans[name] = p
-        if budget and auto and not any(r["success"] for r in records):  # seed, linear, rest
+        if budget and auto and not any(r["success"] for r in records):  # linear, rest, seed
             # both straight starts failed to leave the obstacles they go through: the
             # next ones of the family (coarse, mirrors, detours) until one succeeds
             more = [n for n in parse_starts(ESCALATE, ocp.nq, False, ranges=rng) if n not in names]

@@ -20,9 +20,12 @@ nodes; failing either gives a :class:`SeedRefused` that names it.
 Then (:func:`shortcut`) random shortcuts: two points on the path, the straight segment
 between them replaces the part between when it is free (``shortcuts`` tries), and the
 waypoints that a straight segment from their predecessor can skip are dropped. The path is
-timed (:func:`time_path`) to the duration T along its max-norm arc length σ with the
-rest-to-rest quintic ``σ(t) = L (10 τ³ − 15 τ⁴ + 6 τ⁵)``, ``τ = t / T``: q(t) stays on the
-checked segments, q̇ = 0 at both ends.
+timed to the duration T along its max-norm arc length σ with the rest-to-rest quintic
+``σ(t) = L (10 τ³ − 15 τ⁴ + 6 τ⁵)``, ``τ = t / T`` (q̇ = 0 at both ends): as a clamped
+cubic spline through the waypoints in σ (:func:`smooth_path`) when its samples are free
+(with the segments' midpoints added, up to three times, when not), else on the straight
+segments themselves (:func:`time_path`). The spline took fewer iterations to solve from
+(UR5 pole 49 vs 68, Panda bin 122 vs 146; Panda gate 63 vs 61).
 
 The samples along the path are checked, not the motion between them: the seed only decides
 where the NLP starts; the plan's clearance rows, its dense check and the exact check decide
@@ -45,7 +48,7 @@ RESOLUTION = 0.03
 #: m beyond each pair's planned distance that a free sample keeps (the NLP then starts
 #: strictly inside its feasible set where the rows are)
 SLACK = 0.005
-TIME_S = 3.0
+TIME_S = 5.0
 MAX_NODES = 4000
 SHORTCUTS = 60
 #: samples of the timed path handed to the NLP's guess
@@ -224,26 +227,29 @@ class _Tree:
 
 
 def _grow(tree: _Tree, k: int, target, space, step, resolution, cap, connect: bool):
-    """Extend ``tree`` from node k toward ``target`` by steps of at most ``step``, one (or,
-    ``connect``, as many as stay free): (last node, reached target)."""
+    """Extend ``tree`` from node k toward ``target``: one step of at most ``step``, kept when
+    its segment is free; or (``connect``) as far along the straight segment as its samples
+    stay free (checked in one batch), in nodes at most ``step`` apart. Returns (last node,
+    reached the target)."""
     a = tree.Q[k]
-    while tree.n < cap:
-        d = float(np.max(np.abs(target - a)))
+    d = float(np.max(np.abs(target - a)))
+    if d <= 0.0:
+        return k, True
+    if not connect:
         b = target if d <= step else a + (target - a) * (step / d)
         frac, whole = free_prefix(space, a, b, resolution)
         if not whole:
-            if frac <= 0.0 or not connect:
-                return k, False
-            b = a + (b - a) * frac
-            k = tree.add(b, k)
             return k, False
-        k = tree.add(b, k)
-        a = b
-        if d <= step:
-            return k, True
-        if not connect:
+        return tree.add(b, k), d <= step
+    frac, whole = free_prefix(space, a, target, resolution)
+    if frac <= 0.0:
+        return k, False
+    n = max(1, int(math.ceil(frac * d / step)))
+    for i in range(1, n + 1):
+        if tree.n >= cap:
             return k, False
-    return k, False
+        k = tree.add(target if (whole and i == n) else a + (target - a) * (frac * i / n), k)
+    return k, whole
 
 
 def rrt_connect(space: FreeSpace, qs, qg, lower, upper, *, step: float = STEP,
@@ -336,8 +342,42 @@ def time_path(path: np.ndarray, T: float, samples: int = SAMPLES) -> Trajectory:
     return Trajectory(t, q, dq, ddq=ddq, meta={"start": "seed"})
 
 
+def smooth_path(space: FreeSpace, path: np.ndarray, T: float, samples: int = SAMPLES,
+                tries: int = 3) -> Trajectory | None:
+    """The path (nq, m) as a clamped cubic spline through its waypoints in the max-norm arc
+    length σ, timed by the quintic σ(t) (see :func:`time_path`), when every sample of it is
+    free; else the segments are halved (their midpoints made waypoints, which pulls the
+    spline toward them) and tried again, ``tries`` times; None when it stays not free."""
+    from scipy.interpolate import CubicSpline
+    P = np.asarray(path, float)
+    if P.shape[1] < 3:
+        return None
+    for _ in range(int(tries)):
+        L = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(P, axis=1)), axis=0))])
+        if L[-1] <= 0:
+            return None
+        spl = CubicSpline(L, P, axis=1, bc_type="clamped")
+        t = np.linspace(0.0, float(T), int(samples))
+        tau = t / T
+        sig = L[-1] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        dsig = L[-1] * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        ddsig = L[-1] * (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+        q = spl(sig)
+        # the check: the spline finely enough that its samples are RESOLUTION apart
+        n_chk = max(int(samples), int(math.ceil(L[-1] * 1.5 / RESOLUTION)))
+        if space.free(spl(np.linspace(0.0, L[-1], n_chk))).all():
+            dq = spl(sig, 1) * dsig
+            ddq = spl(sig, 2) * dsig**2 + spl(sig, 1) * ddsig
+            return Trajectory(t, q, dq, ddq=ddq, meta={"start": "seed"})
+        mids = 0.5 * (P[:, :-1] + P[:, 1:])
+        Q = np.empty((P.shape[0], 2 * P.shape[1] - 1))
+        Q[:, 0::2], Q[:, 1::2] = P, mids
+        P = Q
+    return None
+
+
 def seed_path(ocp, *, time_s: float = TIME_S, max_nodes: int = MAX_NODES, seed: int = 0,
-              space: FreeSpace | None = None) -> SeedResult:
+              space: FreeSpace | None = None, smooth: bool = True) -> SeedResult:
     """The seed of ``ocp`` (see the module docstring); :class:`SeedRefused` says why not."""
     from .guess import task_ends
     pc = getattr(ocp, "plan_collision", None)
@@ -354,13 +394,16 @@ def seed_path(ocp, *, time_s: float = TIME_S, max_nodes: int = MAX_NODES, seed: 
     raw, nodes = rrt_connect(space, qs, qg, ocp.limits.q_lower, ocp.limits.q_upper,
                              time_s=time_s, max_nodes=max_nodes, seed=seed)
     path = shortcut(space, raw, seed=seed)
-    traj = time_path(path, float(ocp.T_guess))
+    traj = smooth_path(space, path, float(ocp.T_guess)) if smooth else None
+    smoothed = traj is not None
+    traj = traj if smoothed else time_path(path, float(ocp.T_guess))
     clear = float(space.margin_of(np.column_stack(
         [np.column_stack([_segment(a, b, RESOLUTION) for a, b in zip(path.T, path.T[1:])]),
          path[:, :1]])).min())
     secs = time.perf_counter() - t0
     return SeedResult(path, traj, nodes, secs, raw.shape[1], clear,
-                      stats={"calls": space.calls, "samples": space.samples})
+                      stats={"calls": space.calls, "samples": space.samples,
+                             "smoothed": smoothed})
 
 
 def line_collides(ocp, samples: int = 64, space: FreeSpace | None = None) -> bool:

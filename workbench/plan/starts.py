@@ -33,8 +33,13 @@ default) is ``[user]`` when ``plan.guess`` names a file (a warm start is one sta
 alone reaches the best optimum on every one (see the README's multi-start table), and
 the pair costs one more solve on an NLP built once. With the links' clearance, when the
 straight motion start -> goal comes within a pair's planned distance, ``auto`` is
-``[seed, linear, rest]`` (:func:`~.multistart.first_solve`): the NLP also starts outside the
-obstacles, and the seed is solved first, so its iterations bound the others' (the budget).
+``[linear, rest, seed]`` (:func:`~.multistart.first_solve`): the NLP also starts outside
+the obstacles once, last, so that the others' iterations bound it (the budget). Measured
+(first solves, N = 20, fallback capsules, benchmarks/collision_scenes.py's scenes): the seed
+did not take fewer iterations than the straight starts (UR5 pole 49 vs linear 28 / rest 29,
+one optimum; Panda bin 122 vs 118 / 181, optima 640.7 vs 632.1 / 621.0; Panda gate 63 vs
+53 / 55, 441.6 vs 403.7), and found the best optimum where they do not leave the obstacle's
+wrong side (the planar two-link through a box: 51.04 in 43 iterations vs 143.26 in 83).
 """
 from __future__ import annotations
 
