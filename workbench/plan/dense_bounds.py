@@ -37,6 +37,14 @@ multiple shooting holds q and q̇ at its substep ends from the first solve on (t
 lifted variables: :meth:`~.nlp.TranscribedNLP._substep_bounds`), so that what is left
 between them is small (``arm3_min_time``, N = 20: 2 % over q̇'s limit where it was 98 %).
 
+A pass starts from the previous plan's primal values (its points, sampled onto the same
+mesh), not from its multipliers: Ipopt's warm start with them (``warm_start_init_point``,
+the previous pass's λ_x and λ_g with zeros for the new rows, bound pushes 1e-9) took more
+iterations than the primal start on 4 of the 5 passes measured: the two-link swing-up
+against q̇ ≤ 2.5, N = 10: 20 (primal) vs 47 (μ_init 1e-4) / 70 (1e-6); N = 30: 30 vs
+39 / 54, then 31 vs 36 / 33; arm3_min_time (HS, N = 20): 36 vs 41 / 25. The rows a pass
+adds are violated at that start, so the barrier has to move away from the old active set.
+
 Tolerance: :data:`BOUND_TOL` = 1e-3 of the limit (of the joint's range for q).  That is the
 retimer's own position tolerance (``Q_OVERSHOOT_TOL``) and a tenth of the pipeline's dense
 retime check, so a plan within it cannot trip either; below it the excess is of the order of
@@ -414,7 +422,10 @@ def row_coefficients(scheme, row: DenseRow):
 
 def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow]) -> list[Block]:
     """One :class:`Block` per (quantity, joint): the interpolant's value at each row's
-    point, between the limits; per interval (its rows read that interval's points only)."""
+    point, between the limits (q's backed off like the knots': :func:`.nlp.q_backoff`); per
+    interval (its rows read that interval's points only)."""
+    from .nlp import q_backoff
+
     ocp, nq, m = nlp.ocp, nlp.nq, nlp.m
     lims = _limits(ocp)
     groups: dict[tuple[str, int], list[DenseRow]] = {}
@@ -453,6 +464,9 @@ def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow
                 if np.any(coef["c"]):
                     expr = expr + mul(Xr / hrep, "c")
         lo, hi, _ = lims[kind]
+        if kind == "q":             # the knots' back-off from the position limits
+            back = q_backoff(ocp.limits, ocp.task)
+            lo, hi = lo + back, hi - back
         b = Block(f"dense_{kind}{i}", expr, np.full((1, n), lo[i]), np.full((1, n), hi[i]),
                   [f"{_LABEL[kind]}[{i}] between knots"],
                   np.array([r.interval for r in rs]), "path", per_interval=True)
@@ -577,10 +591,17 @@ def hold_bounds(result: "Plan", resolve, ocp: "OCP", scheme, max_passes: int = B
 def bound_violations_of(result: "Plan", ocp: "OCP", tol: float = BOUND_TOL,
                         cut: float = CUT_TOL) -> list:
     """The plan's excesses between the knots that need a pass: none when nothing exceeds
-    ``tol``; else every one above ``cut`` (a pass cuts them all)."""
+    ``tol`` and q nowhere leaves its limits; else every one above ``cut`` (a pass cuts them
+    all) and every excess of a position limit. A position limit is held outright: the knots
+    and the rows keep :func:`.nlp.q_backoff` inside it, so the retimed and tracked motions,
+    which follow the plan a hair off, stay inside the limits themselves."""
     dense = _dense_of(result)
     viol = dense_check(dense, ocp, tol)
-    return dense_check(dense, ocp, cut) if viol else []
+    q_out = [v for v in dense_check(dense, ocp, 0.0) if v.kind == "q"]
+    if not viol and not q_out:
+        return []
+    got = dense_check(dense, ocp, cut)
+    return got + [v for v in q_out if v not in got]
 
 
 def new_bound_rows(viol: list, scheme, result: "Plan", have: list) -> list[DenseRow]:

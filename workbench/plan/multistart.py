@@ -265,6 +265,10 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
             cands.append((r["start"], solver.from_solution(
                 r["w"], r["objective"], r["status"], r["success"], r["iterations"],
                 r["seconds"])))
+    for o in optima[PASS_BEST:]:
+        r = next(x for x in records if x["start"] == o["best_start"])
+        r["not_passed"] = (f"only the best {PASS_BEST} distinct optima of the first solves "
+                           "are passed")
     for r in records:
         r.pop("w", None)
     result.starts = [{k: v for k, v in r.items() if k not in ("q", "t")} for r in records]
