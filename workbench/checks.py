@@ -260,8 +260,7 @@ def default_limits(problem, model) -> dict:
     elif contact is not None and has_tip:
         out["min_clearance"] = (0.0, "the task has a contact surface")
     else:
-        out["min_clearance"] = (None, "the task has no obstacles, no contact surface and "
-                                "the model no link geometry")
+        out["min_clearance"] = (None, "no obstacles, contact surface or link geometry")
     return out
 
 

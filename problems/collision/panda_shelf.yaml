@@ -40,6 +40,8 @@ checks:
   max_tracking_error: 0.02
   max_tau_ratio: 1.0
   max_defect: 1.0e-6
-  min_clearance: 0.0
+  min_position_margin: 0.0
+  max_dq_ratio: 1.0
+  min_clearance: 0.01          # m, the design margin (model.collision.min_distance)
 report:
   plots: [joints, torques, ee_path, tracking]

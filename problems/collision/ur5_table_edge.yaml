@@ -13,7 +13,7 @@ model:
     radius: 0.05
 task:
   start: {q: [0.5, -1.0, 1.6, -2.2, -1.57, 0.0], dq: 0.0}
-  goal: {q: [-0.681, 0.091, 1.782, -1.253, -1.566, 0.0], dq: 0.0}
+  goal: {q: [-0.681, 0.031, 1.782, -1.253, -1.566, 0.0], dq: 0.0}   # upper arm mesh 18 mm above the table
   duration: 3.0
   objective: {effort: 1.0}
   obstacles:
@@ -29,6 +29,8 @@ checks:
   max_tracking_error: 0.02
   max_tau_ratio: 1.0
   max_defect: 1.0e-6
-  min_clearance: 0.0
+  min_position_margin: 0.0
+  max_dq_ratio: 1.0
+  min_clearance: 0.01          # m, the design margin (model.collision.min_distance)
 report:
   plots: [joints, torques, ee_path, tracking, clearance]

@@ -239,3 +239,30 @@ def test_a_plan_on_its_speed_limit_within_the_solvers_tolerance_passes_and_says_
     assert dq["passed"] and "within the solver's tolerance" in dq["detail"]
     over = evaluate_checks(problem_from_dict(LIMITED), plan=_plan_of(dq2=4.0 * (1 + 1.6e-4)))
     assert not over["max_dq_ratio"]["passed"]
+
+
+def test_a_plan_on_a_position_limit_stays_inside_it():
+    """The elbow of the swing-up rides its ±0.3 rad limit: the plan's interpolant (what the
+    retimer and the tracker follow) stays inside it, not 1e-4 rad past it, so a position check
+    at margin 0 judges the motion, not the solver's tolerance."""
+    from workbench.plan import plan
+    from workbench.plan.nlp import Q_BACKOFF, q_backoff
+    raw = {"model": {"builtin": "two_link_planar"},
+           "limits": {"q": {"lower": [-3.2, -0.3], "upper": [3.2, 0.3]}, "tau": {"max": 40.0}},
+           "task": {"start": {"q": [-1.5708, 0.0], "dq": [0, 0]},
+                    "goal": {"q": [1.5708, 0.0], "dq": [0, 0]}, "duration": 2.0,
+                    "objective": {"effort": 1.0}},
+           "plan": {"method": "hermite_simpson", "intervals": 40}}
+    prob = problem_from_dict(raw)
+    p = plan(prob)
+    assert p.success
+    tr = p.trajectory
+    t = np.linspace(tr.t[0], tr.t[-1], 4001)
+    q = np.asarray(tr.dense(t)["q"])
+    assert (q[1] + 0.3).min() >= 0.0 and (0.3 - q[1]).min() > 0.2
+    c = evaluate_checks(prob, plan=p)["min_position_margin"]
+    assert c["checked"] and c["passed"] and c["where"] == "theta2 (lower)"
+    # the back-off: a fraction of the range, never past the task's own start or goal
+    np.testing.assert_allclose(q_backoff(prob.bounds, prob.task), Q_BACKOFF * np.array([6.4, 0.6]))
+    at_limit = problem_from_dict(dict(raw, task=dict(raw["task"], start={"q": [-1.5708, -0.3]})))
+    assert q_backoff(at_limit.bounds, at_limit.task)[1] == 0.0

@@ -408,8 +408,9 @@ class TranscribedNLP:
         lb = np.full((L.nv, P), -np.inf)
         ub = np.full((L.nv, P), np.inf)
         r = L.rows
-        lb[r["q"], :] = lim.q_lower[:, None]
-        ub[r["q"], :] = lim.q_upper[:, None]
+        back = q_backoff(lim, task)
+        lb[r["q"], :] = (lim.q_lower + back)[:, None]
+        ub[r["q"], :] = (lim.q_upper - back)[:, None]
         lb[r["dq"], :] = -lim.dq_max[:, None]
         ub[r["dq"], :] = lim.dq_max[:, None]
         if self.implicit:
@@ -580,3 +581,29 @@ class _CompiledAcceleration:
 
     def acceleration(self, q, dq, u, e):
         return self.fd(q, dq, u, e)
+
+
+#: the plan holds each q this fraction of its joint's range inside the position limits
+#: (less where the task's start, goal or a waypoint is closer to a limit), so that what
+#: follows the knots a hair off them, the interpolant between the knots, the retimed motion
+#: and the tracked one (~1e-7 of the range on the Panda), stays inside the limits themselves
+Q_BACKOFF = 1e-5
+
+
+def q_backoff(lim, task) -> np.ndarray:
+    """(nq,) the back-off of the plan's q bounds from the position limits:
+    :data:`Q_BACKOFF` × (q_upper − q_lower) where the range is finite, at most the distance
+    of the start, the goal and each waypoint's q to the nearer limit (0 outside them)."""
+    lo, hi = np.asarray(lim.q_lower, float), np.asarray(lim.q_upper, float)
+    with np.errstate(invalid="ignore"):
+        rng = hi - lo
+    back = np.where(np.isfinite(rng), Q_BACKOFF * np.where(np.isfinite(rng), rng, 0.0), 0.0)
+    ends = [task.start.q, task.goal.q] + [w.q for w in getattr(task, "waypoints", None) or []]
+    for e in ends:
+        if e is None:
+            continue
+        e = np.asarray(e, float)
+        if e.shape != lo.shape:
+            continue
+        back = np.minimum(back, np.maximum(0.0, np.minimum(e - lo, hi - e)))
+    return back
