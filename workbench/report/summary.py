@@ -191,8 +191,8 @@ def pose_png(model, traj, t: float, *, problem=None, collision=None, size=(2.2, 
     if caps is not None:
         allp.append(capsule_extent_points(caps[0][0], caps[1][0], caps[2])[:dim])
     lo, hi = _equal_bounds(np.hstack(allp), pad=0.15)
-    fig = Figure(figsize=size, layout="constrained")
-    ax = fig.subplots()
+    fig = Figure(figsize=size)          # a fixed frame: no layout pass (half the time)
+    ax = fig.add_axes((0.03, 0.03, 0.94, 0.84))
     if dim == 2:
         draw_scene_2d(ax, problem, model, (lo[0], hi[0], lo[1], hi[1]))
     else:
