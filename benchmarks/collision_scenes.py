@@ -632,15 +632,22 @@ def run_workbench(d: dict, folder: Path, timeout: float = 600.0) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     f = folder / "problem.yaml"
     f.write_text(yaml.safe_dump(d, sort_keys=False))
+    import resource
     exe = Path(sys.executable).with_name("workbench")
     t0 = time.perf_counter()
+    u0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     try:
         cp = subprocess.run([str(exe), "run", str(f), "--out", str(folder / "runs"), "--quiet"],
                             capture_output=True, text=True, timeout=timeout)
         rc, err = cp.returncode, (cp.stderr or cp.stdout).strip().splitlines()
     except subprocess.TimeoutExpired:
         rc, err = 124, [f"timeout after {timeout:g} s"]
-    out = {"run_s": time.perf_counter() - t0, "rc": rc, "error": err[-1][:140] if err and rc else ""}
+    u1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # the run's own CPU seconds (user + system): on a shared machine the wall time is
+    # mostly the other processes' load, the CPU time is the run's work
+    cpu = (u1.ru_utime - u0.ru_utime) + (u1.ru_stime - u0.ru_stime)
+    out = {"run_s": time.perf_counter() - t0, "run_cpu_s": cpu, "rc": rc,
+           "error": err[-1][:140] if err and rc else ""}
     mets = sorted((folder / "runs").glob("**/metrics.json"), key=lambda p: p.stat().st_mtime)
     if not mets:
         return out
@@ -764,7 +771,7 @@ def targets_main(a) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="wb_scenes_"))
     print(f"# issue 26 scenes, seed {a.seed}: whole `workbench run` per scene (a fresh "
           f"process), and the peer (OMPL RRTConnect + simplify + toppra)")
-    print("| scene | geom | status | starts (first solve it) | run s | plan s | verify s | "
+    print("| scene | geom | status | starts (first solve it) | run s (CPU s) | plan s | verify s | "
           "verify / plan | true clearance mm | T s | effort | peer plan s | peer T s | "
           "peer effort | peer max τ/τmax | peer clearance mm |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -789,7 +796,8 @@ def targets_main(a) -> int:
         mm = lambda v: _f(v * 1e3 if v is not None else None, "{:.1f}")  # noqa: E731
         frac = (r.get("verify_s") or math.nan) / r["plan_s"] if r.get("plan_s") else math.nan
         print(f"| {name} | {r.get('geom', '-')} | {r.get('status') or r.get('error')} | {st} | "
-              f"{_f(r['run_s'], '{:.1f}')} | {_f(r.get('plan_s'), '{:.1f}')} | "
+              f"{_f(r['run_s'], '{:.1f}')} ({_f(r.get('run_cpu_s'), '{:.1f}')}) | "
+              f"{_f(r.get('plan_s'), '{:.1f}')} | "
               f"{_f(r.get('verify_s'), '{:.1f}')} | {_f(frac, '{:.2f}')} | "
               f"{mm(r.get('clearance'))} | {_f(T, '{:.2f}')} | {_f(eff, '{:.4g}')} | "
               f"{_f(r.get('peer_plan_s'), '{:.2f}')} | {_f(r.get('peer_T'), '{:.2f}')} | "

@@ -176,3 +176,25 @@ def test_a_refused_seed_as_the_only_start_falls_back_to_the_linear_guess_and_say
     assert rec["start"] == "seed"
     assert "refused: the seed does not pass through joint-space waypoints" in rec["status"]
     assert "linear guess instead" in rec["status"]
+
+
+def test_the_starts_line_compares_objectives_after_the_passes():
+    """The CLI's starts line: the winner's objective after its passes beside the others'
+    after theirs, an optimum not passed said so, a refused seed's reason named."""
+    from workbench.cli import _starts_line
+    p = types.SimpleNamespace(objective=624.4, best_start="rest", starts=[
+        {"start": "linear", "objective": 595.5, "success": True, "passed": True,
+         "passed_objective": 640.2, "passed_success": True},
+        {"start": "rest", "objective": 610.0, "success": True, "passed": True,
+         "passed_objective": 624.4, "passed_success": True},
+        {"start": "mirror:0+", "objective": 700.0, "success": True},
+        {"start": "seed", "objective": float("nan"), "success": False,
+         "status": "refused: no free path within the seed's node limit (4000 nodes)"}],
+        optima=[{"objective": 595.5, "count": 1, "starts": ["linear"], "passed_objective": 640.2},
+                {"objective": 610.0, "count": 1, "starts": ["rest"], "passed_objective": 624.4},
+                {"objective": 700.0, "count": 1, "starts": ["mirror:0+"]}])
+    line = _starts_line(p)
+    assert "best 624.4 from rest after its passes" in line
+    assert "others after theirs 640.2 from linear" in line and "595.5" not in line
+    assert "first solve only (not passed) 700" in line
+    assert "seed: refused: no free path within the seed's node limit" in line
