@@ -587,15 +587,17 @@ def check_clearance(limit, trajs, problem, model, settle) -> dict:
     pairs = list(ex.get("pairs") or []) if ex is not None else []
     if ex is not None:
         moving = [r for r in pairs if r.get("status", "moving") == "moving"]
-        if moving:        # the headline: the closest moving pair, never a fixed one
+        apart = [r for r in pairs if r.get("status") in ("fixed", "excluded")]
+        head = str(ex.get("where", "")).rsplit(" (", 1)[0]
+        if not pairs or (np.isfinite(ex["value"]) and
+                         head not in {f"{r['a']} – {r['b']}" for r in apart}):
+            cands.append((ex["value"], ex["where"], ex["t"]))   # moving pairs and tool point
+        elif moving:      # the headline: the closest moving pair, never a fixed one
             w = min(moving, key=lambda r: r["min"] if np.isfinite(r["min"]) else -np.inf)
             where = f"{w['a']} – {w['b']}" + (f" ({w['trajectory']})" if w.get("trajectory")
                                               else "")
             cands.append((float(w["min"]), where, float(w.get("t", math.nan))))
-        elif not pairs:
-            cands.append((ex["value"], ex["where"], ex["t"]))
-        apart = [r for r in pairs if r.get("status") in ("fixed", "excluded")]
-        if apart:
+        if apart and "not in the headline" not in str(ex.get("detail", "")):
             parts.append("not in the headline: " + "; ".join(
                 f"{r['a']} – {r['b']} {r['status']} ({r.get('why') or 'no reason given'}): "
                 f"{float(r['min']):.4g} m" for r in apart))
