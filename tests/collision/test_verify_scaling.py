@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from workbench.collision import ExactScene, Shape, collision_model
-from workbench.collision.exact import REL_TOL
+from workbench.collision.exact import ABS_TOL, REL_TOL
 from workbench.collision.geometry import pin_configuration
 from workbench.models.urdf import load_urdf
 
@@ -75,8 +75,11 @@ def test_never_more_clearance_than_coal_on_every_sample(which, seed, n):
             ref = float(brute[(p.a, p.b)].min())
             # conservative: never above coal's minimum over every sample
             assert p.d_min <= ref + 1e-9, (p.a, p.b)
-            # and at most the tolerance below it (exact within the margin)
-            slack = rel * max(ref - margin, 0.0)
+            # the verdict against the margin is coal's
+            assert (p.d_min >= margin - 1e-9) == (ref >= margin - 1e-9), (p.a, p.b)
+            # and at most the tolerance below it (exact at the margin)
+            gap = abs(ref - margin)
+            slack = min(0.5 * gap, max(ABS_TOL, rel * gap)) if rel else 0.0
             assert p.d_min >= ref - slack - 2e-6, (p.a, p.b, p.d_min, ref)
             if p.exact:
                 assert p.found == pytest.approx(brute[(p.a, p.b)][p.k_at], abs=1e-12)

@@ -45,6 +45,9 @@ BOUND_TOL = 1e-9
 #: ``best - REL_TOL (best - margin)`` (within the margin: :data:`BOUND_TOL`); the minimum
 #: reported is then the smallest bound of a skipped sample when that is lower (conservative)
 REL_TOL = 0.01
+#: m: and never finer than this beyond the margin (at most half the pair's distance from the
+#: margin: the verdict, above or below it, never changes)
+ABS_TOL = 1e-4
 #: samples per shape pair measured in a round: this many spread over the samples left, then
 #: twice as many each round (the gaps between measured samples halve)
 ROUND_PICKS = 16
@@ -54,7 +57,7 @@ HULL_TOL = 1e-6
 #: samples of a pair's distance in :meth:`Clearance.series` (evenly spread, plus its minimum)
 SERIES_POINTS = 400
 
-__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "REL_TOL", "coal_shape"]
+__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "REL_TOL", "ABS_TOL", "coal_shape"]
 
 
 def coal_shape(shape: Shape):
@@ -351,7 +354,9 @@ class ExactScene:
         (m) between configurations q and q' (model coordinates), whatever the path between.
 
         Moving one joint at a time from q to q': a revolute joint j turning by Δ moves a
-        point x by at most |Δ| |x - o_j| (o_j its origin), and |x - o_j| <= the sum of the
+        point x by at most |Δ| times its distance from the axis (the body's own joint: the
+        axis is fixed in the body frame, the enclosing capsule's ends' distance from it plus
+        its radius), at most |Δ| |x - o_j| (o_j its origin), and |x - o_j| <= the sum of the
         joint placements' translations from j out to the piece's body plus the piece's
         reach from its body's origin (the enclosing capsule's far end plus its radius); a
         prismatic joint moves it by |Δ|, and lengthens the chain beyond it by at most the
@@ -389,6 +394,11 @@ class ExactScene:
             j = b
             while j > 0:                          # out = reach from joint j's origin
                 W[gi, j - 1] = 1.0 if kind[j - 1] == "P" else out
+                if j == b and kind[j - 1] == "R":  # its own joint: the reach from its axis
+                    u = _revolute_axis(pm.joints[j])
+                    if u is not None:
+                        W[gi, j - 1] = max(np.linalg.norm(a - (a @ u) * u),
+                                           np.linalg.norm(e - (e @ u) * u)) + r
                 out += float(np.linalg.norm(pm.jointPlacements[j].translation)) + reach_p[j]
                 j = pm.parents[j]
         return W
@@ -442,7 +452,10 @@ class ExactScene:
         shape pair, the sample of lowest bound and a spread of the others whose bound is
         below the pair's smallest distance found ``best`` less a tolerance; a sample whose
         bound passes it is skipped, proved clear. The tolerance: :data:`BOUND_TOL` for a
-        pair within the margin, ``rel_tol`` (:data:`REL_TOL`) x (best - margin) beyond it.
+        pair at the margin; away from it the larger of ``rel_tol`` (:data:`REL_TOL`) x
+        |best - margin| and :data:`ABS_TOL`, at most half of |best - margin| (so the verdict,
+        above or below the margin, is exact; a pair's distance is a bound that close).
+        ``rel_tol`` given (0: coal's own minimum of every pair) turns ABS_TOL off.
 
         ``PairClearance.d_min`` is min(best, the smallest bound of a skipped sample): never
         more clearance than there is, coal's own minimum (``exact``) when no skipped
@@ -458,12 +471,14 @@ class ExactScene:
         if P == 0 or n == 0:
             return Clearance([], t, np.zeros((0, n)), margin=float(margin))
         rel = REL_TOL if rel_tol is None else float(rel_tol)
+        abs_tol = ABS_TOL if rel_tol is None else 0.0
         margin = float(margin)
         LB = self._lower_bounds(Q)
         self._Q = Q
         if self.cm.kind == "urdf":
             self._Qp = pin_configuration(self.pm, Q)
         self._placed = None
+        self._T_at = None
         W = self._pair_weights()
         if W is not None and not np.all(np.isfinite(W)):
             W = None
@@ -514,7 +529,8 @@ class ExactScene:
             still = []
             for g in active:
                 b = best[g]
-                tol = BOUND_TOL if b <= margin else max(BOUND_TOL, rel * (b - margin))
+                slack = abs(b - margin) if np.isfinite(b) else 0.0
+                tol = max(BOUND_TOL, min(0.5 * slack, max(abs_tol, rel * slack)))
                 thr = b - tol if np.isfinite(b) else np.inf
                 left = 0
                 for r in rows_of[g]:
@@ -617,12 +633,17 @@ class ExactScene:
         if self._placed != s_i:
             self._placements_pin(self._Qp[:, s_i])
             self._placed = s_i
+        if self._T_at != s_i:
+            self._T, self._T_at = {}, s_i
+        T = self._T
+        for g in (gi, gj):
+            if g not in T:
+                T[g] = _transform(self.gdata.oMg[g])
         h = self._hull
         g1 = h[gi] if gi in h else self.gm.geometryObjects[gi].geometry
         g2 = h[gj] if gj in h else self.gm.geometryObjects[gj].geometry
-        req = self._hull_req
-        return float(coal.distance(g1, _transform(self.gdata.oMg[gi]), g2,
-                                   _transform(self.gdata.oMg[gj]), req, coal.DistanceResult()))
+        return float(coal.distance(g1, T[gi], g2, T[gj], self._hull_req,
+                                   coal.DistanceResult()))
 
     def _query(self, r, s_i) -> float:
         """coal's signed distance of shape pair ``r`` at sample ``s_i``."""
@@ -699,6 +720,21 @@ class ExactScene:
             if d < best[0]:
                 best = (d, np.asarray(res.getNearestPoint1()), np.asarray(res.getNearestPoint2()))
         return best[1], best[2]
+
+
+def _revolute_axis(jm) -> np.ndarray | None:
+    """The unit axis (joint frame) of a pinocchio revolute joint, None when not known."""
+    name = jm.shortname()
+    for pre in ("JointModelRUB", "JointModelR"):
+        if name.startswith(pre) and name[len(pre):] in ("X", "Y", "Z"):
+            u = np.zeros(3)
+            u["XYZ".index(name[len(pre):])] = 1.0
+            return u
+    ax = getattr(jm.extract(), "axis", None) if "Unaligned" in name else None
+    if ax is None:
+        return None
+    ax = np.asarray(ax, float).reshape(-1)
+    return ax / np.linalg.norm(ax)
 
 
 def _transform(M):
