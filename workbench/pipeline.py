@@ -275,11 +275,18 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
             metrics["retime"] = {"method": r.method, "duration": r.duration, "solve_s": r.solve_s,
                                  "total_s": r.total_s, "max_violation": r.max_violation,
                                  "stats": getattr(r, "stats", {})}
-            over = {k: v for k, v in (r.max_violation or {}).items() if v > RETIME_TOLERANCE}
+            # the same excess the check retime_dense_check fails on (and the path's own
+            # excursion past a position limit, which min_position_margin judges)
+            over = [f"{e['limit']}" + (f" of {e['joint']}" if e.get("joint") else "")
+                    + f" by {100 * e['excess']:.1f} %" for e in dense_excess(r)]
+            q_over = (r.max_violation or {}).get("q")
+            if getattr(r, "dense_excess", None) is not None and q_over and \
+                    q_over > RETIME_TOLERANCE:
+                over.append(f"q by {100 * q_over:.1f} % of its range")
             if over:
                 metrics.setdefault("warnings", []).append(
                     "retime: limits exceeded between grid points on the dense check: "
-                    + ", ".join(f"{k} by {100 * v:.1f} %" for k, v in over.items()))
+                    + ", ".join(over))
             done("retime", t0)
             if folder:
                 folder.save_trajectory("retimed", r.trajectory, model.joint_names)
