@@ -74,7 +74,7 @@ def limit_ratios(model, which, margin, d) -> dict:
     return out
 
 
-def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi) -> dict:
+def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi, v=None) -> dict:
     """The samples ``d`` (of :func:`motion_at`, n of them) with q̈ the mean of the time law's
     q̈ over [lo, hi] (n,) each, and τ the inverse dynamics of (q, q̇, that q̈).
 
@@ -86,13 +86,16 @@ def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi) -> dict:
     at the instant of a sample is not what its neighbours' velocities say; the mean is, to
     O(h²) where q̈ is smooth.  Where every limit holds at every instant, |τ̄| stays within
     them too but for the change of (q, q̇) across the window (τ is affine in q̈).  q, q̇,
-    s, ṡ, f are left as they are.
+    s, ṡ, f are left as they are.  ``v``: (q̇(lo), q̇(hi)) when the caller has them.
     """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     both = np.concatenate([lo, hi])
-    s, sd, _, _ = law.eval(both)
-    v = prob.path.velocity(s) * sd[None, :]
     n = lo.size
+    if v is None:
+        s, sd, _, _ = law.eval(both)
+        v = prob.path.velocity(s) * sd[None, :]
+    else:                       # q̇ at lo and at hi already known (the neighbouring samples)
+        v = np.hstack(v)
     span = np.maximum(hi - lo, 1e-300)
     ddq = (v[:, n:] - v[:, :n]) / span[None, :]
     model = prob.model

@@ -179,17 +179,25 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
             t_dense = check_times(law, t_out, DENSE_FACTOR)
             t_all = np.concatenate([t_out, t_dense])
             dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)
-            d = window_mean(prob, law, Binv, {k: v[:, :t_out.size] for k, v in dense.items()},
-                            *neighbour_windows(t_out, T))
+            d = {k: v[:, :t_out.size] for k, v in dense.items()}
+            v_out = d["dq"]                   # q̇ at the neighbours (as neighbour_windows)
+            v_nb = None if t_out.size < 2 else (
+                np.hstack([v_out[:, :1], v_out[:, :-2], v_out[:, -2:-1]]),
+                np.hstack([v_out[:, 1:2], v_out[:, 2:], v_out[:, -1:]]))
+            d = window_mean(prob, law, Binv, d, *neighbour_windows(t_out, T), v=v_nb)
             timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
 
             # where the limits are exceeded at an instant (dense) or on a stored sample (d)
             t0 = time.perf_counter()
             e_all, k_all, j_all = sample_excess(model, which, spec.margin, dense)
             e_out, k_out, j_out = sample_excess(model, which, spec.margin, d)
-            ex = _worst_per_interval(law.t_grid, np.concatenate([t_all, t_out]),
-                                     np.concatenate([e_all, e_out]), np.concatenate([k_all, k_out]),
-                                     np.concatenate([j_all, j_out]))
+            worst = max(float(np.max(e_all, initial=-np.inf)),
+                        float(np.max(e_out, initial=-np.inf)))
+            ex = (None if worst <= DENSE_TOLERANCE else
+                  _worst_per_interval(law.t_grid, np.concatenate([t_all, t_out]),
+                                      np.concatenate([e_all, e_out]),
+                                      np.concatenate([k_all, k_out]),
+                                      np.concatenate([j_all, j_out])))
             timings["check_s"] = timings.get("check_s", 0.0) + time.perf_counter() - t0
         except (InfeasiblePathError, ValueError) as exc:
             if kept is None:
@@ -201,8 +209,8 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
             break
         kept = (s, pc, fs, prob, law, K, method_stats, T, t_out, want_jerk, dense, d, ex)
         if refine["excess_first"] is None:
-            refine["excess_first"] = float(max(np.max(ex[0]), 0.0)) if ex[0].size else 0.0
-        bad = np.flatnonzero(ex[0] > DENSE_TOLERANCE)
+            refine["excess_first"] = max(worst, 0.0)
+        bad = np.zeros(0, int) if ex is None else np.flatnonzero(ex[0] > DENSE_TOLERANCE)
         if bad.size == 0 or attempt == REFINE_PASSES + BACKOFF_PASSES:
             break
         refine["passes"] += 1
@@ -288,14 +296,15 @@ def _worst_per_interval(t_grid, t, e, kind, joint):
     times t inside it, its limit, joint and time ((N,) each; −inf where no sample)."""
     N = t_grid.size - 1
     iv = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, N - 1)
-    order = np.lexsort((-e, iv))
-    first = order[np.concatenate([[True], np.diff(iv[order]) != 0])]
     E = np.full(N, -np.inf)
+    np.maximum.at(E, iv, e)
+    hit = np.flatnonzero(e >= E[iv])                 # the samples at their interval's max
+    _, first = np.unique(iv[hit], return_index=True)
+    w = hit[first]
     Kd = np.full(N, "", dtype=object)
     J = np.zeros(N, int)
     Tt = np.zeros(N)
-    E[iv[first]], Kd[iv[first]], J[iv[first]], Tt[iv[first]] = (e[first], kind[first],
-                                                                 joint[first], t[first])
+    Kd[iv[w]], J[iv[w]], Tt[iv[w]] = kind[w], joint[w], t[w]
     return E, Kd, J, Tt
 
 
@@ -355,6 +364,8 @@ def _back_off_factors(pc, s, bad, ex, rows_f, speed_f):
 def _dense_excess(model, t_grid, ex, tol) -> list[dict]:
     """The intervals still over a limit by more than ``tol``: one entry per limit and joint
     (its worst), worst first (see ``Retimed.dense_excess``)."""
+    if ex is None:
+        return []
     E, Kd, J, Tt = ex
     worst = {}
     for i in np.flatnonzero(E > tol):
