@@ -393,3 +393,29 @@ def test_rendered_page_is_styled_and_has_every_section(seven, tmp_path):
     assert dom["imgs"] and all(i["w"] > 0 and i["inside"] for i in dom["imgs"])
     clipped = [i["alt"] for i in dom["imgs"] if i["ink"] != 0]
     assert not clipped, f"figures drawn up to their edges (a clipped legend?): {clipped}"
+
+
+def test_the_clearance_plot_gets_a_marker_at_each_check_time(seven, tmp_path, monkeypatch):
+    """The clearance plot (drawn by the collision side, x in seconds) is marked by
+    make_report: a vertical line at each check's time, before the figure is written."""
+    from matplotlib.figure import Figure
+    prob, model, trajs = seven
+    seen = {}
+
+    class Recorded(Figure):
+        def clear(self, *a, **k):
+            seen["xs"] = {round(float(ln.get_xdata()[0]), 6) for ax in self.axes
+                          for ln in ax.get_lines() if len(ln.get_xdata()) == 2
+                          and ln.get_xdata()[0] == ln.get_xdata()[1]}
+            return super().clear(*a, **k)
+
+    def clearance(trajs, model, **_):
+        fig = Recorded(figsize=(7.5, 3.8), layout="constrained")
+        ax = fig.subplots()
+        ax.plot([0.0, 0.7], [0.1, 0.05], label="hand – box")
+        ax.set_xlabel("t [s]")
+        return fig
+    monkeypatch.setitem(PLOT_FUNCTIONS, "clearance", clearance)
+    make_report(tmp_path, problem=prob, model=model, trajs=trajs, checks=CHECKS,
+                metrics=_metrics(prob, model, trajs), plots=["clearance"], strict=True)
+    assert {0.61, 0.25, 0.02, 1.1} <= seen["xs"]

@@ -21,6 +21,7 @@ from typing import Iterable, Mapping
 from . import animation as _animation
 from . import plots as _plots
 from .markup import PNG_DPI, data_uri, esc, figure_png
+from .styling import mark_check_times
 from .margins import margins_section
 from .sections import (_checks_section, _limits_of, _model_section, _plan_section,
                        _problem_section, _retime_section, _run_section, _trajectories_section,
@@ -30,6 +31,8 @@ from .summary import assumptions_html, cards_html, worst_margins
 log = logging.getLogger(__name__)
 
 WIDE_INCHES = 8.0      # a figure wider than this spans both columns of the plot grid
+#: time plots (x in seconds) whose function draws no check markers: marked here
+MARK_AFTER = ("clearance",)
 
 CSS = """
 :root { --fg:#1d2330; --muted:#667085; --line:#d7dce3; --bg:#f6f7f9; --card:#fff;
@@ -354,6 +357,8 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
         if fig is None:
             skipped[pname] = _plots.WHY_EMPTY.get(pname, "nothing to show")
             continue
+        if pname in MARK_AFTER:           # a time plot that draws no check markers itself
+            mark_check_times([ax for ax in fig.axes if ax.get_visible()], checks)
         plot_dir.mkdir(exist_ok=True)
         png = None
         for fmt_ in formats:
