@@ -13,8 +13,12 @@ the same discrete problem (see :data:`METHODS`):
 * ``ocp``: a CasADi/Ipopt NLP in (s, ṡ, s̈), which also takes jerk limits.
 
 The trajectory follows the constant-acceleration time law (or, with jerk limits, the C¹ one)
-exactly, and the stage re-evaluates every limit on samples 10× denser than the grid
-(``max_violation``), because the grid alone does not show what happens between its points.
+exactly in q and q̇; its q̈ is the mean over the neighbouring samples (the derivative of the
+stored q̇) and τ the inverse dynamics of those.  The stage re-evaluates every limit on
+samples 10× denser than the grid and on the stored ones (``max_violation``), because the
+grid alone does not show what happens between its points; where a limit is exceeded by
+more than 1 % it adds grid points inside the offending intervals, then backs the limit off
+there, and solves again (bounded passes); what is left is ``Retimed.dense_excess``.
 
 Modules: :mod:`.stage` (``retime``, ``Retimed``), :mod:`.methods` (the method table),
 :mod:`.toppra_method` (the only importer of toppra), :mod:`.ocp_method`, :mod:`.jerk` (the

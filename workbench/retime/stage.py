@@ -4,7 +4,8 @@ The stage builds the path (the plan's trajectory or a spline through the task's 
 the limits along it on the grid (:mod:`.constraints`) and their point-wise feasible sets
 (:mod:`.feasible`), runs the method the problem names (:mod:`.methods`), samples the time
 law's motion at the output rate and re-evaluates every limit on check samples
-``DENSE_FACTOR`` times denser than the grid (:mod:`.samples`).
+``DENSE_FACTOR`` times denser than the grid (:mod:`.samples`); where one is exceeded it
+refines the grid or backs the limit off and solves again (:func:`retime`).
 """
 from __future__ import annotations
 
@@ -130,7 +131,7 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
 
     which = list(spec.constraints)
     Binv = None
-    rows_f = speed_f = None         # the back-off factors on the grid (see refine_grid)
+    rows_f = speed_f = None         # the back-off factors on the grid (_back_off_factors)
     x_ref = None
     solve_s = 0.0
     refine = {"passes": 0, "points_added": 0, "backed_off_points": 0, "excess_first": None}
