@@ -143,9 +143,12 @@ def _pairs(result) -> list[str]:
                          ("excluded", "pairs excluded from the clearance check")):
         rows = [p for p in pairs if p.get("status") == status]
         if rows:
-            out.append(f"{what}: " + "; ".join(
+            whys = {p.get("why") or "" for p in rows}
+            one = len(whys) == 1                  # one reason for all: said once
+            out.append(f"{what}" + (f" ({whys.pop()})" if one and "" not in whys else "")
+                       + ": " + "; ".join(
                 f"{p.get('a')} – {p.get('b')} {float(p.get('min', math.nan)):.3g} m"
-                + (f" ({p['why']})" if p.get("why") else "") for p in rows))
+                + (f" ({p['why']})" if p.get("why") and not one else "") for p in rows))
     return out
 
 
