@@ -63,3 +63,118 @@ def test_python_api_checks_options_too():
     prob.plan.options = {"jit": True, "compiler": "shell"}
     with pytest.raises(ConfigError, match="'jit' is refused"):
         plan(prob)
+
+
+# -- suites (tests/data/hostile/suites/): refused at load, exit 2, before any case runs ----
+SUITES = sorted((HOSTILE / "suites").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SUITES, ids=[p.stem for p in SUITES])
+def test_hostile_suite_is_refused_at_load(path, tmp_path, capsys):
+    assert main(["bench", str(path), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(_expect(path), err), err
+    assert "Traceback" not in err and "root:" not in err and "daemon:" not in err
+    assert not list(tmp_path.rglob("cases.jsonl"))          # no case ran
+
+
+def test_a_file_of_another_kind_is_not_echoed(capsys):
+    assert main(["validate", str(HOSTILE / "not_a_problem.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "root:" not in err and "daemon:" not in err and "unknown key" not in err
+
+
+# -- links out of the problem's folder ----------------------------------------------------
+def _secret(tmp_path: Path) -> Path:
+    """A file elsewhere whose lines read as YAML keys (a stand-in for /etc/shadow)."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    f = elsewhere / "shadow"
+    f.write_text("root:$6$secret:20228:0:99999:7:::\nalice:$6$hunter2:20228:0:99999:7:::\n")
+    return f
+
+
+def test_a_problem_file_linked_outside_its_folder_is_not_read(tmp_path, capsys):
+    folder = tmp_path / "problems"
+    folder.mkdir()
+    link = folder / "p.yaml"
+    link.symlink_to(_secret(tmp_path))
+    assert main(["validate", str(link)]) == 2
+    err = capsys.readouterr().err
+    assert "symbolic link to a file outside its folder" in err
+    assert "$6$" not in err and "hunter2" not in err and "root:" not in err
+    # a link to a file beside it is followed
+    (folder / "real.yaml").write_text((HOSTILE.parents[2] / "problems" /
+                                       "mass_spring_damper.yaml").read_text())
+    (folder / "alias.yaml").symlink_to("real.yaml")
+    assert main(["validate", str(folder / "alias.yaml")]) == 0
+
+
+def test_a_suite_case_linked_outside_is_refused_at_load(tmp_path, capsys):
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    (folder / "p.yaml").symlink_to(_secret(tmp_path))
+    (folder / "s.yaml").write_text("name: s\nproblems: [{file: p.yaml}]\n")
+    assert main(["bench", str(folder / "s.yaml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "symbolic link" in err and "hunter2" not in err and "root:" not in err
+    assert not list((tmp_path / "out").rglob("cases.*"))
+
+
+# -- --set ----------------------------------------------------------------------------------
+MSD = HOSTILE.parents[2] / "problems" / "mass_spring_damper.yaml"
+
+
+def test_a_huge_set_value_is_refused_with_a_short_message(capsys):
+    value = "[" + ", ".join(["1.5"] * 24_000) + "]"            # about 120 kB
+    assert main(["validate", str(MSD), "--set", f"task.start.q={value}"]) == 2
+    err = capsys.readouterr().err
+    assert "--set" in err and "characters long" in err and len(err) < 400, len(err)
+
+
+def test_a_set_key_20000_levels_deep_is_a_clean_refusal(capsys):
+    from workbench.errors import ConfigError
+    from workbench.problem import apply_overrides
+    key = ".".join(["a"] * 20_000)
+    assert main(["validate", str(MSD), "--set", f"{key}=1"]) == 2
+    err = capsys.readouterr().err
+    assert "RecursionError" not in err and "unexpected" not in err and len(err) < 400
+    with pytest.raises(ConfigError, match=r"characters"):
+        apply_overrides({}, {key: 1})
+    with pytest.raises(ConfigError, match=r"a key 4,000 levels deep"):
+        apply_overrides({}, {".".join(["a"] * 4000): 1})
+
+
+def test_a_long_value_in_a_message_is_cut(capsys):
+    assert main(["validate", str(MSD), "--set", "plan.method=" + "x" * 9000]) == 2
+    err = capsys.readouterr().err
+    assert "plan.method" in err and len(err) < 600 and "characters in all" in err
+
+
+# -- process counts -------------------------------------------------------------------------
+def test_jobs_are_capped_at_the_cores_with_a_note(tmp_path):
+    from workbench.bench.runner import local_jobs, usable_cores
+    notes: list[str] = []
+    assert local_jobs(10_000, notes.append) == usable_cores()
+    assert notes and "more than the" in notes[0] and "usable core" in notes[0]
+    notes.clear()
+    assert local_jobs(1, notes.append) == 1 and not notes
+
+
+def test_bench_and_sweep_jobs_10000_run_on_the_cores(tmp_path, capsys):
+    import json
+
+    from workbench.bench.runner import usable_cores
+    suite = tmp_path / "s.yaml"
+    suite.write_text(f"name: s\nrepeats: 1\nwarmup: 0\ntimeout_s: 0.1\n"
+                     f"expect: [{{status: timeout, why: quick}}]\n"
+                     f"problems: [{{file: {MSD}}}]\n")
+    assert main(["bench", str(suite), "--out", str(tmp_path), "--jobs", "10000"]) == 0
+    err = capsys.readouterr().err
+    assert "note: --jobs 10000 is more than the" in err
+    meta = json.loads(next((tmp_path / "bench" / "s").glob("*/run.json")).read_text())
+    assert meta["jobs"] == usable_cores()
+    code = main(["sweep", str(MSD), "--out", str(tmp_path), "--jobs", "10000", "--timeout",
+                 "0.1", "--grid", "plan.intervals=8"])
+    assert code == 1                                     # the point timed out: it did not run
+    assert "note: --jobs 10000 is more than the" in capsys.readouterr().err

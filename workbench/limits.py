@@ -184,12 +184,9 @@ def check_problem(prob: "Problem", changed=()) -> None:
         n_max = tr.rate * (t_max + settle)
         span = f"({t_max:g} + {settle:g}) s" if settle else f"{t_max:g} s"
         if not math.isfinite(n_max) or exceeds("track.samples", n_max):
-            blame = _samples_blame(prob, changed)
-            dur = "task.duration.max" if prob.task.free_time else "task.duration"
-            raise ConfigError(f"{dur} = {t_max:g} s at track.rate = {tr.rate:g} Hz: "
-                              + message("track.samples", n_max,
-                                        f"track.rate x (task duration + settle) = {tr.rate:g} Hz"
-                                        f" x {span}"), blame)
+            raise ConfigError(message("track.samples", n_max,
+                                      f"track.rate x (task duration + settle) = {tr.rate:g} Hz"
+                                      f" x {span}"), _samples_blame(prob, changed))
         n_min = tr.rate * t_min
         if n_min < MIN_TRACK_SAMPLES:
             raise ConfigError(f"{tr.rate:g} Hz gives {n_min:.3g} samples over the "

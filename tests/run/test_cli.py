@@ -86,8 +86,8 @@ def test_a_long_duration_is_blamed_on_the_duration(capsys):
     assert main(["validate", str(PROBLEMS / "two_link_swingup.yaml"),
                  "--set", "task.duration=2000"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: task.duration: task.duration = 2000 s at track.rate = 1000 Hz")
-    assert "2,000,500 is over the limit 1,000,000" in err
+    assert err.startswith("error: task.duration: track.rate x (task duration + settle) = "
+                          "1000 Hz x (2000 + 0.5) s = 2,000,500 is over the limit 1,000,000")
     assert main(["validate", str(PROBLEMS / "two_link_swingup.yaml"),
                  "--set", "track.rate=1e7"]) == 2
     assert capsys.readouterr().err.startswith("error: track.rate: ")

@@ -141,13 +141,35 @@ def execute_case(spec: dict) -> dict:
     return rec
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS says, else all)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def local_jobs(jobs: int | None, log: Callable[[str], None] | None = None) -> int:
+    """How many case processes run at once locally: ``jobs`` (default: the usable cores),
+    at most the usable cores (each case is a process of one thread: more only queue for
+    the same cores and time each other out); a ``log`` line says when ``jobs`` was cut."""
+    cores = usable_cores()
+    n = max(1, int(jobs or cores))
+    if n > cores:
+        if log is not None:
+            log(f"note: --jobs {n} is more than the {cores} usable core(s); running {cores} "
+                "case(s) at a time")
+        n = cores
+    return n
+
+
 def run_cases(specs: Iterable[dict], *, jobs: int | None = None, dask=None,
               on_record: Callable[[dict], None] | None = None) -> list[dict]:
     """Run every case; call ``on_record(record)`` as each one finishes (in the caller's
     thread); return the records in the order of ``specs``.
 
     ``dask``: a scheduler address (``tcp://host:8786``), a ``distributed.Client`` or None
-    (local worker processes, ``jobs`` at a time; default: the machine's cores).
+    (local worker processes, ``jobs`` at a time, at most the usable cores; default: those).
     """
     specs = list(specs)
     records: list[dict | None] = [None] * len(specs)
@@ -160,7 +182,7 @@ def run_cases(specs: Iterable[dict], *, jobs: int | None = None, dask=None,
             on_record(rec)
 
     if dask is None:
-        n = max(1, int(jobs or os.cpu_count() or 1))
+        n = local_jobs(jobs)
         pool = ThreadPoolExecutor(max_workers=min(n, len(specs)), thread_name_prefix="wb-bench")
         try:
             futs = {pool.submit(execute_case, s): i for i, s in enumerate(specs)}
@@ -355,7 +377,7 @@ def run_suite(suite_path, *, jobs: int | None = None, dask=None, resume: bool = 
             s["timeout_s"] = float(timeout_s)
     done = {r.get("case_id"): r for r in load_records(out_dir / "cases.jsonl")}
     todo = [s for s in specs if s["case_id"] not in done]
-    n_jobs = max(1, int(jobs or os.cpu_count() or 1))
+    n_jobs = local_jobs(jobs, None if dask else log)
     meta_path = out_dir / "run.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     meta.setdefault("started", datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"))

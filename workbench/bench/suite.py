@@ -76,6 +76,9 @@ EXPECT_STATUSES = ("timeout", "error", "crashed", "failed")
 EXPECT_KEYS = {"status", "why"}
 BUILTIN_STAGES = ("plan", "retime", "run", "peers")
 DEFAULT_TIMEOUT_S = 300.0
+#: the most timed repeats and warm-ups of a case (each one is a whole solve)
+MAX_REPEATS = 1000
+MAX_WARMUP = 100
 
 
 @dataclass
@@ -213,12 +216,30 @@ def _unknown(d: dict, allowed: set, where: str):
                               + f" (expected one of {', '.join(sorted(allowed))})", where)
 
 
-def _positive(v, where: str, integer=False, zero_ok=False):
+def _positive(v, where: str, integer=False, zero_ok=False, most: float | None = None):
     ok = isinstance(v, int) if integer else isinstance(v, (int, float))
-    if isinstance(v, bool) or not ok or v < 0 or (v == 0 and not zero_ok):
+    if isinstance(v, bool) or not ok or not math.isfinite(v) or v < 0 or (v == 0 and not zero_ok):
         raise ConfigError(f"expected a {'non-negative' if zero_ok else 'positive'} "
                           f"{'integer' if integer else 'number'}, got {v!r}", where)
+    if most is not None and v > most:
+        raise ConfigError(f"expected at most {most:,}, got {v:,} (each one is a whole solve "
+                          "of every case)", where)
     return v
+
+
+def _check_problem_file(fpath: Path, suite_path: Path | None, where: str) -> None:
+    """A suite's problem is a problem file: not the suite itself, not another suite, not a
+    file of another kind (refused at load, exit 2, without echoing what the file holds)."""
+    from ..problem.yaml_io import read_yaml_file
+    if suite_path is not None and fpath.resolve() == suite_path.resolve():
+        raise ConfigError("names the suite file itself; a suite names problem files", where)
+    raw = read_yaml_file(fpath, "problem file")
+    if isinstance(raw, dict) and "problems" in raw and "task" not in raw and "model" not in raw:
+        raise ConfigError(f"{fpath} is a bench suite, not a problem file (a suite does not "
+                          "include suites)", where)
+    if not isinstance(raw, dict) or not ("model" in raw or "task" in raw):
+        raise ConfigError(f"{fpath} is not a problem file (a mapping with 'model' and 'task' "
+                          "sections)", where)
 
 
 def load_suite(path: str | Path) -> Suite:
@@ -242,8 +263,9 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
     if stage not in BUILTIN_STAGES and ":" not in stage:
         raise ConfigError(f"expected one of {', '.join(BUILTIN_STAGES)} or module:function, "
                           f"got {stage!r}", "stage")
-    repeats = _positive(raw.get("repeats", 3), "repeats", integer=True)
-    warmup = _positive(raw.get("warmup", 1), "warmup", integer=True, zero_ok=True)
+    repeats = _positive(raw.get("repeats", 3), "repeats", integer=True, most=MAX_REPEATS)
+    warmup = _positive(raw.get("warmup", 1), "warmup", integer=True, zero_ok=True,
+                       most=MAX_WARMUP)
     timeout_s = float(_positive(raw.get("timeout_s", DEFAULT_TIMEOUT_S), "timeout_s"))
     budget = raw.get("repeat_budget_s")
     budget = None if budget is None else float(_positive(budget, "repeat_budget_s"))
@@ -270,6 +292,7 @@ def suite_from_dict(raw: Any, *, path: Path | None = None, text: str = "") -> Su
         if not fpath.is_file():
             raise ConfigError(f"problem file not found: {p['file']!r} (looked at {fpath})",
                               f"{where}.file")
+        _check_problem_file(fpath, path, f"{where}.file")
         pname = str(p.get("name") or fpath.stem)
         if pname in names:
             raise ConfigError(f"two problems are named {pname!r}; give them distinct 'name's",

@@ -255,6 +255,9 @@ def run_sweep(problem_path, grid: list[str], *, jobs: int | None = None, dask=No
     if not specs:
         raise ConfigError(f"no point of the sweep is a valid problem; the first: {first_error}",
                           "--grid")
+    if dask is None:
+        from .runner import local_jobs
+        jobs = local_jobs(jobs, log)
     if command is None:
         from .runner import _command
         extra = [t for g in grid for t in ("--grid", g)] + [

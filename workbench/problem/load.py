@@ -47,15 +47,24 @@ def _resolve_paths(data: dict, base: Path, overrides: Mapping[str, Any] | None) 
         plan["guess"] = str(gp)
 
 
+#: characters of one line of a validation message (a value it quotes is cut to fit)
+MAX_LINE = 400
+
+
+def _cut(line: str) -> str:
+    return line if len(line) <= MAX_LINE else \
+        line[:MAX_LINE - 40] + f"... ({len(line):,} characters in all)"
+
+
 def _with_hints(exc: ValidationError) -> ConfigError:
     """The ConfigError of a validation error, each unknown key followed by the known keys
     close to it (``task: unknown key 'duraton'; did you mean 'duration'?``)."""
     from .suggest import unknown_key_hints
     err = format_validation_error(exc)
-    lines = list(getattr(err, "errors", [str(err)]))
+    lines = [_cut(ln) for ln in getattr(err, "errors", [str(err)])]
     hints = unknown_key_hints(exc, Problem)
-    if len(hints) != len(lines) or not any(hints):
-        return err
+    if len(hints) != len(lines):
+        hints = [""] * len(lines)
     lines = [ln if not h else f"{ln} {h}" if h.startswith("(") else f"{ln}; {h}"
              for ln, h in zip(lines, hints)]
     # a typo first: it explains the "missing required key" of the key it meant
@@ -105,4 +114,15 @@ def load_problem(path: str | Path, overrides: Mapping[str, Any] | None = None,
         # a bench suite handed to validate/model/run: say what it is, not 13 unknown keys
         raise ConfigError(f"{path} is a bench suite (it names 'problems', no 'model' or "
                           f"'task'), not a problem file: run it with `workbench bench {path}`")
+    if isinstance(raw, dict) and raw and not _looks_like_a_problem(raw):
+        # a file of another kind (a password file read as YAML): say so, echo none of it
+        raise ConfigError(f"{path} is not a problem file: none of its {len(raw):,} top-level "
+                          f"keys is a section of the format ({', '.join(Problem.model_fields)})")
     return problem_from_dict(raw, name=path.stem, path=path, overrides=overrides, resolve=resolve)
+
+
+def _looks_like_a_problem(raw: dict) -> bool:
+    """Some top-level key is a section, or close to one (a typo gets its 'did you mean')."""
+    from .suggest import did_you_mean
+    sections = list(Problem.model_fields)
+    return any(str(k) in sections or did_you_mean(k, sections) for k in raw)

@@ -9,6 +9,11 @@ import yaml
 from ..errors import ConfigError
 from .yaml_io import yaml_load
 
+#: the most dotted parts of a ``--set`` key (the schema is 6 deep; 32 leaves room)
+MAX_KEY_PARTS = 32
+#: the most characters of one ``--set`` item (a longer value belongs in the file)
+MAX_SET_CHARS = 10_000
+
 
 def _parse_override_value(text: str):
     """A value typed as text is read as YAML (``200`` -> int); text that is not YAML stays text."""
@@ -25,9 +30,16 @@ def apply_overrides(raw: dict, overrides: Mapping[str, Any] | None) -> dict:
     for key, value in (overrides or {}).items():
         if isinstance(value, str):
             value = _parse_override_value(value)
-        parts = [p for p in str(key).split(".") if p]
+        key = str(key)
+        if len(key) > MAX_SET_CHARS:
+            raise ConfigError(f"a key of {len(key):,} characters (at most {MAX_SET_CHARS:,})",
+                              "--set")
+        parts = [p for p in key.split(".") if p]
         if not parts:
             raise ConfigError(f"empty override key {key!r}")
+        if len(parts) > MAX_KEY_PARTS:
+            raise ConfigError(f"a key {len(parts):,} levels deep ({key[:40]!r}...); the problem "
+                              f"format is a few levels deep (at most {MAX_KEY_PARTS})", "--set")
         node = out
         for i, p in enumerate(parts[:-1]):
             nxt = node.get(p) if isinstance(node, dict) else None
@@ -46,6 +58,11 @@ def parse_set_args(items) -> dict:
     """``["plan.intervals=200", ...]`` -> ``{"plan.intervals": "200"}``."""
     out = {}
     for item in items or []:
+        if len(item) > MAX_SET_CHARS:
+            head = item.split("=", 1)[0][:60]
+            raise ConfigError(f"'{head}=...' is {len(item):,} characters long, over "
+                              f"{MAX_SET_CHARS:,} (a key or a value that long belongs in the "
+                              "problem file)", "--set")
         if "=" not in item:
             raise ConfigError(f"expected key=value, got {item!r}", "--set")
         k, v = item.split("=", 1)

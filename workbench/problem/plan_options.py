@@ -26,6 +26,8 @@ class Opt:
     hi: float | None = None
     choices: tuple = ()
     keys: "dict[str, Opt] | None" = None   # for kind == dict: the allowed inner keys
+    open_lo: bool = False                   # the lower end is excluded: (lo, hi]
+    why: str = ""                           # said when a number is out of its range
 
     def check(self, key: str, v: Any) -> str | None:
         """None when ``v`` is acceptable, else what was expected."""
@@ -38,12 +40,14 @@ class Opt:
         if self.kind == "str":
             return None if isinstance(v, str) and len(v) < 200 else "a short string"
         if self.kind in ("int", "float"):
+            span = f"{'(' if self.open_lo else '['}{self.lo:g}, {self.hi:g}]"
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                return f"a number in [{self.lo:g}, {self.hi:g}]"
+                return f"a number in {span}"
             if self.kind == "int" and not float(v).is_integer():
-                return f"an integer in [{self.lo:g}, {self.hi:g}]"
-            if not (math.isfinite(float(v)) and self.lo <= v <= self.hi):
-                return f"a number in [{self.lo:g}, {self.hi:g}]"
+                return f"an integer in {span}"
+            if not (math.isfinite(float(v)) and self.lo <= v <= self.hi) or \
+                    (self.open_lo and v == self.lo):
+                return f"a number in {span}" + (f" ({self.why})" if self.why else "")
             return None
         if self.kind == "dict":
             if not isinstance(v, dict):
@@ -62,7 +66,13 @@ def _i(lo, hi):
 
 B = Opt("bool")
 YESNO = Opt("choice", choices=("yes", "no"))
-TOL = _f(0.0, 1e10)
+#: a convergence tolerance: > 0, and at most 0.01 (above it any solve "succeeds": Ipopt's
+#: tol of 1e10 ends every solve at its first iterate as Solve_Succeeded)
+TOL = Opt("float", 0.0, 1e-2, open_lo=True,
+          why="a convergence tolerance; above 0.01 any solve 'succeeds'")
+#: a tolerance whose solver default is large (Ipopt's acceptable_obj_change_tol 1e20,
+#: acceptable_dual_inf_tol 1e10, dual_inf_tol 1): > 0 only
+LOOSE_TOL = Opt("float", 0.0, 1e20, open_lo=True)
 ITER = _i(0, 1_000_000)
 SECONDS = _f(0.0, 1e7)
 
@@ -81,9 +91,9 @@ WORKBENCH = {
 
 IPOPT = {
     "tol": TOL, "max_iter": ITER, "acceptable_tol": TOL, "acceptable_iter": ITER,
-    "acceptable_constr_viol_tol": TOL, "acceptable_dual_inf_tol": TOL,
-    "acceptable_compl_inf_tol": TOL, "acceptable_obj_change_tol": TOL,
-    "constr_viol_tol": TOL, "dual_inf_tol": TOL, "compl_inf_tol": TOL,
+    "acceptable_constr_viol_tol": TOL, "acceptable_dual_inf_tol": LOOSE_TOL,
+    "acceptable_compl_inf_tol": TOL, "acceptable_obj_change_tol": LOOSE_TOL,
+    "constr_viol_tol": TOL, "dual_inf_tol": LOOSE_TOL, "compl_inf_tol": TOL,
     "max_cpu_time": SECONDS, "max_wall_time": SECONDS, "print_level": _i(0, 12),
     "sb": YESNO, "print_user_options": YESNO, "print_timing_statistics": YESNO,
     "mu_strategy": Opt("choice", choices=("monotone", "adaptive")),
@@ -255,7 +265,10 @@ def check_starts(v: Any):
     if v == "auto" and isinstance(v, str):
         return v
     if isinstance(v, bool):
-        raise ValueError(f"expected 'auto', a count or a list of strategies, got {v!r}")
+        raise ValueError(f"expected 'auto', a count or a list of strategies, got {v!r} (a "
+                         "YAML boolean: yes/no/true/false)")
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
     if isinstance(v, int):
         if not 1 <= v <= MAX_STARTS:
             raise ValueError(f"expected a count of starts in 1..{MAX_STARTS}, got {v}")

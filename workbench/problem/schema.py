@@ -340,9 +340,24 @@ class Press(Strict):
 
 class Contact(Strict):
     surface: Surface
-    stiffness: Num = 5.0e4
-    damping: Num = 500.0
+    stiffness: Num = 5.0e4      # N/m, > 0: the surface pushes back
+    damping: Num = 500.0        # N·s/m, >= 0
     press: Press | None = None
+
+    @field_validator("stiffness")
+    @classmethod
+    def _stiff(cls, v):
+        if not v > 0:
+            raise ValueError(f"stiffness must be > 0 N/m (a negative one pulls the tool into "
+                             f"the surface), got {v}")
+        return v
+
+    @field_validator("damping")
+    @classmethod
+    def _damp(cls, v):
+        if v < 0:
+            raise ValueError(f"damping must be >= 0 N·s/m (a negative one adds energy), got {v}")
+        return v
 
 
 class Task(Strict):
@@ -441,9 +456,10 @@ class PlanSpec(Strict):
             raise ValueError(f"radau degree must be 2..5, got {self.degree}")
         return self
 
-    @field_validator("starts")
+    @field_validator("starts", mode="before")
     @classmethod
     def _starts(cls, v):
+        # before pydantic's int: YAML's yes/true would be read as the count 1
         return check_starts(v)
 
     @field_validator("intervals")
@@ -500,8 +516,15 @@ class Gains(Strict):
 
 
 class Payload(Strict):
-    mass: Num
+    mass: Num                   # kg, >= 0
     com: Vector | None = None
+
+    @field_validator("mass")
+    @classmethod
+    def _mass(cls, v):
+        if v < 0:
+            raise ValueError(f"mass must be >= 0 kg, got {v}")
+        return v
 
 
 class ModelError(Strict):

@@ -27,8 +27,43 @@ from ..errors import ConfigError
 from .. import limits
 
 
+#: lists of the problem format whose length is a limit (:mod:`workbench.limits`), checked
+#: while the YAML is composed: 10,000 obstacles are refused at the 201st, in milliseconds,
+#: by ``task.obstacles``, not after the whole file by ``yaml.nodes``
+LIST_LIMITS = {"task.obstacles": "task.obstacles"}
+
+
 class _Yaml12Loader(yaml.SafeLoader):
-    pass
+    """YAML 1.2 floats; the key path of each node is tracked while it is composed, so that a
+    list of :data:`LIST_LIMITS` over its limit is refused before the rest is read."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._paths: list[str] = []
+        self._list_bounds = {p: limits.bound(k) for p, k in LIST_LIMITS.items()}
+
+    def compose_node(self, parent, index):
+        if parent is None or not self._paths:
+            path = ""
+        else:
+            up = self._paths[-1]
+            if index is None:                       # a mapping's key
+                path = up + ".<key>"
+            elif isinstance(index, int):            # a list's item
+                bound = self._list_bounds.get(up)
+                if bound is not None and index >= bound:
+                    lim = limits.LIMITS[LIST_LIMITS[up]]
+                    raise ConfigError(f"more than {int(bound):,} items, over the limit "
+                                      f"{lim.key} ({lim.what}; the rest of the list was not "
+                                      "read); " + limits.HOW.format(env=lim.env), up)
+                path = f"{up}[]"
+            else:
+                path = _join(up, _key_text(index))
+        self._paths.append(path)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._paths.pop()
 
 
 _Yaml12Loader.add_implicit_resolver(
@@ -123,9 +158,36 @@ def yaml_load(text: str):
         loader.dispose()
 
 
-def read_yaml_file(path: str | Path, what: str = "problem file"):
-    """Read and parse a YAML file; the size is checked before it is read."""
+def check_link(path: Path, what: str = "problem file") -> None:
+    """Refuse a file that is a symbolic link to somewhere outside its own folder tree (a
+    ``problem.yaml`` linked to ``/etc/shadow``): nothing is read through it. A link to a
+    file beside it or below it is followed."""
     path = Path(path)
+    if not path.is_symlink():
+        return
+    target = path.resolve()
+    home = path.absolute().parent.resolve()
+    if not target.is_relative_to(home):
+        raise ConfigError(f"{path} is a symbolic link to a file outside its folder; the "
+                          f"{what} is not read through it (name the file itself)")
+
+
+def yaml_error_text(exc: yaml.YAMLError) -> str:
+    """PyYAML's message without its snippet of the file (the offending line, quoted: a
+    file that is not YAML, such as a password file, is not echoed)."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    parts = [p for p in (getattr(exc, "context", None), getattr(exc, "problem", None)) if p]
+    text = ", ".join(str(p) for p in parts) or type(exc).__name__
+    if mark is not None:
+        text += f" (line {mark.line + 1}, column {mark.column + 1})"
+    return text[:300]
+
+
+def read_yaml_file(path: str | Path, what: str = "problem file"):
+    """Read and parse a YAML file; the size is checked before it is read, and a symbolic
+    link out of the file's folder is refused (:func:`check_link`)."""
+    path = Path(path)
+    check_link(path, what)
     size = path.stat().st_size
     limits.check("yaml.bytes", size, None, f"{path}: the {what}'s size in bytes")
     with open(path, "rb") as fh:
@@ -134,4 +196,4 @@ def read_yaml_file(path: str | Path, what: str = "problem file"):
     try:
         return yaml_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        raise ConfigError(f"{path}: not valid YAML: {yaml_error_text(exc)}") from None

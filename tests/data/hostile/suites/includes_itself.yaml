@@ -1,0 +1,4 @@
+# expect: problems\[0\]\.file: names the suite file itself
+name: includes_itself
+problems:
+  - file: includes_itself.yaml
