@@ -247,6 +247,7 @@ def _legend(fig, axes_flat, extra_handles=(), loc="outside lower center", ncol=N
             labels.append(h.get_label())
     if not handles:
         return None
+    labels = [safe(lb) for lb in labels]            # a user's name: no raw control bytes
     renderer = _renderer(fig)
     room = 0.97 * fig.bbox.width
     n = max(1, min(len(handles), ncol or 6))
