@@ -80,7 +80,7 @@ def check_times(checks) -> list[tuple[float, str, str]]:
 def mark_check_times(axes, checks, *, label_axis=None) -> list:
     """A thin vertical line at each check's time on every axis of ``axes`` (a time axis in
     seconds), red where the check failed, grey otherwise; the check names written, small,
-    at the top of ``label_axis`` (default the first axis), checks within 1 % of the span of
+    at the top of ``label_axis`` (default the first axis), checks within 2 % of the span of
     each other on one label. Returns the proxy handle for a legend (one entry, "check
     time"), or [] without any."""
     marks = check_times(checks)
@@ -95,7 +95,7 @@ def mark_check_times(axes, checks, *, label_axis=None) -> list:
         ax.set_xlim(min(lo, min(m[0] for m in marks)), max(hi, max(m[0] for m in marks)))
     top = label_axis if label_axis is not None else axes[0]
     lo, hi = top.get_xlim()
-    tol = 0.01 * max(hi - lo, 1e-9)
+    tol = 0.02 * max(hi - lo, 1e-9)
     groups: list[list] = []
     for m in marks:
         if groups and m[0] - groups[-1][0][0] <= tol:
