@@ -178,3 +178,96 @@ def test_bench_and_sweep_jobs_10000_run_on_the_cores(tmp_path, capsys):
                  "0.1", "--grid", "plan.intervals=8"])
     assert code == 1                                     # the point timed out: it did not run
     assert "note: --jobs 10000 is more than the" in capsys.readouterr().err
+
+
+# -- run folders and the index ----------------------------------------------------------------
+def _run_folder(root: Path, run_id: str) -> Path:
+    """A small run folder as `run` leaves it: problem.yaml, metrics.json, tracked.npz."""
+    import json
+
+    import numpy as np
+
+    from workbench.trajectory import Trajectory
+    d = root / "mass_spring_damper" / run_id
+    d.mkdir(parents=True)
+    (d / "problem.yaml").write_text(MSD.read_text())
+    (d / "metrics.json").write_text(json.dumps({"problem": "mass_spring_damper",
+                                                "status": "passed", "plan": {}}))
+    t = np.linspace(0, 1, 11)
+    Trajectory(t, np.sin(t)[None], np.cos(t)[None], tau=np.ones((1, 11))).save(d / "tracked.npz")
+    return d
+
+
+def test_compare_does_not_open_a_trajectory_linked_out(tmp_path, capsys):
+    a = _run_folder(tmp_path, "20260101T000000-000-aaaa")
+    b = _run_folder(tmp_path, "20260101T000001-000-bbbb")
+    (b / "tracked.npz").unlink()
+    (b / "tracked.npz").symlink_to(_secret(tmp_path))
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "tracked.npz is a symbolic link" in err and "hunter2" not in err
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ('{"problem": ' + "9" * 5000 + "}", "not valid JSON"),
+    ("[1, 2]", "expected a JSON mapping"),
+])
+def test_compare_refuses_a_broken_metrics_json_by_name(tmp_path, capsys, text, match):
+    a = _run_folder(tmp_path, "20260101T000000-000-aaaa")
+    b = _run_folder(tmp_path, "20260101T000001-000-bbbb")
+    (b / "metrics.json").write_text(text)
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "metrics.json" in err and match in err and "unexpected" not in err, err
+
+
+def test_a_huge_sparse_metrics_json_is_not_read(tmp_path, capsys):
+    a = _run_folder(tmp_path, "20260101T000000-000-aaaa")
+    b = _run_folder(tmp_path, "20260101T000001-000-bbbb")
+    with open(b / "metrics.json", "r+b") as fh:
+        fh.truncate(3_000_000_000)                 # sparse: 3 GB that take no disk
+    assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 2
+    assert "3,000,000,000 bytes, over the" in capsys.readouterr().err
+
+
+def test_an_index_that_is_a_link_or_a_folder_is_not_opened(tmp_path, capsys):
+    import sqlite3
+
+    from workbench.results import INDEX_NAME, index_add
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as con:
+        con.execute("CREATE TABLE t (x)")
+    con.close()
+    before = other.read_bytes()
+    root = tmp_path / "results"
+    d = _run_folder(root, "20260101T000000-000-aaaa")
+    (root / INDEX_NAME).symlink_to(other)
+    warnings: list[str] = []
+    assert not index_add(root, d.name, "mass_spring_damper", d, "passed", {}, warn=warnings.append)
+    assert warnings and "symbolic link" in warnings[0]
+    assert other.read_bytes() == before
+    assert main(["runs", "--out", str(root)]) == 2
+    assert "symbolic link" in capsys.readouterr().err
+    (root / INDEX_NAME).unlink()
+    (root / INDEX_NAME).mkdir()
+    assert main(["runs", "--out", str(root)]) == 2
+    err = capsys.readouterr().err
+    assert "not a file" in err and "OperationalError" not in err and "unexpected" not in err
+
+
+def test_a_run_id_twice_and_a_linked_problem_folder_are_refused(tmp_path):
+    from workbench.errors import ConfigError
+    from workbench.results import RunFolder
+    f = RunFolder.create(tmp_path, "p", "same")
+    with pytest.raises(ConfigError, match="run id 'same' is taken"):
+        RunFolder.create(tmp_path, "p", "same")          # while the first runs
+    f.close("passed", {"status": "passed"})
+    with pytest.raises(ConfigError, match="run id 'same' is taken"):
+        RunFolder.create(tmp_path, "p", "same")          # once it is done
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "q").symlink_to(elsewhere)
+    with pytest.raises(ConfigError, match="is a symbolic link"):
+        RunFolder.create(tmp_path, "q")
+    assert not list(elsewhere.iterdir())

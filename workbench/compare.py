@@ -12,12 +12,28 @@ from .problem import yaml_load
 from .trajectory import Trajectory
 
 
+def _problem_text(d) -> str:
+    """A run folder's problem.yaml, bounded like a problem file and not through a link."""
+    from .limits import bound
+    from .results import read_run_file
+    return read_run_file(d, "problem.yaml", int(bound("yaml.bytes") or 1e9)).decode(
+        "utf-8", errors="replace")
+
+
+def _trajectory(d, name: str):
+    """A run folder's ``<name>.npz`` (not through a link, bounded), or None when absent."""
+    from .results import MAX_TRAJECTORY_BYTES, run_file
+    if not ((d / f"{name}.npz").exists() or (d / f"{name}.npz").is_symlink()):
+        return None
+    return Trajectory.load(run_file(d, f"{name}.npz", MAX_TRAJECTORY_BYTES))
+
+
 def differing_settings(dirs) -> list[tuple[str, list]]:
     """The problem-file keys (dotted) whose values differ between the runs' problem.yaml."""
     flats = []
     for d in dirs:
         try:
-            flats.append(flatten(yaml_load((d / "problem.yaml").read_text()) or {}))
+            flats.append(flatten(yaml_load(_problem_text(d)) or {}))
         except Exception:  # noqa: BLE001 - a run without its problem file: nothing to say
             return []
     keys = sorted(set().union(*flats))
@@ -35,8 +51,7 @@ def optimum_verdict(dirs, mets, fmt=str) -> str | None:
         return None
     recs = []
     for d, p in zip(dirs, plans):
-        f = d / "plan.npz"
-        traj = Trajectory.load(f) if f.exists() else None
+        traj = _trajectory(d, "plan")
         q = None
         if traj is not None:
             q = traj.sample(np.linspace(traj.t[0], traj.t[-1], 101)).q
@@ -84,14 +99,13 @@ def load_side(d) -> dict:
     d = Path(d)
     side = {"label": d.name, "traj": None, "kind": None, "model": None, "limits": None}
     for name in ("tracked", "retimed", "plan"):
-        f = d / f"{name}.npz"
-        if f.is_file():
-            side["traj"], side["kind"] = Trajectory.load(f), name
+        traj = _trajectory(d, name)
+        if traj is not None:
+            side["traj"], side["kind"] = traj, name
             break
     try:       # joint names, units and limits from the run's own problem, when it loads
         from .problem import problem_from_dict
-        f = d / "problem.yaml"
-        pr = problem_from_dict(yaml_load(f.read_text()), path=f)
+        pr = problem_from_dict(yaml_load(_problem_text(d)), path=d / "problem.yaml")
         side["model"], side["limits"] = pr.build_model(), pr.bounds
     except Exception:  # noqa: BLE001 - the plot still draws, with q[i] labels
         pass

@@ -33,9 +33,15 @@ from typing import Callable
 import numpy as np
 
 from .environment import new_run_id
+from .errors import ConfigError
 from .plain import to_plain
 
 INDEX_NAME = "index.sqlite"
+#: the largest metrics.json read back (a run writes tens of kB; a 3 GB sparse file is not read)
+MAX_METRICS_BYTES = 50_000_000
+#: seconds a run waits for an index another process holds locked before it gives up on
+#: adding its row (a warning; the run folder is what counts)
+INDEX_WAIT_S = 10.0
 log = logging.getLogger(__name__)
 Warn = Callable[[str], None]
 
@@ -105,10 +111,23 @@ class RunFolder:
         root = Path(results_root)
         run_id = safe_name(run_id, "run") if run_id else new_run_id()
         parent = root / safe_name(problem)
+        if parent.is_symlink() or (root.is_dir() and parent.exists()
+                                   and parent.resolve().parent != root.resolve()):
+            raise ConfigError(f"the problem's results folder {parent} is a symbolic link; run "
+                              "folders are not written through links (remove it, or name "
+                              "another --out)")
         parent.mkdir(parents=True, exist_ok=True)
         work = parent / f".{run_id}.partial"
-        work.mkdir()
-        return RunFolder(root, str(problem), run_id, work, parent / run_id)
+        final = parent / run_id
+        taken = f"run id {run_id!r} is taken in {parent} (a run of that id exists or runs); " \
+                "give another id"
+        if final.exists() or final.is_symlink():
+            raise ConfigError(taken)
+        try:
+            work.mkdir()
+        except FileExistsError:
+            raise ConfigError(taken) from None
+        return RunFolder(root, str(problem), run_id, work, final)
 
     @property
     def dir(self) -> Path:
@@ -197,11 +216,35 @@ def _is_corrupt(exc: BaseException) -> bool:
     return any(s in msg for s in ("not a database", "malformed", "corrupt", "file is encrypted"))
 
 
+def _check_index_path(root: Path) -> None:
+    """Refuse an index that is a symbolic link (to another database, to /etc/passwd) or not a
+    file (a folder): it is not opened, so nothing is written through it."""
+    index = root / INDEX_NAME
+    for p in (index, Path(str(index) + "-wal"), Path(str(index) + "-shm")):
+        if p.is_symlink():
+            raise OSError(errno.ELOOP, "the run index (or its -wal/-shm file) is a symbolic "
+                          "link; it is not opened (remove the link: 'workbench runs "
+                          "--rebuild-index' makes the index again)", str(p))
+        if p.exists() and not p.is_file():
+            raise OSError(errno.EISDIR, "the run index is not a file (a folder?); it is not "
+                          "opened (move it away: 'workbench runs --rebuild-index' makes the "
+                          "index again)", str(p))
+
+
+def _is_locked(exc: BaseException) -> bool:
+    return "locked" in str(exc).lower() or "busy" in str(exc).lower()
+
+
 def _open(root: Path) -> sqlite3.Connection:
     root.mkdir(parents=True, exist_ok=True)
-    con = sqlite3.connect(root / INDEX_NAME, timeout=30.0)
+    _check_index_path(root)
     try:
-        con.execute("PRAGMA busy_timeout=30000")
+        con = sqlite3.connect(root / INDEX_NAME, timeout=INDEX_WAIT_S / 2)
+    except sqlite3.OperationalError as exc:       # a read-only folder, no permission
+        raise OSError(errno.EACCES, f"the run index cannot be opened ({exc})",
+                      str(root / INDEX_NAME)) from None
+    try:
+        con.execute(f"PRAGMA busy_timeout={int(INDEX_WAIT_S / 2 * 1000)}")
         con.execute("PRAGMA journal_mode=WAL")
         con.execute(_SCHEMA)
         ok = con.execute("PRAGMA quick_check").fetchone()
@@ -246,6 +289,10 @@ def _connect(root: Path, warn: Warn | None = None) -> sqlite3.Connection:
         return _open(root)
     except sqlite3.DatabaseError as exc:
         if not _is_corrupt(exc):
+            if isinstance(exc, sqlite3.OperationalError) and not _is_locked(exc):
+                # read-only, no permission: a file problem, said as one
+                raise OSError(errno.EACCES, f"the run index cannot be used ({exc})",
+                              str(root / INDEX_NAME)) from None
             raise
         _move_aside(root, warn, str(exc))
     con = _open(root)
@@ -321,6 +368,7 @@ def index_add(root: str | Path, run_id: str, problem: str, path: Path, status: s
         warn(f"the run was not added to the index ({exc})")
         return False
     moved = False
+    deadline = time.monotonic() + INDEX_WAIT_S
     for attempt in range(20):
         try:
             with closing(_connect(root, warn)) as con, con:
@@ -335,8 +383,8 @@ def index_add(root: str | Path, run_id: str, problem: str, path: Path, status: s
                 except (sqlite3.Error, OSError):
                     pass
                 continue
-            if isinstance(exc, sqlite3.OperationalError) and attempt < 19 and (
-                    "locked" in str(exc).lower() or "busy" in str(exc).lower()):
+            if isinstance(exc, sqlite3.OperationalError) and attempt < 19 and \
+                    _is_locked(exc) and time.monotonic() < deadline:
                 time.sleep(0.05 * (attempt + 1))
                 continue
             warn(f"the run was not added to the index {root / INDEX_NAME} ({exc}); "
@@ -375,10 +423,8 @@ def run_folders(root: str | Path) -> list[Path]:
 def _folder_row(d: Path, root: Path) -> tuple:
     metrics: dict = {}
     try:
-        loaded = json.loads((d / "metrics.json").read_text())
-        if isinstance(loaded, dict):
-            metrics = loaded
-    except (OSError, ValueError):
+        metrics = load_metrics(d)
+    except (OSError, ValueError):      # ConfigError is a ValueError
         pass
     status = metrics.get("status")
     if not status:
@@ -479,5 +525,44 @@ def find_run(root: str | Path, ref: str, warn: Warn | None = None) -> Path:
                             f"'workbench runs')")
 
 
+#: the largest trajectory (.npz) of a run folder read back
+MAX_TRAJECTORY_BYTES = 500_000_000
+
+
+def run_file(run_dir: Path, name: str, max_bytes: int = MAX_METRICS_BYTES) -> Path:
+    """The path of a file of a run folder, once it is known to be a plain file (not a
+    symbolic link: a ``plan.npz`` linked to /etc/shadow is not opened) of at most
+    ``max_bytes``. Raises ConfigError (FileNotFoundError when it is not there)."""
+    p = Path(run_dir) / name
+    if p.is_symlink():
+        raise ConfigError(f"{p} is a symbolic link; files of a run folder are not read "
+                          "through links")
+    size = p.stat().st_size
+    if not p.is_file():
+        raise ConfigError(f"{p} is not a file")
+    if size > max_bytes:
+        raise ConfigError(f"{p} is {size:,} bytes, over the {max_bytes:,} a run file may have; "
+                          "not read")
+    return p
+
+
+def read_run_file(run_dir: Path, name: str, max_bytes: int = MAX_METRICS_BYTES) -> bytes:
+    """A file of a run folder, read bounded (:func:`run_file`)."""
+    with open(run_file(run_dir, name, max_bytes), "rb") as fh:
+        return fh.read(max_bytes + 1)
+
+
 def load_metrics(run_dir: Path) -> dict:
-    return json.loads((Path(run_dir) / "metrics.json").read_text())
+    """A run's metrics.json: bounded in size, not through a link, a JSON mapping (nested
+    too deeply, an integer of thousands of digits: refused, naming the file)."""
+    p = Path(run_dir) / "metrics.json"
+    data = read_run_file(run_dir, "metrics.json")
+    try:
+        out = json.loads(data)
+    except RecursionError:
+        raise ConfigError(f"{p}: nested too deeply to be a run's metrics") from None
+    except ValueError as exc:
+        raise ConfigError(f"{p}: not valid JSON ({str(exc)[:200]})") from None
+    if not isinstance(out, dict):
+        raise ConfigError(f"{p}: expected a JSON mapping, got {type(out).__name__}")
+    return out
