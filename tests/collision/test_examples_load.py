@@ -15,8 +15,10 @@ from workbench.problem import load_problem
 DIR = Path(__file__).resolve().parents[2] / "problems" / "collision"
 
 
-@pytest.mark.parametrize("name,pairs,self_pairs", [("ur5_table_edge", 28, 20),
-                                                   ("panda_shelf", 66, 0)])
+# capsule pairs: the meshes' fitted capsules (2 for some links), less the base's obstacle
+# pairs (fixed to the base: the same distance at every q)
+@pytest.mark.parametrize("name,pairs,self_pairs", [("ur5_table_edge", 48, 39),
+                                                   ("panda_shelf", 72, 0)])
 def test_collision_example_loads_and_its_straight_motion_collides(name, pairs, self_pairs):
     pr = load_problem(DIR / f"{name}.yaml")
     ocp = OCP(pr, pr.build_model())
@@ -29,4 +31,7 @@ def test_collision_example_loads_and_its_straight_motion_collides(name, pairs, s
     d = pc.values(Q)
     obstacle = [w for w, p in enumerate(pc.pairs) if p.kind == "obstacle"]
     assert d[obstacle].min() < 0.0                  # a link goes through an obstacle
-    assert d[obstacle][:, [0, -1]].min() >= pc.margin - 1e-9   # clear at both ends
+    # clear at both ends: by the margin, or (a capsule looser than its mesh there) by what
+    # the plan keeps for that pair
+    ends = d[obstacle][:, [0, -1]].min(axis=1)
+    assert np.all(ends >= np.minimum(pc.margin, pc.planned[obstacle]) - 1e-9)

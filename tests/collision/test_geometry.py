@@ -93,7 +93,10 @@ def test_fallback_capsule_follows_the_link(arm_cm):
     assert r == 0.02
 
 
-def test_last_link_fallback_reaches_the_tool(panda):
+def test_last_link_fallback_reaches_the_tool(panda, monkeypatch):
+    import workbench.collision.geometry as geometry
+    monkeypatch.setattr(geometry, "PROJECT_ROBOTS", ROOT / "no-such-folder")
+    monkeypatch.setattr(geometry, "share_dirs", lambda: [])
     cm = collision_model(panda, None)
     (note,) = [n for n in cm.notes if n.startswith("panda_hand:")]
     assert "hand.stl not found" in note and "panda_hand_tcp_joint" in note
@@ -111,17 +114,20 @@ def test_radius_option(arm):
 
 
 # -- enclosures ------------------------------------------------------------------------------
-def test_mesh_capsule_encloses_every_vertex(arm_cm):
+def test_mesh_capsules_enclose_every_triangle(arm_cm):
+    """Each triangle of a mesh lies in one of its link's fitted capsules (a capsule is
+    convex: its three vertices inside), and each capsule is tight (a vertex on its
+    surface)."""
+    from workbench.collision.fit import mesh_arrays
     for name in ("link1", "link2"):
         lk = arm_cm.links[arm_cm.link_index(name)]
         pc = lk.exact[0]
-        V = np.array(pc.mesh.vertices(), float)
+        V, F = mesh_arrays(pc.mesh)
         Vb = V @ pc.R.T + pc.p                     # body frame
-        a, b, r = lk.plan[0]
-        assert _inside(a, b, r, Vb)
-        # tight: some vertex is on the surface
-        d = [segment_distance(a, b, v, v) for v in Vb]
-        assert max(d) == pytest.approx(r, rel=1e-9)
+        caps = lk.plan[:len(lk.plan) - (name == "link1")]     # link1: + its cylinder's
+        D = np.array([[segment_distance(a, b, v, v) - r for v in Vb] for a, b, r in caps])
+        assert np.all((D[:, F] <= 1e-12).all(axis=2).any(axis=0))
+        assert np.all(np.abs(D).min(axis=1) <= 1e-9 * np.abs(Vb).max())
     # link2's mesh is scaled by 2 along z: its capsule is longer than the file's extent
     raw = coal.MeshLoader().load(str(DATA / "pkgs/testpkg/meshes/link2.stl"), np.ones(3))
     zr = np.ptp(np.array(raw.vertices())[:, 2])
@@ -155,7 +161,7 @@ def test_box_and_cylinder_enclosures(arm_cm):
     ang = np.linspace(0, 2 * np.pi, 64)
     rim = np.concatenate([np.c_[0.03 * np.cos(ang), 0.03 * np.sin(ang), np.full(64, z)]
                           for z in (-0.06, 0.06)])
-    a, b, r = l1.plan[1]
+    a, b, r = l1.plan[-1]
     assert _inside(a, b, r, rim @ cyl.R.T + cyl.p)
 
 

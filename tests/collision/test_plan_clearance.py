@@ -176,23 +176,17 @@ def _loose_capsule_problem(off):
         "plan": {"method": "hermite_simpson", "intervals": 6}})
 
 
-def test_a_loose_capsule_at_the_start_plans_when_the_true_geometry_is_clear():
-    """The base box is 15 mm from the ball, its enclosing capsule 0.7 mm: the plan keeps the
-    capsule no closer than that (with a note), and coal holds the margin on the box."""
-    p = _loose_capsule_problem(0.015)
+@pytest.mark.parametrize("off", [0.015, 0.005])
+def test_the_base_near_an_obstacle_is_a_fixed_pair_not_planned_nor_refused(off):
+    """The base box (rigid to the base: the same distance at every q) 15 mm or 5 mm from
+    the ball (its enclosing capsule 0.7 mm / inside the margin): nothing the plan does
+    changes it, so the pair gets no rows and no start check (it was refused at 5 mm),
+    recorded in Collision.fixed_pairs with a note."""
+    p = _loose_capsule_problem(off)
     pc = OCP(p, p.build_model()).plan_collision
-    w = [k for k, pr in enumerate(pc.pairs) if pr.label == "base_link – ball"][0]
-    assert pc.planned[w] == pytest.approx(0.00066 - 1e-4, abs=5e-5)   # CLEAR_TOL below
-    assert any("base_link – ball" in n and "true geometry 0.015" in n for n in pc.notes)
-    r = plan(p)
-    assert r.success, r.violations
-    ex = r.stats["exact_clearance"]
-    assert ex["pair"] == "base_link – ball" and ex["distance"] >= 0.015 - 1e-6
-
-
-def test_true_geometry_within_the_margin_at_the_start_is_refused():
-    with pytest.raises(ConfigError, match=r"task.start.q.*base_link.*ball.*true geometry 0.005"):
-        plan(_loose_capsule_problem(0.005))
+    assert not any(pr.label == "base_link – ball" for pr in pc.pairs)
+    assert [(r["a"], r["b"]) for r in p.collision().fixed_pairs] == [("base_link", "ball")]
+    assert any(n.startswith("base_link is fixed to the base") for n in pc.notes)
 
 
 def test_a_later_start_is_stopped_at_its_iteration_budget(monkeypatch):

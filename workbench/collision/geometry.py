@@ -13,8 +13,10 @@ Where the geometry comes from, per link, in order of preference:
   h1 <= h2 <= h3) by the capsule along its longest axis from -h3 to h3 of radius
   sqrt(h1^2 + h2^2) (every corner lies on the capsule's surface, the box is their hull);
 * a ``<collision>`` mesh that can be found (:func:`resolve_mesh`): loaded with coal for the
-  exact check and enclosed by a capsule fitted to its vertices for the plan
-  (:func:`enclosing_capsule`);
+  exact check and, for the plan, enclosed by at most ``model.collision.pieces`` (default
+  :data:`DEFAULT_PIECES`) capsules fitted to its triangles (:func:`.fit.fit_capsules`: every
+  triangle inside one of them, so the capsules' distance is a lower bound of the mesh's),
+  with the fit's over-estimate kept per link (:attr:`LinkGeometry.fit`);
 * otherwise (a mesh not found or unreadable, or a link with mass and no ``<collision>``
   between two joints) a capsule of radius ``model.collision.radius`` (0.05 m) from the link's
   origin to each child joint's origin (a last link: to the tool frame when it is on the same
@@ -44,7 +46,10 @@ from ..errors import ConfigError
 #: fallback capsule radius (m) when ``model.collision.radius`` is not given
 DEFAULT_RADIUS = 0.05
 
-PLAN_KEYS = ("links", "ignore", "self", "min_distance", "radius", "package_dirs")
+#: capsules fitted to each collision mesh when ``model.collision.pieces`` is not given
+DEFAULT_PIECES = 2
+
+PLAN_KEYS = ("links", "ignore", "self", "min_distance", "radius", "package_dirs", "pieces")
 
 __all__ = ["CollisionModel", "LinkGeometry", "Piece", "collision_model", "enclosing_capsule",
            "resolve_mesh", "DEFAULT_RADIUS"]
@@ -175,7 +180,13 @@ class LinkGeometry:
     ``name``: the URDF link (``link1``, ... for a planar model). ``body``: its chain body (-1:
     the base). ``plan``: its capsules ``(a, b, r)`` in the body frame. ``exact``: what coal
     checks (:class:`Piece` list, body frame). ``source``: where the geometry came from.
-    ``frame``: ``(R, p)``, the link frame in the body frame.
+    ``frame``: ``(R, p)``, the link frame in the body frame. ``fallback``: the exact geometry
+    is (or includes) a stand-in (a fallback capsule: a mesh not found, no ``<collision>``;
+    or the user's capsule where the mesh was not found). ``fit``: for a link whose plan
+    capsules are fitted to meshes, ``{"pieces": k, "over_estimate": e (m), "single": e1
+    (m)}``: the largest distance from the capsules' surface to the mesh (the plan's
+    distance is at most that much below the mesh's), and the same for one capsule fitted
+    to the vertices (:func:`enclosing_capsule`), for comparison.
     """
 
     name: str
@@ -184,6 +195,8 @@ class LinkGeometry:
     exact: list
     source: str
     frame: tuple = field(default_factory=lambda: (np.eye(3), np.zeros(3)))
+    fallback: bool = False
+    fit: dict | None = None
 
 
 # -- the model's geometry --------------------------------------------------------------------
@@ -197,6 +210,10 @@ class CollisionModel:
     ``notes``: every fallback taken; ``dim``: 2 (planar) or 3.
     Extra: ``kind`` ("urdf" | "planar"), ``urdf`` (path), ``base`` (the base link or None),
     ``lock``, ``neutral`` (q of the model's neutral configuration).
+
+    :attr:`fallback_links`: the links whose exact geometry is a stand-in (never "true
+    geometry"); :attr:`fixed_links`: the links rigid to the base (their pose does not depend
+    on q); :meth:`fit_metrics`: the mesh fit's over-estimate per link.
     """
 
     links: list
@@ -232,6 +249,27 @@ class CollisionModel:
     def names(self) -> list[str]:
         return [lk.name for lk in self.links]
 
+    @property
+    def fallback_links(self) -> list[str]:
+        """The links whose exact geometry is a fallback capsule (a mesh not found or
+        unreadable, a link with mass and no ``<collision>``), or the user's capsule where the
+        mesh was not found: what the exact check measures there is not the true geometry."""
+        return [lk.name for lk in self.links if lk.fallback]
+
+    @property
+    def fixed_links(self) -> set[str]:
+        """The links rigid to the base (chain body -1: the base link and what is welded to
+        it, locked joints included): their pose does not depend on q, so a pair of one of
+        them with an obstacle (or of two of them) has the same distance at every q."""
+        if self.kind != "urdf":
+            return set()
+        return {lk.name for lk in self.links if lk.body < 0}
+
+    def fit_metrics(self) -> dict:
+        """``{link: {"pieces", "over_estimate" (m), "single" (m)}}`` for the links whose plan
+        capsules are fitted to meshes (see :class:`LinkGeometry`)."""
+        return {lk.name: dict(lk.fit) for lk in self.links if lk.fit}
+
     def link_index(self, name: str) -> int:
         return self.names.index(name)
 
@@ -263,22 +301,36 @@ class CollisionModel:
         return out
 
     def describe(self) -> str:
-        rows = [("link", "body", "plan capsule (r, length)", "exact shape", "source")]
+        rows = [("link", "body", "plan capsule (r, length)", "over-estimate", "exact shape",
+                 "source")]
         for lk in self.links:
             body = "base" if lk.body < 0 else str(lk.body)
             caps = [f"{r:.3g}, {np.linalg.norm(np.asarray(b) - np.asarray(a)):.3g}"
                     for a, b, r in lk.plan]
             ex = [pc.describe() for pc in lk.exact]
+            fit = f"{lk.fit['over_estimate'] * 1e3:.1f} mm" if lk.fit else "-"
             n = max(len(caps), len(ex), 1)
             for k in range(n):
                 rows.append((lk.name if k == 0 else "", body if k == 0 else "",
-                             caps[k] if k < len(caps) else "", ex[k] if k < len(ex) else "",
-                             lk.source if k == 0 else ""))
-        w = [max(len(r[c]) for r in rows) for c in range(5)]
-        lines = ["  ".join(r[c].ljust(w[c]) for c in range(5)).rstrip() for r in rows]
-        lines.insert(1, "  ".join("-" * w[c] for c in range(5)))
+                             caps[k] if k < len(caps) else "", fit if k == 0 else "",
+                             ex[k] if k < len(ex) else "", lk.source if k == 0 else ""))
+        nc = len(rows[0])
+        w = [max(len(r[c]) for r in rows) for c in range(nc)]
+        lines = ["  ".join(r[c].ljust(w[c]) for c in range(nc)).rstrip() for r in rows]
+        lines.insert(1, "  ".join("-" * w[c] for c in range(nc)))
         k = len(self.radii)
         lines.append(f"{len(self.links)} links, {k} capsules")
+        fits = self.fit_metrics()
+        if fits:
+            worst = max(fits, key=lambda n: fits[n]["over_estimate"])
+            lines.append(
+                "mesh fit (capsules holding every triangle): over-estimate = the largest "
+                "distance from the capsules' surface to the mesh; worst "
+                f"{fits[worst]['over_estimate'] * 1e3:.1f} mm ({worst}); one capsule per mesh: "
+                + ", ".join(f"{n} {f['single'] * 1e3:.1f}" for n, f in fits.items()) + " mm")
+        if self.fixed_links:
+            lines.append("fixed to the base (pairs with obstacles not planned or checked): "
+                         + ", ".join(sorted(self.fixed_links)))
         if self.self_enabled:
             lines.append(f"self-collision pairs: {len(self.self_pairs)}")
         else:
@@ -363,9 +415,22 @@ def _site_packages() -> list[str]:
         return []
 
 
+#: the project's robot folder (``robots/`` beside the package in a checkout or an editable
+#: install): its ``example-robot-data/robots/...`` holds the collision meshes of the URDFs
+#: shipped there, so ``package://example-robot-data/...`` resolves without the wheel
+PROJECT_ROBOTS = Path(__file__).resolve().parents[2] / "robots"
+
+
+def project_dirs() -> list[str]:
+    """The project's robot folder (:data:`PROJECT_ROBOTS`) when it exists (a checkout or an
+    editable install; an installed wheel has none)."""
+    return [str(PROJECT_ROBOTS)] if PROJECT_ROBOTS.is_dir() else []
+
+
 def search_dirs(package_dirs: Sequence[str] = (), problem_dir=None) -> list[str]:
     """Where ``package://`` is looked up, in order: the problem's ``package_dirs`` (relative to
-    ``problem_dir``), ``ROS_PACKAGE_PATH``, the installed share folders."""
+    ``problem_dir``), ``ROS_PACKAGE_PATH``, the project's robot folder
+    (:func:`project_dirs`), the installed share folders."""
     out = []
     for d in package_dirs or ():
         d = os.fspath(d)
@@ -375,6 +440,7 @@ def search_dirs(package_dirs: Sequence[str] = (), problem_dir=None) -> list[str]
     for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
         if d.strip():
             out.append(d.strip())
+    out.extend(project_dirs())
     out.extend(share_dirs())
     return list(dict.fromkeys(out))
 
@@ -506,6 +572,11 @@ def _check_spec(spec) -> dict:
     if r is None:
         r = DEFAULT_RADIUS
     _positive(r, "model.collision.radius", allow_zero=True)
+    k = spec.get("pieces")
+    if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer))
+                          or not 1 <= int(k) <= 8):
+        raise ConfigError(f"expected a whole number of capsules per mesh from 1 to 8, got {k!r}",
+                          "model.collision.pieces")
     return dict(spec)
 
 
@@ -605,6 +676,7 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
     spec = _check_spec(spec)
     radius = float(spec.get("radius", DEFAULT_RADIUS) if spec.get("radius") is not None
                    else DEFAULT_RADIUS)
+    pieces = int(spec.get("pieces") or DEFAULT_PIECES)
     pkg = spec.get("package_dirs") or package_dirs or ()
     dirs = search_dirs(pkg, problem_dir)
     urdf_dir = os.path.dirname(os.path.abspath(path))
@@ -651,7 +723,7 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
                         f"{seg_what}")
             return f"a fallback sphere of radius {radius:g} m at the link origin"
 
-        plan, exact, sources, missing = [], [], [], []
+        plan, exact, sources, missing, fits = [], [], [], [], []
         for kind, Rc, pc, prm in ul.collisions:
             R, p = _place(Rc, pc, Rl, pl)
             if kind == "sphere":
@@ -694,8 +766,10 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
                     continue
                 exact.append(Piece("mesh", R, p, path=found, scale=np.asarray(prm["scale"]),
                                    mesh=mesh))
-                a, b, r = enclosing_capsule(V)
-                plan.append((R @ a + p, R @ b + p, r))
+                ft = mesh_fit(found, prm["scale"], mesh, pieces)
+                for a, b, r in ft.capsules:
+                    plan.append((R @ a + p, R @ b + p, r))
+                fits.append(ft)
                 sources.append(f"mesh capsule {found}")
         fallback = []
         if missing:
@@ -708,20 +782,38 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
             notes.append(f"{name}: no <collision> element (mass {ul.mass:g} kg); using "
                          f"{fallback_text()}")
             sources.append("fallback capsule")
+        elif not ul.collisions and ul.mass > 0 and name not in overrides:
+            notes.append(f"{name}: no <collision> element (mass {ul.mass:g} kg) and "
+                         f"{'no child joint' if ul.parent_joint else 'no parent joint'}: no "
+                         "geometry; the plan and the exact check leave it out")
         plan_fb = plan + fallback
         exact_all = exact + [Piece.capsule(a, b, r) for a, b, r in fallback]
+        stand_in = bool(fallback)
         if name in overrides:
             plan_fb, src_txt = _override(overrides[name], f"model.collision.links.{name}",
                                          segs, (Rl, pl))
             # the exact check keeps what the URDF gives that loaded; a mesh that was not
             # found leaves the user's capsule as the best geometry there is (not the
             # fallback capsule the override replaces)
+            if missing:
+                notes[len(notes) - len(missing):] = [
+                    f"{name}: collision mesh {where}; using the user's "
+                    f"{src_txt.split()[-1]} (model.collision.links.{name}) for the plan and "
+                    "the exact check" for where in missing]
+            stand_in = bool(missing) or not exact
             exact_all = exact or [Piece.capsule(a, b, r) for a, b, r in plan_fb]
             sources = [src_txt]
+            fits = []
         if not plan_fb:
             continue
+        fit_rec = None
+        if fits and not fallback:
+            fit_rec = {"pieces": sum(len(f.capsules) for f in fits),
+                       "over_estimate": max(f.over for f in fits),
+                       "single": max(f.single for f in fits)}
         links.append(LinkGeometry(name, body, plan_fb, exact_all,
-                                  ", ".join(dict.fromkeys(sources)), (Rl, pl)))
+                                  ", ".join(dict.fromkeys(sources)), (Rl, pl),
+                                  fallback=stand_in, fit=fit_rec))
     if not links:
         return None
 
@@ -840,6 +932,54 @@ def _planar_model(model, spec):
     return CollisionModel(links, fn, np.asarray(radii_by_link, float), list(range(len(names))),
                           pairs, ignored, [], dim if dim == 3 else 2, kind="planar",
                           neutral=np.zeros(nq), self_enabled=self_on)
+
+
+_FITS: dict = {}
+
+#: the fits of the project's shipped meshes (:data:`PROJECT_ROBOTS`), computed once by
+#: :func:`.fit.shipped_fits` and looked up by the file's SHA-1, its scale and the pieces
+SHIPPED_FITS = PROJECT_ROBOTS / "example-robot-data" / "robots" / "capsule_fits.json"
+
+
+def _shipped(path, digest, scale, pieces):
+    from .fit import FIT_VERSION, Fit
+    try:
+        import json
+        table = _shipped.table if hasattr(_shipped, "table") else \
+            json.loads(SHIPPED_FITS.read_text())
+        _shipped.table = table
+    except (OSError, ValueError):
+        return None
+    for e in table.get("fits", []):
+        if (e["sha1"] == digest and e["version"] == FIT_VERSION and e["pieces"] == pieces
+                and np.allclose(e["scale"], scale, rtol=0, atol=0)):
+            caps = [(np.array(a, float), np.array(b, float), float(r)) for a, b, r in e["capsules"]]
+            return Fit(caps, float(e["over"]), float(e["single"]))
+    return None
+
+
+def mesh_fit(path, scale, mesh, pieces):
+    """The capsules fitted to a mesh file (:func:`.fit.fit_capsules`), in its frame: the
+    shipped fit of the same file (:data:`SHIPPED_FITS`, by content) when there is one, else
+    computed, and kept for the process per (file content, scale, pieces)."""
+    import hashlib
+
+    from .fit import fit_capsules, mesh_arrays
+    scale_t = tuple(np.asarray(scale, float).tolist())
+    try:
+        digest = hashlib.sha1(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        digest = None
+    key = (digest, scale_t, int(pieces))
+    if digest is not None and key in _FITS:
+        return _FITS[key]
+    ft = _shipped(path, digest, scale_t, int(pieces)) if digest else None
+    if ft is None:
+        V, F = mesh_arrays(mesh)
+        ft = fit_capsules(V, F, max_pieces=pieces)
+    if digest is not None:
+        _FITS[key] = ft
+    return ft
 
 
 def _check_mesh_size(path) -> None:

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 #: the spec a URDF model gets when the task has obstacles and the file no model.collision
 DEFAULTS = {"links": {}, "ignore": [], "self": True, "min_distance": 0.01, "radius": 0.05,
-            "package_dirs": []}
+            "package_dirs": [], "pieces": None}
 
 
 @dataclass
@@ -29,7 +29,8 @@ class Collision:
     """``links``: the link geometry (None: only the tool point is kept clear);
     ``obstacles``: the task's obstacles; ``margin`` (m): the clearance every link keeps
     (``model.collision.min_distance``); ``tool_margin``: the tool point's (0 without link
-    geometry: the tool point may touch, as it always could)."""
+    geometry: the tool point may touch, as it always could); ``notes``: every geometry
+    fallback taken (which link, which file, what stands in), one sentence each."""
 
     links: "CollisionModel | None"
     obstacles: list["Shape"] = field(default_factory=list)
@@ -38,6 +39,12 @@ class Collision:
     spec: dict = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     task: object = None          # the task (start and goal: pairs touching there)
+    #: pairs the planner left out of its rows, ``{"a", "b", "why"}`` (set when the plan's
+    #: pairs are built, :class:`~workbench.plan.clearance.PlanCollision`)
+    dropped_pairs: list = field(default_factory=list)
+    #: link-obstacle pairs of a link fixed to the base (the same distance at every q), left
+    #: out of planning and checks, ``{"a", "b", "why"}``
+    fixed_pairs: list = field(default_factory=list)
 
 
 def collision_setup(problem, model: "Model") -> Collision | None:

@@ -91,7 +91,10 @@ class CollisionSpec(Strict):
     (default true); ``min_distance``: the clearance (m) every link keeps from every obstacle
     and from the other links; ``radius``: the capsule radius (m) used where a link has no
     usable geometry (a mesh not found, no collision element; a builtin model's links);
-    ``package_dirs``: where ``package://`` meshes are looked for (relative to the file)."""
+    ``package_dirs``: where ``package://`` meshes are looked for (relative to the file);
+    ``pieces``: at most this many capsules fitted to each collision mesh (1-8; default 2,
+    :data:`workbench.collision.geometry.DEFAULT_PIECES`): more hug the mesh closer and add
+    rows to the plan."""
 
     links: dict[str, LinkShape] = Field(default_factory=dict)
     ignore: list[list[str]] = Field(default_factory=list)
@@ -99,6 +102,7 @@ class CollisionSpec(Strict):
     min_distance: Num = 0.01
     radius: Num = 0.05
     package_dirs: list[str] = Field(default_factory=list)
+    pieces: int | None = Field(default=None, ge=1, le=8)
 
     model_config = {"extra": "forbid", "populate_by_name": True}
 

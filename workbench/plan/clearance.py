@@ -16,10 +16,18 @@ where an active pair dips below its margin, and re-solves (an exchange method, a
 :mod:`.dense_bounds` does for the limits).
 
 At a point whose q the task fixes (start, goal, exact waypoints) a row has a zero Jacobian
-and is left out; the fixed q is checked instead: a link within its margin of an obstacle
-there is an error naming the point, a pair of links already that close there (the capsules
-bound the links loosely near the joints) is left out of the plan with a note, and the exact
-check still measures it.
+and is left out; the fixed q is checked instead. A link within its margin of an obstacle
+there is an error naming the point, unless its true geometry (coal) is clear: then the plan
+keeps that pair's capsules no closer than they are there. A pair of links whose capsules
+are that close there (they bound the links loosely near the joints) likewise: kept no
+closer than they are, when their true geometry is at least the margin apart and the
+capsules' axes do not cross; else left out of the plan, with a note and a record in
+``Collision.dropped_pairs`` (``{"a", "b", "why"}``), and the exact check still measures it.
+
+Fixed pairs: a link rigid to the base (:attr:`CollisionModel.fixed_links`, e.g. the base on
+its table) is at the same distance from an obstacle at every q; nothing the plan does
+changes it, so such pairs get no rows and no start/goal check (a note, and
+``Collision.fixed_pairs``).
 """
 from __future__ import annotations
 
@@ -88,9 +96,17 @@ class PlanCollision:
         self.caps = cm.capsules
         self.radii = np.asarray(cm.radii, float)
         names = [cm.links[o].name for o in cm.owner]
+        fixed_links = cm.fixed_links
         pairs = []
+        self.fixed_pairs: list[dict] = []
         for i in range(len(cm.owner)):
             for j, sh in enumerate(col.obstacles):
+                if names[i] in fixed_links:
+                    rec = {"a": names[i], "b": sh.name,
+                           "why": "the link is fixed to the base: the same distance at every q"}
+                    if rec not in self.fixed_pairs:
+                        self.fixed_pairs.append(rec)
+                    continue
                 pairs.append(Pair("obstacle", i, j, names[i], sh.name))
         selfp = {tuple(sorted(p)) for p in cm.self_pairs}
         for i in range(len(cm.owner)):
@@ -100,12 +116,23 @@ class PlanCollision:
                     pairs.append(Pair("self", i, j, names[i], names[j]))
         self.pairs = pairs
         self.notes: list[str] = []
+        if self.fixed_pairs:
+            by: dict[str, list[str]] = {}
+            for rec in self.fixed_pairs:
+                by.setdefault(rec["a"], []).append(rec["b"])
+            for a, bs in by.items():
+                self.notes.append(f"{a} is fixed to the base: its distance to "
+                                  f"{', '.join(bs)} is the same at every q, so the plan leaves "
+                                  "those pairs out")
         self.skip: set[int] = set()           # pairs left out of the plan (overlap at a fixed q)
+        self.dropped: list[dict] = []         # ... as {"a", "b", "why"} (Collision.dropped_pairs)
         # the distance the plan keeps for each pair: margin + CUSHION, or less where a fixed
         # point has the pair closer than that already
         self.planned = np.full(len(pairs), self.margin + CUSHION)
         self._check_fixed(ocp)
         self.active = self._prune(ocp)
+        col.dropped_pairs = list(self.dropped)
+        col.fixed_pairs = list(self.fixed_pairs)
 
     # -- values ----------------------------------------------------------------------------
     def capsule_ends(self, Q: np.ndarray):
@@ -199,21 +226,45 @@ class PlanCollision:
                         f"model.collision.min_distance = {self.margin:g} m: move the {where}, "
                         f"or lower min_distance or the link's capsule "
                         f"(model.collision.links.{p.a})", _FIXED_KEY.get(where, "task"))
+                # a self pair: kept no closer than here where the true geometry is clear
+                true = self._exact_at(ocp, q) if true is None else true
+                dt = true.get(frozenset((p.a, p.b)))
+                reach = self.radii[p.i] + self.radii[p.j]
+                if dt is not None and dt >= self.margin and d[w] - CLEAR_TOL > -0.5 * reach:
+                    if self.planned[w] > d[w] - CLEAR_TOL:
+                        self.notes.append(
+                            f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m apart at "
+                            f"the {where}, their true geometry {dt:.3g} m: the plan keeps the "
+                            f"capsules {d[w]:.3g} m apart, the exact check the margin")
+                    self.planned[w] = min(self.planned[w], d[w] - CLEAR_TOL)
+                    continue
                 self.skip.add(w)
-                self.notes.append(f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m "
-                                  f"apart at the {where} (below {self.margin:g} m), so the plan "
-                                  "does not keep them apart; the exact check measures them")
+                if dt is None:
+                    why = (f"their capsules are {d[w]:.3g} m apart at the {where} (below "
+                           f"{self.margin:g} m)")
+                elif dt < self.margin:
+                    why = (f"their true geometry is {dt:.3g} m apart at the {where} (below "
+                           f"min_distance {self.margin:g} m; capsules {d[w]:.3g} m)")
+                else:
+                    why = (f"their capsules overlap by {-d[w]:.3g} m at the {where} (axes "
+                           f"within half their radii), though their true geometry is "
+                           f"{dt:.3g} m apart")
+                if not any(r["a"] == p.a and r["b"] == p.b for r in self.dropped):
+                    self.dropped.append({"a": p.a, "b": p.b, "why": why})
+                    self.notes.append(f"links {p.a} and {p.b}: {why}, so the plan does not "
+                                      "keep them apart; the exact check measures them")
 
     def _exact_at(self, ocp: "OCP", q: np.ndarray) -> dict:
-        """{(link, obstacle): true distance} at the configuration q (coal, .exact), empty
-        without an exact scene."""
+        """{(link, obstacle) or frozenset({link, link}): true distance} at the configuration
+        q (coal, .exact), empty without an exact scene."""
         from ..collision.verify import exact_scene
 
         sc = exact_scene(self.col, ocp.model)
         if sc is None:
             return {}
         c = sc.clearance(np.zeros(1), q.reshape(-1, 1), self.margin)
-        return {(pc.a, pc.b): float(pc.d_min) for pc in c.pairs if pc.kind == "obstacle"}
+        return {((pc.a, pc.b) if pc.kind == "obstacle" else frozenset((pc.a, pc.b))):
+                float(pc.d_min) for pc in c.pairs if pc.kind in ("obstacle", "self")}
 
     def _prune(self, ocp: "OCP") -> list[int]:
         """The pairs that get rows at every point (see the module docstring)."""
