@@ -48,7 +48,7 @@ def _err(tr: Tracked) -> float:
 # ---------------------------------------------------------------------------------------
 # API and plumbing
 def test_registry_names_every_controller():
-    assert set(CONTROLLERS) == {"pd", "computed_torque", "qp", "tvlqr"}
+    assert set(CONTROLLERS) == {"pd", "computed_torque", "qp", "tvlqr", "mpc"}
 
 
 def test_tracked_trajectory_has_the_logged_series(problems_dir, press_plan):

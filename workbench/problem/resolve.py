@@ -174,10 +174,10 @@ def check_against_model(prob: Problem, model: Model) -> None:
             model.require_tip("track.model_error.payload")
         if _trajectory(prob) == "retimed" and prob.retime is None:
             raise ConfigError("'retimed' needs a retime: section", "track.trajectory")
-        if tr.controller != "tvlqr" and model.nu < nq:
+        if tr.controller not in ("tvlqr", "mpc") and model.nu < nq:
             raise ConfigError(f"controller '{tr.controller}' needs every joint driven; model "
                               f"'{model.name}' is underactuated (nu = {model.nu} < nq = {nq}): "
-                              "use tvlqr", "track.controller")
+                              "use tvlqr or mpc", "track.controller")
     if prob.retime is not None and model.nu < nq and (
             "tau" in prob.retime.constraints or prob.retime.path == "plan"):
         # along a fixed path the unactuated rows are equality constraints no time law meets

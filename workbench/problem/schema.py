@@ -29,7 +29,8 @@ __all__ = ["LagrangianSpec", "ModelSpec", "Bounds", "MaxLimit", "ScalarMax", "Li
            "State", "FreeDuration", "Objective", "Waypoint", "EELoad", "Ball", "BoxSpec",
            "CapsuleSpec", "CylinderSpec", "HalfSpaceSpec", "OBSTACLE_KINDS", "Obstacle",
            "Surface", "Press", "Contact", "Task", "Refine", "PlanSpec", "RetimeSpec", "Gains",
-           "Payload", "ModelError", "Noise", "TrackSpec", "ChecksSpec", "PLOTS", "ReportSpec",
+           "Payload", "ModelError", "Noise", "MPCWeights", "MPCSpec", "TrackSpec", "ChecksSpec",
+           "PLOTS", "ReportSpec",
            "Problem"]
 
 
@@ -544,6 +545,73 @@ class Noise(Strict):
     dq: Num = 0.0
 
 
+class MPCWeights(Strict):
+    """``track.mpc.weights``: stage cost h (w_q |δq|² + w_dq |δq̇|² + w_tau |δτ / τ_max|²)."""
+
+    q: Num = 100.0
+    dq: Num = 1.0
+    tau: Num = 1.0
+
+    @field_validator("q", "dq", "tau")
+    @classmethod
+    def _w(cls, v, info):
+        if not v >= 0:
+            raise ValueError(f"weights.{info.field_name} must be >= 0, got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _tau_pos(self):
+        if not self.tau > 0:
+            raise ValueError("weights.tau must be > 0 (the QP needs a torque cost), got "
+                             f"{self.tau}")
+        return self
+
+
+class MPCSpec(Strict):
+    """``track.mpc``: the receding-horizon tracker (:mod:`workbench.track.mpc`).
+
+    ``horizon``: seconds (a number with a point, 0.2) or intervals (an integer, 20);
+    ``step`` (s): the interval length, a whole number of MPC ticks (default: the horizon in
+    20 intervals; with an integer horizon, one MPC tick); ``rate`` (Hz): how often the QP is
+    solved, dividing ``track.rate`` (default ``track.rate`` / 10); ``iterations``: QPs a
+    tick (1: the real-time iteration on the reference's linearisation; more: re-linearised
+    along each prediction, an SQP); ``state_bounds``: soft | hard | off (q and q̇ limits);
+    ``warm_start``: from the previous solution shifted by one tick."""
+
+    horizon: int | float = 0.2
+    step: Num | None = None
+    rate: Num | None = None
+    solver: Literal["osqp", "qrqp"] = "qrqp"
+    iterations: Int = Field(1, ge=1, le=50)
+    weights: MPCWeights = Field(default_factory=MPCWeights)
+    state_bounds: Literal["soft", "hard", "off"] = "soft"
+    warm_start: bool = True
+
+    @field_validator("horizon", mode="before")
+    @classmethod
+    def _horizon(cls, v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"horizon must be seconds (0.2) or a number of intervals (20), "
+                             f"got {v!r}")
+        if isinstance(v, float) and not (np.isfinite(v) and 0 < v <= 60):
+            raise ValueError(f"horizon must be in (0, 60] s, got {v}")
+        if isinstance(v, int) and not 1 <= v <= 2000:
+            raise ValueError(f"horizon must be 1..2000 intervals, got {v}")
+        return v
+
+    @field_validator("state_bounds", mode="before")
+    @classmethod
+    def _off(cls, v):
+        return "off" if v is False else v         # YAML reads a bare off as false
+
+    @field_validator("step", "rate")
+    @classmethod
+    def _positive(cls, v, info):
+        if v is not None and not v > 0:
+            raise ValueError(f"{info.field_name} must be > 0, got {v}")
+        return v
+
+
 class TrackSpec(Strict):
     """The ``track:`` section: a controller at ``rate`` Hz on the simulated plant.
 
@@ -556,7 +624,7 @@ class TrackSpec(Strict):
     """
 
     trajectory: Literal["plan", "retimed"] | None = None
-    controller: Literal["pd", "computed_torque", "qp", "tvlqr"] = "computed_torque"
+    controller: Literal["pd", "computed_torque", "qp", "tvlqr", "mpc"] = "computed_torque"
     rate: Num = 1000.0
     gains: Gains = Field(default_factory=Gains)
     model_error: ModelError = Field(default_factory=ModelError)
@@ -564,6 +632,7 @@ class TrackSpec(Strict):
     seed: Int = Field(0, ge=0)
     substeps: Int = Field(4, ge=1)   # RK4 plant steps per controller tick
     settle: Num = 0.5                 # s of holding the final reference after it ends
+    mpc: MPCSpec = Field(default_factory=MPCSpec)   # controller: mpc
 
     @field_validator("settle")
     @classmethod

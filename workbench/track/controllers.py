@@ -10,6 +10,7 @@ happens in the constructor; ``step`` calls one CasADi Function through its bound
     computed_torque:  τ = M(q)(q̈_ref + Kd ė + Kp e) + C q̇ + g + ∂F/∂q̇ − J(q)ᵀ f_ref
     qp:               see :mod:`workbench.track.qp`
     tvlqr:            see :mod:`workbench.track.tvlqr`
+    mpc:              see :mod:`workbench.track.mpc`
 
 with e = q_ref − q, ė = q̇_ref − q̇ (for B ≠ I the generalized force is mapped by B⁺).
 
@@ -108,6 +109,7 @@ class ComputedTorque(_FunctionController):
 
 from .qp import QPTracker  # noqa: E402  (after the classes they build on)
 from .tvlqr import TVLQR  # noqa: E402
+from .mpc import MPCTracker  # noqa: E402
 
 CONTROLLERS: dict[str, type[Controller]] = {
-    c.name: c for c in (PD, ComputedTorque, QPTracker, TVLQR)}
+    c.name: c for c in (PD, ComputedTorque, QPTracker, TVLQR, MPCTracker)}

@@ -574,9 +574,9 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     model = model if model is not None else problem.build_model()
     limits = problem.bounds if model.limits is None else model.limits
     nq, nu, dim = model.nq, model.nu, model.tip_dim
-    if name != "tvlqr" and nu < nq:
+    if name not in ("tvlqr", "mpc") and nu < nq:
         raise ConfigError(f"controller '{name}' needs every joint driven (nu = {nu} < "
-                          f"nq = {nq}): use tvlqr", "track.controller")
+                          f"nq = {nq}): use tvlqr or mpc", "track.controller")
     rate = float(spec.rate)
     dt = 1.0 / rate
     surface = Surface.from_problem(problem) if dim else None

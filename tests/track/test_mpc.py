@@ -1,0 +1,190 @@
+"""MPC tracking (workbench.track.mpc): the receding-horizon QP on the plan's dynamics.
+
+Oracles: with no model error MPC follows a dynamically consistent reference to the
+reference's own accuracy; its QP keeps every planned torque inside τ_max when the reference
+asks for more (and tracks better than the unconstrained law clipped); the warm start is the
+previous plan shifted by one tick and saves QP iterations; the cart-pole (underactuated) is
+tracked; the solve times reach Tracked.stats.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.errors import ConfigError
+from workbench.problem import problem_from_dict
+from workbench.track import CONTROLLERS, track
+from workbench.track import simulate as S
+from workbench.track.mpc import MPCTracker, resolve_timing
+from workbench.trajectory import Trajectory
+
+
+def _two_link(tau_max=40.0, mpc=None, mass_scale=1.0, duration=1.0, rate=1000.0):
+    raw = {"model": {"builtin": "two_link_planar"},
+           "limits": {"tau": {"max": tau_max}},
+           "task": {"start": {"q": [-1.0, 0.2]}, "goal": {"q": [0.6, -0.4]},
+                    "duration": duration},
+           "track": {"controller": "mpc", "trajectory": "plan", "rate": rate, "settle": 0.2,
+                     "model_error": {"mass_scale": mass_scale}, "mpc": mpc or {}}}
+    return problem_from_dict(raw)
+
+
+def _quintic(prob, K=101) -> Trajectory:
+    """A rest-to-rest quintic in joint space with its inverse-dynamics torques."""
+    model = prob.build_model()
+    q0, q1 = np.asarray(prob.task.start.q, float), np.asarray(prob.task.goal.q, float)
+    T = float(prob.task.duration)
+    t = np.linspace(0.0, T, K)
+    s = t / T
+    p = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    dp = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T
+    ddp = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
+    d = (q1 - q0)[:, None]
+    q, dq, ddq = q0[:, None] + d * p, d * dp, d * ddp
+    tau = np.asarray(model.inverse_dynamics.map(K)(q, dq, ddq))
+    return Trajectory(t, q, dq, ddq, tau, meta={"source": "plan"})
+
+
+def _controller(prob, ref):
+    """The MPC controller of ``prob`` built as track() builds it (for its internals)."""
+    model = prob.build_model()
+    rate = float(prob.track.rate)
+    dt = 1.0 / rate
+    settle = float(prob.track.settle)
+    r = S.tick_reference(prob, ref, model, rate, None, settle=settle)
+    rm = S.tick_reference(prob, ref, model, rate, None, shift=dt / 2, settle=settle)
+    lim = prob.bounds if model.limits is None else model.limits
+    ctx = S.TrackContext(prob, model, r, rm, dt, np.full(model.nq, 400.0),
+                         np.full(model.nq, 40.0), lim, None, 4)
+    return MPCTracker(ctx), r
+
+
+def test_registered_and_schema():
+    assert "mpc" in CONTROLLERS
+    p = _two_link(mpc={"horizon": 20, "rate": 250})
+    assert p.track.mpc.horizon == 20 and isinstance(p.track.mpc.horizon, int)
+    assert resolve_timing(p.track.mpc, 1000.0) == (4, 1, 20)       # 4 ticks, 1 tick, 20
+    p = _two_link(mpc={"horizon": 0.5, "rate": 100})
+    assert resolve_timing(p.track.mpc, 1000.0) == (10, 2, 25)      # 0.5 s in 25 x 20 ms
+    with pytest.raises(ConfigError, match="track.mpc.rate"):
+        resolve_timing(_two_link(mpc={"rate": 300}).track.mpc, 1000.0)
+    with pytest.raises(ConfigError, match="horizon"):
+        _two_link(mpc={"horizon": "long"})
+    with pytest.raises(ConfigError, match="weights"):
+        _two_link(mpc={"weights": {"tau": 0}})
+
+
+def test_oracle_no_model_error_follows_reference():
+    """No model error, no noise: the tracking error is the reference's own (its torques are
+    its inverse dynamics; the hold over 10 ms is in the MPC's model)."""
+    prob = _two_link()
+    ref = _quintic(prob)
+    tr = track(prob, ref)
+    T = tr.trajectory
+    err = np.max(np.abs(T.q - T.extra["q_ref"]))
+    assert err < 2e-3, err
+    assert tr.stats["final_error"] < 1e-4
+    st = tr.stats
+    for k in ("mpc_solve_us_median", "mpc_solve_us_p99", "mpc_solve_us_max", "mpc_period_us",
+              "mpc_rtf_p99", "mpc_ticks"):
+        assert k in st and np.isfinite(st[k]), k
+    assert st["mpc_period_us"] == pytest.approx(1e4)           # track.rate / 10
+    assert st["mpc_ticks"] == (st["ticks"] - 1) // 10 + 1
+    assert st["mpc_not_solved_ticks"] == 0
+
+
+def test_torque_limits_are_hard_in_the_qp():
+    """A reference that needs more than τ_max: every torque the QP plans stays inside the
+    bound, and it tracks better than computed torque, whose command the plant clips."""
+    prob = _two_link(tau_max=12.0, duration=0.6)
+    ref = _quintic(prob)
+    assert np.max(np.abs(ref.tau)) > 14.0                       # the reference saturates
+    ctrl, r = _controller(prob, ref)
+    worst = 0.0
+    x = np.concatenate([r.q[:, 0], r.dq[:, 0]])
+    for i in range(0, 40):
+        ctrl._solve(i, x)
+        worst = max(worst, float(np.max(np.abs(ctrl.plan_u))))
+        x = ctrl.plan_x[1] if ctrl.s == 1 else x
+    assert worst <= 12.0 * (1 + 1e-4), worst
+    mpc = track(prob, ref)
+    ct = track(prob, ref, controller="computed_torque")
+    assert mpc.stats["saturated_ticks"] == 0 < ct.stats["saturated_ticks"]
+    e_m = np.max(np.abs(mpc.trajectory.q - mpc.trajectory.extra["q_ref"]))
+    e_c = np.max(np.abs(ct.trajectory.q - ct.trajectory.extra["q_ref"]))
+    assert e_m < e_c, (e_m, e_c)
+
+
+def test_warm_start_is_the_shifted_plan_and_saves_iterations():
+    prob = _two_link(mpc={"horizon": 20})                      # step = one MPC tick
+    ref = _quintic(prob)
+    ctrl, r = _controller(prob, ref)
+    assert ctrl.s == 1
+    x = np.concatenate([r.q[:, 0], r.dq[:, 0]]) + 0.01
+    ctrl._solve(0, x)
+    z, y, u0 = ctrl._warm(1)
+    np.testing.assert_allclose(u0, ctrl.plan_u[1])             # shifted by one interval
+    dx1 = z[ctrl.ix[0]:ctrl.ix[0] + ctrl.nx]
+    np.testing.assert_allclose(dx1 + ctrl.Xr[1], ctrl.plan_x[1], atol=1e-12)
+    # where the torque bound's active set changes from tick to tick (the reference asks for
+    # more than τ_max), the active-set solver restarted from the shifted plan and its
+    # multipliers needs a fraction of the iterations of a cold start
+    def iters(ws):
+        p = _two_link(tau_max=12.0, duration=0.6, mass_scale=1.2,
+                      mpc={"horizon": 20, "warm_start": ws, "solver": "qrqp"})
+        return track(p, _quintic(p)).stats["mpc_qp_iter_median"]
+
+    warm, cold = iters(True), iters(False)
+    assert 2 * warm < cold, (warm, cold)
+
+
+def test_state_bounds_soft_keep_speed_limit():
+    """A q̇ limit just above the reference's peak speed holds in the tracked motion under
+    model error (soft rows in the QP), where it is off it is exceeded more."""
+    base = _two_link(mass_scale=1.3)
+    ref = _quintic(base)
+    peak = float(np.max(np.abs(ref.dq)))
+
+    def run(mode):
+        raw = {"model": {"builtin": "two_link_planar"},
+               "limits": {"tau": {"max": 40.0}, "dq": {"max": peak * 1.01}},
+               "task": {"start": {"q": [-1.0, 0.2]}, "goal": {"q": [0.6, -0.4]},
+                        "duration": 1.0},
+               "track": {"controller": "mpc", "trajectory": "plan", "rate": 1000,
+                         "settle": 0.2, "model_error": {"mass_scale": 1.3},
+                         "mpc": {"state_bounds": mode}}}
+        T = track(problem_from_dict(raw), ref).trajectory
+        return float(np.max(np.abs(T.dq)))
+
+    on, off = run("soft"), run("off")
+    assert on <= off, (on, off)
+
+
+def test_iterations_relinearise():
+    prob = _two_link(mass_scale=1.2, duration=0.5, mpc={"iterations": 3})
+    ref = _quintic(prob)
+    st = track(prob, ref).stats
+    assert st["mpc_iterations"] == 3 and st["mpc_sqp_iter_median"] >= 2
+    assert st["mpc_not_solved_ticks"] == 0
+
+
+def test_osqp_solver_agrees_with_qrqp():
+    prob = _two_link(mass_scale=1.1, mpc={"solver": "osqp"})
+    ref = _quintic(prob)
+    a = track(prob, ref).trajectory
+    b = track(_two_link(mass_scale=1.1), ref).trajectory               # qrqp, the default
+    assert np.max(np.abs(a.q - b.q)) < 1e-3
+
+
+def test_cart_pole_underactuated(problems_dir):
+    from workbench.plan import plan
+    prob = wb.load_problem(problems_dir / "cart_pole_swingup.yaml",
+                           overrides={"track.controller": "mpc",
+                                      "track.model_error.mass_scale": 1.05})
+    p = plan(prob)
+    assert p.success
+    tr = track(prob, p.trajectory)
+    T = tr.trajectory
+    assert np.max(np.abs(T.q - T.extra["q_ref"])) < 0.05
+    assert np.max(np.abs(T.extra["tau_cmd"])) <= 20.0 * (1 + 1e-9)

@@ -1,0 +1,620 @@
+"""Model-predictive tracking: a receding-horizon QP on the plan's dynamics, one OSQP solve a tick.
+
+Every MPC tick (``track.mpc.rate`` Hz; the plant still runs at ``track.rate`` and the
+torque is held in between) the controller measures x = [q; q̇] from the plant and solves,
+over N intervals of length h (the horizon N h) starting at the tick's time t,
+
+    minimise   Σ_{j<N} h (δx_jᵀ Q δx_j + δu_jᵀ R δu_j) + δx_Nᵀ P_N δx_N + Σ_j (ρ σ_j + ½ w σ_j²)
+    subject to δx_0 = x − x_ref(t)
+               δx_{j+1} = A_j δx_j + B_j δu_j + c_j                   (j < N)
+               −τ_max ≤ u_ref,j + δu_j ≤ τ_max                        (hard)
+               q_lo − σ_j ≤ q_ref,j + δq_j ≤ q_hi + σ_j,
+               |q̇_ref,j + δq̇_j| ≤ q̇_max + σ_j,
+               σ_j ≥ 0                                                 (soft, j ≥ 1)
+
+with δx = x − x_ref, δu = u − u_ref along the tracked reference (the press targets inside a
+contact surface, as the other trackers), x_ref,j = x_ref(t + j h) and u_ref,j its torque at
+the middle of interval j. F is the plan's standard-form dynamics M q̈ + C q̇ + g + ∂F/∂q̇ =
+B u + Jᵀ f_env discretised exactly as the torque is applied (u held over the interval,
+RK4 substeps; with a contact surface its force k d + c ḋ is inside F, the load is held),
+linearised along the reference: A_j = ∂F/∂x, B_j = ∂F/∂u,
+c_j = F(x_ref,j, u_ref,j) − x_ref,j+1 (the discretisation's own defect), all computed
+once for the whole reference before the loop. Q = diag(w_q, w_dq), R = diag(w_tau / τ_scale²)
+with τ_scale = τ_max (or the reference's largest |τ| where unlimited), so that one set of
+weights suits every problem.
+The terminal weight P_N is the cost-to-go of the time-varying LQR of the same linearisation
+(backward Riccati recursion with stride h from the DARE of the final point): without active
+constraints the MPC applies exactly that LQR's control, so a short horizon loses nothing but
+the constraints' look-ahead. ρ, w: :data:`SLACK_L1`, :data:`SLACK_QUAD`.
+
+``iterations`` > 1: after the first QP the dynamics are re-linearised along its predicted
+trajectory (x̄, ū) (c_j = F(x̄_j, ū_j) − A_j (x̄_j − x_ref,j) − B_j (ū_j − u_ref,j) − x_ref,j+1)
+and the QP solved again, up to ``iterations`` times or until the step in u is below 1e-6 τ_scale
+(an SQP on the multiple-shooting NLP); 1 is the real-time iteration on the reference's
+linearisation.
+
+Solvers (``solver``), on the same sparse multiple-shooting QP (variables interleaved
+[δx_0, δu_0, δx_1, …, δx_N, σ], δu scaled by τ_scale; a banded KKT matrix whose pattern is
+fixed; each tick copies the window's A_j, B_j and P_N into the CSC arrays by one precomputed
+index map and sets the bounds):
+
+* ``qrqp`` (default): CasADi's active-set QP on a sparse QR of the KKT system. With no bound
+  active a tick is one KKT solve; it is exact whatever the scaling, and warm-started from the
+  previous solution shifted by one tick (primal and multipliers: the active set) it needs 2
+  iterations a tick where a cold start needs 22 on a reference that saturates τ.
+* ``osqp``: ADMM, warm-started likewise. Slightly faster per tick on the two-link when no bound
+  is active, but it needs ~30 iterations whatever the start, and with the soft state rows the
+  ADMM iterations stall (the 200-iteration cap on ~100 of 450 ticks in
+  tests/track/test_mpc.py's speed-limit case, where qrqp solves every tick in 1 iteration).
+
+The warm start is the previous prediction interpolated at t + Δ + j h (the last point held).
+A tick whose QP is not solved applies the shifted previous plan's first control. Fatrop on the
+nonlinear multiple-shooting NLP (through ``nlpsol``) and a condensed dense QP were not built:
+the first pays a per-call overhead near the two-link's 1 ms budget, the second builds a
+dense Hessian of N·nu unknowns per tick (O(N² nx² nu)); see benchmarks/mpc_bench.py for the
+figures of the two that are.
+
+Stats: the solve time of every MPC tick (median, p99, max, µs) beside the tick period, their
+ratio (the real-time factor: p99 / period ≤ 1 keeps up), the ticks over the period, OSQP's
+iterations and the unsolved ticks.
+"""
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from ..errors import ConfigError
+from .base import Controller
+
+SLACK_L1 = 1e3          # ρ: exact L1 penalty of a state-bound slack
+SLACK_QUAD = 1e4        # w: its quadratic part (curvature for ADMM)
+INF = 1e30              # OSQP's infinity
+SOLVED = (1, 2)         # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
+#: the longest RK4 substep (s) of the controller's discrete model
+MAX_SUBSTEP = 0.0025
+#: intervals the default horizon is split into
+DEFAULT_INTERVALS = 20
+OSQP_SETTINGS = dict(eps_abs=1e-5, eps_rel=1e-5, max_iter=200, polishing=False,
+                     warm_starting=True, verbose=False, adaptive_rho=True,
+                     check_termination=5)
+
+
+def discrete_model(model, h: float, substeps: int, surface=None) -> ca.Function:
+    """F(x, u, f_load) -> x⁺: ``substeps`` RK4 steps over h with u and f_load held; a
+    contact surface's force (k d + c ḋ when penetrating) evaluated inside every stage."""
+    nq, nu, dim = model.nq, model.nu, model.tip_dim
+    xs = ca.SX.sym("x", 2 * nq)
+    us = ca.SX.sym("u", nu)
+    fs = ca.SX.sym("f_load", dim)
+    q, dq = xs[:nq], xs[nq:]
+    if dim:
+        f = fs + (surface.force_expr(model, q, dq) if surface is not None else 0)
+        ddq = model.forward_dynamics_ext(q, dq, us, f)
+    else:
+        ddq = model.forward_dynamics(q, dq, us)
+    rhs = ca.Function("mpc_rhs", [xs, us, fs], [ca.vertcat(dq, ddq)])
+    X, U, FL = ca.MX.sym("x", 2 * nq), ca.MX.sym("u", nu), ca.MX.sym("f_load", dim)
+    hs = h / substeps
+    x = X
+    for _ in range(substeps):
+        k1 = rhs(x, U, FL)
+        k2 = rhs(x + 0.5 * hs * k1, U, FL)
+        k3 = rhs(x + 0.5 * hs * k2, U, FL)
+        k4 = rhs(x + hs * k3, U, FL)
+        x = x + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("mpc_F", [X, U, FL], [x], ["x", "u", "f_load"], ["x_next"])
+
+
+def linearisation(F: ca.Function) -> ca.Function:
+    """(x, u, f) -> (F, ∂F/∂x, ∂F/∂u)."""
+    X, U, FL = (ca.MX.sym(n, F.size1_in(i)) for i, n in enumerate(("x", "u", "f")))
+    xn = F(X, U, FL)
+    return ca.Function("mpc_lin", [X, U, FL], [xn, ca.jacobian(xn, X), ca.jacobian(xn, U)])
+
+
+def _eval_mapped(fn: ca.Function, n: int, *args):
+    """fn mapped over n columns; outputs as (n, rows, cols) arrays."""
+    out = fn.map(n)(*args)
+    res = []
+    for i, o in enumerate(out):
+        r, c = fn.size1_out(i), fn.size2_out(i)
+        res.append(np.asarray(o, float).reshape(r, c, n, order="F").transpose(2, 0, 1))
+    return res
+
+
+def resolve_timing(spec, track_rate: float):
+    """(r plant ticks per MPC tick, s MPC ticks per interval, N intervals) from ``track.mpc``.
+
+    rate: default track.rate / 10 (at least 1 plant tick); horizon: seconds (a float) or
+    intervals (an int); step: seconds per interval, default the horizon / 20 rounded to
+    whole MPC ticks (an int horizon: one MPC tick)."""
+    rate = float(spec.rate) if spec.rate is not None else track_rate / 10.0
+    r = track_rate / rate
+    if abs(r - round(r)) > 1e-6 * r or round(r) < 1:
+        raise ConfigError(f"track.mpc.rate = {rate:g} Hz must divide track.rate = "
+                          f"{track_rate:g} Hz (the torque is held for whole plant ticks)",
+                          "track.mpc.rate")
+    r = int(round(r))
+    period = r / track_rate
+    hor = spec.horizon
+    if spec.step is not None:
+        s = float(spec.step) / period
+        if abs(s - round(s)) > 1e-6 * s or round(s) < 1:
+            raise ConfigError(f"track.mpc.step = {spec.step:g} s must be a whole number of "
+                              f"MPC ticks ({period:g} s)", "track.mpc.step")
+        s = int(round(s))
+    elif isinstance(hor, int):
+        s = 1
+    else:
+        s = max(1, int(round(float(hor) / (DEFAULT_INTERVALS * period))))
+    if isinstance(hor, int):
+        N = int(hor)
+    else:
+        N = max(1, int(round(float(hor) / (s * period))))
+    if N < 1:
+        raise ConfigError(f"track.mpc.horizon must give at least one interval, got {hor!r}",
+                          "track.mpc.horizon")
+    return r, s, N
+
+
+class MPCTracker(Controller):
+    """Receding-horizon tracking QP (see the module docstring); ``step(k, x)`` every plant tick."""
+
+    name = "mpc"
+
+    def __init__(self, ctx, spec=None):
+        super().__init__(ctx)
+        from ..problem.schema import MPCSpec
+        if spec is None:
+            tr = getattr(ctx.problem, "track", None)
+            spec = getattr(tr, "mpc", None) or MPCSpec()
+        self.spec = spec
+        model, ref, ref_mid = ctx.model, ctx.ref, ctx.ref_mid
+        nq, nu = model.nq, model.nu
+        nx = 2 * nq
+        self.nq, self.nu, self.nx = nq, nu, nx
+        track_rate = 1.0 / ctx.dt
+        r, s, N = resolve_timing(spec, track_rate)
+        self.r, self.s, self.N = r, s, N
+        self.period = r * ctx.dt
+        h = s * self.period
+        self.h = h
+        K = ref.K
+        self.K = K
+        # the MPC tick lattice: point g at plant tick g r (clipped to the last: held)
+        Km = (K - 1) // r + 1
+        G = Km + N * s + 1
+        kk = np.minimum(np.arange(G) * r, K - 1)
+        half = s * r
+        if half % 2 == 0:
+            km = np.minimum(np.arange(G) * r + half // 2, K - 1)
+            U_ref = ref.tau_ff[:, km]
+            FL = ref.f_load[:, km]
+        else:
+            km = np.minimum(np.arange(G) * r + half // 2, K - 1)
+            U_ref = ref_mid.tau_ff[:, km]
+            FL = ref_mid.f_load[:, km]
+        X_ref = np.vstack([ref.q_target[:, kk], ref.dq_target[:, kk]])    # (nx, G)
+        self.Xr = np.ascontiguousarray(X_ref.T)                            # (G, nx)
+        self.Ur = np.ascontiguousarray(U_ref.T)                            # (G, nu)
+        self.FL = np.ascontiguousarray(FL.T)                               # (G, dim)
+        self.G = G
+        sub = max(1, int(np.ceil(h / MAX_SUBSTEP - 1e-9)))
+        from .simulate import stable_substeps
+        qs = ref.q[:, np.unique(np.linspace(0, K - 1, min(K, 25)).astype(int))]
+        sub = max(sub, stable_substeps(model, h, qs))
+        self.substeps = sub
+        t0 = time.perf_counter()
+        self.F = discrete_model(model, h, sub, ctx.surface)
+        self.lin = linearisation(self.F)
+        Fx, A, B = _eval_mapped(self.lin, G, X_ref, U_ref, FL)
+        Fx = Fx[:, :, 0]
+        nxt = np.minimum(np.arange(G) + s, G - 1)
+        self.A = np.ascontiguousarray(A)                                   # (G, nx, nx)
+        self.B = np.ascontiguousarray(B)                                   # (G, nx, nu)
+        self.c = np.ascontiguousarray(Fx - self.Xr[nxt])                   # (G, nx)
+        # weights
+        w = spec.weights
+        tmax = np.asarray(ctx.limits.tau_max, float).reshape(nu)
+        peak = np.max(np.abs(ref.tau_ff), axis=1) if K else np.ones(nu)
+        tscale = np.where(np.isfinite(tmax), tmax, np.maximum(peak, 1e-3))
+        self.tscale = tscale
+        self.Q = np.diag(np.concatenate([np.full(nq, float(w.q)), np.full(nq, float(w.dq))]))
+        self.R = np.diag(float(w.tau) / tscale ** 2)
+        Qh, Rh = self.Q * h, self.R * h
+        # terminal weights: the time-varying LQR's cost-to-go with stride s
+        try:
+            Pend = scipy.linalg.solve_discrete_are(self.A[-1], self.B[-1], Qh, Rh)
+            if not np.all(np.isfinite(Pend)):
+                raise ValueError
+        except (np.linalg.LinAlgError, ValueError):
+            Pend = Qh.copy()
+        P = np.empty((G, nx, nx))
+        for g in range(G - 1, -1, -1):
+            Pn = Pend if g + s >= G else P[g + s]
+            Ag, Bg = self.A[g], self.B[g]
+            BtP = Bg.T @ Pn
+            Kg = np.linalg.solve(Rh + BtP @ Bg, BtP @ Ag)
+            Pg = Qh + Ag.T @ Pn @ (Ag - Bg @ Kg)
+            P[g] = 0.5 * (Pg + Pg.T)
+        self.P = P
+        self.lin_s = time.perf_counter() - t0
+        self.tmax = tmax
+        self.tau_lo = np.where(np.isfinite(tmax), -tmax, -INF)
+        self.tau_hi = np.where(np.isfinite(tmax), tmax, INF)
+        lim = ctx.limits
+        xlo = np.concatenate([np.asarray(lim.q_lower, float), -np.asarray(lim.dq_max, float)])
+        xhi = np.concatenate([np.asarray(lim.q_upper, float), np.asarray(lim.dq_max, float)])
+        mode = spec.state_bounds
+        rows = np.flatnonzero(np.isfinite(xlo) | np.isfinite(xhi)) if mode != "off" else \
+            np.zeros(0, int)
+        self.brow = rows
+        self.xlo = np.where(np.isfinite(xlo), xlo, -INF)[rows]
+        self.xhi = np.where(np.isfinite(xhi), xhi, INF)[rows]
+        self.soft = mode == "soft" and rows.size > 0
+        self._build_qp()
+        self.iterations_max = int(spec.iterations)
+        self.warm = bool(spec.warm_start)
+        self.u_hold = self.Ur[0].copy()
+        self.plan_u = None
+        self.plan_x = None
+        self._y = None
+        self._z = None
+        self.times = []
+        self.osqp_iter = []
+        self.qp_status = []
+        self.sqp_iter = []
+        self.fallback = 0
+        self.tau_active = 0
+        self.state_slack = 0
+
+    # -- the QP's fixed pattern ------------------------------------------------------------
+    def _build_qp(self):
+        nx, nu, N = self.nx, self.nu, self.N
+        nb = self.brow.size
+        ns = N if self.soft else 0
+        self.ns = ns
+        nz = (N + 1) * nx + N * nu + ns
+        self.nz = nz
+        ix = lambda j: j * (nx + nu)                  # noqa: E731  start of δx_j
+        iu = lambda j: j * (nx + nu) + nx             # noqa: E731  start of δu_j
+        isg = (N + 1) * nx + N * nu                   # σ_1..σ_N
+        self.ix = np.array([ix(j) for j in range(N + 1)])
+        self.iu = np.array([iu(j) for j in range(N)])
+        rows, cols, ids = [], [], []
+        const_vals = []
+        nid = [0]
+
+        def add(r, c, val=None):
+            rows.append(r)
+            cols.append(c)
+            ids.append(nid[0])
+            nid[0] += 1
+            if val is not None:
+                const_vals.append((ids[-1], val))
+            return ids[-1]
+
+        m = 0
+        # δx_0 = e0
+        for i in range(nx):
+            add(m + i, ix(0) + i, 1.0)
+        m += nx
+        # dynamics rows: A_j δx_j + B_j δu_j − δx_{j+1} = −c_j
+        self.dyn_row0 = m
+        Aid = np.empty((N, nx, nx), int)
+        Bid = np.empty((N, nx, nu), int)
+        for j in range(N):
+            for a in range(nx):
+                for b in range(nx):
+                    Aid[j, a, b] = add(m + a, ix(j) + b)
+                for b in range(nu):
+                    Bid[j, a, b] = add(m + a, iu(j) + b)
+                add(m + a, ix(j + 1) + a, -1.0)
+            m += nx
+        # τ bounds
+        self.tau_row0 = m
+        for j in range(N):
+            for b in range(nu):
+                add(m + b, iu(j) + b, 1.0)
+            m += nu
+        # state bounds (j = 1..N)
+        self.bnd_row0 = m
+        if nb:
+            if self.soft:
+                for j in range(1, N + 1):
+                    for a, i in enumerate(self.brow):      # δx − σ ≤ hi − x_ref
+                        add(m + a, ix(j) + i, 1.0)
+                        add(m + a, isg + j - 1, -1.0)
+                    m += nb
+                    for a, i in enumerate(self.brow):      # δx + σ ≥ lo − x_ref
+                        add(m + a, ix(j) + i, 1.0)
+                        add(m + a, isg + j - 1, 1.0)
+                    m += nb
+                self.sig_row0 = m
+                for j in range(N):
+                    add(m + j, isg + j, 1.0)
+                m += N
+            else:
+                for j in range(1, N + 1):
+                    for a, i in enumerate(self.brow):
+                        add(m + a, ix(j) + i, 1.0)
+                    m += nb
+        self.m = m
+        nnz = nid[0]
+        coo = sp.coo_matrix((np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=(m, nz))
+        csc = coo.tocsc()
+        csc.sort_indices()
+        pos = np.empty(nnz, int)                       # entry id -> position in csc.data
+        pos[csc.data.astype(int) - 1] = np.arange(nnz)
+        self.A_indices, self.A_indptr = csc.indices.copy(), csc.indptr.copy()
+        self.Ax = np.zeros(nnz)
+        for i, v in const_vals:
+            self.Ax[pos[i]] = v
+        self.posA = pos[Aid]                            # (N, nx, nx)
+        self.posB = pos[Bid]                            # (N, nx, nu)
+        # cost: block diagonal h Q, h R, P_N (upper triangle), slack
+        Qh, Rh = self.Q * self.h, self.R * self.h
+        Pr, Pc, Pid = [], [], []
+        pvals = []
+        for j in range(N):
+            for a in range(nx):
+                Pr.append(ix(j) + a)
+                Pc.append(ix(j) + a)
+                pvals.append(Qh[a, a])
+            for b in range(nu):
+                Pr.append(iu(j) + b)
+                Pc.append(iu(j) + b)
+                pvals.append(Rh[b, b] * self.tscale[b] ** 2)
+        Tid = np.full((nx, nx), -1)
+        for a in range(nx):
+            for b in range(a, nx):
+                Tid[a, b] = len(Pr)
+                Pr.append(ix(N) + a)
+                Pc.append(ix(N) + b)
+                pvals.append(0.0)
+        for j in range(ns):
+            Pr.append(isg + j)
+            Pc.append(isg + j)
+            pvals.append(SLACK_QUAD)
+        nP = len(Pr)
+        cooP = sp.coo_matrix((np.arange(1, nP + 1, dtype=float), (Pr, Pc)), shape=(nz, nz))
+        cscP = cooP.tocsc()
+        cscP.sort_indices()
+        posP = np.empty(nP, int)
+        posP[cscP.data.astype(int) - 1] = np.arange(nP)
+        self.P_indices, self.P_indptr = cscP.indices.copy(), cscP.indptr.copy()
+        self.Px = np.zeros(nP)
+        self.Px[posP] = np.asarray(pvals)
+        iu_ = np.triu_indices(nx)
+        self.posT = posP[Tid[iu_]]
+        self.triu = iu_
+        self.qvec = np.zeros(nz)
+        if ns:
+            self.qvec[isg:] = SLACK_L1
+        self.l = np.full(m, -INF)
+        self.u = np.full(m, INF)
+        if self.soft:
+            self.l[self.sig_row0:self.sig_row0 + N] = 0.0
+        # window index helpers
+        self.jsteps = np.arange(N) * self.s
+        self.jsteps1 = np.arange(1, N + 1) * self.s
+        self._fill(0, np.zeros(nx))
+        self.solver_name = self.spec.solver
+        if self.solver_name == "osqp":
+            self.solver = osqp.OSQP()
+            self.solver.setup(sp.csc_matrix((self.Px, self.P_indices, self.P_indptr), (nz, nz)),
+                              self.qvec, sp.csc_matrix((self.Ax, self.A_indices, self.A_indptr),
+                                                       (m, nz)),
+                              self.l, self.u, **OSQP_SETTINGS)
+        else:
+            # CasADi's qrqp (an active-set method on a sparse QR of the KKT system): the full
+            # symmetric Hessian, its entries gathered from the upper triangle by one index map
+            up = sp.csc_matrix((np.arange(1, self.Px.size + 1, dtype=float), self.P_indices,
+                                self.P_indptr), (nz, nz))
+            full = (up + sp.triu(up, 1).T).tocsc()
+            full.sort_indices()
+            self.H_from_P = full.data.astype(int) - 1
+            self.Hsp = ca.Sparsity(nz, nz, full.indptr.tolist(), full.indices.tolist())
+            self.Asp = ca.Sparsity(m, nz, self.A_indptr.tolist(), self.A_indices.tolist())
+            self.solver = ca.conic("mpc_qp", "qrqp", {"h": self.Hsp, "a": self.Asp},
+                                   {"print_iter": False, "print_header": False,
+                                    "print_info": False, "error_on_fail": False,
+                                    "max_iter": 200})
+            self._lam_a = np.zeros(m)
+            self._lam_x = np.zeros(nz)
+
+    def _fill(self, i: int, e0: np.ndarray, A=None, B=None, c=None):
+        """The QP of MPC tick i (window g = i + j s) into Ax, Px, l, u."""
+        nx, nu, N = self.nx, self.nu, self.N
+        g = i + self.jsteps
+        A = self.A[g] if A is None else A
+        B = self.B[g] if B is None else B
+        c = self.c[g] if c is None else c
+        self.Ax[self.posA] = A
+        self.Ax[self.posB] = B * self.tscale
+        self.Px[self.posT] = self.P[i + N * self.s][self.triu]
+        self.l[:nx] = e0
+        self.u[:nx] = e0
+        d0 = self.dyn_row0
+        self.l[d0:d0 + N * nx] = -c.ravel()
+        self.u[d0:d0 + N * nx] = -c.ravel()
+        t0 = self.tau_row0
+        ur = self.Ur[g]
+        self.l[t0:t0 + N * nu] = ((self.tau_lo - ur) / self.tscale).ravel()
+        self.u[t0:t0 + N * nu] = ((self.tau_hi - ur) / self.tscale).ravel()
+        nb = self.brow.size
+        if nb:
+            xr = self.Xr[i + self.jsteps1][:, self.brow]           # (N, nb)
+            hi = (self.xhi - xr).ravel()
+            lo = (self.xlo - xr).ravel()
+            b0 = self.bnd_row0
+            if self.soft:
+                blk = 2 * nb
+                up = self.u[b0:b0 + N * blk].reshape(N, blk)
+                lw = self.l[b0:b0 + N * blk].reshape(N, blk)
+                up[:, :nb] = hi.reshape(N, nb)
+                lw[:, :nb] = -INF
+                lw[:, nb:] = lo.reshape(N, nb)
+                up[:, nb:] = INF
+            else:
+                self.l[b0:b0 + N * nb] = lo
+                self.u[b0:b0 + N * nb] = hi
+
+    @staticmethod
+    def _shift(Y: np.ndarray, a: float) -> np.ndarray:
+        """Rows of Y (one per interval or node) at j + a, interpolated; the last held."""
+        out = Y.copy()
+        out[:-1] = (1 - a) * Y[:-1] + a * Y[1:]
+        return out
+
+    def _shift_duals(self, y: np.ndarray) -> np.ndarray:
+        """The multipliers of the last QP, each per-interval block of rows shifted by a tick."""
+        a, N, nx, nu = 1.0 / self.s, self.N, self.nx, self.nu
+        y = y.copy()
+        blocks = [(self.dyn_row0, nx), (self.tau_row0, nu)]
+        nb = self.brow.size
+        if nb:
+            blocks.append((self.bnd_row0, 2 * nb if self.soft else nb))
+            if self.soft:
+                blocks.append((self.sig_row0, 1))
+        for r0, w in blocks:
+            seg = y[r0:r0 + N * w].reshape(N, w)
+            y[r0:r0 + N * w] = self._shift(seg, a).ravel()
+        return y
+
+    def _warm(self, i: int):
+        """The previous solution shifted to tick i: its prediction at t_i + j h (states and
+        held controls interpolated between the nodes, the last held), its multipliers
+        likewise; (z, y or None, u at t_i)."""
+        if self.plan_x is None:
+            return None
+        a = 1.0 / self.s
+        Xn = self._shift(self.plan_x, a)                   # absolute (N+1, nx)
+        Un = self._shift(self.plan_u, a)                   # (N, nu)
+        g = i + np.arange(self.N + 1) * self.s
+        z = np.zeros(self.nz)
+        dX = Xn - self.Xr[g]
+        dU = (Un - self.Ur[g[:-1]]) / self.tscale
+        for j in range(self.N + 1):
+            z[self.ix[j]:self.ix[j] + self.nx] = dX[j]
+        for j in range(self.N):
+            z[self.iu[j]:self.iu[j] + self.nu] = dU[j]
+        if self.ns:
+            z[-self.ns:] = self._shift(self._z[-self.ns:, None], a).ravel()
+        y = self._shift_duals(self._y) if self._y is not None else None
+        return z, y, Un[0]
+
+    def _qp(self, ws):
+        """Solve the filled QP: (z, status (1 solved, 2 inaccurate, else not), iterations)."""
+        sv = self.solver
+        if self.solver_name == "osqp":
+            sv.update(Px=self.Px, Ax=self.Ax, l=self.l, u=self.u)
+            if ws is not None:
+                sv.warm_start(x=ws[0], y=ws[1]) if ws[1] is not None else sv.warm_start(x=ws[0])
+            else:
+                sv.warm_start(x=np.zeros(self.nz), y=np.zeros(self.m))
+            res = sv.solve(raise_error=False)
+            y = None if res.y is None else np.asarray(res.y, float)
+            self._y = y if y is not None and np.all(np.isfinite(y)) else None
+            return res.x, res.info.status_val, res.info.iter
+        kw = {}
+        if ws is not None:
+            kw = {"x0": ws[0], "lam_a0": ws[1] if ws[1] is not None else self._lam_a,
+                  "lam_x0": self._lam_x}
+        res = sv(h=ca.DM(self.Hsp, self.Px[self.H_from_P]), a=ca.DM(self.Asp, self.Ax),
+                 g=self.qvec, lba=self.l, uba=self.u, **kw)
+        st = sv.stats()
+        z = np.asarray(res["x"], float).ravel()
+        self._lam_a = np.asarray(res["lam_a"], float).ravel()
+        self._y = self._lam_a
+        self._lam_x = np.asarray(res["lam_x"], float).ravel()
+        return z, 1 if st.get("success") else 0, int(st.get("iter_count", -1))
+
+    def _solve(self, i: int, x: np.ndarray):
+        nx, nu, N = self.nx, self.nu, self.N
+        g = i + np.arange(N + 1) * self.s
+        e0 = x - self.Xr[i]
+        ws = self._warm(i) if self.warm else None
+        A = B = c = None
+        u_prev = None
+        ok = False
+        it = 0
+        for it in range(1, self.iterations_max + 1):
+            self._fill(i, e0, A, B, c)
+            z, st, nit = self._qp(ws)
+            self.osqp_iter.append(nit)
+            ok = st in SOLVED and z is not None and np.all(np.isfinite(z))
+            if not ok:
+                break
+            self.qp_status.append(st)
+            dX = np.stack([z[self.ix[j]:self.ix[j] + nx] for j in range(N + 1)])
+            dU = np.stack([z[self.iu[j]:self.iu[j] + nu] for j in range(N)]) * self.tscale
+            Xa = self.Xr[g] + dX
+            Ua = self.Ur[g[:-1]] + dU
+            self.plan_x, self.plan_u = Xa, Ua
+            self._z = z
+            ws = (z, self._y)
+            if u_prev is not None and np.max(np.abs(Ua - u_prev) / self.tscale) < 1e-6:
+                break
+            u_prev = Ua
+            if it < self.iterations_max:                  # re-linearise along the prediction
+                Fx, Aj, Bj = _eval_mapped(self.lin, N, Xa[:-1].T, Ua.T, self.FL[g[:-1]].T)
+                A, B = Aj, Bj
+                Fx = Fx[:, :, 0]
+                c = (Fx - np.einsum("jab,jb->ja", Aj, Xa[:-1]) - np.einsum("jab,jb->ja", Bj, Ua)
+                     + np.einsum("jab,jb->ja", Aj, self.Xr[g[:-1]])
+                     + np.einsum("jab,jb->ja", Bj, self.Ur[g[:-1]]) - self.Xr[g[1:]])
+        self.sqp_iter.append(it)
+        if not ok:
+            self.qp_status.append(0)
+            self.fallback += 1
+            w = self._warm(i)
+            if w is not None:
+                return np.clip(w[2], self.tau_lo, self.tau_hi)
+            return np.clip(self.Ur[i], self.tau_lo, self.tau_hi)
+        u0 = self.plan_u[0]
+        if np.any(np.abs(u0) >= self.tmax * (1 - 1e-6)):
+            self.tau_active += 1
+        if self.soft and np.max(z[-self.ns:]) > 1e-6:
+            self.state_slack += 1
+        return np.clip(u0, self.tau_lo, self.tau_hi)
+
+    def step(self, k, x):
+        if k % self.r:
+            return self.u_hold.copy()
+        i = min(k // self.r, self.G - 1 - self.N * self.s)
+        t0 = time.perf_counter()
+        u = self._solve(i, np.asarray(x, float))
+        self.times.append(time.perf_counter() - t0)
+        self.u_hold = u
+        return u.copy()
+
+    def stats(self) -> dict:
+        t = np.asarray(self.times) * 1e6
+        period = self.period * 1e6
+        if t.size:
+            med, p99, mx = float(np.median(t)), float(np.percentile(t, 99)), float(t.max())
+        else:
+            med = p99 = mx = float("nan")
+        st = np.asarray(self.qp_status)
+        return {"mpc_rate_hz": 1e6 / period, "mpc_period_us": period,
+                "mpc_horizon_s": self.N * self.h, "mpc_intervals": int(self.N),
+                "mpc_step_s": self.h, "mpc_substeps": int(self.substeps),
+                "mpc_iterations": int(self.iterations_max), "mpc_solver": self.solver_name,
+                "mpc_ticks": int(t.size), "mpc_solve_us_median": med, "mpc_solve_us_p99": p99,
+                "mpc_solve_us_max": mx, "mpc_rtf_p99": p99 / period,
+                "mpc_late_ticks": int(np.sum(t > period)),
+                "mpc_not_solved_ticks": int(np.sum(~np.isin(st, SOLVED))),
+                "mpc_qp_iter_median": float(np.median(self.osqp_iter)) if self.osqp_iter
+                else float("nan"),
+                "mpc_sqp_iter_median": float(np.median(self.sqp_iter)) if self.sqp_iter
+                else float("nan"),
+                "mpc_tau_bound_ticks": int(self.tau_active),
+                "mpc_state_slack_ticks": int(self.state_slack),
+                "mpc_fallback_ticks": int(self.fallback),
+                "mpc_linearise_s": float(self.lin_s)}
