@@ -138,8 +138,7 @@ def _pairs(result) -> list[str]:
     checks = getattr(result, "checks", None) or {}
     pairs = (checks.get("min_clearance") or {}).get("pairs") or []
     out = []
-    for status, what in (("fixed", "fixed pairs (rigid to the base: a distance no motion "
-                                   "changes) are left out of the clearance headline"),
+    for status, what in (("fixed", "fixed pairs are left out of the clearance headline"),
                          ("excluded", "pairs excluded from the clearance check")):
         rows = [p for p in pairs if p.get("status") == status]
         if rows:
