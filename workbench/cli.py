@@ -246,6 +246,13 @@ def cmd_run(args) -> int:
             print(f"track    {prob.track.controller} at {prob.track.rate:g} Hz: "
                   f"{_fmt(res.metrics['times'].get('track'))} s for the stage, tick median "
                   f"{_fmt(st.get('tick_us_median'))} µs")
+            if "mpc_solve_us_p99" in st:
+                print(f"mpc      {st['mpc_ticks']} solves at {st['mpc_rate_hz']:g} Hz "
+                      f"({st['mpc_solver']}, {st['mpc_intervals']} x {st['mpc_step_s']:g} s): "
+                      f"median {st['mpc_solve_us_median']:.0f} µs, p99 "
+                      f"{st['mpc_solve_us_p99']:.0f} µs, max {st['mpc_solve_us_max']:.0f} µs"
+                      f" against the {st['mpc_period_us']:.0f} µs period (p99 / period "
+                      f"{st['mpc_rtf_p99']:.2f}, {st['mpc_late_ticks']} late)")
         if res.checks:
             print()
             print(_checks_table(res.checks))
