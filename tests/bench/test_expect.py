@@ -89,3 +89,20 @@ def test_expect_entries_are_checked_at_load(tmp_path, entry, match):
         """)
     with pytest.raises(ConfigError, match=match):
         load_suite(suite)
+
+
+def test_many_excludes_cost_a_look_up_per_point_not_a_scan():
+    import time
+
+    from workbench.bench.suite import suite_from_dict
+    raw = {"name": "q", "grid": {"plan.intervals": list(range(1, 1001))},
+           "exclude": [{"plan.intervals": i} for i in range(500, 20_500)] +
+                      [{"plan.intervals": 7.0}, {"plan.intervals": 9, "plan.solver": "sqp"}],
+           "problems": [{"file": str(MSD)}]}
+    t0 = time.perf_counter()
+    s = suite_from_dict(raw)
+    cases = s.cases()
+    took = time.perf_counter() - t0
+    got = [c["params"]["plan.intervals"] for c in cases]
+    assert got == [i for i in range(1, 500) if i != 7]     # 7.0 drops 7; the two-key entry none
+    assert took < 5.0, took                                 # a scan: ~30 s under load

@@ -121,11 +121,11 @@ class Suite:
         for prob in self.problems:
             grid = {**self.grid, **prob.grid}
             keys = list(grid)
-            excl = self.exclude + prob.exclude
+            excl = _Matcher(self.exclude + prob.exclude)
             expect = prob.expect + self.expect
             for values in itertools.product(*(grid[k] for k in keys)):
                 point = dict(zip(keys, values))
-                if any(all(k in point and point[k] == v for k, v in e.items()) for e in excl):
+                if excl.matches(point):
                     continue
                 overrides = {**self.overrides, **prob.overrides, **point}
                 spec = {
@@ -148,6 +148,35 @@ class Suite:
                         break
                 out.append(spec)
         return out
+
+
+def _hashable(v) -> tuple:
+    """A value as a set member: numbers by value (50 and 50.0 alike), the rest by JSON."""
+    if isinstance(v, bool):
+        return ("b", v)
+    if isinstance(v, (int, float)):
+        return ("n", float(v))
+    return ("j", json.dumps(v, sort_keys=True, default=str))
+
+
+class _Matcher:
+    """Whether a grid point matches one of many ``exclude`` entries (all of an entry's keys
+    equal): the entries grouped by their key sets, each group a set of value tuples, so a
+    point costs one look-up per group, not one comparison per entry (10,000 entries on
+    1,000 points stay milliseconds)."""
+
+    def __init__(self, entries: list[dict]):
+        self.groups: dict[tuple, set] = {}
+        for e in entries:
+            keys = tuple(sorted(e))
+            self.groups.setdefault(keys, set()).add(tuple(_hashable(e[k]) for k in keys))
+
+    def matches(self, point: dict) -> bool:
+        for keys, values in self.groups.items():
+            if all(k in point for k in keys) and \
+                    tuple(_hashable(point[k]) for k in keys) in values:
+                return True
+        return False
 
 
 def case_id(spec: dict) -> str:
