@@ -419,3 +419,21 @@ def test_the_clearance_plot_gets_a_marker_at_each_check_time(seven, tmp_path, mo
     make_report(tmp_path, problem=prob, model=model, trajs=trajs, checks=CHECKS,
                 metrics=_metrics(prob, model, trajs), plots=["clearance"], strict=True)
     assert {0.61, 0.25, 0.02, 1.1} <= seen["xs"]
+
+
+def test_many_pairs_and_a_long_detail_are_folded(seven):
+    """60 moving pairs (a Panda in a shelf): the 10 closest in the table, the rest in a
+    <details> block; a 900-character check detail cut at a word, the rest folded."""
+    prob, model, trajs = seven
+    pairs = [{"a": f"link{k}", "b": "wall", "kind": "obstacle", "status": "moving",
+              "min": 0.02 + 0.001 * k, "t": 0.1, "trajectory": "tracked", "margin": 0.01,
+              "why": ""} for k in range(60)]
+    checks = dict(CHECKS, min_clearance=dict(CHECKS["min_clearance"], pairs=pairs,
+                                             detail="plan, tool – wall: 0.07 m at t = 2 s; " * 25))
+    text = _page(prob, model, trajs, checks=checks)
+    table = text[text.index('class="grid narrow pairs moving"'):]
+    table = table[:table.index("</table>")]
+    assert table.count("<tr class=") == 10 and "link0 – wall" in table and "link10 –" not in table
+    assert "50 more moving pairs, farther apart" in text and "link59 – wall" in text
+    row = re.search(r"<td><b>min_clearance</b>.*?</tr>", text, re.S).group(0)
+    assert '<details class="more">' in row and row.count("wall: 0.07 m") == 25

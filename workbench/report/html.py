@@ -93,6 +93,8 @@ tr.warn td { background:#fff6e5 !important; }
 .card.worst img.pose { display:block; width:100%; max-width:220px; height:auto; margin-top:6px;
                        border:1px solid var(--line); border-radius:4px; background:#fff; }
 td.detail { font-size:13px; color:#3b4556; }
+td.detail details.more summary { display:inline; font-size:12px; }
+table.checks td.when { white-space:nowrap; }
 td.hot { background:#fff1d6; color:#8a4b00; font-weight:650; }
 .warnline { background:#fff6e5; border:1px solid #f3d19e; border-radius:6px; padding:6px 10px; }
 table.margins th { font-size:13px; }

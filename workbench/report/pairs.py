@@ -4,8 +4,9 @@
 "trajectory" ("plan" | "retimed" | "tracked"), "margin" (m, the pair's design margin),
 "why"}``.
 
-* moving pairs: minimum [mm], the trajectory and time it occurs at, the design margin and
-  the headroom min − margin [mm], coloured on the headroom scale of :mod:`.summary`;
+* moving pairs, closest first: minimum [mm], the trajectory and time it occurs at, the
+  design margin and the headroom min − margin [mm], coloured on the headroom scale of
+  :mod:`.summary` (the :data:`SHOWN` closest in the table, the others folded below it);
 * fixed pairs (both bodies rigid to the base, or a fixed link against an obstacle: their
   distance cannot change) in a separate small table, never the headline;
 * excluded pairs listed with why they were left out.
@@ -20,6 +21,8 @@ from .markup import esc
 from .summary import clearance_level
 
 LEVEL_ROW = {"red": "fail", "amber": "warn", "green": "pass", "grey": "na"}
+#: the closest moving pairs shown in the table; the others in a <details> block below it
+SHOWN = 10
 
 
 def _mm(v) -> str:
@@ -62,10 +65,15 @@ def clearance_pairs_html(checks: Mapping | None) -> str:
                         f'<td>{esc(p.get("trajectory", ""))}</td>'
                         f'<td class="num">{esc(readable(_float(t))) if _finite(t) else "—"}</td>'
                         f'<td class="num">{_mm(m)}</td><td class="num">{_mm(head)}</td></tr>')
-        out.append('<table class="grid narrow pairs moving"><thead><tr><th>pair</th>'
-                   "<th>kind</th><th>minimum [mm]</th><th>trajectory</th><th>when [s]</th>"
-                   "<th>design margin [mm]</th><th>headroom [mm]</th></tr></thead><tbody>"
-                   + "".join(rows) + "</tbody></table>")
+        head = ('<table class="grid narrow pairs moving"><thead><tr><th>pair</th>'
+                "<th>kind</th><th>minimum [mm]</th><th>trajectory</th><th>when [s]</th>"
+                "<th>design margin [mm]</th><th>headroom [mm]</th></tr></thead><tbody>")
+        out.append(head + "".join(rows[:SHOWN]) + "</tbody></table>")
+        if len(rows) > SHOWN:
+            out.append(f"<details><summary>{len(rows) - SHOWN} more moving pair"
+                       f"{'s' if len(rows) - SHOWN != 1 else ''}, farther apart</summary>"
+                       + head.replace("pairs moving", "pairs moving more")
+                       + "".join(rows[SHOWN:]) + "</tbody></table></details>")
     else:
         out.append('<p class="muted">no moving pair was measured</p>')
     if fixed:

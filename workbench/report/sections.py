@@ -225,6 +225,23 @@ CHECK_UNITS = {"max_tracking_error": "rad or m", "max_final_error": "rad or m",
                "press_force_tolerance": "N", "min_clearance": "m"}
 
 
+#: a check's detail longer than this is cut at a word, the rest folded in a <details>
+DETAIL_SHOWN = 240
+
+
+def _detail_html(detail) -> str:
+    """A check's detail text, escaped; past :data:`DETAIL_SHOWN` characters folded."""
+    if detail is None:
+        return ""
+    text = readable(detail) if not isinstance(detail, str) else detail
+    if len(text) <= DETAIL_SHOWN + 40:
+        return esc(text)
+    cut = text.rfind(" ", 0, DETAIL_SHOWN)
+    cut = cut if cut > DETAIL_SHOWN // 2 else DETAIL_SHOWN
+    return (f"{esc(text[:cut])} <details class=\"more\"><summary>… the rest</summary>"
+            f"{esc(text[cut:])}</details>")
+
+
 def asked_checks(problem) -> dict:
     """name -> limit of the checks the problem file names (in the order they are evaluated)."""
     spec = getattr(problem, "checks", None) if problem is not None else None
@@ -280,6 +297,7 @@ def _checks_section(checks, asked=(), metrics=None, plan_info=None) -> str:
                     f'{limit_text}</td>'
                     f'<td class="unit">{esc(CHECK_UNITS.get(name, ""))}</td>'
                     f'<td class="verdict">{verdict}</td><td>{esc(readable(c.get("where")))}</td>'
-                    f'<td>{esc(when)}</td><td class="detail">{esc(readable(c.get("detail")) if c.get("detail") is not None else "")}</td></tr>')
+                    f'<td class="when">{esc(when)}</td><td class="detail">'
+                    f'{_detail_html(c.get("detail"))}</td></tr>')
     return (f'<table class="grid checks"><thead>{head}</thead><tbody>{"".join(rows)}</tbody>'
             "</table>" + clearance_pairs_html(checks))
