@@ -139,3 +139,25 @@ def test_a_fine_motion_is_measured_on_few_samples():
     rows = [r for r, g in enumerate(sc._group_of) if sc.groups[g][:2] == ("panda_link0", "table")]
     assert np.count_nonzero(~np.isnan(sc._D[rows])) <= 20
     assert base.exact
+
+
+def test_a_prior_motion_bounds_a_close_one_and_stays_conservative():
+    """A tracked-like motion (the reference plus a small deviation, other sample times)
+    measured with the reference's Clearance as its prior: fewer queries, and still never
+    more clearance than coal finds on every sample."""
+    m, cm, obstacles = _arm()
+    t, Q = _motion(m.nq, 400, 11, lo=-1.0, hi=1.0)
+    sc = ExactScene(cm, obstacles, m)
+    ref = sc.clearance(t, Q, 0.01)
+    t2 = np.linspace(0.0, 2.0, 450)
+    rng = np.random.default_rng(3)
+    Q2 = np.vstack([np.interp(t2, t, Q[i]) for i in range(m.nq)]) \
+        + 1e-4 * rng.standard_normal((m.nq, t2.size))
+    with_prior = sc.clearance(t2, Q2, 0.01, prior=ref)
+    alone = ExactScene(cm, obstacles, m).clearance(t2, Q2, 0.01)
+    assert with_prior.queries + with_prior.hull_queries < alone.queries + alone.hull_queries
+    brute = _brute(m, cm, obstacles, t2, Q2)
+    for p in with_prior.pairs:
+        r = float(brute[(p.a, p.b)].min())
+        assert p.d_min <= r + 1e-9, (p.a, p.b)
+        assert (p.d_min >= 0.01 - 1e-9) == (r >= 0.01 - 1e-9)

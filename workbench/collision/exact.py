@@ -441,7 +441,8 @@ class ExactScene:
         return h
 
     # -- the query -----------------------------------------------------------------------
-    def clearance(self, t, q, margin: float = 0.0, *, rel_tol: float | None = None) -> Clearance:
+    def clearance(self, t, q, margin: float = 0.0, *, rel_tol: float | None = None,
+                  prior: Clearance | None = None) -> Clearance:
         """Signed distances of every pair on the samples ``q`` (nq, n) at times ``t`` (n,).
 
         A branch and bound over the samples, per shape pair, in rounds. A sample's lower
@@ -456,6 +457,10 @@ class ExactScene:
         |best - margin| and :data:`ABS_TOL`, at most half of |best - margin| (so the verdict,
         above or below the margin, is exact; a pair's distance is a bound that close).
         ``rel_tol`` given (0: coal's own minimum of every pair) turns ABS_TOL off.
+
+        ``prior``: a Clearance of this scene on another motion close to this one (the
+        retimed reference of a tracked run): its final lower bound at the sample nearest in
+        time, less the motion bound between the two configurations, bounds each sample too.
 
         ``PairClearance.d_min`` is min(best, the smallest bound of a skipped sample): never
         more clearance than there is, coal's own minimum (``exact``) when no skipped
@@ -474,14 +479,22 @@ class ExactScene:
         abs_tol = ABS_TOL if rel_tol is None else 0.0
         margin = float(margin)
         LB = self._lower_bounds(Q)
+        W = self._pair_weights()
+        if W is not None and not np.all(np.isfinite(W)):
+            W = None
+        pb = getattr(prior, "_bounds", None)
+        if pb is not None and W is not None and pb[2].shape[0] == P:
+            tp, Qp_, LBp = pb
+            j = np.clip(np.searchsorted(tp, t), 0, tp.size - 1)
+            jl = np.clip(j - 1, 0, tp.size - 1)
+            j = np.where(np.abs(tp[jl] - t) < np.abs(tp[j] - t), jl, j)
+            dQ = np.abs(Q - Qp_[:, j])                   # (nq, n)
+            LB = np.maximum(LB, LBp[:, j] - W @ dQ)
         self._Q = Q
         if self.cm.kind == "urdf":
             self._Qp = pin_configuration(self.pm, Q)
         self._placed = None
         self._T_at = None
-        W = self._pair_weights()
-        if W is not None and not np.all(np.isfinite(W)):
-            W = None
         hulls = self._hulls()
         n_p = len(self.pieces)
         has_hull = np.array([(gi in hulls) or (gj < n_p and gj in hulls)
@@ -501,6 +514,16 @@ class ExactScene:
         rnd = np.zeros(P, int)                  # rounds a shape pair took part in
 
         def bound(r, c, thr=np.inf):
+            """The lower bound of row r's samples c; one below zero counts for nothing
+            (-inf) unless no joint moves the pair: in contact, coal's depth of a mesh (its
+            deepest contact) is no signed distance that hulls or the motion bound bound, so
+            such samples are measured."""
+            lb = _bound(r, c, thr)
+            if rigid[r]:                         # nothing moves the pair: the same query
+                return lb
+            return np.where(lb < 0.0, -np.inf, lb)
+
+        def _bound(r, c, thr=np.inf):
             lb = LB[r, c]
             m = ms[r]
             if m.size and W is not None:
@@ -509,7 +532,7 @@ class ExactScene:
                     low = np.flatnonzero(lb < thr)
                     if low.size < c.size:
                         lb = lb.copy()
-                        lb[low] = bound(r, c[low])
+                        lb[low] = _bound(r, c[low])
                         return lb
                 pos = np.searchsorted(m, c)
                 w = W[r]
@@ -523,6 +546,32 @@ class ExactScene:
                 known = ~np.isnan(K[r, c])
                 lb = np.where(known, np.maximum(lb, np.where(known, K[r, c], -np.inf)), lb)
             return lb
+
+        rigid = (np.zeros(P, bool) if W is None else ~np.any(W > 0, axis=1))
+        cums = {}
+
+        def spread(r, c, thr):
+            """The samples of ``c`` to measure this round: each one's expected proof (the
+            nearest known value less ``thr``, in the motion bound's units along the samples)
+            reaching to the next, so the round covers ``c`` with few queries; a grid of
+            ROUND_PICKS x 2^round samples before anything is known or without a bound."""
+            m = ms[r]
+            if W is None or not m.size or not np.isfinite(thr):
+                s = max(1, c.size // (ROUND_PICKS << min(int(rnd[r]), 20)))
+                return c[::s]
+            if r not in cums:
+                cums[r] = np.r_[0.0, np.cumsum(np.abs(np.diff(Q, axis=1)).T @ W[r])]
+            cu = cums[r][c]
+            pos = np.clip(np.searchsorted(m, c), 0, m.size - 1)
+            near = np.where(np.abs(m[np.clip(pos - 1, 0, m.size - 1)] - c) < np.abs(m[pos] - c),
+                            m[np.clip(pos - 1, 0, m.size - 1)], m[pos])
+            reach = np.maximum(K[r, near] - thr, 0.0)
+            out, i = [], 0
+            while i < c.size:
+                j = max(i, int(np.searchsorted(cu, cu[i] + reach[i], "right")) - 1)
+                out.append(c[j])
+                i = max(j + 1, int(np.searchsorted(cu, cu[j] + reach[j], "right")))
+            return np.asarray(out, int)
 
         while active:
             picks = []
@@ -546,10 +595,11 @@ class ExactScene:
                     if not c.size:
                         continue
                     left += c.size
-                    s = max(1, c.size // (ROUND_PICKS << min(rnd[r], 20)))
+                    low_k = int(c[int(np.argmin(lb))])
+                    picks.append((low_k, int(r), g, True))      # coal at once: best sooner
+                    pk = spread(r, c, thr)
                     rnd[r] += 1
-                    pk = np.unique(np.r_[c[int(np.argmin(lb))], c[::s]])
-                    picks.extend((int(k), int(r), g) for k in pk)
+                    picks.extend((int(k), int(r), g, False) for k in pk if k != low_k)
                 if left:
                     still.append(g)
             active = still
@@ -560,8 +610,8 @@ class ExactScene:
                 break
             picks.sort()
             done = {}
-            for k, r, g in picks:
-                if has_hull[r] and np.isnan(K[r, k]):
+            for k, r, g, direct in picks:
+                if has_hull[r] and np.isnan(K[r, k]) and not direct:
                     h = self._query_hull(r, k) - HULL_TOL
                     hull_queries += 1
                     K[r, k] = h
@@ -573,7 +623,7 @@ class ExactScene:
                         best[g] = d
                     done.setdefault(r, []).append(k)
                 budget -= 1
-            for r in {r for _, r, _ in picks}:
+            for r in {p[1] for p in picks}:
                 ms[r] = np.flatnonzero(~np.isnan(K[r]))
                 mx[r] = np.flatnonzero(~np.isnan(D[r]))
                 if r in done:
@@ -612,6 +662,12 @@ class ExactScene:
         out = Clearance(pairs, t, Dg, complete=complete, queries=queries,
                         margin=margin, notes=notes, hull_queries=hull_queries)
         out._fill = lambda k, idx=None: self._fill_series(keep[k], idx)
+        if W is not None:          # every sample's final lower bound, for a later prior
+            fin = np.empty((P, n))
+            every = np.arange(n)
+            for r in range(P):
+                fin[r] = np.where(np.isnan(D[r]), bound(r, every), D[r])
+            out._bounds = (t, Q, fin)
         return out
 
     def _fill_series(self, rows, idx=None) -> np.ndarray:

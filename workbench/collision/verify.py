@@ -112,10 +112,11 @@ def _key(t, q) -> tuple:
     return (t.shape, q.shape, hash(t.tobytes()), hash(q.tobytes()))
 
 
-def measure(col: "Collision", model, t, q) -> "Clearance":
+def measure(col: "Collision", model, t, q, prior=None) -> "Clearance":
     """``ExactScene.clearance`` of the samples (t, q), measured once per collision setup:
     the same samples again (the plan's dense samples, checked by :func:`verify_plan` and
-    by the verdict) give the Clearance already measured."""
+    by the verdict) give the Clearance already measured. ``prior``: the Clearance of a
+    motion close to this one (see ``ExactScene.clearance``)."""
     sc = exact_scene(col, model)
     memo = getattr(col, "_measured", None)
     if memo is None:
@@ -123,7 +124,7 @@ def measure(col: "Collision", model, t, q) -> "Clearance":
     k = _key(t, q)
     c = memo.get(k)
     if c is None:
-        c = sc.clearance(t, q, col.margin)
+        c = sc.clearance(t, q, col.margin, prior=prior)
         memo[k] = c
         col.measure_queries = getattr(col, "measure_queries", 0) + c.queries
     return c
@@ -276,7 +277,9 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
             cands.append((-math.inf, f"{name}: not finite", name, float(t[-1])))
             continue
         if sc is not None:
-            c = measure(col, model, t, q)
+            # the tracked run follows the retimed reference: its bounds carry over
+            c = measure(col, model, t, q,
+                        prior=results.get("retimed") if name == "tracked" else None)
             results[name] = c
             m = _worst(c, skip, col)
             if m is not None:
