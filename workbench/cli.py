@@ -172,10 +172,23 @@ def cmd_model(args) -> int:
     return 0
 
 
+def _value_vs_limit(v, lim) -> tuple[str, str]:
+    """A check's value and limit as text, with the digits it takes to tell them apart
+    (1.00016 against 1, not 1 against 1)."""
+    a, b = _fmt(v), _fmt(lim)
+    for digits in (6, 8, 10):
+        if a != b or not isinstance(v, (int, float)) or not isinstance(lim, (int, float)) \
+                or v == lim:
+            break
+        a, b = number(v, f".{digits}g"), number(lim, f".{digits}g")
+    return a, b
+
+
 def _checks_table(checks: dict) -> str:
     def when(v):
         return None if v is None or (isinstance(v, float) and v != v) else v
-    rows = [[k, c.get("value"), c.get("limit"), "PASS" if c.get("passed") else "FAIL",
+    rows = [[k, *_value_vs_limit(c.get("value"), c.get("limit")),
+             "PASS" if c.get("passed") else "FAIL",
              c.get("where", ""), when(c.get("when"))] if c.get("checked", True) else
             [k, None, None, "not checked", str(c.get("detail", "")).removeprefix("not checked: "),
              None] for k, c in checks.items()]
@@ -268,8 +281,9 @@ def cmd_run(args) -> int:
     elif res.status == "failed":
         worst = ", ".join(
             f"{k}: {c.get('detail')}" if str(c.get("detail", "")).startswith("not evaluated")
-            else f"{k} = {_fmt(c.get('value'))} {'<' if k.startswith('min_') else '>'} "
-                 f"{_fmt(c.get('limit'))}"
+            else "{} = {} {} {}".format(k, _value_vs_limit(c.get("value"), c.get("limit"))[0],
+                                        "<" if k.startswith("min_") else ">",
+                                        _value_vs_limit(c.get("value"), c.get("limit"))[1])
             for k, c in res.failed_checks.items())
         print(f"FAILED checks: {safe(worst)}", file=sys.stderr)
     elif res.status == "passed":

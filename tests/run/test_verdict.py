@@ -266,3 +266,11 @@ def test_a_plan_on_a_position_limit_stays_inside_it():
     np.testing.assert_allclose(q_backoff(prob.bounds, prob.task), Q_BACKOFF * np.array([6.4, 0.6]))
     at_limit = problem_from_dict(dict(raw, task=dict(raw["task"], start={"q": [-1.5708, -0.3]})))
     assert q_backoff(at_limit.bounds, at_limit.task)[1] == 0.0
+
+
+def test_a_failed_ratio_shows_the_digits_that_tell_it_from_its_limit():
+    from workbench.cli import _checks_table
+    checks = {"max_dq_ratio": {"value": 1.0001576802745942, "limit": 1.0, "passed": False,
+                               "where": "waist", "when": 0.037, "detail": "", "checked": True}}
+    row = _checks_table(checks).splitlines()[-1].split()
+    assert row[:4] == ["max_dq_ratio", "1.00016", "1", "FAIL"]
