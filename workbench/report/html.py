@@ -83,7 +83,8 @@ tr.warn td { background:#fff6e5 !important; }
 .assumes li { margin:3px 0; }
 .assumes .kind { display:inline-block; min-width:120px; color:#8a4b00; font-weight:650;
                  font-size:13px; }
-.card.worst { min-width:190px; max-width:240px; border-width:2px; }
+.cards.worst-margins { flex-wrap:wrap; }
+.card.worst { flex:1 1 170px; min-width:170px; max-width:250px; border-width:2px; }
 .card.worst.green { border-color:#a8d5b5; background:var(--passbg); }
 .card.worst.amber { border-color:#f3d19e; background:#fff6e5; }
 .card.worst.red { border-color:#f1b0aa; background:var(--failbg); }

@@ -205,8 +205,8 @@ def pose_png(model, traj, t: float, *, problem=None, collision=None, size=(2.2, 
     ax.set_aspect("equal", adjustable="box")
     ax.set_xticks([])
     ax.set_yticks([])
-    for tx in ax.texts:
-        tx.set_fontsize(5)
+    for tx in ax.texts:                # obstacle names: unreadable at this size
+        tx.set_visible(False)
     ax.set_title(f"t = {float(t):.3g} s" + ("" if dim == 2 else "  (side view x–z)"),
                  fontsize=7)
     png = figure_png(fig, dpi=100)
