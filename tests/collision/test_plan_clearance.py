@@ -235,3 +235,31 @@ def test_hold_clearance_without_pairs_returns_the_plan_and_no_rows():
     from workbench.plan.clearance import hold_clearance
     plan_ = object()
     assert hold_clearance(plan_, None, SimpleNamespace(plan_collision=None)) == (plan_, [])
+
+
+def test_a_clearance_pass_that_fails_warm_is_solved_again_from_the_guess():
+    """A pass started from a plan deep inside a pair it adds may fail there (Ipopt:
+    Infeasible_Problem_Detected on a UR5 fold): hold_clearance solves the same pass once
+    more from the problem's guess (warm None) and goes on from that plan."""
+    import copy as _copy
+
+    from workbench.plan.clearance import hold_clearance
+    raw = copy.deepcopy(RAW)
+    raw["model"].pop("collision")
+    through = plan(problem_from_dict(raw))          # the tool-only plan: a link goes through
+    p = problem_from_dict(_raw())
+    ocp = OCP(p, p.build_model())
+    calls = []
+
+    def resolve(mesh_f, rows, warm):
+        calls.append("warm" if warm is not None else "guess")
+        out = _copy.copy(through)
+        out.stats = dict(through.stats)
+        out.violations = []
+        if warm is not None:
+            out.success, out.status = False, "Infeasible_Problem_Detected"
+        return out
+
+    r, rows = hold_clearance(through, resolve, ocp, None, max_passes=1)
+    assert calls == ["warm", "guess"] and rows
+    assert not any("pass failed" in v for v in r.violations)

@@ -446,7 +446,9 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
     Records ``clearance_passes``, ``clearance_rows``, the smallest distance
     (``plan_clearance``) and the bound passes' record
     (:func:`~.dense_bounds.record_bounds`); what is still too close is named in
-    ``violations``. Returns (plan, its clearance rows)."""
+    ``violations``. A pass that fails from the previous plan is solved once more from the
+    problem's own guess (``resolve(..., warm=None)``) before giving up. Returns (plan, its
+    clearance rows)."""
     from .dense_bounds import (BOUND_TOL, REPASS_TOL, bound_violations_of, new_bound_rows,
                                record_bounds, supports_rows)
 
@@ -462,6 +464,7 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
     first = int(result.iterations)
     iters: list[int] = []
     note = None
+    cold_tried = False
     trigger = pc.margin + CUSHION / 2 - CLEAR_TOL
     while True:
         t, d, where = dense_clearance(result, pc)
@@ -483,6 +486,16 @@ def hold_clearance(result: "Plan", resolve, ocp: "OCP", scheme=None,
         build_s += nxt.build_s
         solve_s += nxt.solve_s
         iters.append(int(nxt.iterations))
+        if not nxt.success and not cold_tried:
+            # warm from a plan deep inside a pair the pass adds, the solver may find the
+            # rows infeasible from there: the same pass once more from the start's guess
+            cold_tried = True
+            cold = resolve((tk - tk[0]) / (tk[-1] - tk[0]), crow + brow, None)
+            build_s += cold.build_s
+            solve_s += cold.solve_s
+            iters.append(int(cold.iterations))
+            if cold.success:
+                nxt = cold
         if not nxt.success:
             note = f"a clearance pass failed ({nxt.status}); the plan is the one before it"
             break
