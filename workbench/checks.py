@@ -1,7 +1,8 @@
-"""The design-review verdict: the checks a problem names, each against its limit.
+"""The design-review verdict: the checks a problem names and the limits its model has, each
+against its limit.
 
-    evaluate_checks(problem, plan=p, tracked=traj) -> {name: {value, limit, passed, where,
-                                                          when, detail}}
+    evaluate_checks(problem, plan=p, tracked=traj, retimed=r) -> {name: {value, limit, passed,
+                                                          where, when, detail, checked}}
 
 * ``max_tracking_error``: max over ticks and joints of |q − q_ref| (rad or m);
 * ``max_final_error``: max over joints of |q − q_ref| at the last tick (rad or m): the end
