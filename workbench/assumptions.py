@@ -157,6 +157,8 @@ def _not_checked(problem, model, result) -> list[str]:
     checks = getattr(result, "checks", None) or {}
     try:
         has = {k for k, (lim, _) in default_limits(problem, model).items() if lim is not None}
+        if math.isfinite(float(getattr(problem.bounds, "ee_force_max", math.inf))):
+            has.add("max_ee_force")            # a force limit, checked or not
     except Exception:  # noqa: BLE001 - without the limits, nothing to say
         return []
     out = []
