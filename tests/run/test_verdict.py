@@ -274,3 +274,16 @@ def test_a_failed_ratio_shows_the_digits_that_tell_it_from_its_limit():
                                "where": "waist", "when": 0.037, "detail": "", "checked": True}}
     row = _checks_table(checks).splitlines()[-1].split()
     assert row[:4] == ["max_dq_ratio", "1.00016", "1", "FAIL"]
+
+
+def test_a_force_limit_without_a_tracking_run_is_listed_as_not_checked():
+    from workbench.assumptions import verdict_assumptions
+    prob = wb.load_problem(PROBLEMS / "two_link_press.yaml",
+                           overrides={"track": "null", "checks": "{max_defect: 1.0e-6}"})
+    c = evaluate_checks(prob, plan=_plan_of(q1=0.5))
+    assert c["max_ee_force"]["checked"] is False and c["max_ee_force"]["limit"] != 60.0
+    got = verdict_assumptions(prob, prob.build_model(),
+                              SimpleNamespace(checks=c, plan=None, retime_result=None))
+    assert [a["text"] for a in got if a["kind"] == "not_checked"] == [
+        "max_ee_force is not checked although the model has that limit: no tracking "
+        "simulation measures the tool force"]
