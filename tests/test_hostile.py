@@ -271,3 +271,30 @@ def test_a_run_id_twice_and_a_linked_problem_folder_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="is a symbolic link"):
         RunFolder.create(tmp_path, "q")
     assert not list(elsewhere.iterdir())
+
+
+# -- Dask ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["closed port", "silent listener", "bad port"])
+def test_an_unreachable_dask_scheduler_is_refused_within_seconds(kind, tmp_path, capsys):
+    import socket
+    import time
+    pytest.importorskip("distributed")
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    if kind == "silent listener":
+        sock.listen(5)              # accepts, never answers
+    else:
+        sock.close()                # nothing listens there
+    address = f"tcp://127.0.0.1:{port}" if kind != "bad port" else "tcp://127.0.0.1:xx"
+    suite = tmp_path / "s.yaml"
+    suite.write_text(f"name: s\nrepeats: 1\nwarmup: 0\nproblems: [{{file: {MSD}}}]\n")
+    t0 = time.monotonic()
+    try:
+        assert main(["bench", str(suite), "--dask", address, "--out", str(tmp_path)]) == 2
+    finally:
+        sock.close()
+    took = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert "--dask: could not reach a Dask scheduler" in err and "unexpected" not in err, err
+    assert took < 8.0, took

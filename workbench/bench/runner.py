@@ -198,11 +198,43 @@ def run_cases(specs: Iterable[dict], *, jobs: int | None = None, dask=None,
     return records  # type: ignore[return-value]
 
 
+#: seconds to reach a Dask scheduler (a closed port, a listener that never answers) before
+#: the run is refused naming --dask
+DASK_CONNECT_S = 5.0
+
+
+def connect_dask(address: str):
+    """A ``distributed.Client`` on ``address``, or a ConfigError naming ``--dask`` after
+    :data:`DASK_CONNECT_S` seconds (distributed's own default waits 30 s and more)."""
+    from distributed import Client
+
+    from ..errors import ConfigError
+    from ..text import safe
+    got: dict = {}
+
+    def connect():
+        try:
+            got["client"] = Client(address, timeout=max(1.0, DASK_CONNECT_S - 1.0))
+        except BaseException as exc:       # noqa: BLE001 - handed to the caller below
+            got["error"] = exc
+    # distributed's handshake has no deadline of its own (a listener that accepts and never
+    # answers holds Client() for minutes): wait for it in a thread, at most the deadline
+    th = threading.Thread(target=connect, name="wb-dask-connect", daemon=True)
+    th.start()
+    th.join(DASK_CONNECT_S)
+    if "client" in got:
+        return got["client"]
+    exc = got.get("error")
+    why = "no answer" if exc is None else f"{type(exc).__name__}: {safe(exc)}"
+    raise ConfigError(f"could not reach a Dask scheduler at {safe(address)!r} within "
+                      f"{DASK_CONNECT_S:g} s ({why})"[:400], "--dask")
+
+
 def _run_dask(specs: list[dict], dask, done) -> None:
-    from distributed import Client, as_completed as dask_completed
+    from distributed import as_completed as dask_completed
 
     own = not hasattr(dask, "submit")
-    client = Client(dask) if own else dask
+    client = connect_dask(dask) if own else dask
     try:
         futs = [client.submit(execute_case, s, pure=False, key=f"wb-case-{s.get('case_id', i)}-"
                               f"{os.urandom(4).hex()}") for i, s in enumerate(specs)]
