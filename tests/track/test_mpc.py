@@ -170,10 +170,10 @@ def test_iterations_relinearise():
 
 
 def test_osqp_solver_agrees_with_qrqp():
-    prob = _two_link(mass_scale=1.1, mpc={"solver": "osqp"})
+    prob = _two_link(mass_scale=1.1, mpc={"solver": "qrqp"})
     ref = _quintic(prob)
     a = track(prob, ref).trajectory
-    b = track(_two_link(mass_scale=1.1), ref).trajectory               # qrqp, the default
+    b = track(_two_link(mass_scale=1.1), ref).trajectory               # osqp, the default
     assert np.max(np.abs(a.q - b.q)) < 1e-3
 
 
@@ -188,3 +188,21 @@ def test_cart_pole_underactuated(problems_dir):
     T = tr.trajectory
     assert np.max(np.abs(T.q - T.extra["q_ref"])) < 0.05
     assert np.max(np.abs(T.extra["tau_cmd"])) <= 20.0 * (1 + 1e-9)
+
+
+def test_press_force_limit_rows(problems_dir):
+    """two_link_press: the contact force rows keep the true and the Jᵀ-estimated tool force
+    under the 60 N limit through the touch-down and the 40 N press (without them: 61-64 N
+    at 1 kHz, 390 N at 100 Hz)."""
+    from workbench.plan import plan
+    prob = wb.load_problem(problems_dir / "two_link_press.yaml",
+                           overrides={"track.controller": "mpc"})
+    p = plan(prob)
+    assert p.success
+    tr = track(prob, p.trajectory)
+    T = tr.trajectory
+    assert tr.stats["mpc_rate_hz"] == 1000.0 and tr.stats["mpc_intervals"] == 20
+    assert np.max(np.linalg.norm(T.f_ee, axis=0)) <= 60.0
+    assert np.max(np.linalg.norm(T.f_ee_hat, axis=0)) <= 60.0
+    inside = (T.t >= 1.4) & (T.t <= 2.0)
+    np.testing.assert_allclose(np.linalg.norm(T.f_ee[:, inside], axis=0), 40.0, rtol=0.05)

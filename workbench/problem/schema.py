@@ -573,7 +573,8 @@ class MPCSpec(Strict):
     ``horizon``: seconds (a number with a point, 0.2) or intervals (an integer, 20);
     ``step`` (s): the interval length, a whole number of MPC ticks (default: the horizon in
     20 intervals; with an integer horizon, one MPC tick); ``rate`` (Hz): how often the QP is
-    solved, dividing ``track.rate`` (default ``track.rate`` / 10); ``iterations``: QPs a
+    solved, dividing ``track.rate`` (default ``track.rate`` / 10; with a contact surface
+    ``track.rate`` and 20 intervals of one tick); ``iterations``: QPs a
     tick (1: the real-time iteration on the reference's linearisation; more: re-linearised
     along each prediction, an SQP); ``state_bounds``: soft | hard | off (q and q̇ limits);
     ``warm_start``: from the previous solution shifted by one tick."""
@@ -581,7 +582,7 @@ class MPCSpec(Strict):
     horizon: int | float = 0.2
     step: Num | None = None
     rate: Num | None = None
-    solver: Literal["osqp", "qrqp"] = "qrqp"
+    solver: Literal["osqp", "qrqp"] = "osqp"
     iterations: Int = Field(1, ge=1, le=50)
     weights: MPCWeights = Field(default_factory=MPCWeights)
     state_bounds: Literal["soft", "hard", "off"] = "soft"

@@ -10,6 +10,7 @@ over N intervals of length h (the horizon N h) starting at the tick's time t,
                −τ_max ≤ u_ref,j + δu_j ≤ τ_max                        (hard)
                q_lo − σ_j ≤ q_ref,j + δq_j ≤ q_hi + σ_j,
                |q̇_ref,j + δq̇_j| ≤ q̇_max + σ_j,
+               g_j δx_j − σ_j ≤ f_max − F_c(x_ref,j)                  (contact force, soft)
                σ_j ≥ 0                                                 (soft, j ≥ 1)
 
 with δx = x − x_ref, δu = u − u_ref along the tracked reference (the press targets inside a
@@ -26,6 +27,14 @@ The terminal weight P_N is the cost-to-go of the time-varying LQR of the same li
 (backward Riccati recursion with stride h from the DARE of the final point): without active
 constraints the MPC applies exactly that LQR's control, so a short horizon loses nothing but
 the constraints' look-ahead. ρ, w: :data:`SLACK_L1`, :data:`SLACK_QUAD`.
+
+With a contact surface and a force limit (``limits.ee_force``), F_c(x) = k d + c ḋ (the
+plate's normal force, penetration d, stiffness k, damping c) where the reference is in
+contact, and F_c(x) = c (ḋ + α d) where it is not (the QP tracker's approach row, α =
+:data:`APPROACH_RATE`: a tool at clearance −d comes down at most at f_max / c + α (−d), so it
+touches the plate with c ḋ ≤ f_max); g_j its gradient at the reference. A row on k d + c ḋ
+alone lets the tool come in fast while d < 0 (the two terms cancel at the nodes) and hit
+between them: 379 N on two_link_press against its 60 N limit.
 
 ``iterations`` > 1: after the first QP the dynamics are re-linearised along its predicted
 trajectory (x̄, ū) (c_j = F(x̄_j, ū_j) − A_j (x̄_j − x_ref,j) − B_j (ū_j − u_ref,j) − x_ref,j+1)
@@ -75,6 +84,11 @@ SLACK_L1 = 1e3          # ρ: exact L1 penalty of a state-bound slack
 SLACK_QUAD = 1e4        # w: its quadratic part (curvature for ADMM)
 INF = 1e30              # OSQP's infinity
 SOLVED = (1, 2)         # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
+OSQP_MAX_ITER = 7       # OSQP_MAX_ITER_REACHED
+#: the primal residual below which OSQP's iterate at its iteration cap is used (inaccurate)
+MAX_ITER_PRIM_RES = 1e-4
+#: α (1/s): out of contact the allowed approach speed grows by α per metre of clearance
+APPROACH_RATE = 20.0
 #: the longest RK4 substep (s) of the controller's discrete model
 MAX_SUBSTEP = 0.0025
 #: intervals the default horizon is split into
@@ -127,13 +141,22 @@ def _eval_mapped(fn: ca.Function, n: int, *args):
     return res
 
 
-def resolve_timing(spec, track_rate: float):
+def resolve_timing(spec, track_rate: float, contact: bool = False):
     """(r plant ticks per MPC tick, s MPC ticks per interval, N intervals) from ``track.mpc``.
 
     rate: default track.rate / 10 (at least 1 plant tick); horizon: seconds (a float) or
     intervals (an int); step: seconds per interval, default the horizon / 20 rounded to
-    whole MPC ticks (an int horizon: one MPC tick)."""
-    rate = float(spec.rate) if spec.rate is not None else track_rate / 10.0
+    whole MPC ticks (an int horizon: one MPC tick).
+
+    With a contact surface (``contact``) the defaults are rate = track.rate and a horizon of
+    :data:`DEFAULT_INTERVALS` intervals of one tick: a torque held for 10 ms over a
+    touch-down on a stiff plate (5·10⁴ N/m under the two-link's tool: a period of ~25 ms)
+    gives a force spike (two_link_press: 80-390 N against its 60 N limit at 100 Hz, 0.2 s in
+    10 ms intervals, with the force rows; 40 N at 1 kHz, 20 × 1 ms)."""
+    if contact and spec.rate is None:
+        rate = track_rate
+    else:
+        rate = float(spec.rate) if spec.rate is not None else track_rate / 10.0
     r = track_rate / rate
     if abs(r - round(r)) > 1e-6 * r or round(r) < 1:
         raise ConfigError(f"track.mpc.rate = {rate:g} Hz must divide track.rate = "
@@ -142,6 +165,8 @@ def resolve_timing(spec, track_rate: float):
     r = int(round(r))
     period = r / track_rate
     hor = spec.horizon
+    if contact and "horizon" not in spec.model_fields_set and spec.step is None:
+        hor = DEFAULT_INTERVALS
     if spec.step is not None:
         s = float(spec.step) / period
         if abs(s - round(s)) > 1e-6 * s or round(s) < 1:
@@ -179,7 +204,10 @@ class MPCTracker(Controller):
         nx = 2 * nq
         self.nq, self.nu, self.nx = nq, nu, nx
         track_rate = 1.0 / ctx.dt
-        r, s, N = resolve_timing(spec, track_rate)
+        lim = ctx.limits
+        fmax = float(lim.ee_force_max)
+        srf = ctx.surface if model.tip_dim else None
+        r, s, N = resolve_timing(spec, track_rate, contact=srf is not None)
         self.r, self.s, self.N = r, s, N
         self.period = r * ctx.dt
         h = s * self.period
@@ -257,6 +285,27 @@ class MPCTracker(Controller):
         self.xlo = np.where(np.isfinite(xlo), xlo, -INF)[rows]
         self.xhi = np.where(np.isfinite(xhi), xhi, INF)[rows]
         self.soft = mode == "soft" and rows.size > 0
+        # the contact force k d + c ḋ (unclipped: negative in free space) at the reference
+        # and its gradient, for the force rows g_j δx_j − σ_j ≤ f_max − F(x_ref,j)
+        self.force_rows = srf is not None and np.isfinite(fmax)
+        self.fmax = fmax
+        if self.force_rows:
+            xs = ca.SX.sym("x", nx)
+            nv = ca.DM(srf.normal)
+            dpen = ca.dot(nv, ca.DM(srf.point) - model.fk(xs[:nq]))
+            dd = -ca.dot(nv, ca.mtimes(model.J(xs[:nq]), xs[nq:]))
+            fc = ca.Function("mpc_contact", [xs], [dpen, dd, ca.jacobian(dpen, xs),
+                                                    ca.jacobian(dd, xs)])
+            dv, ddv, gd, gdd = (np.asarray(v, float) for v in fc.map(G)(X_ref))
+            dv, ddv = dv.ravel(), ddv.ravel()
+            gd, gdd = gd.reshape(G, nx), gdd.reshape(G, nx)
+            # in contact at the reference: the plate's force k d + c ḋ; out of it: the
+            # approach row c (ḋ + α d), so that a tool at clearance −d comes down at most
+            # at (f_max / c) + α (−d) and touches the plate with c ḋ ≤ f_max
+            kk = np.where(dv > 0, srf.stiffness, srf.damping * APPROACH_RATE)
+            self.Fc = kk * dv + srf.damping * ddv                                # (G,)
+            self.Gc = np.ascontiguousarray(kk[:, None] * gd + srf.damping * gdd)  # (G, nx)
+        self.slack = self.soft or self.force_rows
         self._build_qp()
         self.iterations_max = int(spec.iterations)
         self.warm = bool(spec.warm_start)
@@ -277,7 +326,7 @@ class MPCTracker(Controller):
     def _build_qp(self):
         nx, nu, N = self.nx, self.nu, self.N
         nb = self.brow.size
-        ns = N if self.soft else 0
+        ns = N if self.slack else 0
         self.ns = ns
         nz = (N + 1) * nx + N * nu + ns
         self.nz = nz
@@ -335,15 +384,25 @@ class MPCTracker(Controller):
                         add(m + a, ix(j) + i, 1.0)
                         add(m + a, isg + j - 1, 1.0)
                     m += nb
-                self.sig_row0 = m
-                for j in range(N):
-                    add(m + j, isg + j, 1.0)
-                m += N
             else:
                 for j in range(1, N + 1):
                     for a, i in enumerate(self.brow):
                         add(m + a, ix(j) + i, 1.0)
                     m += nb
+        # contact force rows (j = 1..N): g_j δx_j − σ_j ≤ f_max − F(x_ref,j)
+        self.frc_row0 = m
+        if self.force_rows:
+            Gid = np.empty((N, nx), int)
+            for j in range(1, N + 1):
+                for b in range(nx):
+                    Gid[j - 1, b] = add(m, ix(j) + b)
+                add(m, isg + j - 1, -1.0)
+                m += 1
+        if self.slack:
+            self.sig_row0 = m
+            for j in range(N):
+                add(m + j, isg + j, 1.0)
+            m += N
         self.m = m
         nnz = nid[0]
         coo = sp.coo_matrix((np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=(m, nz))
@@ -357,6 +416,8 @@ class MPCTracker(Controller):
             self.Ax[pos[i]] = v
         self.posA = pos[Aid]                            # (N, nx, nx)
         self.posB = pos[Bid]                            # (N, nx, nu)
+        if self.force_rows:
+            self.posG = pos[Gid]                        # (N, nx)
         # cost: block diagonal h Q, h R, P_N (upper triangle), slack
         Qh, Rh = self.Q * self.h, self.R * self.h
         Pr, Pc, Pid = [], [], []
@@ -398,7 +459,7 @@ class MPCTracker(Controller):
             self.qvec[isg:] = SLACK_L1
         self.l = np.full(m, -INF)
         self.u = np.full(m, INF)
-        if self.soft:
+        if self.slack:
             self.l[self.sig_row0:self.sig_row0 + N] = 0.0
         # window index helpers
         self.jsteps = np.arange(N) * self.s
@@ -464,6 +525,11 @@ class MPCTracker(Controller):
             else:
                 self.l[b0:b0 + N * nb] = lo
                 self.u[b0:b0 + N * nb] = hi
+        if self.force_rows:
+            gj = i + self.jsteps1
+            self.Ax[self.posG] = self.Gc[gj]
+            f0 = self.frc_row0
+            self.u[f0:f0 + N] = self.fmax - self.Fc[gj]
 
     @staticmethod
     def _shift(Y: np.ndarray, a: float) -> np.ndarray:
@@ -480,8 +546,10 @@ class MPCTracker(Controller):
         nb = self.brow.size
         if nb:
             blocks.append((self.bnd_row0, 2 * nb if self.soft else nb))
-            if self.soft:
-                blocks.append((self.sig_row0, 1))
+        if self.force_rows:
+            blocks.append((self.frc_row0, 1))
+        if self.slack:
+            blocks.append((self.sig_row0, 1))
         for r0, w in blocks:
             seg = y[r0:r0 + N * w].reshape(N, w)
             y[r0:r0 + N * w] = self._shift(seg, a).ravel()
@@ -521,7 +589,10 @@ class MPCTracker(Controller):
             res = sv.solve(raise_error=False)
             y = None if res.y is None else np.asarray(res.y, float)
             self._y = y if y is not None and np.all(np.isfinite(y)) else None
-            return res.x, res.info.status_val, res.info.iter
+            st = res.info.status_val
+            if st == OSQP_MAX_ITER and res.info.prim_res < MAX_ITER_PRIM_RES:
+                st = 2             # the last ADMM iterate keeps the rows to 1e-4: inaccurate
+            return res.x, st, res.info.iter
         kw = {}
         if ws is not None:
             kw = {"x0": ws[0], "lam_a0": ws[1] if ws[1] is not None else self._lam_a,
@@ -580,7 +651,7 @@ class MPCTracker(Controller):
         u0 = self.plan_u[0]
         if np.any(np.abs(u0) >= self.tmax * (1 - 1e-6)):
             self.tau_active += 1
-        if self.soft and np.max(z[-self.ns:]) > 1e-6:
+        if self.slack and np.max(z[-self.ns:]) > 1e-6:
             self.state_slack += 1
         return np.clip(u0, self.tau_lo, self.tau_hi)
 
