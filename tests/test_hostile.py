@@ -298,3 +298,12 @@ def test_an_unreachable_dask_scheduler_is_refused_within_seconds(kind, tmp_path,
     err = capsys.readouterr().err
     assert "--dask: could not reach a Dask scheduler" in err and "unexpected" not in err, err
     assert took < 8.0, took
+
+
+# -- control bytes in names (tests/data/hostile/valid/: files that load) --------------------
+def test_model_prints_names_with_their_control_bytes_escaped(capsys):
+    path = HOSTILE / "valid" / "names_terminal_escapes.yaml"
+    assert main(["model", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out
+    assert "ball\\x1b]0;pwned\\x07\\x1b[2J" in out

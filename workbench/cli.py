@@ -129,10 +129,10 @@ def cmd_model(args) -> int:
     if dq is None:
         dq = np.array(prob.task.start.dq) if prob.task.start.dq is not None else np.zeros(m.nq)
     np.set_printoptions(precision=5, suppress=True, linewidth=120)
-    print(f"model   {m.name}")
+    print(f"model   {safe(m.name)}")
     print(f"nq      {m.nq}")
     print(f"nu      {m.nu}")
-    print(f"joints  {', '.join(m.joint_names)}")
+    print(f"joints  {safe(', '.join(m.joint_names))}")
     types, units = m.coordinate_types, m.coordinate_units
     print(f"types   {', '.join(types)}")
     print(f"B       {np.array2string(m.B, prefix='        ')}")
@@ -158,9 +158,9 @@ def cmd_model(args) -> int:
     if col is not None and col.links is not None:
         print("\ncollision geometry (model.collision; the plan keeps the capsules, coal checks "
               "the exact shapes):")
-        print(col.links.describe())
+        print(safe(col.links.describe(), lines=True))
         if col.obstacles:
-            print("obstacles: " + ", ".join(f"{o.name} ({o.kind})" for o in col.obstacles)
+            print("obstacles: " + ", ".join(f"{safe(o.name)} ({o.kind})" for o in col.obstacles)
                   + f"; min_distance {col.margin:g} m")
     if args.latex:
         if m.latex:
