@@ -25,6 +25,28 @@ planning time, duration, effort, the most |τ| / τ_max, the true clearance. The
 (:data:`TARGETS`): median whole run ≤ 10 s, median plan ≤ 5 s, none over 60 s,
 verification ≤ 20 % of the plan. ``--quick``: three scenes (Panda bin, UR5 pole, UR5 fold).
 
+Measured (``--quick``, seed 0, 2026-12-25, the 2-core machine shared with six other jobs at
+a load of ~9, so the wall times are mostly the others' load: each run's own CPU seconds in
+brackets; geometry: fallback capsules, the meshes not installed):
+
+=============== ====== ================ ============ ======= ====== ======= ========== =====
+scene           status first solves it  run s (CPU)  plan s  verif. true cl. T s / eff. peer
+=============== ====== ================ ============ ======= ====== ======= ========== =====
+Panda bin       passed lin 150, rest    579 (166)    536     21.4   12.1 mm 3.46 / 832 a
+                       123, seed 88
+UR5 pole        passed 32, 28, seed 46  48 (11)      14.3    17.4   155 mm  3.13 / 432 b
+UR5 fold (self) passed 84, rest 167 x   149 (41)     127     15.6   13.4 mm 3.07 / 2179 c
+=============== ====== ================ ============ ======= ====== ======= ========== =====
+
+Peer (OMPL RRTConnect + simplify + toppra, obstacles only, Python validity checks on coal):
+a 4.0 s, T 0.75 s, effort 1593, max |τ|/τ_max 1.26, clearance 24.1 mm; b 1.5 s, 1.20 s,
+6906, 11.8, 54.8 mm; c 1.5 s, 0.64 s, 9617, 5.5, 193 mm. The peer is faster to a motion
+and its motion shorter (toppra is time-optimal under the speed and acceleration limits),
+but it exceeds the torque limits 1.3-12 times (the UR5 URDF has no acceleration limits)
+and its effort is 2-16 x; the plan holds them and certifies the clearance. The targets are
+not met here: the plan's clearance passes are most of the plan (Panda bin: 4 passes of
+126-198 iterations for the winner, 1172 for the second start; the first solves 88-150).
+
 Per scene (seeded: scene k of robot r is the same on every machine): a start and a goal
 at 20-80 % of each joint's range (±0.6 π for a continuous joint), 1-4 obstacles of mixed
 kinds (sphere, box with a random rpy, capsule, cylinder, a floor half-space below the
@@ -812,7 +834,8 @@ def targets_main(a) -> int:
           f"{TARGETS['median_run_s']:g}), median plan {_f(med_plan, '{:.1f}')} s (<= "
           f"{TARGETS['median_plan_s']:g}), slowest run {max(run_s):.1f} s (<= "
           f"{TARGETS['max_run_s']:g}), verification / plan median "
-          f"{_f(float(np.median(fr)) if fr else math.nan, '{:.2f}')} (<= {TARGETS['verify_frac']:g})")
+          f"{_f(float(np.median(fr)) if fr else math.nan, '{:.2f}')} "
+          f"(<= {TARGETS['verify_frac']:g})")
     met = (med_run <= TARGETS["median_run_s"] and med_plan <= TARGETS["median_plan_s"]
            and max(run_s) <= TARGETS["max_run_s"]
            and bool(fr) and float(np.median(fr)) <= TARGETS["verify_frac"])

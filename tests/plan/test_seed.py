@@ -112,7 +112,8 @@ def test_default_starts_add_the_seed_only_when_the_straight_guess_collides(monke
 
 def _clear_raw():
     raw = copy.deepcopy(RAW)
-    raw["task"]["obstacles"] = [{"name": "far", "box": {"center": [-1.5, -1.5], "size": [0.2, 0.2]}}]
+    raw["task"]["obstacles"] = [{"name": "far",
+                                 "box": {"center": [-1.5, -1.5], "size": [0.2, 0.2]}}]
     return raw
 
 
