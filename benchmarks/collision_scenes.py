@@ -801,7 +801,8 @@ def targets_main(a) -> int:
     oracles = {}
     for k, (name, d) in enumerate(scenes):
         robot = "panda" if "panda" in d["model"]["urdf"] else "ur5"
-        r = run_workbench(d, tmp / f"s{k}", timeout=a.timeout)
+        r = ({"run_s": math.nan} if a.peer_only
+             else run_workbench(d, tmp / f"s{k}", timeout=a.timeout))
         T, eff = plan_effort(r["run_dir"]) if r.get("run_dir") else (math.nan, math.nan)
         r.update(name=name, T=T, effort=eff)
         if not a.no_peer:
@@ -825,6 +826,8 @@ def targets_main(a) -> int:
               f"{_f(r.get('peer_plan_s'), '{:.2f}')} | {_f(r.get('peer_T'), '{:.2f}')} | "
               f"{_f(r.get('peer_effort'), '{:.4g}')} | {_f(r.get('peer_tau_ratio'), '{:.2f}')} | "
               f"{mm(r.get('peer_clearance'))} |", flush=True)
+    if a.peer_only:
+        return 0
     run_s = [r["run_s"] for r in rows]
     plan_s = [r["plan_s"] for r in rows if r.get("plan_s") is not None]
     fr = [r["verify_s"] / r["plan_s"] for r in rows if r.get("plan_s") and r.get("verify_s")]
@@ -861,6 +864,8 @@ def main(argv=None) -> int:
                          "targets and the peer")
     ap.add_argument("--quick", action="store_true", help="--targets on 3 scenes")
     ap.add_argument("--no-peer", action="store_true", help="--targets without the peer")
+    ap.add_argument("--peer-only", action="store_true",
+                    help="--targets: the peer alone (no workbench runs)")
     ap.add_argument("--timeout", type=float, default=600.0, help="s per workbench run")
     a = ap.parse_args(argv)
     if a.targets or a.quick:
