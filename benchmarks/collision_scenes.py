@@ -707,6 +707,10 @@ def peer(d: dict, oracle: Oracle, budget_s: float = 5.0, resolution: float = 0.0
     import toppra.constraint as constraint
     from workbench.problem import problem_from_dict
     ou.setLogLevel(ou.LOG_WARN)
+    try:                                     # reproducible: OMPL's seed, once per process
+        ou.RNG.setSeed(int(seed) + 1)
+    except Exception:  # noqa: BLE001 - already seeded (its samplers exist): a note, not a stop
+        pass
     pr = problem_from_dict(d, path=HERE / "peer.yaml")
     model = pr.build_model()
     lim = model.limits
