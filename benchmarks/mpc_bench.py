@@ -15,7 +15,8 @@ side by side under model error.
   |τ_cmd| / τ_max and the ticks the command saturated.
 
 The solve time is the controller's ``step`` on an MPC tick (filling the QP, the solve, the
-shift), measured in the tracking loop; ``rtf_p99`` = p99 / period. ``--quick`` (< 60 s on
+shift), measured in the tracking loop (wall clock, and the thread's CPU time beside it:
+the solve without the waits of a loaded machine); ``rtf_p99`` = p99 / period. ``--quick`` (< 60 s on
 an idle machine): the two-link only, OSQP, mass_scale 1.2. The machine's load average is
 printed beside the figures (timings on a loaded machine are longer; compare ratios).
 """
@@ -66,8 +67,9 @@ def figures(prob, ref, model=None) -> dict:
            "tau_ratio": float(np.nanmax(np.abs(T.extra["tau_cmd"]) / tmax[:, None])),
            "saturated_ticks": int(st["saturated_ticks"]), "wall_s": round(wall, 3)}
     for k in ("mpc_solve_us_median", "mpc_solve_us_p99", "mpc_solve_us_max", "mpc_period_us",
-              "mpc_rtf_p99", "mpc_late_ticks", "mpc_ticks", "mpc_qp_iter_median",
-              "mpc_not_solved_ticks", "mpc_intervals", "mpc_step_s", "mpc_linearise_s"):
+              "mpc_rtf_p99", "mpc_solve_cpu_us_median", "mpc_solve_cpu_us_p99",
+              "mpc_late_ticks", "mpc_ticks", "mpc_qp_iter_median", "mpc_not_solved_ticks",
+              "mpc_intervals", "mpc_step_s", "mpc_linearise_s"):
         if k in st:
             out[k] = st[k]
     return out
@@ -124,7 +126,8 @@ def main(argv=None) -> int:
     def line(name, f):
         keys = ("max_error", "final_error", "tau_ratio", "saturated_ticks", "mpc_solve_us_median",
                 "mpc_solve_us_p99", "mpc_solve_us_max", "mpc_period_us", "mpc_rtf_p99",
-                "mpc_late_ticks", "mpc_qp_iter_median")
+                "mpc_solve_cpu_us_median", "mpc_solve_cpu_us_p99", "mpc_late_ticks",
+                "mpc_qp_iter_median", "mpc_not_solved_ticks")
         print(f"{name:44s} " + "  ".join(
             f"{k.replace('mpc_', '')}={f[k]:.4g}" if isinstance(f[k], float) else f"{k}={f[k]}"
             for k in keys if k in f), flush=True)

@@ -206,3 +206,30 @@ def test_press_force_limit_rows(problems_dir):
     assert np.max(np.linalg.norm(T.f_ee_hat, axis=0)) <= 60.0
     inside = (T.t >= 1.4) & (T.t <= 2.0)
     np.testing.assert_allclose(np.linalg.norm(T.f_ee[:, inside], axis=0), 40.0, rtol=0.05)
+
+
+def test_discrete_linearisation_is_the_rk4_jacobian():
+    """The variational RK4 (x⁺, ∂x⁺/∂x, ∂x⁺/∂u at many points) equals CasADi's Jacobian of
+    the same RK4 graph."""
+    import casadi as ca
+    from workbench.track.mpc import DiscreteLinearisation, rhs_jacobian
+    m = _two_link().build_model()
+    L = DiscreteLinearisation(m, 0.01, 4)
+    rhs = rhs_jacobian(m)
+    X, U, F0 = ca.MX.sym("x", 4), ca.MX.sym("u", 2), ca.MX.sym("f", 2)
+    x, hs = X, 0.0025
+    for _ in range(4):
+        k1 = rhs(x, U, F0)[0]
+        k2 = rhs(x + 0.5 * hs * k1, U, F0)[0]
+        k3 = rhs(x + 0.5 * hs * k2, U, F0)[0]
+        k4 = rhs(x + hs * k3, U, F0)[0]
+        x = x + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Fn = ca.Function("F", [X, U, F0], [x, ca.jacobian(x, X), ca.jacobian(x, U)])
+    rng = np.random.default_rng(1)
+    Xs, Us, Fs = rng.standard_normal((4, 5)), 10 * rng.standard_normal((2, 5)), np.zeros((2, 5))
+    a, A, B = L(Xs, Us, Fs)
+    for i in range(5):
+        xn, Ax, Bx = Fn(Xs[:, i], Us[:, i], Fs[:, i])
+        np.testing.assert_allclose(a[i], np.asarray(xn).ravel(), atol=1e-12)
+        np.testing.assert_allclose(A[i], np.asarray(Ax), atol=1e-12)
+        np.testing.assert_allclose(B[i], np.asarray(Bx), atol=1e-12)

@@ -47,21 +47,26 @@ Solvers (``solver``), on the same sparse multiple-shooting QP (variables interle
 fixed; each tick copies the window's A_j, B_j and P_N into the CSC arrays by one precomputed
 index map and sets the bounds):
 
-* ``qrqp`` (default): CasADi's active-set QP on a sparse QR of the KKT system. With no bound
-  active a tick is one KKT solve; it is exact whatever the scaling, and warm-started from the
-  previous solution shifted by one tick (primal and multipliers: the active set) it needs 2
-  iterations a tick where a cold start needs 22 on a reference that saturates τ.
-* ``osqp``: ADMM, warm-started likewise. Slightly faster per tick on the two-link when no bound
-  is active, but it needs ~30 iterations whatever the start, and with the soft state rows the
-  ADMM iterations stall (the 200-iteration cap on ~100 of 450 ticks in
-  tests/track/test_mpc.py's speed-limit case, where qrqp solves every tick in 1 iteration).
+* ``osqp`` (default): ADMM, warm-started from the previous solution shifted by one tick
+  (primal and multipliers); ~20-30 iterations a tick whatever the start; its iterate at the
+  iteration cap is used when the rows hold to :data:`MAX_ITER_PRIM_RES` (with the soft state
+  rows ADMM can stall there: 98 of 450 ticks unsolved in tests/track/test_mpc.py's
+  speed-limit case before, 2 after). The fastest of the two on the 7-joint Panda (N = 25:
+  ~18 ms against qrqp's ~54 ms median per tick, both on a machine at load 11 on 2 cores).
+* ``qrqp``: CasADi's active-set QP on a sparse QR of the KKT system. With no bound active a
+  tick is one KKT solve; exact whatever the scaling; the warm start (the shifted solution and
+  its multipliers: the active set) takes it from 22 iterations a tick to 2 on a reference
+  that saturates τ. Slower on large QPs (the sparse QR of a 1,000-row KKT matrix).
+
+CasADi's HPIPM conic (in this CasADi build) solved the same stage-structured QP (bounds as
+simple bounds) in about the CPU time of OSQP for the Panda's size (3.4 vs 4.5 ms, N = 25,
+random data, loaded machine), not enough to restructure the soft rows for it.
 
 The warm start is the previous prediction interpolated at t + Δ + j h (the last point held).
-A tick whose QP is not solved applies the shifted previous plan's first control. Fatrop on the
-nonlinear multiple-shooting NLP (through ``nlpsol``) and a condensed dense QP were not built:
-the first pays a per-call overhead near the two-link's 1 ms budget, the second builds a
-dense Hessian of N·nu unknowns per tick (O(N² nx² nu)); see benchmarks/mpc_bench.py for the
-figures of the two that are.
+A tick whose QP is not solved applies the shifted previous plan's first control. Not tried:
+Fatrop on the nonlinear multiple-shooting NLP (through ``nlpsol``) and a condensed dense QP
+(a dense Hessian of N·nu unknowns built per tick, O(N² nx² nu)). benchmarks/mpc_bench.py
+measures the two solvers above.
 
 Stats: the solve time of every MPC tick (median, p99, max, µs) beside the tick period, their
 ratio (the real-time factor: p99 / period ≤ 1 keeps up), the ticks over the period, OSQP's
@@ -98,9 +103,9 @@ OSQP_SETTINGS = dict(eps_abs=1e-5, eps_rel=1e-5, max_iter=200, polishing=False,
                      check_termination=5)
 
 
-def discrete_model(model, h: float, substeps: int, surface=None) -> ca.Function:
-    """F(x, u, f_load) -> x⁺: ``substeps`` RK4 steps over h with u and f_load held; a
-    contact surface's force (k d + c ḋ when penetrating) evaluated inside every stage."""
+def rhs_jacobian(model, surface=None) -> ca.Function:
+    """(x, u, f_load) -> (ẋ, ∂ẋ/∂x, ∂ẋ/∂u) of ẋ = [q̇; M⁻¹(B u + Jᵀ f − bias)], f = f_load plus
+    a contact surface's force (k d + c ḋ when penetrating); one SX Function."""
     nq, nu, dim = model.nq, model.nu, model.tip_dim
     xs = ca.SX.sym("x", 2 * nq)
     us = ca.SX.sym("u", nu)
@@ -111,34 +116,56 @@ def discrete_model(model, h: float, substeps: int, surface=None) -> ca.Function:
         ddq = model.forward_dynamics_ext(q, dq, us, f)
     else:
         ddq = model.forward_dynamics(q, dq, us)
-    rhs = ca.Function("mpc_rhs", [xs, us, fs], [ca.vertcat(dq, ddq)])
-    X, U, FL = ca.MX.sym("x", 2 * nq), ca.MX.sym("u", nu), ca.MX.sym("f_load", dim)
-    hs = h / substeps
-    x = X
-    for _ in range(substeps):
-        k1 = rhs(x, U, FL)
-        k2 = rhs(x + 0.5 * hs * k1, U, FL)
-        k3 = rhs(x + 0.5 * hs * k2, U, FL)
-        k4 = rhs(x + hs * k3, U, FL)
-        x = x + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("mpc_F", [X, U, FL], [x], ["x", "u", "f_load"], ["x_next"])
+    xd = ca.vertcat(dq, ddq)
+    return ca.Function("mpc_rhs_jac", [xs, us, fs],
+                       [xd, ca.jacobian(xd, xs), ca.jacobian(xd, us)])
 
 
-def linearisation(F: ca.Function) -> ca.Function:
-    """(x, u, f) -> (F, ∂F/∂x, ∂F/∂u)."""
-    X, U, FL = (ca.MX.sym(n, F.size1_in(i)) for i, n in enumerate(("x", "u", "f")))
-    xn = F(X, U, FL)
-    return ca.Function("mpc_lin", [X, U, FL], [xn, ca.jacobian(xn, X), ca.jacobian(xn, U)])
+class DiscreteLinearisation:
+    """x⁺ = F(x, u, f_load): ``substeps`` RK4 steps over h, u and f_load held, and its exact
+    Jacobians, at n points at once (the variational equations of the same RK4: each stage's
+    sensitivity S_i = ∂k_i/∂[x, u] = ∂ẋ/∂x (S + a_i h S_{i−1}) + [0, ∂ẋ/∂u], so a point costs
+    4 × substeps evaluations of one SX Function, mapped, and no MX derivative graph)."""
 
+    def __init__(self, model, h: float, substeps: int, surface=None):
+        self.J = rhs_jacobian(model, surface)
+        self.h, self.substeps = float(h), int(substeps)
+        self.nx, self.nu = 2 * model.nq, model.nu
+        self._maps = {}
 
-def _eval_mapped(fn: ca.Function, n: int, *args):
-    """fn mapped over n columns; outputs as (n, rows, cols) arrays."""
-    out = fn.map(n)(*args)
-    res = []
-    for i, o in enumerate(out):
-        r, c = fn.size1_out(i), fn.size2_out(i)
-        res.append(np.asarray(o, float).reshape(r, c, n, order="F").transpose(2, 0, 1))
-    return res
+    def _f(self, n, x, u, f):
+        m = self._maps.get(n)
+        if m is None:
+            m = self._maps[n] = self.J.map(n)
+        xd, Jx, Ju = m(x, u, f)
+        nx, nu = self.nx, self.nu
+        return (np.asarray(xd, float),                                           # (nx, n)
+                np.asarray(Jx, float).reshape(nx, nx, n, order="F").transpose(2, 0, 1),
+                np.asarray(Ju, float).reshape(nx, nu, n, order="F").transpose(2, 0, 1))
+
+    def __call__(self, X: np.ndarray, U: np.ndarray, FL: np.ndarray):
+        """X (nx, n), U (nu, n), FL (dim, n) -> (x⁺ (n, nx), A (n, nx, nx), B (n, nx, nu))."""
+        nx, nu = self.nx, self.nu
+        n = X.shape[1]
+        hs = self.h / self.substeps
+        x = np.array(X, float)
+        S = np.zeros((n, nx, nx + nu))
+        S[:, :, :nx] = np.eye(nx)
+        for _ in range(self.substeps):
+            ks, Ks = [], []
+            xi, Si = x, S
+            for c in (0.5, 0.5, 1.0, None):
+                k, Jx, Ju = self._f(n, xi, U, FL)
+                K = np.einsum("nab,nbc->nac", Jx, Si)
+                K[:, :, nx:] += Ju
+                ks.append(k)
+                Ks.append(K)
+                if c is not None:
+                    xi = x + c * hs * k
+                    Si = S + c * hs * K
+            x = x + hs / 6.0 * (ks[0] + 2 * ks[1] + 2 * ks[2] + ks[3])
+            S = S + hs / 6.0 * (Ks[0] + 2 * Ks[1] + 2 * Ks[2] + Ks[3])
+        return x.T, S[:, :, :nx], S[:, :, nx:]
 
 
 def resolve_timing(spec, track_rate: float, contact: bool = False):
@@ -238,10 +265,8 @@ class MPCTracker(Controller):
         sub = max(sub, stable_substeps(model, h, qs))
         self.substeps = sub
         t0 = time.perf_counter()
-        self.F = discrete_model(model, h, sub, ctx.surface)
-        self.lin = linearisation(self.F)
-        Fx, A, B = _eval_mapped(self.lin, G, X_ref, U_ref, FL)
-        Fx = Fx[:, :, 0]
+        self.lin = DiscreteLinearisation(model, h, sub, ctx.surface)
+        Fx, A, B = self.lin(X_ref, U_ref, FL)
         nxt = np.minimum(np.arange(G) + s, G - 1)
         self.A = np.ascontiguousarray(A)                                   # (G, nx, nx)
         self.B = np.ascontiguousarray(B)                                   # (G, nx, nu)
@@ -315,6 +340,7 @@ class MPCTracker(Controller):
         self._y = None
         self._z = None
         self.times = []
+        self.cpu_times = []        # thread CPU time: the solve without a loaded machine's waits
         self.osqp_iter = []
         self.qp_status = []
         self.sqp_iter = []
@@ -634,9 +660,8 @@ class MPCTracker(Controller):
                 break
             u_prev = Ua
             if it < self.iterations_max:                  # re-linearise along the prediction
-                Fx, Aj, Bj = _eval_mapped(self.lin, N, Xa[:-1].T, Ua.T, self.FL[g[:-1]].T)
+                Fx, Aj, Bj = self.lin(Xa[:-1].T, Ua.T, self.FL[g[:-1]].T)
                 A, B = Aj, Bj
-                Fx = Fx[:, :, 0]
                 c = (Fx - np.einsum("jab,jb->ja", Aj, Xa[:-1]) - np.einsum("jab,jb->ja", Bj, Ua)
                      + np.einsum("jab,jb->ja", Aj, self.Xr[g[:-1]])
                      + np.einsum("jab,jb->ja", Bj, self.Ur[g[:-1]]) - self.Xr[g[1:]])
@@ -659,9 +684,10 @@ class MPCTracker(Controller):
         if k % self.r:
             return self.u_hold.copy()
         i = min(k // self.r, self.G - 1 - self.N * self.s)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         u = self._solve(i, np.asarray(x, float))
         self.times.append(time.perf_counter() - t0)
+        self.cpu_times.append(time.thread_time() - c0)
         self.u_hold = u
         return u.copy()
 
@@ -672,6 +698,9 @@ class MPCTracker(Controller):
             med, p99, mx = float(np.median(t)), float(np.percentile(t, 99)), float(t.max())
         else:
             med = p99 = mx = float("nan")
+        c = np.asarray(self.cpu_times) * 1e6
+        cmed, cp99 = ((float(np.median(c)), float(np.percentile(c, 99))) if c.size
+                      else (float("nan"), float("nan")))
         st = np.asarray(self.qp_status)
         return {"mpc_rate_hz": 1e6 / period, "mpc_period_us": period,
                 "mpc_horizon_s": self.N * self.h, "mpc_intervals": int(self.N),
@@ -679,6 +708,7 @@ class MPCTracker(Controller):
                 "mpc_iterations": int(self.iterations_max), "mpc_solver": self.solver_name,
                 "mpc_ticks": int(t.size), "mpc_solve_us_median": med, "mpc_solve_us_p99": p99,
                 "mpc_solve_us_max": mx, "mpc_rtf_p99": p99 / period,
+                "mpc_solve_cpu_us_median": cmed, "mpc_solve_cpu_us_p99": cp99,
                 "mpc_late_ticks": int(np.sum(t > period)),
                 "mpc_not_solved_ticks": int(np.sum(~np.isin(st, SOLVED))),
                 "mpc_qp_iter_median": float(np.median(self.osqp_iter)) if self.osqp_iter
