@@ -356,6 +356,7 @@ def cmd_compare(args) -> int:
     for c in checks:
         rows.append([f"check {c}"] + [
             "not asked" if f"checks.{c}.passed" not in f else
+            "not checked" if f.get(f"checks.{c}.checked", True) is False else
             f"{_fmt(f.get(f'checks.{c}.value'))} ({'pass' if f.get(f'checks.{c}.passed') else 'FAIL'})"
             for f in flats])
     print(_table(rows, ["metric"] + [d.name for d in dirs]))

@@ -97,8 +97,8 @@ def test_compare_lists_the_differing_settings_and_checks_not_asked(tmp_path, cap
                   if not p.name.startswith("."))
     assert main(["compare", runs[0], runs[1], "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "not asked" in text and "(FAIL)" not in text
-    assert "settings that differ:" in text and "plan.intervals: 60 vs 30" in text
+    assert ("not asked" in text or "not checked" in text) and "(FAIL)" not in text
+    assert "settings that differ (" in text and "plan.intervals: 60 vs 30" in text
     assert "the same local optimum" in text
 
 
