@@ -1,6 +1,6 @@
 """The ``workbench`` command: a thin face over the library (the only module that prints).
 
-    workbench validate FILE [--set key=value ...]
+    workbench validate FILE|FOLDER [--set key=value ...]
     workbench model FILE [--q ...] [--dq ...] [--latex]
     workbench run FILE [--set key=value ...] [--out DIR] [--quiet] [--json]
     workbench runs [--problem NAME] [--out DIR] [--rebuild-index]
@@ -10,8 +10,9 @@
     workbench sweep FILE --grid key=v1,v2 [--grid ...] [--jobs N] [--dask ADDRESS]
 
 Exit codes: 0 every check passed, 1 a check failed, 2 an invalid file or a solver failure;
-bench and sweep: 0 every case or point ran, 1 one did not (error, timeout, crash), 2 a bad
-file; 130 Ctrl-C, 143 SIGTERM.
+bench and sweep: 0 every case or point ran (or ended as the suite's ``expect`` says), 1 one
+did not (error, timeout, crash), 2 a bad file; 130 Ctrl-C, 143 SIGTERM, 141 stdout closed
+(``| head``).
 """
 from __future__ import annotations
 
@@ -491,7 +492,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="lift the size limits (docs/limits.md): large meshes, grids, files")
         return p
 
-    p = with_file(sub.add_parser("validate", help="check a problem file"))
+    p = with_file(sub.add_parser("validate", help="check a problem file (a folder: each "
+                                                  "*.yaml in it)"))
     p.set_defaults(func=cmd_validate)
     p = with_file(sub.add_parser("model", help="print the model: nq, nu, joints, M, C, g"))
     p.add_argument("--q", help="joint positions (default: task.start.q)")
