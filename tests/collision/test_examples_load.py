@@ -15,10 +15,10 @@ from workbench.problem import load_problem
 DIR = Path(__file__).resolve().parents[2] / "problems" / "collision"
 
 
-# capsule pairs: the meshes' fitted capsules (2 for some links), less the base's obstacle
-# pairs (fixed to the base: the same distance at every q)
-@pytest.mark.parametrize("name,pairs,self_pairs", [("ur5_table_edge", 48, 39),
-                                                   ("panda_shelf", 72, 0)])
+# capsule pairs, less the base's obstacle pairs (fixed to the base: the same distance at
+# every q)
+@pytest.mark.parametrize("name,pairs,self_pairs", [("ur5_table_edge", 27, 20),
+                                                   ("panda_shelf", 60, 0)])
 def test_collision_example_loads_and_its_straight_motion_collides(name, pairs, self_pairs):
     pr = load_problem(DIR / f"{name}.yaml")
     ocp = OCP(pr, pr.build_model())

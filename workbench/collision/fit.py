@@ -19,7 +19,8 @@ The fit (:func:`fit_capsules`), in the mesh's own frame:
   and its two capsules fitted as above, until
   ``max_pieces`` pieces or a gap below ``tol``. Of the fits found (1, 2, ... pieces), the one
   with the fewest pieces whose over-estimate (to the mesh) is within :data:`MIN_GAIN` of the
-  best is kept.
+  best is kept, or the one capsule of :func:`~.geometry.enclosing_capsule` (principal axis
+  through the centroid) where that fits better.
 
 **Over-estimate** e (what :attr:`Fit.over` reports): the largest distance from a point of the
 union's surface (each capsule's surface outside the others) to the mesh surface, sampled on
@@ -36,12 +37,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: the fit's version: a shipped fit (:func:`shipped_fits`) of another version is not used
-FIT_VERSION = 1
+FIT_VERSION = 2
 #: stop splitting once the over-estimate is below this (m)
 FIT_TOL = 0.004
 #: a split is kept when it lowers the link's over-estimate by at least this (m)
 MIN_GAIN = 0.002
-#: most capsules per mesh (``model.collision.pieces`` default)
+#: most capsules per mesh, :func:`fit_capsules` default (the model's: ``model.collision.pieces``)
 MAX_PIECES = 3
 #: where a piece may be split: at these fractions of the range of its triangles' centroids
 #: along each of its principal directions
@@ -522,7 +523,10 @@ def fit_capsules(V, F, max_pieces: int = MAX_PIECES, tol: float = FIT_TOL) -> Fi
     groups, caps, _ = next(st for st, o in zip(seen, overs) if o <= top + MIN_GAIN)
     over, _ = over_estimate(caps, surf, SAMPLE_H, exact=True)
     from .geometry import enclosing_capsule
-    single, _ = over_estimate([enclosing_capsule(V)], surf, SAMPLE_H, exact=True)
+    one = enclosing_capsule(V)
+    single, _ = over_estimate([one], surf, SAMPLE_H, exact=True)
+    if single < over:               # the principal-axis capsule fits better: keep it
+        caps, over, groups = [one], single, [np.arange(F.shape[0])]
     return Fit(caps, over, single, groups)
 
 

@@ -46,8 +46,10 @@ from ..errors import ConfigError
 #: fallback capsule radius (m) when ``model.collision.radius`` is not given
 DEFAULT_RADIUS = 0.05
 
-#: capsules fitted to each collision mesh when ``model.collision.pieces`` is not given
-DEFAULT_PIECES = 2
+#: capsules fitted to each collision mesh when ``model.collision.pieces`` is not given: one
+#: (measured on problems/collision: two pieces tighten 4 of 16 links by 5-14 mm, but the
+#: plans took 1.9-2.9x as long and a UR5 clearance pass failed)
+DEFAULT_PIECES = 1
 
 PLAN_KEYS = ("links", "ignore", "self", "min_distance", "radius", "package_dirs", "pieces")
 

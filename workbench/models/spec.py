@@ -92,7 +92,7 @@ class CollisionSpec(Strict):
     and from the other links; ``radius``: the capsule radius (m) used where a link has no
     usable geometry (a mesh not found, no collision element; a builtin model's links);
     ``package_dirs``: where ``package://`` meshes are looked for (relative to the file);
-    ``pieces``: at most this many capsules fitted to each collision mesh (1-8; default 2,
+    ``pieces``: at most this many capsules fitted to each collision mesh (1-8; default 1,
     :data:`workbench.collision.geometry.DEFAULT_PIECES`): more hug the mesh closer and add
     rows to the plan."""
 
