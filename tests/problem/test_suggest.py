@@ -12,13 +12,16 @@ from support import PROBLEMS, make
 
 CASES = {
     "top level": (make(taks={}), r"^\(top level\): unknown key 'taks'; did you mean 'task'"),
-    "section": (make(task__duraton=2.0), r"^task: unknown key 'duraton'; did you mean 'duration'\?"),
-    "nested": (make(track={"gains": {"kpp": 1}}), r"^track\.gains: unknown key 'kpp'; did you mean 'kp'"),
+    "section": (make(task__duraton=2.0),
+                r"^task: unknown key 'duraton'; did you mean 'duration'\?"),
+    "nested": (make(track={"gains": {"kpp": 1}}),
+               r"^track\.gains: unknown key 'kpp'; did you mean 'kp'"),
     "list item": (make(task__waypoints=[{"t": 1, "q": 0, "toll": 0}]),
                   r"^task\.waypoints\[0\]: unknown key 'toll'; did you mean 'tol'\?"),
     "shape in a list": (make(task__obstacles=[{"circle": {"center": [0, 1], "radius": 0.1,
                                                           "radus": 1}}]),
-                        r"^task\.obstacles\[0\]\.circle: unknown key 'radus'; did you mean 'radius'"),
+                        r"^task\.obstacles\[0\]\.circle: unknown key 'radus'; "
+                        r"did you mean 'radius'"),
     "free duration": (make(task__duration={"free": True, "mx": 3}),
                       r"^task\.duration: unknown key 'mx'; did you mean 'max'"),
     "model section": ({**make(), "model": {"builtin": "two_link_planar", "parms": {}}},
@@ -50,6 +53,7 @@ def test_a_set_typo_gets_did_you_mean():
 def test_a_suite_key_typo_gets_did_you_mean(tmp_path):
     from workbench.bench.suite import load_suite
     f = tmp_path / "s.yaml"
-    f.write_text(f"name: s\nrepeat: 2\nproblems: [{{file: {PROBLEMS / 'mass_spring_damper.yaml'}}}]\n")
+    msd = PROBLEMS / "mass_spring_damper.yaml"
+    f.write_text(f"name: s\nrepeat: 2\nproblems: [{{file: {msd}}}]\n")
     with pytest.raises(ConfigError, match=r"unknown key 'repeat'; did you mean 'repeats'"):
         load_suite(f)

@@ -80,7 +80,8 @@ def _ok(r: dict) -> bool:
 def as_expected(r: dict) -> bool:
     """The case ended otherwise than ``ok`` the way its suite's ``expect`` says it does."""
     exp = r.get("expected")
-    return isinstance(exp, dict) and r.get("status") != "ok" and r.get("status") == exp.get("status")
+    return (isinstance(exp, dict) and r.get("status") != "ok"
+            and r.get("status") == exp.get("status"))
 
 
 def _status_cell(r: dict) -> str:
