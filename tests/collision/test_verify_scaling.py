@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from workbench.collision import ExactScene, Shape, collision_model
-from workbench.collision.exact import ABS_TOL, REL_TOL
+from workbench.collision.exact import ABS_TOL, POLISH, REL_TOL
 from workbench.collision.geometry import pin_configuration
 from workbench.models.urdf import load_urdf
 
@@ -83,6 +83,8 @@ def test_never_more_clearance_than_coal_on_every_sample(which, seed, n):
             assert p.d_min >= ref - slack - 2e-6, (p.a, p.b, p.d_min, ref)
             if p.exact:
                 assert p.found == pytest.approx(brute[(p.a, p.b)][p.k_at], abs=1e-12)
+        for p in sorted(loose.pairs, key=lambda p: p.d_min)[:POLISH]:   # the closest: coal's
+            assert p.exact and p.d_min == pytest.approx(float(brute[(p.a, p.b)].min()), abs=2e-6)
         for p in exact.pairs:              # rel_tol = 0: coal's own minimum
             assert p.d_min == pytest.approx(float(brute[(p.a, p.b)].min()), abs=2e-6)
 

@@ -48,6 +48,9 @@ REL_TOL = 0.01
 #: m: and never finer than this beyond the margin (at most half the pair's distance from the
 #: margin: the verdict, above or below it, never changes)
 ABS_TOL = 1e-4
+#: the pairs that come closest (their minimum, with the tolerances above, lowest) then settled to
+#: coal's own minimum (BOUND_TOL): the headline and the table's top rows are coal's numbers
+POLISH = 3
 #: samples per shape pair measured in a round: this many spread over the samples left, then
 #: twice as many each round (the gaps between measured samples halve)
 ROUND_PICKS = 16
@@ -464,8 +467,9 @@ class ExactScene:
 
         ``PairClearance.d_min`` is min(best, the smallest bound of a skipped sample): never
         more clearance than there is, coal's own minimum (``exact``) when no skipped
-        bound is below it. Past :data:`MAX_QUERIES` queries the pairs left report their
-        lower bound and the result is marked incomplete.
+        bound is below it; the :data:`POLISH` pairs that come closest are then settled to
+        BOUND_TOL, so their minimum is coal's. Past :data:`MAX_QUERIES` queries the pairs
+        left report their lower bound and the result is marked incomplete.
         """
         t = np.asarray(t, float).reshape(-1)
         Q = np.asarray(q, float).reshape(self.model.nq, -1)
@@ -509,7 +513,7 @@ class ExactScene:
             rows_of.append(np.array([self.shape_pairs.index(x) for x in sp], int))
             best.append(np.inf)
             skipped.append(np.inf)
-        budget, queries, hull_queries, complete = MAX_QUERIES, 0, 0, True
+        budget, queries, hull_queries = MAX_QUERIES, 0, 0
         active = [g for g in range(len(self.groups)) if rows_of[g].size]
         rnd = np.zeros(P, int)                  # rounds a shape pair took part in
 
@@ -550,11 +554,13 @@ class ExactScene:
         rigid = (np.zeros(P, bool) if W is None else ~np.any(W > 0, axis=1))
         cums = {}
 
-        def spread(r, c, thr):
+        def spread(r, c, thr, tol):
             """The samples of ``c`` to measure this round: each one's expected proof (the
             nearest known value less ``thr``, in the motion bound's units along the samples)
             reaching to the next, so the round covers ``c`` with few queries; a grid of
-            ROUND_PICKS x 2^round samples before anything is known or without a bound."""
+            ROUND_PICKS x 2^round samples before anything is known or without a bound. The
+            threshold expected: the smallest value known of the row less ``tol`` (a hull's
+            value below the best found is where the best is going)."""
             m = ms[r]
             if W is None or not m.size or not np.isfinite(thr):
                 s = max(1, c.size // (ROUND_PICKS << min(int(rnd[r]), 20)))
@@ -565,6 +571,7 @@ class ExactScene:
             pos = np.clip(np.searchsorted(m, c), 0, m.size - 1)
             near = np.where(np.abs(m[np.clip(pos - 1, 0, m.size - 1)] - c) < np.abs(m[pos] - c),
                             m[np.clip(pos - 1, 0, m.size - 1)], m[pos])
+            thr = min(thr, float(np.min(K[r, m])) - tol)
             reach = np.maximum(K[r, near] - thr, 0.0)
             out, i = [], 0
             while i < c.size:
@@ -573,61 +580,79 @@ class ExactScene:
                 i = max(j + 1, int(np.searchsorted(cu, cu[j] + reach[j], "right")))
             return np.asarray(out, int)
 
-        while active:
-            picks = []
-            still = []
-            for g in active:
-                b = best[g]
-                slack = abs(b - margin) if np.isfinite(b) else 0.0
-                tol = max(BOUND_TOL, min(0.5 * slack, max(abs_tol, rel * slack)))
-                thr = b - tol if np.isfinite(b) else np.inf
-                left = 0
+        def search(active, exact_groups=frozenset()) -> bool:
+            """Rounds until every sample of the ``active`` groups is measured or proved
+            (those in ``exact_groups`` to BOUND_TOL); False when the budget ran out."""
+            nonlocal budget, queries, hull_queries
+            while active:
+                picks = []
+                still = []
+                for g in active:
+                    b = best[g]
+                    slack = abs(b - margin) if np.isfinite(b) else 0.0
+                    tol = (BOUND_TOL if g in exact_groups else
+                           max(BOUND_TOL, min(0.5 * slack, max(abs_tol, rel * slack))))
+                    thr = b - tol if np.isfinite(b) else np.inf
+                    left = 0
+                    for r in rows_of[g]:
+                        c = cand[r]
+                        if not c.size:
+                            continue
+                        lb = bound(r, c, thr)
+                        keep = lb < thr
+                        if not keep.all():
+                            skipped[g] = min(skipped[g], float(lb[~keep].min()))
+                            c, lb = c[keep], lb[keep]
+                            cand[r] = c
+                        if not c.size:
+                            continue
+                        left += c.size
+                        low_k = int(c[int(np.argmin(lb))])
+                        picks.append((low_k, int(r), g, True))      # coal at once: best sooner
+                        pk = spread(r, c, thr, tol)
+                        rnd[r] += 1
+                        picks.extend((int(k), int(r), g, False) for k in pk if k != low_k)
+                    if left:
+                        still.append(g)
+                active = still
+                if not picks:
+                    break
+                if budget < len(picks):
+                    return False
+                picks.sort()
+                done = {}
+                for k, r, g, direct in picks:
+                    if has_hull[r] and np.isnan(K[r, k]) and not direct:
+                        h = self._query_hull(r, k) - HULL_TOL
+                        hull_queries += 1
+                        K[r, k] = h
+                    else:
+                        d = self._query(r, k)
+                        queries += 1
+                        D[r, k] = K[r, k] = d
+                        if d < best[g]:
+                            best[g] = d
+                        done.setdefault(r, []).append(k)
+                    budget -= 1
+                for r in {p[1] for p in picks}:
+                    ms[r] = np.flatnonzero(~np.isnan(K[r]))
+                    mx[r] = np.flatnonzero(~np.isnan(D[r]))
+                    if r in done:
+                        cand[r] = np.setdiff1d(cand[r], done[r], assume_unique=True)
+            return True
+
+        complete = search(active)
+        if complete and POLISH:
+            # the closest pairs to coal's own minimum (the headline, the table's top rows)
+            have = [g for g in range(len(self.groups)) if rows_of[g].size]
+            closest = sorted(have, key=lambda g: min(best[g], skipped[g]))[:POLISH]
+            top = [g for g in closest if skipped[g] < best[g]]
+            for g in top:
+                skipped[g] = np.inf
                 for r in rows_of[g]:
-                    c = cand[r]
-                    if not c.size:
-                        continue
-                    lb = bound(r, c, thr)
-                    keep = lb < thr
-                    if not keep.all():
-                        skipped[g] = min(skipped[g], float(lb[~keep].min()))
-                        c, lb = c[keep], lb[keep]
-                        cand[r] = c
-                    if not c.size:
-                        continue
-                    left += c.size
-                    low_k = int(c[int(np.argmin(lb))])
-                    picks.append((low_k, int(r), g, True))      # coal at once: best sooner
-                    pk = spread(r, c, thr)
-                    rnd[r] += 1
-                    picks.extend((int(k), int(r), g, False) for k in pk if k != low_k)
-                if left:
-                    still.append(g)
-            active = still
-            if not picks:
-                break
-            if budget < len(picks):
-                complete = False
-                break
-            picks.sort()
-            done = {}
-            for k, r, g, direct in picks:
-                if has_hull[r] and np.isnan(K[r, k]) and not direct:
-                    h = self._query_hull(r, k) - HULL_TOL
-                    hull_queries += 1
-                    K[r, k] = h
-                else:
-                    d = self._query(r, k)
-                    queries += 1
-                    D[r, k] = K[r, k] = d
-                    if d < best[g]:
-                        best[g] = d
-                    done.setdefault(r, []).append(k)
-                budget -= 1
-            for r in {p[1] for p in picks}:
-                ms[r] = np.flatnonzero(~np.isnan(K[r]))
-                mx[r] = np.flatnonzero(~np.isnan(D[r]))
-                if r in done:
-                    cand[r] = np.setdiff1d(cand[r], done[r], assume_unique=True)
+                    cand[r] = np.flatnonzero(np.isnan(D[r]))
+            if top:
+                complete = search(list(top), frozenset(top))
         pairs, keep = [], []
         for g, (a, b, kind, sp) in enumerate(self.groups):
             rows = rows_of[g]
@@ -647,7 +672,7 @@ class ExactScene:
             d_min = min(found, low)
             pairs.append(PairClearance(a, b, kind, float(d_min), float(t[k]), int(k),
                                        self._witness(Q[:, k], [self.shape_pairs[r]]),
-                                       exact=bool(found <= low), found=found))
+                                       exact=bool(found <= low + BOUND_TOL), found=found))
             keep.append(rows)
         notes = []
         if not complete:
