@@ -10,7 +10,8 @@ side by side under model error.
   joint-space move of 2 s with its inverse-dynamics torques: MPC at 100 Hz, horizon 0.5 s.
   Target: p99 ≤ 10 ms.
 * pd, computed_torque, qp, tvlqr and mpc (defaults) on the same two-link reference with
-  ``track.model_error.mass_scale`` 1.2 and 0.8 (and the Panda's, without --quick): the max
+  ``track.model_error.mass_scale`` 1.2 and 0.8 (and the Panda's, without --quick), and with
+  a push on the tool (``track.disturbance``: 30 N down for 0.1 s from t = 0.5 s): the max
   tracking error |q − q_ref| (rad), the final error at the end of track.settle, the max
   |τ_cmd| / τ_max and the ticks the command saturated.
 
@@ -75,8 +76,10 @@ def figures(prob, ref, model=None) -> dict:
     return out
 
 
-def two_link(ref, controller, rate=None, solver="osqp", mass_scale=1.1):
+def two_link(ref, controller, rate=None, solver="osqp", mass_scale=1.1, push=None):
     ov = {"track.controller": controller, "track.model_error.mass_scale": mass_scale}
+    if push is not None:
+        ov["track.disturbance"] = push
     if controller == "mpc":
         ov["track.mpc.solver"] = solver
         if rate is not None:
@@ -151,6 +154,12 @@ def main(argv=None) -> int:
             f = two_link(ref, c, mass_scale=ms)
             cmp[f"two_link_{c}_{ms}"] = f
             line(f"two-link {c} mass_scale {ms}", f)
+    # 3. a push on the tool (30 N down for 0.1 s, from t = 0.5 s; the file's model error)
+    push = {"start": 0.5, "duration": 0.1, "force": [0.0, -30.0]}
+    for c in CONTROLLERS:
+        f = two_link(ref, c, push=push)
+        cmp[f"two_link_{c}_push"] = f
+        line(f"two-link {c} push 30 N x 0.1 s", f)
     if not a.quick:
         for ms in (1.2, 0.8):
             for c in CONTROLLERS:

@@ -233,3 +233,29 @@ def test_discrete_linearisation_is_the_rk4_jacobian():
         np.testing.assert_allclose(a[i], np.asarray(xn).ravel(), atol=1e-12)
         np.testing.assert_allclose(A[i], np.asarray(Ax), atol=1e-12)
         np.testing.assert_allclose(B[i], np.asarray(Bx), atol=1e-12)
+
+
+def _pushed(controller, force):
+    raw = {"model": {"builtin": "two_link_planar"}, "limits": {"tau": {"max": 40.0}},
+           "task": {"start": {"q": [-1.0, 0.2]}, "goal": {"q": [0.6, -0.4]}, "duration": 1.0},
+           "track": {"controller": controller, "trajectory": "plan", "rate": 1000,
+                     "settle": 0.3,
+                     "disturbance": {"start": 0.4, "duration": 0.1, "force": force}}}
+    return problem_from_dict(raw)
+
+
+def test_push_disturbance():
+    """A 30 N push on the tool for 0.1 s, felt by the plant only: computed torque asks for
+    6x its torque limit and loses the arm (> 1 rad); MPC keeps τ inside the bound and the
+    error smallest of the two."""
+    p = _pushed("mpc", [0.0, -30.0])
+    ref = _quintic(p)
+    mpc = track(p, ref)
+    ct = track(_pushed("computed_torque", [0.0, -30.0]), ref)
+    assert mpc.stats["disturbance_ticks"] == 100
+    e = {n: float(np.max(np.abs(t.trajectory.q - t.trajectory.extra["q_ref"])))
+         for n, t in (("mpc", mpc), ("ct", ct))}
+    assert 0.05 < e["mpc"] < e["ct"], e
+    assert mpc.stats["saturated_ticks"] == 0 < ct.stats["saturated_ticks"]
+    with pytest.raises(ConfigError, match="track.disturbance.force"):
+        track(_pushed("mpc", [1.0, 0.0, 0.0]), ref)

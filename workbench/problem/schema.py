@@ -29,7 +29,8 @@ __all__ = ["LagrangianSpec", "ModelSpec", "Bounds", "MaxLimit", "ScalarMax", "Li
            "State", "FreeDuration", "Objective", "Waypoint", "EELoad", "Ball", "BoxSpec",
            "CapsuleSpec", "CylinderSpec", "HalfSpaceSpec", "OBSTACLE_KINDS", "Obstacle",
            "Surface", "Press", "Contact", "Task", "Refine", "PlanSpec", "RetimeSpec", "Gains",
-           "Payload", "ModelError", "Noise", "MPCWeights", "MPCSpec", "TrackSpec", "ChecksSpec",
+           "Payload", "ModelError", "Noise", "MPCWeights", "MPCSpec", "Disturbance", "TrackSpec",
+           "ChecksSpec",
            "PLOTS", "ReportSpec",
            "Problem"]
 
@@ -613,6 +614,30 @@ class MPCSpec(Strict):
         return v
 
 
+class Disturbance(Strict):
+    """``track.disturbance``: a push on the tool that only the plant feels, the world's force
+    ``force`` (N, in the tool's coordinates, one entry per tool dimension) from ``start`` (s)
+    for ``duration`` (s)."""
+
+    start: Num
+    duration: Num
+    force: Vector
+
+    @field_validator("start")
+    @classmethod
+    def _start(cls, v):
+        if v < 0:
+            raise ValueError(f"start must be >= 0 s, got {v}")
+        return v
+
+    @field_validator("duration")
+    @classmethod
+    def _duration(cls, v):
+        if not v > 0:
+            raise ValueError(f"duration must be > 0 s, got {v}")
+        return v
+
+
 class TrackSpec(Strict):
     """The ``track:`` section: a controller at ``rate`` Hz on the simulated plant.
 
@@ -634,6 +659,7 @@ class TrackSpec(Strict):
     substeps: Int = Field(4, ge=1)   # RK4 plant steps per controller tick
     settle: Num = 0.5                 # s of holding the final reference after it ends
     mpc: MPCSpec = Field(default_factory=MPCSpec)   # controller: mpc
+    disturbance: Disturbance | None = None          # a push on the tool (the plant only)
 
     @field_validator("settle")
     @classmethod

@@ -614,7 +614,18 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     TA = np.empty((K, nu))
     FE = np.empty((K, dim))
     t_ctrl = np.empty(K)
-    FL = np.ascontiguousarray(ref.f_load.T)
+    FL = np.ascontiguousarray(ref.f_load.T)      # what the plant feels (the controllers: ref)
+    push_ticks = 0
+    if spec.disturbance is not None:              # a push on the tool, unknown to the controller
+        dist = spec.disturbance
+        fvec = np.asarray(dist.force, float).reshape(-1)
+        if dim == 0 or fvec.size != dim:
+            raise ConfigError(f"track.disturbance.force needs one entry per tool coordinate "
+                              f"({dim}: the model's tip), got {fvec.size}",
+                              "track.disturbance.force")
+        on = (ref.t >= dist.start - 1e-12) & (ref.t < dist.start + dist.duration - 1e-12)
+        FL[on] += fvec
+        push_ticks = int(on.sum())
     x = np.concatenate([ref.q[:, 0], ref.dq[:, 0]])
     pa, pr = plant.num.args, plant.num.res
     every = max(1, K // 100)
@@ -676,6 +687,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
         "plant": plant.model.name, "mass_scale": float(spec.model_error.mass_scale),
         "plant_substeps": int(plant.substeps), "plant_compiled": bool(plant.compiled),
         "settle_s": settle, "plant_friction": "stick-slip" if plant.stick_slip else "none",
+        "disturbance_ticks": push_ticks,
     }
     err_end = np.abs(q[:, -1] - ref.q[:, -1])
     stats["final_error"] = float(err_end.max()) if np.all(np.isfinite(err_end)) else math.inf
