@@ -14,13 +14,25 @@ contact; for a mesh (a BVH, for which coal's distance stops at 0) a pair at dist
 asked again with ``coal.collide`` and reports minus the penetration depth of its deepest
 contact.
 
-Cost: every shape pair on every sample gets a lower bound first, in numpy: the distance of
-enclosing capsules (:func:`segment_distances`; exact for capsules and spheres, a half-space
-in closed form). Per pair the samples are then asked of coal in the order of that bound
-until the bound passes the smallest distance found, so each pair's minimum is coal's, with
-a few queries where the bounds are tight. At most :data:`MAX_QUERIES` coal queries per
-call; past it the pairs left report their lower bound (conservative: never more clearance
-than there is) and ``Clearance.complete`` is False.
+Cost: a branch and bound over the samples (:meth:`ExactScene.clearance`). Every shape pair
+on every sample gets a lower bound first, in numpy: the distance of enclosing capsules
+(:func:`segment_distances`; exact for capsules and spheres, a half-space in closed form; the
+capsules' ends by one CasADi map of the chain's kinematics). Each measured sample m then bounds
+every other: ``d_k >= d_m - sum_j |q_kj - q_mj| W_j`` (:meth:`ExactScene._pair_weights`: how
+far any point of the pair can move, from the joints' lever arms), and a mesh's convex hull
+(GJK, ~10x cheaper than the mesh's BVH) bounds its distance from below. Per pair, rounds
+measure the sample of lowest bound with coal and a spread of the others until every sample
+left is proved no closer than the smallest distance found (within a tolerance beyond the
+margin, :data:`REL_TOL` / :data:`ABS_TOL`; the closest :data:`POLISH` pairs exactly). Nothing
+skipped is unproved: a pair's reported minimum never exceeds coal's on any sample. A tracked
+run takes its reference's bounds as a prior. At most :data:`MAX_QUERIES` queries per call;
+past it the pairs left report their lower bound (conservative) and ``Clearance.complete`` is
+False.
+
+Measured (Panda shelf and UR5 table edge runs with their meshes, 1,300-4,000 samples a
+trajectory): the plan's check plus the verdict plus the report's plot 204,682 coal queries ->
+6,540 (+ 14,546 on hulls) and 140,751 -> 8,827 (+ 46,451); see ``tests/collision/
+test_verify_scaling.py`` for the brute-force comparison.
 """
 from __future__ import annotations
 
@@ -60,7 +72,8 @@ HULL_TOL = 1e-6
 #: samples of a pair's distance in :meth:`Clearance.series` (evenly spread, plus its minimum)
 SERIES_POINTS = 400
 
-__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "REL_TOL", "ABS_TOL", "coal_shape"]
+__all__ = ["ExactScene", "Clearance", "PairClearance", "MAX_QUERIES", "REL_TOL", "ABS_TOL",
+           "coal_shape"]
 
 
 def coal_shape(shape: Shape):

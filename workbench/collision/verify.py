@@ -5,8 +5,16 @@ tool point's distance to each obstacle.
 :func:`verify_plan` runs after planning: a plan whose links' true geometry comes closer than
 ``model.collision.min_distance`` to an obstacle (or to another link) on its dense samples
 is not a success, whatever its capsules say (the capsules bound the true geometry when they
-come from the URDF; a user's capsule need not). :func:`clearance_verdict` is the
-``min_clearance`` check over every trajectory.
+come from the URDF; a user's capsule need not); its violation (:func:`refusal`) names the
+pair, the distance and the cause (a pair the planner dropped, fitted capsules overlapping at
+the start or goal, a capsule of the file). A fixed pair never refuses a plan.
+
+:func:`clearance_verdict` is the ``min_clearance`` check over every trajectory: one record
+per pair (status "moving"; "fixed": a link rigid to the base against an obstacle, or two such
+links; "excluded": within the margin at the start or the goal), the headline over the moving
+pairs only, and the series the report draws, measured once (:func:`measure` keeps each set of
+samples' Clearance, so the plan's dense samples checked by :func:`verify_plan` are not
+measured again).
 """
 from __future__ import annotations
 
