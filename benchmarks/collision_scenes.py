@@ -248,10 +248,13 @@ class Oracle:
         """Mask of the link shapes on a moving body (not fixed to the universe)."""
         return np.array([g.parentJoint > 0 for g in self.gm.geometryObjects])
 
-    def distances(self, Q, obstacles) -> tuple[np.ndarray, np.ndarray]:
+    def distances(self, Q, obstacles, moving_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """D (len(obstacles), n): the smallest signed distance of any link shape to each
-        obstacle on each sample of ``Q`` (nq, n); W (same): the link shape's index."""
+        obstacle on each sample of ``Q`` (nq, n); W (same): the link shape's index.
+        ``moving_only``: the shapes on a moving body alone (the base on its table left out,
+        as MoveIt's allowed-collision matrix does)."""
         import coal
+        skip = ~self.moving() if moving_only else np.zeros(len(self.names), bool)
         Q = np.asarray(Q, float).reshape(self.nq, -1)
         obs = []
         for ob in obstacles:
@@ -264,6 +267,8 @@ class Oracle:
         creq = coal.CollisionRequest()
         for s in range(Q.shape[1]):
             for k, (g, T) in enumerate(self.placements(Q[:, s])):
+                if skip[k]:
+                    continue
                 for o, (go, To) in enumerate(obs):
                     d = coal.distance(g, T, go, To, req, coal.DistanceResult())
                     if d <= 0.0 and _is_bvh(g):
@@ -698,7 +703,8 @@ def peer(d: dict, oracle: Oracle, budget_s: float = 5.0, resolution: float = 0.0
     """RRTConnect (OMPL) on the oracle's exact geometry (a state is valid when every link
     shape is ``min_distance`` from every obstacle; self-collision not checked), OMPL's path
     simplification (shortcutting, then B-spline smoothing), then toppra with the joints'
-    speed and acceleration limits, as MoveIt does: planning time, motion duration, effort
+    speed and acceleration limits, as MoveIt does (the shapes fixed to the base left out, as
+    its allowed-collision matrix does for a base on its table): planning time, duration, effort
     ∫ τᵀτ dt (inverse dynamics of the project's model) and the most |τ|/τ_max, and the
     true clearance on 2000 samples."""
     from ompl import base as ob, geometric as og, util as ou
@@ -729,9 +735,17 @@ def peer(d: dict, oracle: Oracle, budget_s: float = 5.0, resolution: float = 0.0
     space.setBounds(b)
     ss = og.SimpleSetup(space)
 
+    def clear(Q):
+        return oracle.distances(np.asarray(Q, float).reshape(n, -1), obstacles,
+                                moving_only=True)[0].min()
+
     def valid(s):
-        q = np.array([s[i] for i in range(n)])
-        return bool(oracle.distances(q.reshape(-1, 1), obstacles)[0].min() >= margin)
+        return bool(clear([s[i] for i in range(n)]) >= margin)
+
+    for what, q in (("start", qs), ("goal", qg)):
+        if clear(q) < margin:
+            return {"peer_solved": False, "peer_plan_s": 0.0,
+                    "peer_error": f"the {what} is within the margin on the oracle's geometry"}
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
@@ -774,7 +788,7 @@ def peer(d: dict, oracle: Oracle, budget_s: float = 5.0, resolution: float = 0.0
     tmax = np.asarray(lim.tau_max, float)[:, None]
     out.update(peer_T=T, peer_effort=float(np.trapezoid(np.sum(tau**2, axis=0), t)),
                peer_tau_ratio=float(np.max(np.abs(tau) / tmax)),
-               peer_clearance=float(oracle.distances(q, obstacles)[0].min()))
+               peer_clearance=float(clear(q)))
     return out
 
 
@@ -791,8 +805,8 @@ def plan_effort(run_dir: str) -> tuple[float, float]:
 def targets_main(a) -> int:
     import tempfile
     scenes = named_scenes(a.seed) + [_example("panda_shelf.yaml"), _example("ur5_table_edge.yaml")]
-    if a.quick:
-        keep = ("panda bin", "ur5 pole", "ur5 fold (self)")
+    if a.quick or a.only:
+        keep = (a.only.split(",") if a.only else ("panda bin", "ur5 pole", "ur5 fold (self)"))
         scenes = [s for s in scenes if s[0] in keep]
     tmp = Path(tempfile.mkdtemp(prefix="wb_scenes_"))
     print(f"# issue 26 scenes, seed {a.seed}: whole `workbench run` per scene (a fresh "
@@ -827,7 +841,10 @@ def targets_main(a) -> int:
               f"{_f(r.get('plan_s'), '{:.1f}')} | "
               f"{_f(r.get('verify_s'), '{:.1f}')} | {_f(frac, '{:.2f}')} | "
               f"{mm(r.get('clearance'))} | {_f(T, '{:.2f}')} | {_f(eff, '{:.4g}')} | "
-              f"{_f(r.get('peer_plan_s'), '{:.2f}')} | {_f(r.get('peer_T'), '{:.2f}')} | "
+              f"{_f(r.get('peer_plan_s'), '{:.2f}')}"
+              + ("" if r.get("peer_solved", True) else
+                 f" unsolved ({r.get('peer_error', 'no path in its budget')})")
+              + f" | {_f(r.get('peer_T'), '{:.2f}')} | "
               f"{_f(r.get('peer_effort'), '{:.4g}')} | {_f(r.get('peer_tau_ratio'), '{:.2f}')} | "
               f"{mm(r.get('peer_clearance'))} |", flush=True)
     if a.peer_only:
@@ -868,6 +885,7 @@ def main(argv=None) -> int:
                          "targets and the peer")
     ap.add_argument("--quick", action="store_true", help="--targets on 3 scenes")
     ap.add_argument("--no-peer", action="store_true", help="--targets without the peer")
+    ap.add_argument("--only", default="", help="--targets: these scenes (comma-separated names)")
     ap.add_argument("--peer-only", action="store_true",
                     help="--targets: the peer alone (no workbench runs)")
     ap.add_argument("--timeout", type=float, default=600.0, help="s per workbench run")
