@@ -307,3 +307,27 @@ def test_model_prints_names_with_their_control_bytes_escaped(capsys):
     out = capsys.readouterr().out
     assert "\x1b" not in out and "\x07" not in out
     assert "ball\\x1b]0;pwned\\x07\\x1b[2J" in out
+
+
+def test_an_index_locked_by_another_process_is_waited_on_briefly(tmp_path, monkeypatch):
+    import sqlite3
+    import time
+
+    from workbench import results
+    root = tmp_path / "results"
+    d = _run_folder(root, "20260101T000000-000-aaaa")
+    results.rebuild_index(root)
+    monkeypatch.setattr(results, "INDEX_WAIT_S", 1.0, raising=False)
+    holder = sqlite3.connect(root / results.INDEX_NAME, timeout=0.1)
+    holder.execute("BEGIN EXCLUSIVE")              # another process writing, never done
+    warnings: list[str] = []
+    t0 = time.monotonic()
+    try:
+        ok = results.index_add(root, d.name, "mass_spring_damper", d, "passed", {},
+                               warn=warnings.append)
+    finally:
+        holder.rollback()
+        holder.close()
+    took = time.monotonic() - t0
+    assert not ok and warnings and "--rebuild-index" in warnings[-1]
+    assert took < 6.0, took                          # was 20 tries of 30 s each
