@@ -2,7 +2,11 @@
 and returns its time law.
 
 * ``toppra``: TOPP-RA (:mod:`.toppra_method`), in two passes when the model has damping;
-* ``ocp``: the CasADi/Ipopt NLP (:mod:`.ocp_method`), which also takes jerk limits.
+* ``ocp``: the CasADi/Ipopt NLP (:mod:`.ocp_method`), which also takes jerk limits; with
+  jerk limits on a straight joint-space line (p' constant) the exact one-axis optimum from
+  ruckig instead (:mod:`.line`: microseconds against the NLP's seconds, and exact where the
+  NLP's grid approximates the jerk phases), kept when it holds every other row on the grid
+  (torques), else the NLP.
 
 Every entry of :data:`METHODS` returns ``(law, K, solve_s, stats)``: the :class:`TimeLaw`,
 the (N+1, 2) controllable sets of ṡ² for the phase-plane report, the solver's seconds and
@@ -16,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InfeasiblePathError
-from .constraints import PathConstraints, build_constraints, describe_point
+from .constraints import PathConstraints, build_constraints, describe_point, row_ratios
 from .feasible import FeasibleSets
 from .jerk import jerk_rows
 from .path import GeometricPath
@@ -109,23 +113,64 @@ def run_ocp(prob: PathProblem):
     sc, pc, fs, sd0, sd1 = prob.normalised()
     path = prob.path
     jerk = mid = None
+    line_why = None
     if "dddq" in prob.which:
         jl = prob.margin * np.asarray(prob.model.limits.dddq_max, float)
         if np.any(np.isfinite(jl)):
+            got = _run_line(prob)
+            if got[0] is not None:
+                return got
+            line_why = got[1]
             s = prob.pc.s
             jerk = sc.jerk_rows(jerk_rows(path, s, jl))
             s_mid = 0.5 * (s[:-1] + s[1:])
             mid = sc.constraints(build_constraints(prob.model, path, s_mid, prob.which,
                                                    prob.margin))
     res = solve_ocp(pc, fs, sd0, sd1, jerk=jerk, mid=mid)
-    law = TimeLaw(prob.pc.s, sc.to_x(res.sd**2), sc.to_u(res.u), kind=res.kind)
+    law = TimeLaw(prob.pc.s, sc.to_x(res.sd**2), sc.to_u(res.u), kind=res.kind, rest=res.rest)
     try:   # the controllable sets (under dq, ddq, tau; not jerk) for the phase-plane report
         K = sc.to_x(controllable_sets(pc.with_damping_about(res.sd**2), sd1))
     except Exception:  # noqa: BLE001 - a report aid only; never fails the stage
         K = np.full((pc.n, 2), np.nan)
-    return law, K, res.solve_s, {"ipopt_status": res.status, "iterations": res.iterations,
-                                 "build_s": res.build_s, "time_law": res.kind,
-                                 "jerk_limited": jerk is not None, "time_unit_s": float(sc.T0)}
+    stats = {"ipopt_status": res.status, "iterations": res.iterations,
+             "build_s": res.build_s, "time_law": res.kind,
+             "jerk_limited": jerk is not None, "time_unit_s": float(sc.T0)}
+    if line_why:
+        stats["line"] = line_why
+    return law, K, res.solve_s, stats
+
+
+#: a row the straight-line law may leave by this much (relative) at a grid point before the
+#: OCP is solved instead (the limits ruckig does not know: torques, tool forces)
+LINE_ROW_TOL = 1e-6
+
+
+def _run_line(prob: PathProblem):
+    """The jerk-limited straight line by ruckig (:mod:`.line`): (law, K, solve_s, stats),
+    or (None, why) when the path is no straight line, ruckig has no answer or the law leaves
+    a row the axis limits do not cover (a torque: then the OCP decides)."""
+    import time
+    from .line import axis_limits, line_direction, solve_line
+    pc = prob.pc
+    d = line_direction(prob.path, pc.s)
+    if d is None:
+        return None, "not a straight line: the path-following OCP"
+    t0 = time.perf_counter()
+    vmax, amax, jmax = axis_limits(d, prob.model.limits, prob.which, prob.margin)
+    law, stats = solve_line(d, pc.s, prob.sd_start, prob.sd_end, vmax, amax, jmax)
+    solve_s = time.perf_counter() - t0
+    if law is None:
+        return None, stats["line"] + ": the path-following OCP"
+    if pc.m:
+        r, _ = row_ratios(pc, law.x, law.u)
+        if np.max(r, initial=0.0) > 1.0 + LINE_ROW_TOL:
+            i, k = np.unravel_index(int(np.argmax(r)), r.shape)
+            return None, (f"straight line, but ruckig's motion leaves {pc.names[k]} by "
+                          f"{100 * (r[i, k] - 1):.3g} % at s = {pc.s[i]:.6g}: the "
+                          "path-following OCP")
+    K = np.full((pc.n, 2), np.nan)       # no controllable sets: no phase-plane method ran
+    return law, K, solve_s, {**stats, "time_law": law.kind, "jerk_limited": True,
+                             "ruckig_s": solve_s}
 
 
 METHODS: dict[str, Callable] = {"toppra": run_toppra, "ocp": run_ocp}

@@ -12,6 +12,12 @@ with jerk limits (``c1_quadratic``: s̈ continuous, u_i at the grid points):
     |p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³| ≤ dddq_max at both ends of every interval and at a few points inside it, s⃛ = k_i ṡ,
     k_i = (u_{i+1} − u_i) / Δ_i
 
+At a rest end (ṡ = 0) with jerk limits s̈ = 0 there too (so q̈ = 0), and the end interval
+is a phase of constant jerk (s̈ linear in s cannot leave rest in finite time, and its jerk
+rows k ṡ vanish at ṡ = 0): s = Δ0 f³, ṡ = ṡ_1 f², s̈ = s̈_1 f over τ0 = 3 Δ0 / ṡ_1
+(f = t / τ0), so  x_1 = 1.5 Δ0 u_1,  s⃛ = u_1 ṡ_1 / (3 Δ0)  and that interval's time is
+3 Δ0 / ṡ_1 (the last interval the same, mirrored; see ``TimeLaw``).
+
 plus ṡ_i ≤ √x_max,i (joint speeds) and the end speeds.  Damping enters the torque rows as
 d ṡ exactly (ṡ is a variable here).  A const-accel time law has an impulsive jerk at every
 grid point, which is why jerk limits need the second form: toppra cannot take them.
@@ -42,6 +48,7 @@ class OcpResult:
     solve_s: float
     build_s: float
     objective: float
+    rest: tuple = (False, False)   # c1_quadratic: the end intervals of constant jerk (rest ends)
 
 
 def _col(v):
@@ -65,6 +72,36 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
     with_jerk = jerk is not None
     u = ca.SX.sym("sdd", N + 1 if with_jerk else N)
     x = sd * sd
+    # a rest end (ṡ = 0) with jerk limits: s̈ = 0 there and its interval of constant jerk
+    r0 = with_jerk and N >= 2 and sd_start == 0.0
+    r1 = with_jerk and N >= 2 and sd_end == 0.0
+    if with_jerk:
+        # s⃛ on each interval at its left and right ends, and the end intervals' constant jerk
+        k_iv = (u[1:] - u[:-1]) / D
+        sddd_l, sddd_r = k_iv * sd[:-1], k_iv * sd[1:]
+        if r0:
+            J0 = u[1] * sd[1] / (3 * delta[0])
+            sddd_l[0] = sddd_r[0] = J0
+        if r1:
+            Je = -u[N - 1] * sd[N - 1] / (3 * delta[-1])
+            sddd_l[N - 1] = sddd_r[N - 1] = Je
+
+    def at_fraction(frac):
+        """(s̈, ṡ², ṡ, s⃛) (N,) at s_i + frac_i Δ_i on each interval (frac (N,) or scalar)."""
+        frac = np.broadcast_to(np.asarray(frac, float), (N,))
+        sig = _col(frac * delta)
+        uf = u[:-1] + k_iv * sig
+        xf = x[:-1] + 2 * u[:-1] * sig + k_iv * sig * sig
+        sf = ca.sqrt(ca.fmax(xf, 0) + 1e-12)
+        jf = k_iv * sf
+        if r0:                          # t = f τ0, σ = Δ0 f³
+            f = float(frac[0]) ** (1 / 3)
+            uf[0], xf[0], sf[0], jf[0] = u[1] * f, x[1] * f**4, sd[1] * f**2, J0
+        if r1:                          # time to go g τe, s_N − s = Δ g³
+            g = float(1 - frac[N - 1]) ** (1 / 3)
+            uf[N - 1], xf[N - 1], sf[N - 1], jf[N - 1] = (u[N - 1] * g, x[N - 1] * g**4,
+                                                         sd[N - 1] * g**2, Je)
+        return uf, xf, sf, jf
     g, lbg, ubg = [], [], []
 
     def add(expr, lo, hi):
@@ -75,12 +112,16 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
         assert lbg[-1].size == size
 
     if with_jerk:
-        add(x[1:] - x[:-1] - D * (u[:-1] + u[1:]), 0.0, 0.0)
+        dyn = x[1:] - x[:-1] - D * (u[:-1] + u[1:])
+        if r0:            # s = Δ0 f³, ṡ = ṡ_1 f², s̈ = s̈_1 f: ṡ_1² = 1.5 Δ0 s̈_1
+            dyn[0] = x[1] - 1.5 * delta[0] * u[1]
+        if r1:
+            dyn[N - 1] = x[N - 1] + 1.5 * delta[-1] * u[N - 1]
+        add(dyn, 0.0, 0.0)
         pts = [(pc, slice(None), u, x, sd)]
         if mid is not None:
-            x_mid = x[:-1] + D * (3 * u[:-1] + u[1:]) / 4
-            u_mid = (u[:-1] + u[1:]) / 2
-            pts.append((mid, slice(None), u_mid, x_mid, ca.sqrt(x_mid + 1e-12)))
+            u_mid, x_mid, s_mid, _ = at_fraction(0.5)
+            pts.append((mid, slice(None), u_mid, x_mid, s_mid))
             xm = np.where(np.isfinite(mid.x_max), mid.x_max, 1e20)
             add(x_mid, 0.0, xm[:, None])
     else:
@@ -91,7 +132,7 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
         for k, frac in enumerate(pc.inner_fractions):
             sig = ca.DM(frac * delta)
             if with_jerk:
-                xin = x[:-1] + sig * (2 * u[:-1] + (u[1:] - u[:-1]) * frac)
+                xin = at_fraction(frac)[1]
             else:
                 xin = x[:-1] + 2 * sig * u
             add(xin, 0.0, np.where(np.isfinite(pc.x_inner[:, k]), pc.x_inner[:, k], 1e20)[:, None])
@@ -108,33 +149,37 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
             nrow = int(rows.shape[0])
             add(rows, -np.broadcast_to(lim, (nrow, m)), np.broadcast_to(lim, (nrow, m)))
     if with_jerk:
-        k = (u[1:] - u[:-1]) / D
         jl = np.asarray(jerk["lim"], float)
         act = np.flatnonzero(np.isfinite(jl))
-        for end, su, ssd in (("l", u[:-1], sd[:-1]), ("r", u[1:], sd[1:])):
+        for end, su, ssd, sj in (("l", u[:-1], sd[:-1], sddd_l), ("r", u[1:], sd[1:], sddd_r)):
             dp, ddp, dddp = (jerk[f"{nm}_{end}"][act].T for nm in ("dp", "ddp", "dddp"))
             na = act.size
-            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (k, ssd, su))
-            J = ca.DM(dp) * K_ * S_ + 3 * ca.DM(ddp) * S_ * U_ + ca.DM(dddp) * S_ * S_ * S_
+            J_, S_, U_ = (ca.repmat(v, 1, na) for v in (sj, ssd, su))
+            J = ca.DM(dp) * J_ + 3 * ca.DM(ddp) * S_ * U_ + ca.DM(dddp) * S_ * S_ * S_
             lim_j = np.broadcast_to(jl[act][None, :], (N, na))
             add(J, -lim_j, lim_j)
         # inside each interval: sigma = frac * delta, sdd = u_i + k sigma,
-        # sd^2 = x_i + 2 u_i sigma + k sigma^2 (the c1_quadratic time law)
+        # sd^2 = x_i + 2 u_i sigma + k sigma^2 (the c1_quadratic time law; the rest-end
+        # intervals as in at_fraction)
         for idx, sig_np, dp_i, ddp_i, dddp_i in jerk.get("inner", []):
             idx = [int(i) for i in idx]
-            sig = _col(sig_np)
-            ui, xi, ki = u[idx], x[idx], k[idx]
-            u_f = ui + ki * sig
-            x_f = xi + 2 * ui * sig + ki * sig * sig
-            s_f = ca.sqrt(ca.fmax(x_f, 0) + 1e-12)
+            frac = np.zeros(N)
+            frac[idx] = np.asarray(sig_np, float) / delta[idx]
+            uf, xf, sf, jf = at_fraction(frac)
+            u_f, s_f, j_f = uf[idx], sf[idx], jf[idx]
             na, nr = act.size, len(idx)
-            K_, S_, U_ = (ca.repmat(v, 1, na) for v in (ki, s_f, u_f))
-            J = (ca.DM(dp_i[act].T) * K_ * S_ + 3 * ca.DM(ddp_i[act].T) * S_ * U_
+            J_, S_, U_ = (ca.repmat(v, 1, na) for v in (j_f, s_f, u_f))
+            J = (ca.DM(dp_i[act].T) * J_ + 3 * ca.DM(ddp_i[act].T) * S_ * U_
                  + ca.DM(dddp_i[act].T) * S_ * S_ * S_)
             lim_j = np.broadcast_to(jl[act][None, :], (nr, na))
             add(J, -lim_j, lim_j)
 
-    obj = ca.sum1(2 * D / (sd[:-1] + sd[1:]))
+    dt = 2 * D / (sd[:-1] + sd[1:])
+    if r0:                                   # τ0 = 3 Δ0 / ṡ_1
+        dt[0] = 3 * delta[0] / sd[1]
+    if r1:
+        dt[N - 1] = 3 * delta[-1] / sd[N - 1]
+    obj = ca.sum1(dt)
     w = ca.vertcat(sd, u)
     nlp = {"x": w, "f": obj, "g": ca.vertcat(*g)}
     opts = {"print_time": False}
@@ -158,8 +203,13 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
     else:
         ug = np.diff(xg) / (2 * delta)
     nu = int(u.numel())
-    lbx = np.concatenate([lbx_sd, np.full(nu, -np.inf)])
-    ubx = np.concatenate([ubx_sd, np.full(nu, np.inf)])
+    lbu, ubu = np.full(nu, -np.inf), np.full(nu, np.inf)
+    if r0:
+        lbu[0] = ubu[0] = ug[0] = 0.0
+    if r1:
+        lbu[-1] = ubu[-1] = ug[-1] = 0.0
+    lbx = np.concatenate([lbx_sd, lbu])
+    ubx = np.concatenate([ubx_sd, ubu])
     build_s = time.perf_counter() - t_build
 
     t_solve = time.perf_counter()
@@ -173,7 +223,7 @@ def solve_ocp(pc: PathConstraints, fs: FeasibleSets, sd_start: float, sd_end: fl
                     kind="c1_quadratic" if with_jerk else "const_accel", status=status,
                     iterations=int(st.get("iter_count", -1)),
                     solve_s=t_solve,
-                    build_s=build_s, objective=float(sol["f"]))
+                    build_s=build_s, objective=float(sol["f"]), rest=(bool(r0), bool(r1)))
     if not st.get("success", False):
         if status in _INFEASIBLE:
             raise InfeasiblePathError(f"retime ocp: Ipopt finds no time law within the limits "

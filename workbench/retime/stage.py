@@ -176,7 +176,7 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
                 t_out = np.append(t_out, T)
             # the output samples and the check samples in one call: every grid interval gets
             # DENSE_FACTOR check samples, the output samples inside it counting among them
-            want_jerk = law.kind == "c1_quadratic"
+            want_jerk = law.kind != "const_accel"
             t_dense = check_times(law, t_out, DENSE_FACTOR)
             t_all = np.concatenate([t_out, t_dense])
             dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)

@@ -9,7 +9,11 @@ Two kinds, both exact for the discrete problems the methods solve:
 ``c1_quadratic`` x quadratic in s with x' = 2 s̈ continuous: s̈ linear in s between its knot
     values u_i, so the jerk s⃛ = k_i ṡ (k_i = (u_{i+1} − u_i)/Δ_i) is bounded (the OCP with
     jerk limits).  Time is integrated on a sub-grid (``sub`` points per interval) with the
-    same average-velocity rule; its error is O((Δ/sub)²) in t.
+    same average-velocity rule; its error is O((Δ/sub)²) in t.  At a rest end (``rest``:
+    ṡ = 0 and s̈ = 0 there) the end interval is a phase of constant jerk instead (s̈ linear
+    in s cannot leave rest: ṡ ∝ σ takes infinite time): from the start, with τ0 = 3 Δ0 / ṡ_1
+    and f = t / τ0,  s = s_0 + Δ0 f³,  ṡ = ṡ_1 f²,  s̈ = 2 ṡ_1 f / τ0 (= s̈_1),
+    s⃛ = 2 ṡ_1 / τ0²; the last interval the same in the time to go.
 """
 from __future__ import annotations
 
@@ -30,6 +34,7 @@ class TimeLaw:
     u: np.ndarray                  # (N,) const_accel | (N+1,) c1_quadratic: s̈
     kind: str = "const_accel"
     sub: int = 16
+    rest: tuple = (False, False)   # c1_quadratic: the first / last interval of constant jerk
     t_grid: np.ndarray = field(init=False)    # (N+1,) time at the grid points
 
     def __post_init__(self):
@@ -60,10 +65,21 @@ class TimeLaw:
             sig = delta[:, None] * frac[None, :]                          # (N, sub)
             S = (self.s[:-1, None] + sig).reshape(-1)
             X = (self.x[:-1, None] + 2 * self.u[:-1, None] * sig + k[:, None] * sig**2).reshape(-1)
-            self._S = np.append(S, self.s[-1])
-            self._X = np.maximum(np.append(X, self.x[-1]), 0.0)
+            S = S.reshape(N, self.sub)
+            X = X.reshape(N, self.sub)
+            f = frac                                       # fraction of the end phase's time
+            if self.rest[0]:
+                S[0], X[0] = self.s[0] + delta[0] * f**3, self.x[1] * f**4
+            if self.rest[1]:
+                g = 1.0 - f
+                S[-1], X[-1] = self.s[-1] - delta[-1] * g**3, self.x[-2] * g**4
+            self._S = np.append(S.reshape(-1), self.s[-1])
+            self._X = np.maximum(np.append(X.reshape(-1), self.x[-1]), 0.0)
             self._U = 0.5 * np.diff(self._X) / np.diff(self._S)
             self._k = k
+            # the end phases' durations (rest ends): τ = 3 Δ / ṡ at the inner end
+            self._tau0 = 3 * delta[0] / np.sqrt(self.x[1]) if self.rest[0] else 0.0
+            self._tau1 = 3 * delta[-1] / np.sqrt(self.x[-2]) if self.rest[1] else 0.0
         else:
             raise ValueError(f"unknown time law kind {self.kind!r}")
         sd = np.sqrt(self._X)
@@ -71,7 +87,13 @@ class TimeLaw:
         if np.any(den <= 0):
             i = int(np.flatnonzero(den <= 0)[0])
             raise ValueError(f"time law stops inside the path (ṡ = 0 on both ends of step {i})")
-        self._T = np.concatenate([[0.0], np.cumsum(2 * np.diff(self._S) / den)])
+        dT = 2 * np.diff(self._S) / den
+        if self.kind == "c1_quadratic":        # the end phases' sub-steps exactly
+            if self.rest[0]:
+                dT[:self.sub] = self._tau0 / self.sub
+            if self.rest[1]:
+                dT[-self.sub:] = self._tau1 / self.sub
+        self._T = np.concatenate([[0.0], np.cumsum(dT)])
         if self.kind == "const_accel":
             self.t_grid = self._T
         else:
@@ -105,7 +127,20 @@ class TimeLaw:
         x = np.maximum(self.x[i] + 2 * self.u[i] * sig + k * sig**2, 0.0)
         sd = np.sqrt(x)
         sdd = self.u[i] + k * sig
-        return s, sd, sdd, k * sd
+        sddd = k * sd
+        if self.rest[0]:
+            a = t < self._tau0
+            if np.any(a):
+                f, sd1, tau = t[a] / self._tau0, np.sqrt(self.x[1]), self._tau0
+                s[a] = self.s[0] + (self.s[1] - self.s[0]) * f**3
+                sd[a], sdd[a], sddd[a] = sd1 * f**2, 2 * sd1 * f / tau, 2 * sd1 / tau**2
+        if self.rest[1]:
+            b = t > self._T[-1] - self._tau1
+            if np.any(b):
+                g, sdn, tau = (self._T[-1] - t[b]) / self._tau1, np.sqrt(self.x[-2]), self._tau1
+                s[b] = self.s[-1] - (self.s[-1] - self.s[-2]) * g**3
+                sd[b], sdd[b], sddd[b] = sdn * g**2, -2 * sdn * g / tau, 2 * sdn / tau**2
+        return s, sd, sdd, sddd
 
 
 def check_times(law: "TimeLaw", t_have: np.ndarray, per_interval: int = 10) -> np.ndarray:
