@@ -4,14 +4,15 @@ Every MPC tick (``track.mpc.rate`` Hz; the plant still runs at ``track.rate`` an
 torque is held in between) the controller measures x = [q; q̇] from the plant and solves,
 over N intervals of length h (the horizon N h) starting at the tick's time t,
 
-    minimise   Σ_{j<N} h (δx_jᵀ Q δx_j + δu_jᵀ R δu_j) + δx_Nᵀ P_N δx_N + Σ_j (ρ σ_j + ½ w σ_j²)
+    minimise   Σ_{j<N} h (δx_jᵀ Q δx_j + δu_jᵀ R δu_j) + δx_Nᵀ P_N δx_N
+               + Σ_j (ρ σ_j + ½ w σ_j² + ρ_f φ_j + ½ w φ_j²)
     subject to δx_0 = x − x_ref(t)
                δx_{j+1} = A_j δx_j + B_j δu_j + c_j                   (j < N)
                −τ_max ≤ u_ref,j + δu_j ≤ τ_max                        (hard)
                q_lo − σ_j ≤ q_ref,j + δq_j ≤ q_hi + σ_j,
-               |q̇_ref,j + δq̇_j| ≤ q̇_max + σ_j,
-               g_j δx_j − σ_j ≤ f_max − F_c(x_ref,j)                  (contact force, soft)
-               σ_j ≥ 0                                                 (soft, j ≥ 1)
+               |q̇_ref,j + δq̇_j| ≤ q̇_max + σ_j                        (soft, j ≥ 1)
+               g_j δx_j − φ_j ≤ f_max − F_c(x_ref,j)                  (contact force, soft)
+               σ_j, φ_j ≥ 0
 
 with δx = x − x_ref, δu = u − u_ref along the tracked reference (the press targets inside a
 contact surface, as the other trackers), x_ref,j = x_ref(t + j h) and u_ref,j its torque at
@@ -26,7 +27,8 @@ weights suits every problem.
 The terminal weight P_N is the cost-to-go of the time-varying LQR of the same linearisation
 (backward Riccati recursion with stride h from the DARE of the final point): without active
 constraints the MPC applies exactly that LQR's control, so a short horizon loses nothing but
-the constraints' look-ahead. ρ, w: :data:`SLACK_L1`, :data:`SLACK_QUAD`.
+the constraints' look-ahead. ρ, ρ_f, w: :data:`SLACK_L1`, :data:`FORCE_SLACK_L1`,
+:data:`SLACK_QUAD`.
 
 With a contact surface and a force limit (``limits.ee_force``), F_c(x) = k d + c ḋ (the
 plate's normal force, penetration d, stiffness k, damping c) where the reference is in
@@ -85,8 +87,15 @@ import scipy.sparse as sp
 from ..errors import ConfigError
 from .base import Controller
 
-SLACK_L1 = 1e3          # ρ: exact L1 penalty of a state-bound slack
-SLACK_QUAD = 1e4        # w: its quadratic part (curvature for ADMM)
+#: ρ: the L1 penalty of a slack. 0: a linear cost on σ makes the multiplier of σ ≥ 0 large
+#: whether a row is active or not, and ADMM slow (Panda at mass_scale 1.2, 100 Hz, N = 25:
+#: OSQP's median 190 iterations a tick with ρ = 1e3, 45 with 0, 40 without the rows)
+SLACK_L1 = 0.0
+SLACK_QUAD = 1e4        # w: its quadratic penalty (a row is exceeded by ~ its multiplier / w)
+#: the exact L1 penalty of a force row's own slack φ_j (1/N): the plate's force is held to its
+#: limit (two_link_press: 103 N at the touch-down with the quadratic penalty alone, 40 N
+#: with it)
+FORCE_SLACK_L1 = 1e3
 INF = 1e30              # OSQP's infinity
 SOLVED = (1, 2)         # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
 OSQP_MAX_ITER = 7       # OSQP_MAX_ITER_REACHED
@@ -245,15 +254,13 @@ class MPCTracker(Controller):
         Km = (K - 1) // r + 1
         G = Km + N * s + 1
         kk = np.minimum(np.arange(G) * r, K - 1)
-        half = s * r
-        if half % 2 == 0:
-            km = np.minimum(np.arange(G) * r + half // 2, K - 1)
-            U_ref = ref.tau_ff[:, km]
-            FL = ref.f_load[:, km]
-        else:
-            km = np.minimum(np.arange(G) * r + half // 2, K - 1)
-            U_ref = ref_mid.tau_ff[:, km]
-            FL = ref_mid.f_load[:, km]
+        # u_ref,j at the middle of interval j: plant tick g r + s r / 2 (for an odd s r the
+        # tick before it, in the mid-tick reference)
+        span = s * r
+        km = np.minimum(np.arange(G) * r + span // 2, K - 1)
+        mid = ref if span % 2 == 0 else ref_mid
+        U_ref = mid.tau_ff[:, km]
+        FL = mid.f_load[:, km]
         X_ref = np.vstack([ref.q_target[:, kk], ref.dq_target[:, kk]])    # (nx, G)
         self.Xr = np.ascontiguousarray(X_ref.T)                            # (G, nx)
         self.Ur = np.ascontiguousarray(U_ref.T)                            # (G, nu)
@@ -300,7 +307,6 @@ class MPCTracker(Controller):
         self.tmax = tmax
         self.tau_lo = np.where(np.isfinite(tmax), -tmax, -INF)
         self.tau_hi = np.where(np.isfinite(tmax), tmax, INF)
-        lim = ctx.limits
         xlo = np.concatenate([np.asarray(lim.q_lower, float), -np.asarray(lim.dq_max, float)])
         xhi = np.concatenate([np.asarray(lim.q_upper, float), np.asarray(lim.dq_max, float)])
         mode = spec.state_bounds
@@ -310,8 +316,7 @@ class MPCTracker(Controller):
         self.xlo = np.where(np.isfinite(xlo), xlo, -INF)[rows]
         self.xhi = np.where(np.isfinite(xhi), xhi, INF)[rows]
         self.soft = mode == "soft" and rows.size > 0
-        # the contact force k d + c ḋ (unclipped: negative in free space) at the reference
-        # and its gradient, for the force rows g_j δx_j − σ_j ≤ f_max − F(x_ref,j)
+        # the force rows g_j δx_j − σ_j ≤ f_max − F_c(x_ref,j) (see the module docstring)
         self.force_rows = srf is not None and np.isfinite(fmax)
         self.fmax = fmax
         if self.force_rows:
@@ -327,9 +332,9 @@ class MPCTracker(Controller):
             # in contact at the reference: the plate's force k d + c ḋ; out of it: the
             # approach row c (ḋ + α d), so that a tool at clearance −d comes down at most
             # at (f_max / c) + α (−d) and touches the plate with c ḋ ≤ f_max
-            kk = np.where(dv > 0, srf.stiffness, srf.damping * APPROACH_RATE)
-            self.Fc = kk * dv + srf.damping * ddv                                # (G,)
-            self.Gc = np.ascontiguousarray(kk[:, None] * gd + srf.damping * gdd)  # (G, nx)
+            ks = np.where(dv > 0, srf.stiffness, srf.damping * APPROACH_RATE)
+            self.Fc = ks * dv + srf.damping * ddv                                # (G,)
+            self.Gc = np.ascontiguousarray(ks[:, None] * gd + srf.damping * gdd)  # (G, nx)
         self.slack = self.soft or self.force_rows
         self._build_qp()
         self.iterations_max = int(spec.iterations)
@@ -341,7 +346,7 @@ class MPCTracker(Controller):
         self._z = None
         self.times = []
         self.cpu_times = []        # thread CPU time: the solve without a loaded machine's waits
-        self.osqp_iter = []
+        self.qp_iter = []
         self.qp_status = []
         self.sqp_iter = []
         self.fallback = 0
@@ -352,13 +357,17 @@ class MPCTracker(Controller):
     def _build_qp(self):
         nx, nu, N = self.nx, self.nu, self.N
         nb = self.brow.size
-        ns = N if self.slack else 0
+        # slacks: σ_1..σ_N of the state rows, then φ_1..φ_N of the force rows
+        self.ns_state = N if self.soft else 0
+        self.ns_force = N if self.force_rows else 0
+        ns = self.ns_state + self.ns_force
         self.ns = ns
         nz = (N + 1) * nx + N * nu + ns
         self.nz = nz
         ix = lambda j: j * (nx + nu)                  # noqa: E731  start of δx_j
         iu = lambda j: j * (nx + nu) + nx             # noqa: E731  start of δu_j
         isg = (N + 1) * nx + N * nu                   # σ_1..σ_N
+        isf = isg + self.ns_state                     # φ_1..φ_N
         self.ix = np.array([ix(j) for j in range(N + 1)])
         self.iu = np.array([iu(j) for j in range(N)])
         rows, cols, ids = [], [], []
@@ -422,13 +431,13 @@ class MPCTracker(Controller):
             for j in range(1, N + 1):
                 for b in range(nx):
                     Gid[j - 1, b] = add(m, ix(j) + b)
-                add(m, isg + j - 1, -1.0)
+                add(m, isf + j - 1, -1.0)
                 m += 1
-        if self.slack:
+        if self.slack:                                   # σ, φ ≥ 0
             self.sig_row0 = m
-            for j in range(N):
+            for j in range(ns):
                 add(m + j, isg + j, 1.0)
-            m += N
+            m += ns
         self.m = m
         nnz = nid[0]
         coo = sp.coo_matrix((np.arange(1, nnz + 1, dtype=float), (rows, cols)), shape=(m, nz))
@@ -446,7 +455,7 @@ class MPCTracker(Controller):
             self.posG = pos[Gid]                        # (N, nx)
         # cost: block diagonal h Q, h R, P_N (upper triangle), slack
         Qh, Rh = self.Q * self.h, self.R * self.h
-        Pr, Pc, Pid = [], [], []
+        Pr, Pc = [], []
         pvals = []
         for j in range(N):
             for a in range(nx):
@@ -481,12 +490,12 @@ class MPCTracker(Controller):
         self.posT = posP[Tid[iu_]]
         self.triu = iu_
         self.qvec = np.zeros(nz)
-        if ns:
-            self.qvec[isg:] = SLACK_L1
+        self.qvec[isg:isf] = SLACK_L1
+        self.qvec[isf:] = FORCE_SLACK_L1
         self.l = np.full(m, -INF)
         self.u = np.full(m, INF)
         if self.slack:
-            self.l[self.sig_row0:self.sig_row0 + N] = 0.0
+            self.l[self.sig_row0:self.sig_row0 + ns] = 0.0
         # window index helpers
         self.jsteps = np.arange(N) * self.s
         self.jsteps1 = np.arange(1, N + 1) * self.s
@@ -574,8 +583,8 @@ class MPCTracker(Controller):
             blocks.append((self.bnd_row0, 2 * nb if self.soft else nb))
         if self.force_rows:
             blocks.append((self.frc_row0, 1))
-        if self.slack:
-            blocks.append((self.sig_row0, 1))
+        for k in range(self.ns // N):                       # σ ≥ 0, φ ≥ 0
+            blocks.append((self.sig_row0 + k * N, 1))
         for r0, w in blocks:
             seg = y[r0:r0 + N * w].reshape(N, w)
             y[r0:r0 + N * w] = self._shift(seg, a).ravel()
@@ -599,7 +608,8 @@ class MPCTracker(Controller):
         for j in range(self.N):
             z[self.iu[j]:self.iu[j] + self.nu] = dU[j]
         if self.ns:
-            z[-self.ns:] = self._shift(self._z[-self.ns:, None], a).ravel()
+            sl = self._z[-self.ns:].reshape(-1, self.N)          # one row per slack group
+            z[-self.ns:] = np.concatenate([self._shift(r[:, None], a).ravel() for r in sl])
         y = self._shift_duals(self._y) if self._y is not None else None
         return z, y, Un[0]
 
@@ -644,7 +654,7 @@ class MPCTracker(Controller):
         for it in range(1, self.iterations_max + 1):
             self._fill(i, e0, A, B, c)
             z, st, nit = self._qp(ws)
-            self.osqp_iter.append(nit)
+            self.qp_iter.append(nit)
             ok = st in SOLVED and z is not None and np.all(np.isfinite(z))
             if not ok:
                 break
@@ -711,7 +721,7 @@ class MPCTracker(Controller):
                 "mpc_solve_cpu_us_median": cmed, "mpc_solve_cpu_us_p99": cp99,
                 "mpc_late_ticks": int(np.sum(t > period)),
                 "mpc_not_solved_ticks": int(np.sum(~np.isin(st, SOLVED))),
-                "mpc_qp_iter_median": float(np.median(self.osqp_iter)) if self.osqp_iter
+                "mpc_qp_iter_median": float(np.median(self.qp_iter)) if self.qp_iter
                 else float("nan"),
                 "mpc_sqp_iter_median": float(np.median(self.sqp_iter)) if self.sqp_iter
                 else float("nan"),
