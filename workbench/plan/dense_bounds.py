@@ -42,7 +42,8 @@ mesh), not from its multipliers: Ipopt's warm start with them (``warm_start_init
 the previous pass's λ_x and λ_g with zeros for the new rows, bound pushes 1e-9) took more
 iterations than the primal start on 4 of the 5 passes measured: the two-link swing-up
 against q̇ ≤ 2.5, N = 10: 20 (primal) vs 47 (μ_init 1e-4) / 70 (1e-6); N = 30: 30 vs
-39 / 54, then 31 vs 36 / 33; arm3_min_time (HS, N = 20): 36 vs 41 / 25. The rows a pass
+39 / 54, then 31 vs 36 / 33; arm3_min_time (HS, N = 20): 36 vs 41 / 25; and with μ_init
+0.1 / 0.01 on the two-link: 20 vs 27 / 27, 30 vs 36 / 39, 31 vs 52 / 46. The rows a pass
 adds are violated at that start, so the barrier has to move away from the old active set.
 
 Tolerance: :data:`BOUND_TOL` = 1e-3 of the limit (of the joint's range for q).  That is the
