@@ -63,8 +63,9 @@ def cmd_validate(args) -> int:
         return _validate_folder(args, path)
     prob = _load(args)
     model = prob.build_model()
-    stages = ["plan"] + [s for s in ("retime", "track", "checks", "report")
-                         if getattr(prob, s) is not None]
+    # the checks stage always runs: every limit the model has is checked by default
+    stages = (["plan"] + [s for s in ("retime", "track") if getattr(prob, s) is not None]
+              + ["checks"] + (["report"] if prob.report is not None else []))
     print(f"ok: {safe(args.file)}: model '{safe(model.name)}' (nq={model.nq}, nu={model.nu}), "
           f"stages: {' -> '.join(stages)}")
     return 0
@@ -586,8 +587,8 @@ def main(argv=None) -> int:
         return _err(str(exc))
     except FileNotFoundError as exc:
         return _err(str(exc))
-    except WorkbenchError as exc:
-        return _err(f"{type(exc).__name__}: {exc}")
+    except WorkbenchError as exc:       # a refusal or a solver failure: its message says what
+        return _err(str(exc))
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", None)
         print("\nterminated" if signum else "\ninterrupted", file=sys.stderr)

@@ -176,3 +176,25 @@ def test_a_closed_output_pipe_exits_quietly():
     proc.wait(timeout=60)
     assert "Broken pipe" not in err and "error" not in err and "Exception" not in err, err
     assert proc.returncode == 141
+
+
+def test_validate_lists_the_checks_stage_without_a_checks_section(tmp_path, capsys):
+    # the checks stage runs whatever the file says: every limit the model has is checked
+    p = tmp_path / "p.yaml"
+    p.write_text("model: {builtin: pendulum}\n"
+                 "task: {start: {q: [0.0]}, goal: {q: [1.0]}, duration: 1.0}\n")
+    assert main(["validate", str(p)]) == 0
+    assert "plan -> checks" in capsys.readouterr().out
+
+
+def test_a_workbench_error_is_printed_without_its_class_name(monkeypatch, capsys):
+    from workbench import cli
+    from workbench.errors import SolverError
+
+    def boom(args):
+        raise SolverError("plan failed: Infeasible_Problem_Detected")
+    monkeypatch.setattr(cli, "cmd_validate", boom)
+    code = main(["validate", str(PROBLEMS / "two_link_swingup.yaml")])
+    err = capsys.readouterr().err
+    assert code == 2 and "plan failed: Infeasible_Problem_Detected" in err
+    assert "SolverError" not in err
