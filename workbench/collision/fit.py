@@ -8,24 +8,29 @@ The fit (:func:`fit_capsules`), in the mesh's own frame:
   the vertices projected on the plane normal to u gives the axis line and the radius r; with
   t_i a vertex's axial coordinate and d_i its distance from the line, the segment is
   [t0, t1], t1 = max_i(t_i - sqrt(r^2 - d_i^2)), t0 = min_i(t_i + sqrt(r^2 - d_i^2)) (a
-  sphere at the middle when t0 > t1). A capsule is convex, so holding a triangle's three
-  vertices it holds the triangle. Of the group's three principal directions, each refined by
-  a Nelder-Mead search over u, the capsule of least volume is kept.
+  sphere at the middle when t0 > t1; a radius 1.08-1.45 times that shortens the segment).
+  A capsule is convex, so holding a triangle's three vertices it holds the triangle. Of
+  those along the group's three principal directions, the one nearest the group's convex
+  hull (:func:`hull_gap`, the Hausdorff distance by support functions) is kept and refined
+  by a Nelder-Mead search over its segment ends (the radius always the least that holds
+  the vertices).
 * **splits.** Starting from one group (all triangles), the piece with the largest
   over-estimate is split by a plane normal to one of its principal directions, at one of
   :data:`SPLIT_FRACTIONS` of the range of its triangle centroids' coordinates (each
   triangle goes to the side of its centroid); the split whose two candidate capsules (along
   each side's principal direction) leave the union's surface nearest the mesh is taken
-  and its two capsules fitted as above, until
-  ``max_pieces`` pieces or a gap below ``tol``. Of the fits found (1, 2, ... pieces), the one
+  and its two capsules fitted as above, until ``max_pieces`` pieces or an over-estimate
+  below ``tol``. Of the fits found (1, 2, ... pieces), the one
   with the fewest pieces whose over-estimate (to the mesh) is within :data:`MIN_GAIN` of the
   best is kept, or the one capsule of :func:`~.geometry.enclosing_capsule` (principal axis
   through the centroid) where that fits better.
 
 **Over-estimate** e (what :attr:`Fit.over` reports): the largest distance from a point of the
 union's surface (each capsule's surface outside the others) to the mesh surface, sampled on
-a grid of :data:`SAMPLE_H` (the final figure; the search uses a coarser grid) and measured
-exactly (point-triangle distances) at the worst samples. For any shape outside the union,
+a grid of :data:`SAMPLE_H` (the final figure; the search uses a coarser grid), ranked by
+their distance to samples of the mesh surface :data:`CLOUD_H` apart, and the worst measured
+exactly (point-triangle distances): the true largest distance is at most about
+``SAMPLE_H / sqrt(2)`` more (the distance is 1-Lipschitz). For any shape outside the union,
 ``d_capsules <= d_mesh <= d_capsules + e`` (up to the sampling step: the distance is
 1-Lipschitz).
 """
@@ -37,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: the fit's version: a shipped fit (:func:`shipped_fits`) of another version is not used
-FIT_VERSION = 2
+FIT_VERSION = 3
 #: stop splitting once the over-estimate is below this (m)
 FIT_TOL = 0.004
 #: a split is kept when it lowers the link's over-estimate by at least this (m)
@@ -51,6 +56,9 @@ SPLIT_FRACTIONS = (0.12, 0.22, 0.35, 0.5, 0.65, 0.78, 0.88)
 SAMPLE_H = 0.004
 #: ... and during the search
 SEARCH_H = 0.006
+#: spacing (m) of the mesh surface's samples for the approximate distances (the worst
+#: capsule samples by them are then measured exactly against the triangles)
+CLOUD_H = 0.008
 #: relative round-off room of the radius (plus 1e-12 of the mesh's extent)
 ROUND = 1e-12
 
@@ -321,7 +329,7 @@ def _outside_others(X, caps, k):
     return X[keep]
 
 
-def over_estimate(caps, surf: _Surface, h, exact=False, top=48) -> tuple[float, list]:
+def over_estimate(caps, surf: _Surface, h, exact=False, top=96) -> tuple[float, list]:
     """(the union's over-estimate, each capsule's), sampled at step ``h``; ``exact``: the
     ``top`` worst samples of each capsule re-measured against the triangles."""
     per = []
@@ -486,7 +494,7 @@ def fit_capsules(V, F, max_pieces: int = MAX_PIECES, tol: float = FIT_TOL) -> Fi
         caps_u = _on_axis(Vg, _principal(Vg)[0], (1.0, 1.18, 1.45))
         return min(caps_u, key=lambda c: hull_gap(c, Vg))
 
-    surf = coarse = _Surface(V, F, SAMPLE_H)
+    surf = coarse = _Surface(V, F, CLOUD_H)
     c0, g0 = piece(np.arange(F.shape[0]))
     state = ([np.arange(F.shape[0])], [c0], [g0])
     seen = [state]
@@ -518,7 +526,8 @@ def fit_capsules(V, F, max_pieces: int = MAX_PIECES, tol: float = FIT_TOL) -> Fi
                  gaps[:k] + [e_lo, e_hi] + gaps[k + 1:])
         seen.append(state)
     # the fewest pieces within MIN_GAIN of the best over-estimate (to the mesh) found
-    overs = [over_estimate(st[1], surf, SEARCH_H)[0] for st in seen]
+    overs = ([0.0] if len(seen) == 1 else
+             [over_estimate(st[1], surf, SEARCH_H)[0] for st in seen])
     top = min(overs)
     groups, caps, _ = next(st for st, o in zip(seen, overs) if o <= top + MIN_GAIN)
     over, _ = over_estimate(caps, surf, SAMPLE_H, exact=True)
