@@ -38,19 +38,22 @@ UR5 pole        passed 32, 28, seed 46  48 (11)      14.3    17.4   155 mm  3.13
 UR5 fold (self) passed 84, rest 167 x   149 (41)     127     15.6   13.4 mm 3.07 / 2179 c
 Panda gate      passed 50, 50, seed 59  134 (31)     95.9    23.6   133 mm  3.45 / 570  d
 Panda shelf     passed 63, 71, seed 66  132 (39)     91.1    28.9   30.5 mm 3.35 / 676  e
+ex. ur5_table   passed 92, 44, seed 46  237 (78)     206     23.8   13.5 mm 3.30 / 1664 f
 =============== ====== ================ ============ ======= ====== ======= ========== =====
 
 (The fold's straight motion keeps its pairs' distances on the plan's geometry: no seed.)
 Peer (OMPL RRTConnect + simplify + toppra, obstacles only, Python validity checks on coal;
 a-c unseeded, d-e seeded): a 4.0 s, T 0.75 s, effort 1593, max |τ|/τ_max 1.26, clearance
 24.1 mm; b 1.5 s, 1.20 s, 6906, 11.8, 54.8 mm; c 1.5 s, 0.64 s, 9617, 5.5, 193 mm; d 3.3 s,
-1.31 s, 33080, 40.8, 32.6 mm; e 10.0 s, 1.19 s, 2636, 1.35, 31.4 mm. The peer reaches a
+1.31 s, 33080, 40.8, 32.6 mm; e 10.0 s, 1.19 s, 2636, 1.35, 31.4 mm; f 8.6 s, 1.02 s,
+20460, 5.0, 10.1 mm. The peer reaches a
 motion sooner (1-10 s here, its checks in Python) and a shorter one (toppra is
 time-optimal under the speed and acceleration limits), but it exceeds the torque limits
 1.3-41 times (the URDFs' acceleration limits are loose or absent) at 2-58 x the effort;
 the plan holds them and certifies the clearance. The targets are not met here: the plan's
 clearance passes are most of the plan (Panda bin: 4 passes of 126-198 iterations for the
-winner, 1172 for the second start passed; the first solves 88-150).
+winner, 1172 for the second start passed; the first solves 88-150; the UR5 example: 469
+and 494 iterations of passes for the two starts passed, 44-92 for the first solves).
 
 Per scene (seeded: scene k of robot r is the same on every machine): a start and a goal
 at 20-80 % of each joint's range (±0.6 π for a continuous joint), 1-4 obstacles of mixed
