@@ -258,8 +258,11 @@ EXTERNAL = re.compile(r"""(?:src|href)\s*=\s*["']?\s*(?:https?:)?//""", re.I)
 
 def _assert_self_contained(text: str):
     assert not EXTERNAL.search(text), EXTERNAL.search(text).group(0)
-    assert "http://" not in text and "https://" not in text
-    assert "<script" not in text.lower()
+    # the 3-D scene's inline scripts (vendored three.js names the XHTML namespace, an
+    # identifier, never fetched): no script loaded from a file or the network
+    plain = text.replace("http://www.w3.org/1999/xhtml", "")
+    assert "http://" not in plain and "https://" not in plain
+    assert not re.search(r"<script[^>]*\ssrc\s*=", text, re.I)
     for src in re.findall(r"""<img[^>]*\ssrc="([^"]*)""", text):
         assert src.startswith("data:image/"), src[:60]
 

@@ -1,0 +1,2 @@
+export {WebGLRenderer, Scene, PerspectiveCamera, Group, Mesh, MeshStandardMaterial, MeshBasicMaterial, LineBasicMaterial, LineDashedMaterial, Line, LineSegments, BufferGeometry, BufferAttribute, Float32BufferAttribute, SphereGeometry, BoxGeometry, CapsuleGeometry, CylinderGeometry, PlaneGeometry, AmbientLight, DirectionalLight, HemisphereLight, Color, Vector3, Quaternion, Matrix4, Box3, Sphere, GridHelper, AxesHelper, DoubleSide, Sprite, SpriteMaterial, CanvasTexture, EdgesGeometry} from 'three';
+export {OrbitControls} from 'three/examples/jsm/controls/OrbitControls.js';
