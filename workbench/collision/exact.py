@@ -474,9 +474,10 @@ class ExactScene:
         above or below the margin, is exact; a pair's distance is a bound that close).
         ``rel_tol`` given (0: coal's own minimum of every pair) turns ABS_TOL off.
 
-        ``prior``: a Clearance of this scene on another motion close to this one (the
-        retimed reference of a tracked run): its final lower bound at the sample nearest in
-        time, less the motion bound between the two configurations, bounds each sample too.
+        ``prior``: a Clearance of this scene on another motion close to this one (the plan
+        of a motion retimed along its path, the retimed reference of a tracked run): its
+        final lower bound at the sample nearest in time and at the nearest configuration,
+        less the motion bound between the two configurations, bounds each sample too.
 
         ``PairClearance.d_min`` is min(best, the smallest bound of a skipped sample): never
         more clearance than there is, coal's own minimum (``exact``) when no skipped
@@ -505,8 +506,10 @@ class ExactScene:
             j = np.clip(np.searchsorted(tp, t), 0, tp.size - 1)
             jl = np.clip(j - 1, 0, tp.size - 1)
             j = np.where(np.abs(tp[jl] - t) < np.abs(tp[j] - t), jl, j)
-            dQ = np.abs(Q - Qp_[:, j])                   # (nq, n)
-            LB = np.maximum(LB, LBp[:, j] - W @ dQ)
+            from scipy.spatial import cKDTree
+            jq = cKDTree(Qp_.T).query(Q.T)[1]           # the nearest configuration
+            for jj in (j, jq):
+                LB = np.maximum(LB, LBp[:, jj] - W @ np.abs(Q - Qp_[:, jj]))
         self._Q = Q
         if self.cm.kind == "urdf":
             self._Qp = pin_configuration(self.pm, Q)

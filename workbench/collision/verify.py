@@ -285,9 +285,10 @@ def clearance_verdict(trajs: dict, problem, model) -> dict | None:
             cands.append((-math.inf, f"{name}: not finite", name, float(t[-1])))
             continue
         if sc is not None:
-            # the tracked run follows the retimed reference: its bounds carry over
-            c = measure(col, model, t, q,
-                        prior=results.get("retimed") if name == "tracked" else None)
+            # the retimed motion follows the plan's path, the tracked run the retimed
+            # reference: the bounds of the one before carry over
+            c = measure(col, model, t, q, prior=results.get(
+                {"retimed": "plan", "tracked": "retimed"}.get(name, "")))
             results[name] = c
             m = _worst(c, skip, col)
             if m is not None:
