@@ -158,3 +158,14 @@ def test_a_fixed_pair_does_not_refuse_the_plan(monkeypatch):
     base = [x for x in c.pairs if (x.a, x.b) == ("panda_link0", "table")][0]
     assert base.d_min < col.margin
     assert plan.success, plan.violations
+
+
+def test_refusal_names_fitted_capsules_that_overlap_at_an_end(monkeypatch):
+    p, m = _problem()
+    col = p.collision()
+    col.dropped_pairs = []
+    monkeypatch.setattr(col.links, "self_distance", lambda q, i, j: -0.00665)
+    pc = exact_mod.PairClearance("panda_link5", "panda_hand", "self", 0.004, 0.7, 10)
+    text = verify.refusal(col, m, pc)
+    assert "fitted capsules overlap at the start" in text and "-6.65 mm" in text
+    assert "model.collision.links capsule too small" not in text
