@@ -94,15 +94,22 @@ def test_the_ocp_on_a_line_is_never_shorter_than_the_line_optimum(monkeypatch):
         "model": {"builtin": "two_link_planar"},
         "limits": {"dq": {"max": [2.0, 3.0]}, "ddq": {"max": [8.0, 8.0]}, "dddq": {"max": J}},
         "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.0, -0.6]}, "duration": 1.0},
-        "retime": {"method": "ocp", "path": "waypoints", "gridpoints": 40,
+        "retime": {"method": "ocp", "path": "waypoints", "gridpoints": 100,
                    "constraints": ["dq", "ddq", "dddq"]}})
     r = retime(p)
     assert r.stats["time_law"] == "c1_quadratic"
     T_star = line_optimum([0, 0], [1.0, -0.6], [2, 3], [8, 8], J)
-    assert r.duration >= T_star * (1 - 1e-3)
+    # never shorter than a true motion; within 0.5 % of the optimum (the grid graded
+    # towards the rest ends, jerk.rest_end_grid)
+    assert T_star * (1 - 1e-3) <= r.duration <= T_star * 1.005
     ddq0, ratio = ends_hold(p, r, J)
     assert ddq0 < 1e-6 and ratio <= 1.01
-    assert not [e for e in r.dense_excess if e["limit"] == "jerk"]
+    assert r.dense_excess == []
+    # the jerk of the time law at the grid's times, the ends of the end phases included
+    path = waypoint_path(p, p.build_model())
+    s, sd, sdd, sddd = r.law.eval(r.law.t_grid)
+    _, _, _, dddq = joint_motion(path, s, sd, sdd, sddd, want_jerk=True)
+    assert np.max(np.abs(dddq) / np.asarray(J, float)[:, None]) <= 1.01
 
 
 def test_a_curved_jerk_limited_path_leaves_and_reaches_rest_at_zero_acceleration():

@@ -52,3 +52,50 @@ def jerk_rows(path: GeometricPath, s: np.ndarray, limit: np.ndarray) -> dict:
             p3 = (p2a - pi[2]) / (side * h)
             rows["inner"].append((idx, sig + e, pi[1], pi[2], p3))
     return rows
+
+
+#: the grid's intervals next to a rest end grow by this factor from the jerk phase's length
+REST_GRADING = 2.0
+
+
+def rest_end_grid(model, path: GeometricPath, s: np.ndarray, which, margin: float,
+                  rest: tuple[bool, bool]) -> np.ndarray:
+    """The grid ``s`` with points added next to each rest end (``rest``: start, goal) for a
+    jerk-limited time law: at s0 + Δ* r^k (k = 0, 1, ..., r = REST_GRADING) while below
+    half the first interval, and mirrored at the goal.
+
+    Δ* = a³ / (6 j²) is the path length a jerk-limited start covers while s̈ rises to its
+    limit a (j, a: the tightest of the joint jerk and acceleration limits scaled by p' at the
+    end, a also from the torque rows held at rest: (lim − |C|) / |A|).  The first interval
+    is a phase of constant jerk (:mod:`.ocp_method`); beyond it s̈ is linear in s on each
+    interval, which on a uniform grid would stand for the true s̈ ∝ s^(1/3) only coarsely.
+    """
+    from .constraints import build_constraints
+    jl = margin * np.asarray(model.limits.dddq_max, float)
+    if not any(rest) or s.size < 3 or not np.any(np.isfinite(jl)):
+        return s
+    ends = np.array([s[0], s[-1]])
+    pc = build_constraints(model, path, ends, which, margin)
+    dp = path.velocity(ends)
+    add = []
+    for e, (is_rest, sign) in enumerate(zip(rest, (1.0, -1.0))):
+        if not is_rest:
+            continue
+        v = np.abs(dp[:, e])
+        mv = v > 0
+        j = float(np.min(jl[mv] / v[mv], initial=np.inf))
+        a = np.inf
+        if pc.m:
+            A, C = np.abs(pc.A[e]), np.abs(pc.C[e])
+            ok = A > 0
+            a = float(np.min((pc.lim[ok] - C[ok]) / A[ok], initial=np.inf))
+        if not (np.isfinite(a) and np.isfinite(j) and a > 0 and j > 0):
+            continue
+        first = (s[1] - s[0]) if e == 0 else (s[-1] - s[-2])
+        d = a ** 3 / (6 * j ** 2)
+        while d < 0.5 * first:
+            add.append(ends[e] + sign * d)
+            d *= REST_GRADING
+    if not add:
+        return s
+    return np.unique(np.concatenate([s, add]))

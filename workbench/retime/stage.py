@@ -20,6 +20,7 @@ from .constraints import (Q_OVERSHOOT_TOL, active_names, backed_off, build_const
                           check_positions, describe_overshoot, position_overshoot)
 from .dynamics import actuation_inverse
 from .feasible import feasible_sets, raise_if_infeasible
+from .jerk import rest_end_grid
 from .methods import METHODS, PathProblem
 from .path import GeometricPath, QuinticPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
 from .samples import (EXCESS_NAMES, limit_ratios, motion_at, neighbour_windows, sample_excess,
@@ -127,9 +128,11 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
         raise ConfigError(f"retime path has {gpath.nq} joints, the model {model.nq}")
     sd_start, sd_end = end_speeds(problem, gpath)
     s = grid(gpath, spec.gridpoints)
+    which = list(spec.constraints)
+    if spec.method == "ocp" and "dddq" in which:   # the jerk phases at rest ends resolved
+        s = rest_end_grid(model, gpath, s, which, spec.margin, (sd_start == 0, sd_end == 0))
     timings["path_s"] = time.perf_counter() - t0
 
-    which = list(spec.constraints)
     Binv = None
     rows_f = speed_f = None         # the back-off factors on the grid (_back_off_factors)
     x_ref = None

@@ -129,15 +129,16 @@ class TimeLaw:
         sdd = self.u[i] + k * sig
         sddd = k * sd
         if self.rest[0]:
-            a = t < self._tau0
+            a = t < self._T[self.sub]          # (the end phases by the time grid)
             if np.any(a):
-                f, sd1, tau = t[a] / self._tau0, np.sqrt(self.x[1]), self._tau0
+                f, sd1, tau = np.minimum(t[a] / self._tau0, 1.0), np.sqrt(self.x[1]), self._tau0
                 s[a] = self.s[0] + (self.s[1] - self.s[0]) * f**3
                 sd[a], sdd[a], sddd[a] = sd1 * f**2, 2 * sd1 * f / tau, 2 * sd1 / tau**2
         if self.rest[1]:
-            b = t > self._T[-1] - self._tau1
+            b = t >= self._T[-self.sub - 1]
             if np.any(b):
-                g, sdn, tau = (self._T[-1] - t[b]) / self._tau1, np.sqrt(self.x[-2]), self._tau1
+                g, sdn, tau = (np.minimum((self._T[-1] - t[b]) / self._tau1, 1.0),
+                               np.sqrt(self.x[-2]), self._tau1)
                 s[b] = self.s[-1] - (self.s[-1] - self.s[-2]) * g**3
                 sd[b], sdd[b], sddd[b] = sdn * g**2, -2 * sdn * g / tau, 2 * sdn / tau**2
         return s, sd, sdd, sddd

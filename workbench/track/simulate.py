@@ -413,12 +413,17 @@ def tick_reference(problem, reference: Trajectory, model: Model, rate: float,
     s = reference.sample(t)
     nq, nu, dim = model.nq, model.nu, model.tip_dim
     q, dq = s.q, s.dq
-    # q̈ as the mean over one tick centred at t: (q̇(t + Δ/2) − q̇(t − Δ/2)) / Δ. The torque
-    # is held for a tick, so this is the acceleration it must produce; it also keeps q̈
-    # consistent with q̇ when a reference's own q̈ is not its derivative.
-    lo_t = np.maximum(t - 0.5 * dt, float(reference.t[0]))
-    hi_t = np.minimum(t + 0.5 * dt, float(reference.t[-1]))
-    ddq = (reference.sample(hi_t).dq - reference.sample(lo_t).dq) / (hi_t - lo_t)
+    # q̈: where the reference carries τ and q̈ both, its own q̈, the one its τ was computed
+    # with (a retimed reference: the mean of q̈ over its neighbouring samples, τ the inverse
+    # dynamics of that), so that the pair fed forward agrees with the model.  Otherwise the
+    # mean over one tick centred at t, (q̇(t + Δ/2) − q̇(t − Δ/2)) / Δ (the torque is held
+    # for a tick, so this is the acceleration it must produce), τ below its inverse dynamics.
+    if s.tau is not None and s.ddq is not None:
+        ddq = np.array(s.ddq, float)
+    else:
+        lo_t = np.maximum(t - 0.5 * dt, float(reference.t[0]))
+        hi_t = np.minimum(t + 0.5 * dt, float(reference.t[-1]))
+        ddq = (reference.sample(hi_t).dq - reference.sample(lo_t).dq) / (hi_t - lo_t)
     if "f_env" in s.extra and s.extra["f_env"].shape[0] == dim:
         f = s.extra["f_env"]
     else:
