@@ -10,7 +10,9 @@ model's inverse dynamics with the tool force), each limit × ``margin``.  Two me
 the same discrete problem (see :data:`METHODS`):
 
 * ``toppra``: TOPP-RA (Pham & Pham 2018): controllable sets backwards, a greedy forward pass;
-* ``ocp``: a CasADi/Ipopt NLP in (s, ṡ, s̈), which also takes jerk limits.
+* ``ocp``: a CasADi/Ipopt NLP in (s, ṡ, s̈), which also takes jerk limits (rest ends at
+  s̈ = 0 through a phase of constant jerk); with jerk limits on a straight joint-space line,
+  ruckig's exact one-axis optimum instead (:mod:`.line`).
 
 The trajectory follows the constant-acceleration time law (or, with jerk limits, the C¹ one)
 exactly in q and q̇; its q̈ is the mean over the neighbouring samples (the derivative of the
@@ -22,7 +24,8 @@ there, and solves again (bounded passes); what is left is ``Retimed.dense_excess
 
 Modules: :mod:`.stage` (``retime``, ``Retimed``), :mod:`.methods` (the method table),
 :mod:`.toppra_method` (the only importer of toppra), :mod:`.ocp_method`, :mod:`.jerk` (the
-OCP's jerk rows), :mod:`.path`, :mod:`.dynamics` (the model's Functions along a path),
+OCP's jerk rows, the grid at rest ends), :mod:`.line` (straight lines by ruckig, its only
+importer), :mod:`.path`, :mod:`.dynamics` (the model's Functions along a path),
 :mod:`.constraints` (the limits on the grid), :mod:`.feasible` (the speeds each grid point
 admits), :mod:`.timelaw`, :mod:`.samples` (the motion at given times, its limit ratios).
 """
