@@ -27,7 +27,7 @@ verification ≤ 20 % of the plan. ``--quick``: three scenes (Panda bin, UR5 pol
 
 Measured (``--quick``, seed 0, 2026-12-25, the 2-core machine shared with six other jobs at
 a load of ~9, so the wall times are mostly the others' load: each run's own CPU seconds in
-brackets; geometry: fallback capsules, the meshes not installed):
+brackets; the runs and the peer on the shipped meshes, no fallback links):
 
 =============== ====== ================ ============ ======= ====== ======= ========== =====
 scene           status first solves it  run s (CPU)  plan s  verif. true cl. T s / eff. peer
@@ -42,14 +42,14 @@ ex. ur5_table   passed 92, 44, seed 46  237 (78)     206     23.8   13.5 mm 3.30
 =============== ====== ================ ============ ======= ====== ======= ========== =====
 
 (The fold's straight motion keeps its pairs' distances on the plan's geometry: no seed.)
-Peer (OMPL RRTConnect + simplify + toppra, obstacles only, Python validity checks on coal;
-a-c unseeded, d-e seeded): a 4.0 s, T 0.75 s, effort 1593, max |τ|/τ_max 1.26, clearance
-24.1 mm; b 1.5 s, 1.20 s, 6906, 11.8, 54.8 mm; c 1.5 s, 0.64 s, 9617, 5.5, 193 mm; d 3.3 s,
-1.31 s, 33080, 40.8, 32.6 mm; e 10.0 s, 1.19 s, 2636, 1.35, 31.4 mm; f 8.6 s, 1.02 s,
-20460, 5.0, 10.1 mm. The peer reaches a
+Peer (OMPL RRTConnect + simplify + toppra, obstacles only, Python validity checks on coal,
+OMPL seeded): a 4.1 s, T 0.79 s, effort 3701, max |τ|/τ_max 2.62, clearance 15.0 mm;
+b 0.9 s, 1.30 s, 13390, 2.03, 143 mm; c 1.7 s, 0.64 s, 9617, 5.49, 193 mm; d 3.2 s, 1.31 s,
+33080, 40.8, 32.6 mm; e 7.4 s, 1.28 s, 3873, 1.67, 13.1 mm; f 8.5 s, 1.02 s, 20460, 5.04,
+10.1 mm (the Panda example: 8.9 s, 1.28 s, 8030, 2.22, 33.4 mm). The peer reaches a
 motion sooner (1-10 s here, its checks in Python) and a shorter one (toppra is
 time-optimal under the speed and acceleration limits), but it exceeds the torque limits
-1.3-41 times (the URDFs' acceleration limits are loose or absent) at 2-58 x the effort;
+1.7-41 times (the URDFs' acceleration limits are loose or absent) at 3-58 x the effort;
 the plan holds them and certifies the clearance. The targets are not met here: the plan's
 clearance passes are most of the plan (Panda bin: 4 passes of 126-198 iterations for the
 winner, 1172 for the second start passed; the first solves 88-150; the UR5 example: 469
@@ -68,7 +68,8 @@ the plan section only ``method: hermite_simpson`` and ``intervals``; the duratio
 
 The oracle (:class:`Oracle`) is independent of the project's exact check: its own
 pinocchio model of the URDF (``pin.buildGeomFromUrdf``: the URDF's collision primitives
-and meshes, ``--package-dir`` and installed share folders searched) with the locked
+and meshes, ``--package-dir``, the project's ``robots/`` (its shipped meshes) and installed
+share folders searched) with the locked
 joints reduced away, the obstacles built as coal shapes straight from the scene's dicts
 (its own rpy, axis and half-space conventions), and coal's distance for every link
 shape and obstacle on every one of ``--samples`` (50) points per interval of
@@ -178,7 +179,7 @@ class Oracle:
         import pinocchio as pin
         urdf, _, lock = ROBOTS[robot]
         self.robot, self.urdf = robot, str(DIR / urdf)
-        dirs = [str(d) for d in package_dirs]
+        dirs = [str(d) for d in package_dirs] + [str(ROOT / "robots")]   # the shipped meshes
         dirs += [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
         dirs += [str(Path(p) / "cmeel.prefix" / "share") for p in sys.path
                  if p and (Path(p) / "cmeel.prefix" / "share").is_dir()]
@@ -819,7 +820,8 @@ def targets_main(a) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="wb_scenes_"))
     print(f"# issue 26 scenes, seed {a.seed}: whole `workbench run` per scene (a fresh "
           f"process), and the peer (OMPL RRTConnect + simplify + toppra)")
-    print("| scene | geom | status | starts (first solve it) | run s (CPU s) | plan s | verify s | "
+    print("| scene | peer geom | status | starts (first solve it) | run s (CPU s) | plan s | "
+          "verify s | "
           "verify / plan | true clearance mm | T s | effort | peer plan s | peer T s | "
           "peer effort | peer max τ/τmax | peer clearance mm |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
