@@ -193,9 +193,10 @@ def test_a_later_start_is_stopped_at_its_iteration_budget(monkeypatch):
     """With the links' clearance, the second start of plan.starts stops after
     BUDGET_FACTOR x the first's iterations + BUDGET_EXTRA (here 0 x + 3): recorded as such,
     and the plan is the first start's."""
-    from workbench.plan import multistart
+    from workbench.plan import multistart, seed
     monkeypatch.setattr(multistart, "BUDGET_FACTOR", 0)
     monkeypatch.setattr(multistart, "BUDGET_EXTRA", 3)
+    monkeypatch.setattr(seed, "line_collides", lambda ocp: False)   # the two default starts
     raw = _raw()
     raw["plan"]["intervals"] = 10
     r = plan(problem_from_dict(raw))
@@ -220,6 +221,8 @@ def test_when_both_default_starts_fail_the_next_starts_are_tried(monkeypatch):
         return rec, p
 
     monkeypatch.setattr(multistart, "_solve_one", failing)
+    from workbench.plan import seed
+    monkeypatch.setattr(seed, "line_collides", lambda ocp: False)   # no seed start here
     raw = _raw()
     raw["plan"]["intervals"] = 10
     r = plan(problem_from_dict(raw))
