@@ -53,8 +53,10 @@ index map and sets the bounds):
   (primal and multipliers); ~20-30 iterations a tick whatever the start; its iterate at the
   iteration cap is used when the rows hold to :data:`MAX_ITER_PRIM_RES` (with the soft state
   rows ADMM can stall there: 98 of 450 ticks unsolved in tests/track/test_mpc.py's
-  speed-limit case before, 2 after). The fastest of the two on the 7-joint Panda (N = 25:
-  ~18 ms against qrqp's ~54 ms median per tick, both on a machine at load 11 on 2 cores).
+  speed-limit case before, 2 after). The faster of the two, measured by
+  benchmarks/mpc_bench.py as the thread's CPU time per tick (median / p99, a machine at
+  load ~10 on 2 cores): two-link at 1 kHz, N = 20 × 10 ms: 0.40 / 1.10 ms against qrqp's
+  0.81 / 1.76 ms; Panda at 100 Hz, N = 25 × 20 ms: 2.8 / 3.9 ms against 6.8 / 9.0 ms.
 * ``qrqp``: CasADi's active-set QP on a sparse QR of the KKT system. With no bound active a
   tick is one KKT solve; exact whatever the scaling; the warm start (the shifted solution and
   its multipliers: the active set) takes it from 22 iterations a tick to 2 on a reference
