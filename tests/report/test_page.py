@@ -313,7 +313,7 @@ window.addEventListener("load", function () {
     var el = document.getElementById(id);
     out.sections[id] = el ? el.getBoundingClientRect().height : -1;
   });
-  document.querySelectorAll("main table").forEach(function (t) {
+  document.querySelectorAll("main table:not(.u-legend)").forEach(function (t) {  // not uPlot's legends
     var cell = t.querySelector("tbody td") || t.querySelector("td");
     if (!cell) return;
     var cs = getComputedStyle(cell);

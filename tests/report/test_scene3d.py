@@ -204,7 +204,7 @@ def test_the_worst_instants_are_buttons_of_the_scene(planar):
 # -- 2. the assets and the page -------------------------------------------------------------------
 def test_the_vendored_assets_ship_in_the_package_with_their_licences():
     for name in ("three.wb.min.js", "scene3d.js", "three.LICENSE", "uPlot.iife.min.js",
-                 "uPlot.LICENSE"):
+                 "uPlot.min.css", "uPlot.LICENSE", "plots.js"):
         text = scene3d.static_text(name)
         assert len(text) > 500, name
     assert "MIT" in scene3d.static_text("three.LICENSE")
@@ -236,7 +236,7 @@ def test_a_missing_asset_is_said_on_the_page_not_a_lost_report(planar, tmp_path,
 # -- 3. the page in headless Chromium ---------------------------------------------------------------
 PROBE = """<script>
 window.addEventListener("load", function () {
-  var out = {ok: false};
+  var out = {ok: false}, tc = null;
   try {
     var W = window.WB3D;
     out.ok = W.ok; out.error = W.error; out.gl = W.gl; out.motion = W.motion;
@@ -266,9 +266,24 @@ window.addEventListener("load", function () {
     var b = document.querySelector("button.s3d-jump");
     if (b) { b.click(); out.jump = {t: +b.dataset.t, frame: W.frame, motion: W.motion}; }
     out.resources = performance.getEntriesByType("resource").map(function (r) { return r.name; });
+    var P = window.WBPLOTS;
+    if (P) {
+      out.plots = {ok: P.ok, error: P.error, charts: P.charts.map(function (c) {
+        return {title: c.title, series: c.series}; })};
+      tc = P.charts.filter(function (c) { return c.title.indexOf("τ") >= 0; })[0];
+      if (tc) {
+        tc.u.setCursor({left: Math.round(tc.u.bbox.width / 4), top: 20});
+        out.plots.hover = tc.el.querySelector(".u-legend").textContent;
+        out.plots.zoom = [[tc.u.scales.x.min, tc.u.scales.x.max]];
+        tc.u.setScale("x", {min: 0.1, max: 0.3});       // applied on uPlot's next commit
+      }
+    }
   } catch (e) { out.probeError = String(e); }
-  var pre = document.createElement("pre"); pre.id = "probe";
-  pre.textContent = JSON.stringify(out); document.body.appendChild(pre);
+  setTimeout(function () {
+    if (tc) out.plots.zoom.push([tc.u.scales.x.min, tc.u.scales.x.max]);
+    var pre = document.createElement("pre"); pre.id = "probe";
+    pre.textContent = JSON.stringify(out); document.body.appendChild(pre);
+  }, 50);
 });
 </script>"""
 
@@ -319,7 +334,35 @@ def test_the_planar_scene_moves_its_chain(planar, tmp_path):
     dom = _rendered(paths["report.html"], tmp_path, PROBE.replace("W.pose(g)", "W.chainPoint(g)"))
     assert dom["ok"], dom.get("error")
     assert dom["ink"] > 500
+    P = dom["plots"]
+    assert P["ok"], P["error"]
+    titles = [c["title"] for c in P["charts"]]
+    assert titles == ["joint positions q (retimed)", "joint velocities q̇ (retimed)",
+                      "actuator inputs τ (retimed)"]
+    tau = P["charts"][2]["series"]
+    assert sum("max" in s for s in tau) == 6        # ±τ max of each of 3 joints
+    assert re.search(r"t \[s\]\s*0\.\d{4}", P["hover"]), P["hover"]      # the cursor's time
+    assert re.search(r"-?\d+\.?\d* N·m", P["hover"]), P["hover"]           # a joint's value
+    assert P["zoom"][1] == [0.1, 0.3] and P["zoom"][0] != P["zoom"][1]
     tip0, tip1 = dom["pose0"][3], dom["pose1"][3]
     pts = points_at(model, np.asarray(trajs["retimed"].q)[:, [0, -1]])
     np.testing.assert_allclose(tip0[:2], pts[0][:, 3], atol=1e-4)
     np.testing.assert_allclose(tip1[:2], pts[1][:, 3], atol=1e-4)
+
+
+# -- 4. the interactive plots' data ------------------------------------------------------------------
+def test_plot_data_subsamples_and_carries_limits_and_the_clearance_margin(planar):
+    from workbench.report import interactive
+    prob, model, trajs = planar
+    clearance = {"series": {"link3 – post": (np.linspace(0, 0.8, 1500),
+                                             np.linspace(0.3, 0.05, 1500))}, "margin": 0.02}
+    d = interactive.plot_data(trajs, model, prob.bounds, clearance)
+    r = d["trajectories"]["retimed"]
+    assert len(r["t"]) == interactive.MAX_POINTS and len(r["q"]) == 3
+    assert len(r["tau"][0]) == len(r["t"]) and r["t"][-1] == pytest.approx(0.8)
+    assert d["limits"]["q"][0] == [-3.0, 3.0] and d["limits"]["tau"] == [60.0] * 3
+    assert d["limits"]["dq"] == [None] * 3                   # no speed limits: none drawn
+    c = d["clearance"]
+    assert c["margin"] == 0.02 and len(c["pairs"]["link3 – post"]) == len(c["t"]) <= 600
+    assert c["pairs"]["link3 – post"][-1] == pytest.approx(0.05)
+    json.dumps(d, allow_nan=False)

@@ -21,6 +21,7 @@ from typing import Iterable, Mapping
 
 from . import animation as _animation
 from . import plots as _plots
+from . import interactive as _interactive
 from . import scene3d as _scene3d
 from .markup import PNG_DPI, data_uri, esc, figure_png
 from .styling import mark_check_times
@@ -204,6 +205,12 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
         log.warning("3-D scene failed: %s", exc, exc_info=True)
         scene3d_html = (f'<section id="scene3d"><h2>3-D scene</h2><p class="error">not drawn: '
                         f'{esc(type(exc).__name__)}: {esc(exc)}</p></section>')
+    try:
+        iplots_html = _interactive.interactive_section(problem, model, trajs, lim)
+    except Exception as exc:  # noqa: BLE001 - the static plots stay; the page says why
+        log.warning("interactive plots failed: %s", exc, exc_info=True)
+        iplots_html = (f'<section id="iplots"><h2>Interactive plots</h2><p class="error">not '
+                       f'drawn: {esc(type(exc).__name__)}: {esc(exc)}</p></section>')
 
     figs = []
     for fname, caption, png, wide in figures:
@@ -230,6 +237,8 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
     if scene3d_html:
         nav.append(("scene3d", "3-D"))
     nav.append(("plots", "Plots"))
+    if iplots_html:
+        nav.append(("iplots", "Zoom plots"))
     if anim_html:
         nav.append(("animation", "Animation"))
     nav += [("problem", "Problem"), ("model", "Model"), ("plan", "Plan"), ("retime", "Retime"),
@@ -252,6 +261,7 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
 <section id="margins"><h2>Margins to the limits</h2>{margins_section(margins)}</section>
 {scene3d_html}
 <section id="plots"><h2>Plots</h2>{plots_html}</section>
+{iplots_html}
 {anim_html}
 <section id="problem"><h2>Problem</h2>{_problem_section(problem)}</section>
 <section id="model"><h2>Model</h2>{_model_section(model, lim)}</section>
