@@ -371,6 +371,9 @@ def scene_data(problem, model, trajs: Mapping, checks: Mapping | None = None,
     rows = [r for r in clearance.get("pairs") or [] if isinstance(r, Mapping)
             and r.get("status") == "moving"]
     rows.sort(key=lambda r: float(r.get("min", np.inf)))
+    if clearance and "pairs" not in clearance:
+        out["notes"].append("the clearance verdict has no per-pair records (a run saved "
+                            "before them): no closest-pair segments")
     sc = None
     if col is not None and getattr(col, "links", None) is not None:
         try:
