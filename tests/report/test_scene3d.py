@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from workbench.collision.shapes import Shape
+from workbench.collision.verify import exact_scene
 from workbench.problem import load_problem, problem_from_dict
 from workbench.report import make_report
 from workbench.report import scene3d
@@ -366,3 +367,42 @@ def test_plot_data_subsamples_and_carries_limits_and_the_clearance_margin(planar
     assert c["margin"] == 0.02 and len(c["pairs"]["link3 – post"]) == len(c["t"]) <= 600
     assert c["pairs"]["link3 – post"][-1] == pytest.approx(0.05)
     json.dumps(d, allow_nan=False)
+
+
+def test_planar_capsules_with_a_measured_witness_and_warning_frames():
+    """A planar model with link capsules (model.collision): the capsules placed from the
+    model's capsules Function, in z = 0; a pair record without the verdict's Clearance (a
+    rebuilt report) gets its witness measured once at the pair's time, and the link under
+    the margin lights at the frames it is."""
+    raw = {"model": {"builtin": "two_link_planar", "collision": {"radius": 0.05}},
+           "limits": {"tau": {"max": 60.0}},
+           "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.6, 0.0]}, "duration": 1.0,
+                    "obstacles": [{"name": "block",
+                                   "box": {"center": [1.0, 0.9], "size": [0.3, 0.3]}}]}}
+    prob = problem_from_dict(raw)
+    model = prob.build_model()
+    tr = _move(model, [0.0, 0.0], [1.6, 0.0], 1.0, 101)
+    cm = prob.collision().links
+    sc = exact_scene(prob.collision(), model)
+    # the closest sample of link2 – block, measured here the way the verdict would
+    d = [scene3d._pair_distance(sc, tr.q[:, k], "link2", "block")[0] for k in range(101)]
+    k = int(np.argmin(d))
+    pair = {"a": "link2", "b": "block", "kind": "obstacle", "status": "moving", "min": d[k],
+            "t": float(tr.t[k]), "trajectory": "plan", "margin": 0.05, "why": ""}
+    checks = {"min_clearance": {"value": d[k], "pairs": [pair]}}
+    data = scene3d.scene_data(prob, model, {"plan": tr}, checks)
+    assert data["planar"] and data["geometry"] == "capsules"
+    assert [g["kind"] for g in data["geoms"]] == ["capsule"] * len(cm.radii)
+    F, G = len(data["motions"]["plan"]["t"]), len(data["geoms"])
+    P = _f32(data["motions"]["plan"]["pose"], (F, G, 7))
+    A, B = cm.ends(tr.q[:, -1])
+    np.testing.assert_allclose(P[-1, :, :2].T, (0.5 * (A + B))[:2], atol=1e-5)
+    assert np.allclose(P[..., 2], 0)
+    p = data["pairs"][0]
+    assert p["witness"] == "measured"
+    assert np.linalg.norm(np.subtract(p["p2"], p["p1"])) == pytest.approx(abs(d[k]), abs=1e-4)
+    names = [lk["name"] for lk in data["links"]]
+    warn = np.frombuffer(base64.b64decode(data["motions"]["plan"]["warn"]), np.uint8)
+    hot = warn.reshape(F, -1)[:, names.index("link2")].astype(bool)
+    assert hot.any() and not hot.all()
+    np.testing.assert_array_equal(hot, np.asarray(d) < 0.05)
