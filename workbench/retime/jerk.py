@@ -1,9 +1,13 @@
 """Where the retime OCP enforces jerk limits, and the path derivatives there.
 
 Along q = p(s) the joint jerk is  q⃛ = p' s⃛ + 3 p'' ṡ s̈ + p''' ṡ³.  The OCP bounds it at both
-ends of every grid interval, at fractions of every interval (ṡ grows from 0 near rest, so the
-jerk varies inside an interval) and on both sides of every knot of a planned path that falls
-inside an interval (its third derivative jumps there).
+ends of every grid interval, at its midpoint (the jerk varies inside an interval) and on both
+sides of every knot of a planned path that falls inside an interval (its third derivative
+jumps there); the stage's dense check covers the rest.  Near a rest end, where ṡ grows from
+0, the end interval is a phase of constant jerk and the grid is graded towards it
+(:func:`rest_end_grid`).  (Seven fractions per interval gave the same durations on the Panda
+lines and the two-link path, and the same jerk on the dense check, with a solve 1.7-2.7x as
+long.)
 """
 from __future__ import annotations
 
@@ -12,7 +16,7 @@ import numpy as np
 from .path import GeometricPath
 
 #: where inside each grid interval the jerk rows also hold (fractions of the interval)
-JERK_FRACTIONS = tuple(np.arange(1, 8) / 8)
+JERK_FRACTIONS = (0.5,)
 
 
 def jerk_rows(path: GeometricPath, s: np.ndarray, limit: np.ndarray) -> dict:
