@@ -406,3 +406,38 @@ def test_planar_capsules_with_a_measured_witness_and_warning_frames():
     hot = warn.reshape(F, -1)[:, names.index("link2")].astype(bool)
     assert hot.any() and not hot.all()
     np.testing.assert_array_equal(hot, np.asarray(d) < 0.05)
+
+
+def test_visual_meshes_found_by_the_collision_search_replace_the_collision_geometry(tmp_path):
+    """A Panda whose URDF's <visual> of panda_link1 and panda_link2 names a mesh the search
+    finds (here the shipped collision STL): those links are drawn from it, placed as the
+    link (the same pose as its collision mesh), the others from their collision geometry."""
+    urdf = (ROOT / "robots/panda.urdf").read_text()
+    for k in (1, 2):
+        urdf = urdf.replace(f"meshes/visual/link{k}.dae", f"meshes/collision/link{k}.stl")
+    (tmp_path / "panda.urdf").write_text(urdf)
+    yml = (ROOT / "problems/collision/panda_shelf.yaml").read_text()
+    assert "urdf: ../../robots/panda.urdf" in yml
+    (tmp_path / "p.yaml").write_text(yml.replace("urdf: ../../robots/panda.urdf",
+                                                 "urdf: panda.urdf"))
+    prob = load_problem(tmp_path / "p.yaml")
+    model = prob.build_model()
+    q0, q1 = prob.task.start.q, prob.task.goal.q
+    trajs = {"plan": _move(model, q0, q1, 1.0, 11)}
+    data = scene3d.scene_data(prob, model, trajs)
+    assert data["geometry"] == "visual and collision meshes"
+    names = [lk["name"] for lk in data["links"]]
+    vis = [g for g in data["geoms"] if g.get("visual")]
+    assert sorted(names[g["link"]] for g in vis) == ["panda_link1", "panda_link2"]
+    assert len(data["geoms"]) == 17                       # one piece each, in place
+    G, F = len(data["geoms"]), len(data["motions"]["plan"]["t"])
+    P = _f32(data["motions"]["plan"]["pose"], (F, G, 7))
+    sc = exact_scene(prob.collision(), model)
+    from workbench.collision.geometry import pin_configuration
+    sc._placements_pin(pin_configuration(sc.pm, np.asarray(trajs["plan"].q)[:, 5]))
+    for gi, g in enumerate(data["geoms"]):
+        if g.get("visual"):
+            ci = next(i for i, (li, _) in enumerate(sc.pieces) if li == g["link"])
+            M = sc._bMo * sc.gdata.oMg[ci]
+            np.testing.assert_allclose(P[5, gi, :3], M.translation, atol=1e-5)
+            np.testing.assert_allclose(_rot(*P[5, gi, 3:]), M.rotation, atol=1e-5)

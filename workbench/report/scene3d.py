@@ -31,6 +31,7 @@ import json
 import logging
 import math
 from importlib import resources
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -152,6 +153,77 @@ def _pieces(cm):
                 continue
             out.append((li, g, (np.asarray(pc.R, float), np.asarray(pc.p, float))))
     return out, meshes
+
+
+def _visual_pieces(cm, package_dirs=(), problem_dir=None):
+    """[(link index, geom dict, (R, p) in the body frame)] and the meshes of the links'
+    ``<visual>`` meshes found by the collision geometry's search
+    (:func:`~workbench.collision.geometry.search_dirs`, :func:`resolve_mesh`); links
+    without one: an empty list for them (``{link index: []}`` is not returned)."""
+    import xml.etree.ElementTree as ET
+
+    import coal
+
+    from ..collision.geometry import _origin, resolve_mesh, search_dirs
+    try:
+        root = ET.parse(str(cm.urdf)).getroot()
+    except (ET.ParseError, OSError, TypeError):
+        return {}, []
+    dirs = search_dirs(package_dirs, problem_dir)
+    urdf_dir = str(Path(cm.urdf).parent)
+    index = {lk.name: li for li, lk in enumerate(cm.links)}
+    found, meshes, loader = {}, [], coal.MeshLoader()
+    for le in root.findall("link"):
+        li = index.get(le.get("name"))
+        if li is None:
+            continue
+        Rf, pf = (np.asarray(x, float) for x in cm.links[li].frame)
+        for ve in le.findall("visual"):
+            g = ve.find("geometry")
+            m = None if g is None else g.find("mesh")
+            if m is None:
+                continue
+            path, _ = resolve_mesh(m.get("filename") or "", urdf_dir, dirs)
+            if path is None:
+                continue
+            try:
+                R, p = _origin(ve, "visual")
+                scale = np.array([float(x) for x in (m.get("scale") or "1 1 1").split()], float)
+                V, F = mesh_arrays(loader.load(path, scale if scale.size == 3 else np.ones(3)))
+            except Exception as exc:            # noqa: BLE001 - the collision geometry then
+                log.warning("visual mesh %s not drawn: %s", path, exc)
+                continue
+            found.setdefault(li, []).append(
+                ({"link": li, "kind": "mesh", "mesh": len(meshes)}, (Rf @ R, pf + Rf @ p)))
+            meshes.append({"v": _r(V, 4), "f": [int(i) for i in F.reshape(-1)]})
+    return found, meshes
+
+
+def _with_visuals(cm, pieces, meshes, problem):
+    """The pieces with each link's visual meshes in place of its collision geometry where
+    the search finds them; and the number of links drawn from visual meshes."""
+    spec = getattr(getattr(problem, "model", None), "collision", None)
+    try:
+        vis, vmeshes = _visual_pieces(cm, tuple(getattr(spec, "package_dirs", None) or ()),
+                                      getattr(problem, "base_dir", None))
+    except Exception as exc:                    # noqa: BLE001 - the collision geometry
+        log.warning("visual meshes not read: %s", exc)
+        return pieces, meshes, 0
+    if not vis:
+        return pieces, meshes, 0
+    out, new = [], []
+    for li, g, Rp in pieces:
+        if li in vis:
+            continue
+        if g["kind"] == "mesh":
+            new.append(meshes[g["mesh"]])
+            g = dict(g, mesh=len(new) - 1)
+        out.append((li, g, Rp))
+    for li, items in vis.items():
+        for g, Rp in items:
+            new.append(vmeshes[g["mesh"]])
+            out.append((li, dict(g, mesh=len(new) - 1, visual=True), Rp))
+    return out, new, len(vis)
 
 
 def _urdf_poses(cm, pieces, Q) -> np.ndarray:
@@ -308,11 +380,14 @@ def scene_data(problem, model, trajs: Mapping, checks: Mapping | None = None,
         out["links"] = [{"name": lk.name, "fallback": bool(lk.fallback)} for lk in cm.links]
         if getattr(cm, "kind", "") == "urdf":
             pieces, out["meshes"] = _pieces(cm)
+            pieces, out["meshes"], n_vis = _with_visuals(cm, pieces, out["meshes"], problem)
             out["geoms"] = [g for _, g, _ in pieces]
             for _, g, _ in pieces:
-                g["fallback"] = bool(cm.links[g["link"]].fallback)
+                g["fallback"] = bool(cm.links[g["link"]].fallback) and not g.get("visual")
             meshes = any(g["kind"] == "mesh" for g in out["geoms"])
-            out["geometry"] = "collision meshes" if meshes else "collision shapes"
+            out["geometry"] = ("visual meshes" if n_vis == len(cm.links) else
+                               "visual and collision meshes" if n_vis else
+                               "collision meshes" if meshes else "collision shapes")
         else:
             radii = np.asarray(cm.radii, float).reshape(-1)
             out["geoms"] = [{"link": int(o), "kind": "capsule", "r": round(float(r), 5),
@@ -470,8 +545,11 @@ def scene_section(data: dict | None) -> str:
     lib = static_text("three.wb.min.js")
     js = static_text("scene3d.js")
     notes = "".join(f"<li>{esc(n)}</li>" for n in data.get("notes", []))
-    what = {"collision meshes": "the links' collision meshes (found by the collision search; "
-                                "no visual meshes are drawn)",
+    what = {"visual meshes": "the links' visual meshes (found by the collision search)",
+            "visual and collision meshes": "the links' visual meshes where the collision "
+                                           "search finds them, else their collision geometry",
+            "collision meshes": "the links' collision meshes (found by the collision search; "
+                                "no visual mesh found)",
             "collision shapes": "the links' collision shapes",
             "capsules": "the links' collision capsules (planar model)",
             "none": "the model's joint points (no link geometry)"}[data.get("geometry", "none")]
