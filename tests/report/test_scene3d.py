@@ -33,7 +33,13 @@ PLANAR = {
                                                       "lengths": [0.4] * 3}},
     "limits": {"q": {"lower": -3.0, "upper": 3.0}, "tau": {"max": 60.0}},
     "task": {"start": {"q": [0.0] * 3}, "goal": {"q": [0.8, -0.4, 0.3]}, "duration": 1.0,
-             "obstacles": [{"circle": {"center": [0.9, 0.6], "radius": 0.1}, "name": "post"}]},
+             "obstacles": [{"circle": {"center": [0.9, 0.6], "radius": 0.1}, "name": "post"},
+                           {"box": {"center": [-0.6, 0.6], "size": [0.2, 0.3], "angle": 0.3},
+                            "name": "crate"},
+                           {"capsule": {"a": [-0.8, -0.5], "b": [-0.5, -0.7], "radius": 0.05},
+                            "name": "rail"},
+                           {"half_space": {"point": [0.0, -1.0], "normal": [0.0, 1.0]},
+                            "name": "floor"}]},
 }
 
 
@@ -91,7 +97,7 @@ def test_planar_model_is_drawn_as_its_joint_chain_in_its_plane(planar):
     assert np.all(ch[..., 2] == 0)                              # in the plane z = 0
     tool = _f32(r["tool"], (F, 3))
     np.testing.assert_allclose(tool[-1], ch[-1, -1], atol=1e-5)
-    assert [o["kind"] for o in data["obstacles"]] == ["sphere"]
+    assert [o["kind"] for o in data["obstacles"]] == ["sphere", "box", "capsule", "halfspace"]
 
 
 def test_every_obstacle_kind_is_described():
@@ -240,7 +246,7 @@ window.addEventListener("load", function () {
   var out = {ok: false}, tc = null;
   try {
     var W = window.WB3D;
-    out.ok = W.ok; out.error = W.error; out.gl = W.gl; out.motion = W.motion;
+    out.ok = W.ok; out.error = W.error; out.gl = W.gl; out.motion = W.motion; out.objects = W.objects;
     W.setFrame(0);
     var c = document.getElementById("s3d-canvas");
     function ink() {
@@ -335,6 +341,7 @@ def test_the_planar_scene_moves_its_chain(planar, tmp_path):
     dom = _rendered(paths["report.html"], tmp_path, PROBE.replace("W.pose(g)", "W.chainPoint(g)"))
     assert dom["ok"], dom.get("error")
     assert dom["ink"] > 500
+    assert {"post", "crate", "rail", "floor"} <= set(dom["objects"])   # every obstacle drawn
     P = dom["plots"]
     assert P["ok"], P["error"]
     titles = [c["title"] for c in P["charts"]]
@@ -441,3 +448,13 @@ def test_visual_meshes_found_by_the_collision_search_replace_the_collision_geome
             M = sc._bMo * sc.gdata.oMg[ci]
             np.testing.assert_allclose(P[5, gi, :3], M.translation, atol=1e-5)
             np.testing.assert_allclose(_rot(*P[5, gi, 3:]), M.rotation, atol=1e-5)
+
+
+def test_the_press_contact_surface_and_point_are_in_the_scene():
+    prob = load_problem(ROOT / "problems/two_link_press.yaml")
+    model = prob.build_model()
+    q0 = np.asarray(prob.task.start.q, float)
+    data = scene3d.scene_data(prob, model, {"plan": _move(model, q0, q0 + 0.2, 1.0, 11)})
+    c = data["contact"]
+    assert c["point"][1] == 0.0 and c["normal"] == [0.0, 1.0, 0.0]
+    assert c["press"] == [1.2, 0.0, 0.0] and c["force"] == 40.0

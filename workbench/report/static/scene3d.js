@@ -312,6 +312,7 @@
     api.pose = function (g) { var p = links[g].position; return [p.x, p.y, p.z]; };
     api.chainPoint = function (i) { var p = chain.balls[i].position; return [p.x, p.y, p.z]; };
     api.render = render;
+    api.objects = scene.children.filter(function (o) { return o.name; }).map(function (o) { return o.name; });
     api.gl = renderer.getContext() !== null;
     setMotion(names[names.length - 1]);
     api.ok = true;
