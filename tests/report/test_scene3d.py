@@ -140,6 +140,15 @@ def _rot(x, y, z, w):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _placed(Pk, g):
+    """(R, p) of geom g in the base frame: its body's pose in ``Pk`` (bodies, 7) composed
+    with its local pose."""
+    body = Pk[g["body"]]
+    Rb, pb = _rot(*body[3:]), body[:3].astype(float)
+    loc = np.asarray(g["local"], float)
+    return Rb @ _rot(*loc[3:]), pb + Rb @ loc[:3]
+
+
 def test_panda_pieces_are_placed_where_the_clearance_check_measures_them(panda):
     """Each piece's pose on the page (position, quaternion per frame) is the placement the
     exact check (pinocchio + coal) gives that piece at the same q; the mesh drawn is the
@@ -151,19 +160,27 @@ def test_panda_pieces_are_placed_where_the_clearance_check_measures_them(panda):
     sc = exact_scene(col, model)
     data = scene3d.scene_data(prob, model, trajs, checks)
     assert data["geometry"] == "collision meshes"
-    assert len(data["geoms"]) == len(sc.pieces) == 17        # 9 meshes, 8 finger boxes
-    G = len(data["geoms"])
+    exact = [g for g in data["geoms"] if not g.get("plan")]
+    assert len(exact) == len(sc.pieces) == 17                # 9 meshes, 8 finger boxes
+    plan = [g for g in data["geoms"] if g.get("plan")]
+    assert len(plan) == sum(len(lk.plan) for lk in col.links.links)
     m = data["motions"]["retimed"]
     F = len(m["t"])
-    P = _f32(m["pose"], (F, G, 7))
+    P = _f32(m["pose"], (F, data["bodies"], 7))
     t_all = np.asarray(trajs["retimed"].t)
     for k in (0, F // 2, F - 1):
         q = np.asarray(trajs["retimed"].q)[:, int(np.argmin(abs(t_all - m["t"][k])))]
         sc._placements_pin(pin_configuration(sc.pm, q))
-        for gi, g in enumerate(data["geoms"]):
+        A, B = col.links.ends(q)
+        for gi, g in enumerate(exact):
             M = sc._bMo * sc.gdata.oMg[gi]
-            np.testing.assert_allclose(P[k, gi, :3], M.translation, atol=1e-5)
-            np.testing.assert_allclose(_rot(*P[k, gi, 3:]), M.rotation, atol=1e-5)
+            R, p = _placed(P[k], g)
+            np.testing.assert_allclose(p, M.translation, atol=1e-5)
+            np.testing.assert_allclose(R, M.rotation, atol=1e-5)
+        for c, g in enumerate(plan):                 # the planner's capsules, its A, B
+            R, p = _placed(P[k], g)
+            np.testing.assert_allclose(p - 0.5 * g["len"] * R[:, 2], A[:, c], atol=1e-5)
+            np.testing.assert_allclose(p + 0.5 * g["len"] * R[:, 2], B[:, c], atol=1e-5)
             if g["kind"] == "mesh":
                 V = np.asarray(data["meshes"][g["mesh"]]["v"]).reshape(-1, 3)
                 ref = np.asarray(sc.pieces[gi][1].mesh.vertices()).reshape(-1, 3)
@@ -400,7 +417,8 @@ def test_planar_capsules_with_a_measured_witness_and_warning_frames():
     data = scene3d.scene_data(prob, model, {"plan": tr}, checks)
     assert data["planar"] and data["geometry"] == "capsules"
     assert [g["kind"] for g in data["geoms"]] == ["capsule"] * len(cm.radii)
-    F, G = len(data["motions"]["plan"]["t"]), len(data["geoms"])
+    F, G = len(data["motions"]["plan"]["t"]), data["bodies"]
+    assert G == len(data["geoms"])
     P = _f32(data["motions"]["plan"]["pose"], (F, G, 7))
     A, B = cm.ends(tr.q[:, -1])
     np.testing.assert_allclose(P[-1, :, :2].T, (0.5 * (A + B))[:2], atol=1e-5)
@@ -436,8 +454,8 @@ def test_visual_meshes_found_by_the_collision_search_replace_the_collision_geome
     names = [lk["name"] for lk in data["links"]]
     vis = [g for g in data["geoms"] if g.get("visual")]
     assert sorted(names[g["link"]] for g in vis) == ["panda_link1", "panda_link2"]
-    assert len(data["geoms"]) == 17                       # one piece each, in place
-    G, F = len(data["geoms"]), len(data["motions"]["plan"]["t"])
+    assert len([g for g in data["geoms"] if not g.get("plan")]) == 17   # one piece each
+    G, F = data["bodies"], len(data["motions"]["plan"]["t"])
     P = _f32(data["motions"]["plan"]["pose"], (F, G, 7))
     sc = exact_scene(prob.collision(), model)
     from workbench.collision.geometry import pin_configuration
@@ -446,8 +464,9 @@ def test_visual_meshes_found_by_the_collision_search_replace_the_collision_geome
         if g.get("visual"):
             ci = next(i for i, (li, _) in enumerate(sc.pieces) if li == g["link"])
             M = sc._bMo * sc.gdata.oMg[ci]
-            np.testing.assert_allclose(P[5, gi, :3], M.translation, atol=1e-5)
-            np.testing.assert_allclose(_rot(*P[5, gi, 3:]), M.rotation, atol=1e-5)
+            R, p = _placed(P[5], g)
+            np.testing.assert_allclose(p, M.translation, atol=1e-5)
+            np.testing.assert_allclose(R, M.rotation, atol=1e-5)
 
 
 def test_the_press_contact_surface_and_point_are_in_the_scene():

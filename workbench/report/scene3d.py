@@ -3,17 +3,20 @@ browser by the vendored three.js (``static/three.wb.min.js``, inline in the page
 
 :func:`scene_data` computes everything in Python and returns plain JSON-able data:
 
-- ``geoms``: the robot's pieces, each ``{"link", "kind", ...}`` in its own frame: ``mesh``
+- ``geoms``: the robot's pieces, each ``{"link", "body", "local", "kind", ...}``: placed at
+  ``local`` (position, quaternion x y z w) in the frame of body ``body``; ``mesh``
   (index into ``meshes``: vertices (n, 3) and triangles (m, 3), deduplicated, decimated by
   vertex clustering past :data:`MAX_TRIANGLES` per mesh), ``capsule`` / ``cylinder``
   (``r``, ``len``, axis z), ``sphere`` (``r``), ``box`` (``half``); from the links' exact
   collision geometry (:class:`~workbench.collision.geometry.LinkGeometry`.exact: the meshes
-  found by the collision search, or the fallback capsules, flagged ``fallback``); a planar
-  model's capsules from its ``capsules`` Function;
+  found by the collision search, or the fallback capsules, flagged ``fallback``; a link's
+  ``<visual>`` meshes instead where the same search finds them) and the planner's capsules
+  (``plan`` True, hidden until asked for); a planar model's capsules from its ``capsules``
+  Function;
 - ``motions``: per trajectory (plan, retimed, tracked) ``t`` (F,), at most
-  :data:`MAX_FRAMES` frames, ``pose``: base64 float32 (F, G, 7) (position, quaternion x y z
-  w of each piece's frame in the base frame, from pinocchio's forward kinematics or the
-  capsules Function), ``tool``: (F, 3) the tool path, ``warn``: base64 uint8 (F, L), 1 where
+  :data:`MAX_FRAMES` frames, ``pose``: base64 float32 (F, ``bodies``, 7) (position,
+  quaternion x y z w of each body frame in the base frame: a URDF link's from pinocchio's
+  forward kinematics, a planar model's capsule from its capsules Function), ``tool``: (F, 3) the tool path, ``warn``: base64 uint8 (F, L), 1 where
   link L is closer than the margin to something at that frame; a model without link
   geometry gets ``chain`` (F, P, 3), the joint points of ``model.link_points``;
 - ``obstacles`` (:class:`~workbench.collision.shapes.Shape` as dicts), the contact surface
@@ -226,23 +229,42 @@ def _with_visuals(cm, pieces, meshes, problem):
     return out, new, len(vis)
 
 
-def _urdf_poses(cm, pieces, Q) -> np.ndarray:
-    """(F, G, 7) base-frame poses of the pieces at the configurations Q (nq, F)."""
+def _urdf_poses(cm, Q) -> np.ndarray:
+    """(F, L, 7) base-frame poses of the links' body frames at the configurations Q (nq, F)
+    (a link rigid to the base: the base frame)."""
     import pinocchio as pin
 
     from ..collision.geometry import pin_configuration
     pm, base_M = cm.pinocchio()
     data = pm.createData()
     bMo = base_M.inverse()
-    out = np.zeros((Q.shape[1], len(pieces), 7))
+    out = np.zeros((Q.shape[1], len(cm.links), 7))
+    out[:, :, 6] = 1.0
     for k in range(Q.shape[1]):
         pin.forwardKinematics(pm, data, pin_configuration(pm, Q[:, k]))
-        for gi, (li, _, (R, p)) in enumerate(pieces):
-            body = cm.links[li].body
-            M = pin.SE3(R, p)
-            M = M if body < 0 else bMo * data.oMi[body + 1] * M
-            out[k, gi, :3] = M.translation
-            out[k, gi, 3:] = _quat(M.rotation)
+        for li, lk in enumerate(cm.links):
+            if lk.body < 0:
+                continue
+            M = bMo * data.oMi[lk.body + 1]
+            out[k, li, :3] = M.translation
+            out[k, li, 3:] = _quat(M.rotation)
+    return out
+
+
+def _local(R, p) -> list:
+    """A pose (position, quaternion x y z w) as the page reads it."""
+    return _r(p, 6) + _r(_quat(R), 7)
+
+
+def _plan_capsules(cm) -> list:
+    """The planner's capsules of each link (body frame) as geoms, ``plan`` True."""
+    out = []
+    for li, lk in enumerate(cm.links):
+        for a, b, r in lk.plan:
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            out.append({"link": li, "body": li, "kind": "capsule", "r": round(float(r), 5),
+                        "len": round(float(np.linalg.norm(b - a)), 5), "plan": True,
+                        "fallback": False, "local": _local(_frame_z(b - a), 0.5 * (a + b))})
     return out
 
 
@@ -381,17 +403,20 @@ def scene_data(problem, model, trajs: Mapping, checks: Mapping | None = None,
         if getattr(cm, "kind", "") == "urdf":
             pieces, out["meshes"] = _pieces(cm)
             pieces, out["meshes"], n_vis = _with_visuals(cm, pieces, out["meshes"], problem)
-            out["geoms"] = [g for _, g, _ in pieces]
-            for _, g, _ in pieces:
+            out["geoms"] = [dict(g, body=li, local=_local(R, p)) for li, g, (R, p) in pieces]
+            for g in out["geoms"]:
                 g["fallback"] = bool(cm.links[g["link"]].fallback) and not g.get("visual")
+            out["geoms"] += _plan_capsules(cm)
             meshes = any(g["kind"] == "mesh" for g in out["geoms"])
             out["geometry"] = ("visual meshes" if n_vis == len(cm.links) else
                                "visual and collision meshes" if n_vis else
                                "collision meshes" if meshes else "collision shapes")
         else:
             radii = np.asarray(cm.radii, float).reshape(-1)
-            out["geoms"] = [{"link": int(o), "kind": "capsule", "r": round(float(r), 5),
-                             "len": 0.0, "fallback": False} for o, r in zip(cm.owner, radii)]
+            out["geoms"] = [{"link": int(o), "body": j, "kind": "capsule",
+                             "r": round(float(r), 5), "len": 0.0, "fallback": False,
+                             "local": [0, 0, 0, 0, 0, 0, 1]}
+                            for j, (o, r) in enumerate(zip(cm.owner, radii))]
             out["geometry"] = "capsules"
         fb = [lk.name for lk in cm.links if lk.fallback]
         if fb:
@@ -403,8 +428,8 @@ def scene_data(problem, model, trajs: Mapping, checks: Mapping | None = None,
             out["notes"].append(f"{name}: not finite, not drawn")
             continue
         m = {"t": _r(t, 5)}
-        if cm is not None and getattr(cm, "kind", "") == "urdf" and pieces:
-            P = _urdf_poses(cm, pieces, Q)
+        if cm is not None and getattr(cm, "kind", "") == "urdf" and out["geoms"]:
+            P = _urdf_poses(cm, Q)
         elif cm is not None:
             A, B, _ = link_capsules_at(cm, Q)
             P = _capsule_poses(A, B)
@@ -419,6 +444,7 @@ def scene_data(problem, model, trajs: Mapping, checks: Mapping | None = None,
                 m["chain_n"] = int(ch.shape[1])
         if P is not None:
             m["pose"] = _b64(P, np.float32)
+            out["bodies"] = int(P.shape[1])
         tp = tool_positions(model, Q) if tool_dim else None
         if tp is not None:
             m["tool"] = _b64(_lift3(tp).T, np.float32)
@@ -565,7 +591,8 @@ Drag to orbit, right-drag to pan, wheel to zoom.</p>
 <label>speed <select id="s3d-speed"><option>0.25</option><option>0.5</option>
 <option selected>1</option><option>2</option><option>4</option></select></label>
 <input type="range" id="s3d-slider" min="0" max="0" value="0" step="1">
-<span id="s3d-time">t = 0 s</span></div>
+<span id="s3d-time">t = 0 s</span>
+<label><input type="checkbox" id="s3d-caps"> the planner's capsules</label></div>
 <div class="s3d-controls" id="s3d-events"></div>
 <div id="s3d-view"><canvas id="s3d-canvas" width="960" height="560"></canvas>
 <div id="s3d-labels"></div></div>

@@ -29,7 +29,7 @@
     scene.add(sun);
     var camera = new T.PerspectiveCamera(40, canvas.width / canvas.height, 0.01, 100);
     camera.up.set(0, 0, 1);
-    var motions = {}, names = Object.keys(D.motions), G = D.geoms.length;
+    var motions = {}, names = Object.keys(D.motions), G = D.geoms.length, NB = D.bodies || 0;
     names.forEach(function (n) {
       var m = D.motions[n], o = {t: m.t, F: m.t.length};
       if (m.pose) o.pose = f32(m.pose);
@@ -57,30 +57,41 @@
       return geo;
     }
     var geos = D.geoms.map(geometryOf);
-    function robot(opacity, color) {
-      var grp = new T.Group(), list = [];
+    // each piece: a group at its body's pose holding the mesh at its local pose
+    function robot(opacity, color, plan) {
+      var list = [];
       D.geoms.forEach(function (g, i) {
+        if (!!g.plan !== !!plan) return;
         var mat = new T.MeshStandardMaterial({color: color || (g.fallback ? FALLBACK : LINK),
           roughness: 0.6, metalness: 0.1, transparent: opacity < 1, opacity: opacity,
           depthWrite: opacity >= 1});
-        var mesh = new T.Mesh(geos[i], mat);
-        mesh.userData.link = g.link;
-        mesh.userData.base = mat.color.getHex();
+        var mesh = new T.Mesh(geos[i], mat), grp = new T.Group();
+        mesh.position.fromArray(g.local, 0);
+        mesh.quaternion.fromArray(g.local, 3);
         grp.add(mesh);
-        list.push(mesh);
+        grp.userData = {link: g.link, body: g.body, base: mat.color.getHex(), mat: mat};
+        scene.add(grp);
+        list.push(grp);
       });
-      scene.add(grp);
       return list;
     }
     function place(list, mo, k) {
       if (!mo.pose) return;
       for (var i = 0; i < list.length; i++) {
-        var o = (k * G + i) * 7, P = mo.pose;
+        var o = (k * NB + list[i].userData.body) * 7, P = mo.pose;
         list[i].position.set(P[o], P[o + 1], P[o + 2]);
         list[i].quaternion.set(P[o + 3], P[o + 4], P[o + 5], P[o + 6]);
       }
     }
     var links = robot(1);
+    var planCaps = robot(0.3, 0x3b7dd8, true);
+    planCaps.forEach(function (m) { m.visible = false; });
+    var capsBox = document.getElementById("s3d-caps");
+    if (capsBox) {
+      if (!planCaps.length) capsBox.parentNode.style.display = "none";
+      capsBox.addEventListener("change", function () {
+        planCaps.forEach(function (m) { m.visible = capsBox.checked; }); render(); });
+    }
     // the chain of a model without link geometry: a rod per link, a ball per joint
     var chain = null, chainMo = names.find(function (n) { return motions[n].chain; });
     function chainRobot(opacity, color) {
@@ -156,9 +167,12 @@
     });
     // the robot's reach over every motion
     names.forEach(function (n) {
-      var mo = motions[n], P = mo.pose || mo.chain || mo.tool, step = mo.pose ? 7 : 3;
-      if (!P) return;
-      for (var o = 0; o < P.length; o += step) extent.expandByPoint(new T.Vector3(P[o], P[o + 1], P[o + 2]));
+      var mo = motions[n];
+      [[mo.pose, 7], [mo.chain, 3], [mo.tool, 3]].forEach(function (ps) {
+        var P = ps[0], step = ps[1];
+        if (!P) return;
+        for (var o = 0; o + 2 < P.length; o += step) extent.expandByPoint(new T.Vector3(P[o], P[o + 1], P[o + 2]));
+      });
     });
     if (extent.isEmpty()) extent.set(new T.Vector3(-1, -1, -1), new T.Vector3(1, 1, 1));
     var center = extent.getCenter(new T.Vector3()), size = extent.getSize(new T.Vector3());
@@ -252,9 +266,10 @@
       api.frame = k; slider.value = String(k); tNow = mo.t[k];
       timeEl.textContent = "t = " + mo.t[k].toFixed(3) + " s / " + mo.t[mo.F - 1].toFixed(3) + " s";
       place(links, mo, k);
+      place(planCaps, mo, k);
       links.forEach(function (m) {
         var hot = mo.warn && mo.warn[k * D.links.length + m.userData.link];
-        m.material.color.setHex(hot ? WARN : m.userData.base);
+        m.userData.mat.color.setHex(hot ? WARN : m.userData.base);
       });
       if (chain && mo.chain) placeChain(chain, mo, k);
       if (mo.tool) {
