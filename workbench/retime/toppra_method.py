@@ -15,16 +15,56 @@ Solver wrapper: toppra's default (the first available, ``seidel``: an exact 2-D 
 """
 from __future__ import annotations
 
+import importlib
+import sys
 import time
+import types
 from dataclasses import dataclass
 
 import numpy as np
-import toppra.algorithm as talgo
-from toppra.algorithm.algorithm import ParameterizationReturnCode
-from toppra.constraint import DiscretizationType, LinearConstraint, canlinear_colloc_to_interpolate
-from toppra.interpolator import AbstractGeometricPath
 
-from .constraints import PathConstraints
+
+class _Deferred(types.ModuleType):
+    """Stands in for a module while toppra is imported; the real one is imported (and used)
+    on the first attribute asked of it."""
+
+    def __getattr__(self, attr):
+        return getattr(importlib.import_module(self.__name__), attr)
+
+
+def _import_without_pyplot():
+    """Import toppra with ``matplotlib`` and ``matplotlib.pyplot`` deferred.
+
+    toppra.algorithm imports matplotlib.pyplot at its top, for its plotting methods, which
+    the workbench never calls; that import was about half of the retime stage's first call
+    (only the report draws, with matplotlib's Figure).  While toppra is imported, the names
+    are placeholders (:class:`_Deferred`), taken out of ``sys.modules`` right after, so any
+    later import gets the real modules and toppra's ``plt`` forwards to the real pyplot.
+    """
+    if "toppra.algorithm" in sys.modules or "matplotlib.pyplot" in sys.modules:
+        importlib.import_module("toppra.algorithm")
+        return
+    stubs = {"matplotlib.pyplot": _Deferred("matplotlib.pyplot")}
+    if "matplotlib" not in sys.modules:
+        stubs["matplotlib"] = _Deferred("matplotlib")
+        stubs["matplotlib"].pyplot = stubs["matplotlib.pyplot"]
+    sys.modules.update(stubs)
+    try:
+        importlib.import_module("toppra.algorithm")
+    finally:
+        for name, stub in stubs.items():
+            if sys.modules.get(name) is stub:
+                del sys.modules[name]
+
+
+_import_without_pyplot()
+import toppra.algorithm as talgo  # noqa: E402
+from toppra.algorithm.algorithm import ParameterizationReturnCode  # noqa: E402
+from toppra.constraint import (DiscretizationType, LinearConstraint,  # noqa: E402
+                               canlinear_colloc_to_interpolate)
+from toppra.interpolator import AbstractGeometricPath  # noqa: E402
+
+from .constraints import PathConstraints  # noqa: E402
 
 # toppra logs a warning for every failed forward step; the stage reports failures itself.
 import logging
