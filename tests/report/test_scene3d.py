@@ -289,6 +289,9 @@ window.addEventListener("load", function () {
       function (x) { return x.textContent; });
     var b = document.querySelector("button.s3d-jump");
     if (b) { b.click(); out.jump = {t: +b.dataset.t, frame: W.frame, motion: W.motion}; }
+    W.setFrame(0);
+    document.getElementById("s3d-play").click();            // play from frame 0
+    out.playing = document.getElementById("s3d-play").textContent;
     out.resources = performance.getEntriesByType("resource").map(function (r) { return r.name; });
     var P = window.WBPLOTS;
     if (P) {
@@ -305,9 +308,10 @@ window.addEventListener("load", function () {
   } catch (e) { out.probeError = String(e); }
   setTimeout(function () {
     if (tc) out.plots.zoom.push([tc.u.scales.x.min, tc.u.scales.x.max]);
+    out.played = window.WB3D.frame;                          // frames advanced while playing
     var pre = document.createElement("pre"); pre.id = "probe";
     pre.textContent = JSON.stringify(out); document.body.appendChild(pre);
-  }, 50);
+  }, 300);
 });
 </script>"""
 
@@ -359,6 +363,7 @@ def test_the_planar_scene_moves_its_chain(planar, tmp_path):
     assert dom["ok"], dom.get("error")
     assert dom["ink"] > 500
     assert {"post", "crate", "rail", "floor"} <= set(dom["objects"])   # every obstacle drawn
+    assert dom["playing"] == "pause" and dom["played"] > 0        # play moves the slider
     P = dom["plots"]
     assert P["ok"], P["error"]
     titles = [c["title"] for c in P["charts"]]
