@@ -5,7 +5,7 @@ and compute time.
 
 Each case is a rest-to-rest straight joint-space line (``retime.path: waypoints`` with no
 waypoints, ``method: ocp``, constraints dq (the URDF's), ddq and dddq (Franka's datasheet
-figures, or a tenth of the jerk)).  Per case and grid size it reports
+figures; a tenth or a hundredth of the jerk)).  Per case and grid size it reports
 
 * ``T``: the stage's duration, and ``T / T*`` against the exact line optimum T*: ruckig on
   one axis λ ∈ [0, 1] (q = q0 + λ Δ) with the tightest scaled limits min_j L_j / |Δ_j|
@@ -47,6 +47,7 @@ MOVES = {
     "short": ([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8], [0.2, -0.2, 0.1, -2.0, 0.1, 2.1, 0.9], 1.0),
     "wrist": ([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, -2.0], [0.1, -0.4, 0.0, -1.9, 0.5, 2.5, 2.0], 0.1),
     "swing": ([-2.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0], [2.0, 0.5, 0.0, -2.5, 0.0, 3.0, 0.0], 0.1),
+    "gentle": ([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8], [1.5, 0.3, 0.5, -1.2, 0.6, 2.2, -0.3], 0.01),
 }
 
 
