@@ -287,6 +287,8 @@ window.addEventListener("load", function () {
       function (li) { return +li.dataset.d; });
     out.dist = Array.prototype.map.call(document.querySelectorAll(".s3d-dist"),
       function (x) { return x.textContent; });
+    var li = document.querySelector("li.s3d-pair");
+    if (li) { li.click(); out.pairJump = {motion: W.motion, t: W.time()}; }
     var b = document.querySelector("button.s3d-jump");
     if (b) { b.click(); out.jump = {t: +b.dataset.t, frame: W.frame, motion: W.motion}; }
     W.setFrame(0);
@@ -350,6 +352,10 @@ def test_the_panda_scene_draws_moves_and_shows_its_closest_pair(panda, tmp_path)
     assert dom["pairs"][0] == pytest.approx(moving[0])
     assert dom["dist"][0] == f"{1e3 * moving[0]:.1f} mm"
     assert dom["jump"] and dom["jump"]["motion"] in ("plan", "retimed")
+    worst = min((r for r in checks["min_clearance"]["pairs"] if r["status"] == "moving"),
+                key=lambda r: r["min"])
+    assert dom["pairJump"]["motion"] == worst["trajectory"]        # its row: its instant
+    assert dom["pairJump"]["t"] == pytest.approx(worst["t"], abs=0.02)
     assert not [r for r in dom["resources"] if not r.startswith("data:")]
 
 

@@ -219,6 +219,11 @@
       li.textContent = p.a + " – " + p.b + ": " + (1e3 * p.d).toFixed(1) + " mm at t = " +
         p.t.toFixed(3) + " s (" + p.trajectory + ")" + (p.p1 ? "" : " — closest points not known");
       list.appendChild(li);
+      if (motions[p.trajectory] && isFinite(p.t)) {     // a click: the pose at that instant
+        li.title = "show the pose at t = " + p.t.toFixed(3) + " s";
+        li.style.cursor = "pointer";
+        li.addEventListener("click", function () { playing = false; playBtn.textContent = "play"; jump(p.trajectory, p.t); });
+      }
       if (!p.p1) return;
       var g = new T.BufferGeometry().setFromPoints([new T.Vector3().fromArray(p.p1),
                                                      new T.Vector3().fromArray(p.p2)]);
@@ -327,6 +332,7 @@
     api.pose = function (g) { var p = links[g].position; return [p.x, p.y, p.z]; };
     api.chainPoint = function (i) { var p = chain.balls[i].position; return [p.x, p.y, p.z]; };
     api.render = render;
+    api.time = function () { return motions[cur].t[api.frame]; };
     api.objects = scene.children.filter(function (o) { return o.name; }).map(function (o) { return o.name; });
     api.gl = renderer.getContext() !== null;
     setMotion(names[names.length - 1]);
