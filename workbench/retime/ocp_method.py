@@ -16,7 +16,11 @@ At a rest end (ṡ = 0) with jerk limits s̈ = 0 there too (so q̈ = 0), and the
 is a phase of constant jerk (s̈ linear in s cannot leave rest in finite time, and its jerk
 rows k ṡ vanish at ṡ = 0): s = Δ0 f³, ṡ = ṡ_1 f², s̈ = s̈_1 f over τ0 = 3 Δ0 / ṡ_1
 (f = t / τ0), so  x_1 = 1.5 Δ0 u_1,  s⃛ = u_1 ṡ_1 / (3 Δ0)  and that interval's time is
-3 Δ0 / ṡ_1 (the last interval the same, mirrored; see ``TimeLaw``).
+3 Δ0 / ṡ_1 (the last interval the same, mirrored; see ``TimeLaw``).  Inside the other
+intervals the jerk is k_i ṡ, at its limit only where ṡ is largest, which costs time where ṡ
+changes fast (leaving rest): on the Panda lines of benchmarks/jerk_bench.py the durations
+are 0.00-0.03 % above the exact optimum with the datasheet jerk, 0.4 % (N = 100) to 0.6 %
+(N = 400) with a hundredth of it (there the jerk phases span many intervals).
 
 plus ṡ_i ≤ √x_max,i (joint speeds) and the end speeds.  Damping enters the torque rows as
 d ṡ exactly (ṡ is a variable here).  A const-accel time law has an impulsive jerk at every
