@@ -47,8 +47,8 @@ from ..errors import ConfigError
 DEFAULT_RADIUS = 0.05
 
 #: capsules fitted to each collision mesh when ``model.collision.pieces`` is not given: one
-#: (measured on problems/collision: two pieces tighten 4 of 16 links by 5-14 mm, but the
-#: plans took 1.9-2.9x as long and a UR5 clearance pass failed)
+#: (measured on problems/collision: two pieces tighten 6 of 17 meshes by 5-14 mm, but the
+#: plans took 1.6x (UR5) and 2.4x (Panda) as long, with the same true clearance)
 DEFAULT_PIECES = 1
 
 PLAN_KEYS = ("links", "ignore", "self", "min_distance", "radius", "package_dirs", "pieces")
