@@ -181,7 +181,9 @@ def test_computed_torque_exact_model_tracks_swingup_below_1e_4(problems_dir, swi
 
 
 def test_qp_without_active_limits_applies_computed_torque(problems_dir, swingup_plan):
-    prob = _load(problems_dir, "two_link_swingup", **{"track.model_error.mass_scale": 1.0})
+    # the plan rides its speed limit (8 rad/s), where the QP's speed rows act: lifted here
+    prob = _load(problems_dir, "two_link_swingup", **{"track.model_error.mass_scale": 1.0,
+                                                      "limits.dq.max": 100.0})
     ct = track(prob, swingup_plan.trajectory, controller="computed_torque")
     qp = track(prob, swingup_plan.trajectory, controller="qp")
     assert np.max(np.abs(qp.trajectory.extra["tau_cmd"] - ct.trajectory.extra["tau_cmd"])) < 1e-2

@@ -5,6 +5,7 @@
                −τ_max ≤ τ ≤ τ_max
                G (Jᵀ)⁺ (B τ − M q̈ − h) ≤ b + σ,   σ ≥ 0             (|f̂| ≤ f_max, via Jᵀ)
                c (ḋ + Δ d̈) ≤ b + c α max(−d, 0) + σ                    (approach speed)
+               −v_max − q̇ ≤ Δ q̈ ≤ v_max − q̇,  v_max = (1 − β) q̇_max       (speed, per joint)
 
 with h = C q̇ + g + ∂F/∂q̇ and the world's force on the tool over the coming tick modelled as
 f_env(q̈) = f₀ − S q̈:
@@ -22,7 +23,10 @@ A damped plate pushes back c ḋ the instant the tool touches it, whatever the t
 the limit also needs the approach row: near the surface the approach speed is bounded so
 that the touch-down force c ḋ stays within b (a barrier: the bound grows by α per metre of
 clearance, so a tool far away is not slowed). The slack σ (exact L1 penalty ρ) keeps the QP feasible when no torque can hold the limit
-within one tick; ticks with σ > 0 are counted.
+within one tick; ticks with σ > 0 are counted. The speed rows keep the measured q̇ plus one
+tick of q̈ inside the joints' speed limits (β = :data:`SPEED_BACKOFF` for the change of q̈
+within the tick), so a reference that rides its speed limit is not overshot by the
+feedback; a tick whose rows cannot all hold falls back as below.
 
 q̈_des is the acceleration that computed torque with force feedforward would give under
 this model, q̈_des = a + (M + JᵀS)⁻¹ Jᵀ(f₀ − f_ref − S a), a = q̈_ref + Kd ė + Kp e, so
@@ -55,6 +59,7 @@ OSQP_SETTINGS = dict(eps_abs=1e-5, eps_rel=1e-5, max_iter=400, polishing=False,
                      adaptive_rho_interval=25, check_termination=5)
 INF = 1e30              # OSQP's infinity
 SOLVED = (1, 2)         # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
+SPEED_BACKOFF = 1e-4    # β: the speed rows hold q̇ this fraction inside q̇_max
 
 
 @lru_cache(maxsize=None)
@@ -89,7 +94,12 @@ class QPTracker(Controller):
         G, c = force_polytope(dim) if self.force_rows else (np.zeros((0, max(dim, 1))), 1.0)
         nf = G.shape[0]
         n = nq + nu + ns
-        m = nq + nu + nf + 2 * ns         # + the approach row and σ ≥ 0
+        vmax = np.asarray(getattr(ctx.limits, "dq_max", np.full(nq, np.inf)), float).reshape(-1)
+        vmax = vmax if vmax.size == nq else np.full(nq, np.inf)
+        vj = [j for j in range(nq) if np.isfinite(vmax[j]) and vmax[j] > 0]
+        self.speed_rows = len(vj)
+        i_v = nq + nu + nf + 2 * ns       # the speed rows, after the approach row and σ ≥ 0
+        m = i_v + len(vj)
         self.nq, self.nu, self.n, self.m = nq, nu, n, m
 
         x = ca.SX.sym("x", 2 * nq)
@@ -154,7 +164,7 @@ class QPTracker(Controller):
             nJ = ca.mtimes(nv.T, J)
             A[i0 + nf, :nq] = -c_s * dt * nJ
             A[i0 + nf, n - 1] = -1
-            A[m - 1, n - 1] = 1
+            A[i0 + nf + 1, n - 1] = 1
             lo += [-INF * np.ones(nf), -INF, 0.0]
             up += [c * fmax + ca.mtimes(ca.DM(G), f0),
                    c * fmax + c_s * APPROACH_RATE * ca.fmax(-d, 0) - c_s * dd
@@ -162,7 +172,13 @@ class QPTracker(Controller):
             pattern[i0:i0 + nf, :nq] = True
             pattern[i0:i0 + nf + 1, n - 1] = True
             pattern[i0 + nf, :nq] = True
-            pattern[m - 1, n - 1] = True
+            pattern[i0 + nf + 1, n - 1] = True
+        for r_i, j in enumerate(vj):     # −v_max − q̇ ≤ Δ q̈_j ≤ v_max − q̇ (measured q̇)
+            A[i_v + r_i, j] = ctx.dt
+            pattern[i_v + r_i, j] = True
+            v = (1.0 - SPEED_BACKOFF) * float(vmax[j])
+            lo.append(-v - dq_meas[j])
+            up.append(v - dq_meas[j])
         csc = sp.csc_matrix(pattern.astype(float))
         csc.sort_indices()
         rows, cols = csc.indices, np.repeat(np.arange(n), np.diff(csc.indptr))
@@ -216,4 +232,5 @@ class QPTracker(Controller):
                 "osqp_iter_median": float(np.median(self.iterations)),
                 "force_limit_rows": bool(self.force_rows),
                 "force_slack_ticks": int(self.slack_ticks),
+                "speed_rows": int(self.speed_rows),
                 "fallback_ticks": int(self._fallback)}
