@@ -6,6 +6,7 @@
     workbench runs [--problem NAME] [--out DIR] [--rebuild-index]
     workbench compare RUN RUN [--out DIR]
     workbench report RUN [--out DIR]
+    workbench view RUN [--out DIR]
     workbench bench SUITE.yaml [--jobs N] [--dask ADDRESS] [--resume] [--allow-custom-stages]
     workbench sweep FILE --grid key=v1,v2 [--grid ...] [--jobs N] [--dask ADDRESS]
 
@@ -391,6 +392,48 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _can_display() -> bool:
+    """Whether a graphical browser can open here: macOS and Windows always, elsewhere a
+    display (``DISPLAY``, ``WAYLAND_DISPLAY``) or a ``BROWSER`` the user named. On a
+    headless machine Python's ``webbrowser`` would fall back to a console browser (lynx,
+    w3m), which cannot run the page's 3-D scene."""
+    import os
+    if sys.platform in ("darwin", "win32", "cygwin"):
+        return True
+    return any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "BROWSER"))
+
+
+def cmd_view(args) -> int:
+    """Open a run's report.html (self-contained: the 3-D scene and the plots work from a
+    file:// address, offline) in the browser, rebuilding it from the saved data when it is
+    missing. Where no browser can be opened, print its address instead (exit 0)."""
+    import webbrowser
+    from .pipeline import rebuild_report
+    from .results import find_run
+    ref = Path(args.run)
+    if ref.is_dir() and not (ref / "metrics.json").exists():
+        return _err(f"{args.run} is not a run folder (it has no metrics.json); give a run "
+                    "folder or a run id from 'workbench runs'")
+    d = find_run(Path(args.out), args.run, warn=_warn)
+    report = d / "report.html"
+    if not report.is_file():
+        print(f"{safe(d)} has no report.html; rebuilding it from the saved data", file=sys.stderr)
+        report = Path(rebuild_report(d).get("report.html", report))
+    uri = report.resolve().as_uri()
+    opened = False
+    if _can_display():
+        try:
+            opened = bool(webbrowser.open(uri))
+        except webbrowser.Error:
+            opened = False
+    if opened:
+        print(f"opened {safe(uri)}")
+    else:
+        print(f"no browser could be opened here; the report is {safe(report.resolve())}\n"
+              f"open it with a browser: {safe(uri)}")
+    return 0
+
+
 #: case and point statuses that ran to an outcome (a solver that did not converge, a check
 #: that failed: the case ran); anything else (error, timeout, crashed) did not
 _RAN = {"ok", "failed", "passed"}
@@ -524,6 +567,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run")
     p.add_argument("--out", default=str(DEFAULT_RESULTS))
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("view", help="open a run's report.html (its 3-D scene) in the browser")
+    p.add_argument("run", help="a run folder or a run id from 'workbench runs'")
+    p.add_argument("--out", default=str(DEFAULT_RESULTS), help="results root (default results/)")
+    p.set_defaults(func=cmd_view)
     p = with_allow_large(sub.add_parser("bench", help="run a benchmark suite"))
     p.add_argument("suite")
     p.add_argument("--jobs", type=int, default=None)
