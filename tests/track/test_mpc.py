@@ -259,3 +259,44 @@ def test_push_disturbance():
     assert mpc.stats["saturated_ticks"] == 0 < ct.stats["saturated_ticks"]
     with pytest.raises(ConfigError, match="track.disturbance.force"):
         track(_pushed("mpc", [1.0, 0.0, 0.0]), ref)
+
+
+# -- the shipped example: problems/panda_mpc_push.yaml -----------------------------------
+def _panda_push(problems_dir, **overrides):
+    return wb.load_problem(problems_dir / "panda_mpc_push.yaml",
+                           overrides={"report": None, **overrides})
+
+
+def test_panda_mpc_push_example_loads(problems_dir):
+    """The example is the Panda (7 joints, fingers locked, tool panda_hand_tcp) tracked by
+    MPC at 100 Hz over 0.5 s under a push and 20 % heavier links, every limit checked by
+    name."""
+    prob = _panda_push(problems_dir)
+    model = prob.build_model()
+    assert model.nq == model.nu == 7 and model.tip_dim == 3
+    tr = prob.track
+    assert tr.controller == "mpc" and tr.trajectory == "retimed"
+    assert tr.model_error.mass_scale == 1.2
+    assert tr.disturbance is not None and np.linalg.norm(tr.disturbance.force) > 0
+    assert resolve_timing(tr.mpc, float(tr.rate)) == (10, 2, 25)     # 0.5 s in 25 x 20 ms
+    named = {k for k, v in prob.checks.model_dump().items() if v is not None}
+    assert {"max_tracking_error", "max_final_error", "max_tau_ratio", "max_dq_ratio",
+            "min_position_margin", "max_defect"} <= named
+    assert prob.checks.max_tau_ratio == 1.0 and prob.checks.max_dq_ratio == 1.0
+
+
+@pytest.mark.slow
+def test_panda_mpc_push_example_runs_and_passes(problems_dir):
+    """plan -> retime -> MPC under the push -> checks: passed, every QP solved, τ inside its
+    bound; computed torque on the same reference and plant strays further in the push."""
+    res = wb.run(_panda_push(problems_dir))
+    assert res.status == "passed", {k: v for k, v in res.checks.items() if not v["passed"]}
+    st = res.track_result.stats
+    assert st["controller"] == "mpc" and st["disturbance_ticks"] == 100
+    assert st["mpc_not_solved_ticks"] == 0 and st["saturated_ticks"] == 0
+    T = res.tracked
+    e_mpc = float(np.max(np.abs(T.q - T.extra["q_ref"])))
+    ct = track(_panda_push(problems_dir, **{"track.controller": "computed_torque"}),
+               res.retimed, model=res.model)
+    e_ct = float(np.max(np.abs(ct.trajectory.q - ct.trajectory.extra["q_ref"])))
+    assert e_mpc < 0.5 * e_ct, (e_mpc, e_ct)
