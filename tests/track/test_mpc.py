@@ -300,3 +300,38 @@ def test_panda_mpc_push_example_runs_and_passes(problems_dir):
                res.retimed, model=res.model)
     e_ct = float(np.max(np.abs(ct.trajectory.q - ct.trajectory.extra["q_ref"])))
     assert e_mpc < 0.5 * e_ct, (e_mpc, e_ct)
+
+
+# -- the solve time per tick in the tracked trajectory and the report ---------------------
+def test_solve_times_per_tick_reach_the_trajectory_and_the_report(tmp_path):
+    """extra["mpc_solve_us"] holds each MPC tick's solve time (µs) at its plant tick, NaN
+    between; its median is the stats' median; the report draws plots/mpc_timing.png for
+    an mpc run (and not for computed torque)."""
+    from matplotlib.figure import Figure
+
+    from workbench.report import make_report
+    from workbench.report.mpc_plot import mpc_timing
+    prob = _two_link(duration=0.3, mpc={"horizon": 10})
+    ref = _quintic(prob, K=31)
+    tr = track(prob, ref)
+    T, st = tr.trajectory, tr.stats
+    w = T.extra["mpc_solve_us"][0]
+    at = np.flatnonzero(np.isfinite(w))
+    np.testing.assert_array_equal(at, np.arange(0, T.t.size, 10))      # every 10th tick
+    assert at.size == st["mpc_ticks"]
+    assert np.median(w[at]) == pytest.approx(st["mpc_solve_us_median"])
+    assert np.all(np.isfinite(T.extra["mpc_solve_cpu_us"][0, at]))
+    np.testing.assert_allclose(T.extra["mpc_period_us"][0, at], st["mpc_period_us"])
+    model = prob.build_model()
+    fig = mpc_timing({"tracked": T}, model, problem=prob)
+    assert isinstance(fig, Figure)
+    assert fig.axes[1].patches                                          # the histogram
+    out = make_report(tmp_path / "mpc", problem=prob, model=model, trajs={"tracked": T},
+                      plots=["tracking"], strict=True)
+    assert "plots/mpc_timing.png" in out
+    assert "mpc_timing" in out["report.html"].read_text()
+    ct = track(prob, ref, controller="computed_torque").trajectory
+    assert "mpc_solve_us" not in ct.extra and mpc_timing({"tracked": ct}, model) is None
+    out = make_report(tmp_path / "ct", problem=prob, model=model, trajs={"tracked": ct},
+                      plots=["tracking"], strict=True)
+    assert "plots/mpc_timing.png" not in out

@@ -296,6 +296,8 @@ CAPTIONS = {
                         "the chosen ṡ coloured by the active constraint",
     "tracking": "tracking error of the simulation against its reference",
     "ee_force": "simulated tool force and its Jᵀ estimate against the limit",
+    "mpc_timing": "the MPC's solve time per tick (wall clock; thread CPU grey) against the "
+                  "tick period, over time and as a histogram",
     "optima": "the joint paths of the distinct local optima the starts reached; the plan "
               "is the best (solid)",
 }
@@ -364,12 +366,17 @@ def make_report(out_dir: str | Path, *, problem=None, model, trajs: Mapping, pla
             ctx["clearance_margin"] = col.margin
         if "clearance" not in plot_names:
             plot_names.append("clearance")     # the links' clearance: always shown
+    # the MPC solve time per tick: drawn when the run tracked with mpc (not a plot one asks for)
+    tracked = trajs.get("tracked")
+    if tracked is not None and "mpc_solve_us" in tracked.extra and "mpc_timing" not in plot_names:
+        plot_names.append("mpc_timing")
     written: dict[str, Path] = {}
     figures, skipped = [], {}
     plot_dir = out_dir / "plots"
     for pname in plot_names:
         # "optima" is drawn only when the starts found several (not a plot one asks for)
-        fn = _plots.optima if pname == "optima" else _plots.PLOT_FUNCTIONS.get(pname)
+        fn = (_plots.optima if pname == "optima" else _plots.mpc_timing if pname == "mpc_timing"
+              else _plots.PLOT_FUNCTIONS.get(pname))
         if fn is None:
             skipped[pname] = "unknown plot"
             continue

@@ -29,6 +29,7 @@ from matplotlib.figure import Figure
 
 from . import clearance_plot as _clearance_plot
 from .joint_plots import joints, optima, phase, torques, velocity_profile  # noqa: F401
+from .mpc_plot import mpc_timing  # noqa: F401  drawn when the run tracked with mpc (html.py)
 from .scene import draw_scene_2d, draw_scene_3d, points_at, scene_points, tool_positions
 from .styling import LIMIT_COLOR, MAX_POINTS, STYLES, WHY_EMPTY, style
 from .task_plots import ee_force, ee_path, tracking
@@ -36,7 +37,7 @@ from .task_plots import ee_force, ee_path, tracking
 __all__ = ["PLOT_FUNCTIONS", "WHY_EMPTY", "STYLES", "LIMIT_COLOR", "MAX_POINTS", "style",
            "joints", "torques", "phase", "velocity_profile", "ee_path", "tracking", "ee_force",
            "compare_plot", "tool_positions", "points_at", "scene_points", "draw_scene_2d",
-           "draw_scene_3d"]
+           "draw_scene_3d", "mpc_timing"]
 
 PLOT_FUNCTIONS: dict[str, Callable[..., Figure | None]] = {
     "joints": joints,

@@ -347,6 +347,7 @@ class MPCTracker(Controller):
         self._y = None
         self._z = None
         self.times = []
+        self.ticks = []            # the plant tick of each MPC solve
         self.cpu_times = []        # thread CPU time: the solve without a loaded machine's waits
         self.qp_iter = []
         self.qp_status = []
@@ -700,8 +701,22 @@ class MPCTracker(Controller):
         u = self._solve(i, np.asarray(x, float))
         self.times.append(time.perf_counter() - t0)
         self.cpu_times.append(time.thread_time() - c0)
+        self.ticks.append(k)
         self.u_hold = u
         return u.copy()
+
+    def tick_series(self, K: int) -> dict:
+        """The solve time of each MPC tick as (1, K) series over the plant's ticks (µs; NaN
+        between MPC ticks): ``mpc_solve_us`` (wall clock), ``mpc_solve_cpu_us`` (the
+        thread's CPU time), ``mpc_period_us`` (the tick period, at the same ticks)."""
+        out = {k: np.full(K, np.nan) for k in ("mpc_solve_us", "mpc_solve_cpu_us",
+                                               "mpc_period_us")}
+        k = np.asarray(self.ticks, int)
+        keep = k < K
+        out["mpc_solve_us"][k[keep]] = np.asarray(self.times)[keep] * 1e6
+        out["mpc_solve_cpu_us"][k[keep]] = np.asarray(self.cpu_times)[keep] * 1e6
+        out["mpc_period_us"][k[keep]] = self.period * 1e6
+        return out
 
     def stats(self) -> dict:
         t = np.asarray(self.times) * 1e6

@@ -677,6 +677,7 @@ def track(problem, reference: Trajectory, model: Model | None = None,
     status = getattr(ctrl, "status", None)
     if status is not None:
         extra["osqp_status"] = np.asarray(status, float)
+    extra.update(getattr(ctrl, "tick_series", lambda K: {})(K))   # mpc: solve time a tick
     traj = Trajectory(ref.t, q, dq, DDQ.T.copy(), tau_app, f_ee=f_ee, f_ee_hat=f_hat,
                       extra=extra, meta={"source": "tracked", "controller": name,
                                          "rate": rate, "reference": reference.meta.get("source"),
