@@ -9,6 +9,7 @@ from __future__ import annotations
 import base64
 import html as _html
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -488,3 +489,56 @@ def test_the_press_contact_surface_and_point_are_in_the_scene():
     c = data["contact"]
     assert c["point"][1] == 0.0 and c["normal"] == [0.0, 1.0, 0.0]
     assert c["press"] == [1.2, 0.0, 0.0] and c["force"] == 40.0
+
+
+# -- 5. the README's screenshot (only when asked: WORKBENCH_SCREENSHOT=path.png) -----------------
+SCREENSHOT = os.environ.get("WORKBENCH_SCREENSHOT")
+SHOT = """<style>main > section:not(#scene3d) { display: none !important; }</style>
+<script>
+window.addEventListener("load", function () {
+  var li = document.querySelector("li.s3d-pair");     // the closest pair's instant
+  if (li) li.click();
+});
+</script>"""
+
+
+def _screenshot(html_path, tmp_path, png, size=(1100, 1000)):
+    """A PNG of the page's header (the verdict) and its 3-D scene (the other sections
+    hidden), at the closest pair's instant, written by headless Chromium to ``png``."""
+    page = tmp_path / "shot.html"
+    page.write_text(html_path.read_text(encoding="utf-8").replace("</body>", SHOT + "</body>"),
+                    encoding="utf-8")
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--use-gl=swiftshader",
+           "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--hide-scrollbars",
+           "--disable-background-networking", "--disable-component-update", "--no-first-run",
+           "--disable-sync", "--host-resolver-rules=MAP * ~NOTFOUND",
+           f"--user-data-dir={tmp_path / 'shot-profile'}", f"--window-size={size[0]},{size[1]}",
+           "--virtual-time-budget=2000", f"--screenshot={Path(png).resolve()}",
+           page.resolve().as_uri()]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=False)
+    assert Path(png).is_file(), f"chromium wrote no screenshot (rc {res.returncode}): " \
+                                f"{res.stderr[-500:]}"
+
+
+@pytest.mark.slow            # plans the Panda example (about a minute) and runs Chromium
+@pytest.mark.skipif(not SCREENSHOT, reason="set WORKBENCH_SCREENSHOT=path.png to write the "
+                                           "README's screenshot of the scene")
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed")
+def test_screenshot_of_the_panda_shelf_scene(tmp_path):
+    """The collision example run as shipped (plan, retime, track, checks, report), its
+    scene photographed at the closest pair's instant into $WORKBENCH_SCREENSHOT."""
+    from PIL import Image
+    from workbench.cli import main
+    out = tmp_path / "results"
+    assert main(["run", str(ROOT / "problems/collision/panda_shelf.yaml"), "--out", str(out),
+                 "--quiet"]) == 0
+    (report,) = out.glob("panda_shelf/*/report.html")
+    png = tmp_path / "scene.png"
+    _screenshot(report, tmp_path, png)
+    with Image.open(png) as im:
+        rgb = np.asarray(im.convert("RGB"), float)
+    assert rgb.shape[:2] == (1000, 1100)
+    background = np.array([244, 246, 249], float)           # the canvas's clear colour
+    assert np.count_nonzero(np.abs(rgb - background).sum(axis=2) > 30) > 50_000
+    Path(SCREENSHOT).parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(png, SCREENSHOT)
