@@ -14,6 +14,13 @@ side by side under model error.
   a push on the tool (``track.disturbance``: 30 N down for 0.1 s from t = 0.5 s): the max
   tracking error |q − q_ref| (rad), the final error at the end of track.settle, the max
   |τ_cmd| / τ_max and the ticks the command saturated.
+* (c) a reference that saturates τ: the two-link's plan retimed to the fastest motion under
+  a τ limit ``scale`` x the file's (1.3 and 1.6; margin 1, so it rides that limit and the
+  speed limit), tracked under the file's own τ limit with no model error: the same figures
+  and max |q̇| / q̇_max.
+
+A closing table says, case by case, whether each controller kept τ (commanded) and q̇
+inside their limits and where MPC's tracking error ranks among the five.
 
 The solve time is the controller's ``step`` on an MPC tick (filling the QP, the solve, the
 shift), measured in the tracking loop (wall clock, and the thread's CPU time beside it:
@@ -63,9 +70,12 @@ def figures(prob, ref, model=None) -> dict:
     tmax = np.asarray(lim.tau_max, float)
     err = np.abs(T.q - T.extra["q_ref"])
     st = tr.stats
+    vmax = np.asarray(lim.dq_max, float)
     out = {"max_error": float(np.nanmax(err)) if np.all(np.isfinite(err)) else float("inf"),
            "final_error": float(st["final_error"]),
            "tau_ratio": float(np.nanmax(np.abs(T.extra["tau_cmd"]) / tmax[:, None])),
+           "dq_ratio": float(np.nanmax(np.abs(T.dq) / vmax[:, None])) if np.all(np.isfinite(T.dq))
+           else float("inf"),
            "saturated_ticks": int(st["saturated_ticks"]), "wall_s": round(wall, 3)}
     for k in ("mpc_solve_us_median", "mpc_solve_us_p99", "mpc_solve_us_max", "mpc_period_us",
               "mpc_rtf_p99", "mpc_solve_cpu_us_median", "mpc_solve_cpu_us_p99",
@@ -74,6 +84,57 @@ def figures(prob, ref, model=None) -> dict:
         if k in st:
             out[k] = st[k]
     return out
+
+
+def saturating_reference(scale: float):
+    """The two-link's plan retimed (margin 1) under a τ limit ``scale`` x the file's 40 N·m:
+    a reference whose torque is up to ``scale`` x what the tracked plant's motors give."""
+    from workbench.retime import retime as do_retime
+    prob = wb.load_problem(ROOT / "problems" / "two_link_swingup.yaml",
+                           overrides={"limits.tau.max": 40.0 * scale, "retime.margin": 1.0})
+    model = prob.build_model()
+    p = plan(prob, model=model)
+    return do_retime(prob, model=model, path=p.trajectory).trajectory
+
+
+def broken(f: dict, tol: float = 1e-6) -> list[str]:
+    """The limits a run broke (commanded τ, measured q̇) by more than ``tol`` (relative), each
+    with its excess in percent."""
+    return [f"{name} +{(f[k] - 1) * 100:.2g} %" for name, k in (("τ", "tau_ratio"),
+                                                               ("q̇", "dq_ratio"))
+            if k in f and f[k] > 1 + tol]
+
+
+def holds(f: dict) -> str:
+    b = broken(f)
+    return "keeps τ, q̇" if not b else "breaks " + ", ".join(b)
+
+
+def verdicts(cmp: dict) -> list[str]:
+    """One line per case (the keys' prefix before the controller): each controller's limits
+    kept or broken, and MPC's error rank among them (1 = smallest max |q − q_ref|), and the
+    smallest error of those that kept τ."""
+    cases = {}
+    for key, f in cmp.items():
+        for c in CONTROLLERS:
+            tag = f"_{c}_"
+            if tag in key:
+                pre, post = key.split(tag, 1)
+                cases.setdefault(f"{pre} {post}", {})[c] = f
+                break
+    lines = []
+    for case, runs in cases.items():
+        if "mpc" not in runs:
+            continue
+        order = sorted(runs, key=lambda c: runs[c]["max_error"])
+        rank = order.index("mpc") + 1
+        keep = [c for c in order if not any(x.startswith("τ") for x in broken(runs[c]))]
+        best_keep = keep[0] if keep else "none"
+        parts = [f"{c}: {holds(runs[c])}, err {runs[c]['max_error']:.3g}" for c in CONTROLLERS
+                 if c in runs]
+        lines.append(f"{case}: mpc error rank {rank}/{len(runs)} (smallest: {order[0]}; "
+                     f"smallest keeping τ: {best_keep})\n      " + "; ".join(parts))
+    return lines
 
 
 def two_link(ref, controller, rate=None, solver="osqp", mass_scale=1.1, push=None):
@@ -127,7 +188,8 @@ def main(argv=None) -> int:
     ref = two_link_reference(retime=True)
 
     def line(name, f):
-        keys = ("max_error", "final_error", "tau_ratio", "saturated_ticks", "mpc_solve_us_median",
+        keys = ("max_error", "final_error", "tau_ratio", "dq_ratio", "saturated_ticks",
+                "mpc_solve_us_median",
                 "mpc_solve_us_p99", "mpc_solve_us_max", "mpc_period_us", "mpc_rtf_p99",
                 "mpc_solve_cpu_us_median", "mpc_solve_cpu_us_p99", "mpc_late_ticks",
                 "mpc_qp_iter_median", "mpc_not_solved_ticks")
@@ -166,7 +228,18 @@ def main(argv=None) -> int:
                 f = panda(c, mass_scale=ms)
                 cmp[f"panda_{c}_{ms}"] = f
                 line(f"Panda {c} mass_scale {ms}", f)
+    # (c) a reference that saturates τ: retimed under scale x the τ limit, tracked under it
+    for scale in ((1.3,) if a.quick else (1.3, 1.6)):
+        sref = saturating_reference(scale)
+        for c in CONTROLLERS:
+            f = two_link(sref, c, mass_scale=1.0)
+            cmp[f"two_link_{c}_tau_x{scale}"] = f
+            line(f"two-link {c} reference at {scale} x tau_max", f)
     out["model_error"] = cmp
+    out["verdicts"] = verdicts(cmp)
+    print("\nlimits kept (commanded τ, measured q̇) and MPC's error rank, case by case:")
+    for v in out["verdicts"]:
+        print("  " + v)
     out["load_after"] = load()
     print(out["load_after"])
     if a.json:

@@ -335,3 +335,30 @@ def test_solve_times_per_tick_reach_the_trajectory_and_the_report(tmp_path):
     out = make_report(tmp_path / "ct", problem=prob, model=model, trajs={"tracked": ct},
                       plots=["tracking"], strict=True)
     assert "plots/mpc_timing.png" not in out
+
+
+# -- benchmarks/mpc_bench.py case (c): a reference that saturates τ -----------------------
+def test_bench_saturating_reference_mpc_keeps_tau_where_the_others_break_it():
+    """The two-link plan retimed under 1.3 x τ_max and tracked under τ_max: the reference
+    asks 1.3 x the motors' torque; MPC's command stays inside the bound with the smallest
+    error, pd / computed torque / tvlqr command beyond it, and the verdict lines say so."""
+    import importlib.util
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("mpc_bench", root / "benchmarks" /
+                                                  "mpc_bench.py")
+    B = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(B)
+    ref = B.saturating_reference(1.3)
+    assert np.max(np.abs(ref.tau)) > 1.25 * 40.0
+    cmp = {f"two_link_{c}_tau_x1.3": B.two_link(ref, c, mass_scale=1.0) for c in B.CONTROLLERS}
+    f = {c: cmp[f"two_link_{c}_tau_x1.3"] for c in B.CONTROLLERS}
+    assert f["mpc"]["tau_ratio"] <= 1 + 1e-6 and f["mpc"]["saturated_ticks"] == 0
+    for c in ("pd", "computed_torque", "tvlqr"):
+        assert f[c]["tau_ratio"] > 1.5, (c, f[c])
+        assert f["mpc"]["max_error"] < 0.5 * f[c]["max_error"], (c, f[c], f["mpc"])
+    assert f["mpc"]["max_error"] < f["qp"]["max_error"]
+    (v,) = B.verdicts(cmp)
+    assert v.startswith("two_link tau_x1.3: mpc error rank 1/5")
+    assert "pd: breaks τ +" in v and "computed_torque: breaks τ +" in v
+    assert "τ +" not in v.split("mpc: ")[-1]                 # MPC's own entry: τ kept
