@@ -498,13 +498,16 @@ SHOT = """<style>main > section:not(#scene3d) { display: none !important; }</sty
 window.addEventListener("load", function () {
   var li = document.querySelector("li.s3d-pair");     // the closest pair's instant
   if (li) li.click();
+  var caps = document.getElementById("s3d-caps");     // the planner's capsules shown
+  if (caps && !caps.checked) caps.click();
 });
 </script>"""
 
 
 def _screenshot(html_path, tmp_path, png, size=(1100, 1000)):
     """A PNG of the page's header (the verdict) and its 3-D scene (the other sections
-    hidden), at the closest pair's instant, written by headless Chromium to ``png``."""
+    hidden), at the closest pair's instant with the planner's capsules shown, written by
+    headless Chromium to ``png``."""
     page = tmp_path / "shot.html"
     page.write_text(html_path.read_text(encoding="utf-8").replace("</body>", SHOT + "</body>"),
                     encoding="utf-8")
