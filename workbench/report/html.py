@@ -229,8 +229,9 @@ def render_html(*, problem, model, trajs, plan_info, checks, phase, metrics, fig
         anim_html = ('<section id="animation"><h2>Animation</h2><figure class="anim">'
                      f'<img alt="robot animation" src="{data_uri(animation_gif, "image/gif")}">'
                      "<figcaption>the robot following the "
-                     f"{esc(_animation.pick_trajectory(trajs)[0])} trajectory (stick figure where "
-                     "the model gives its joint positions, else the tool and its trace)"
+                     f"{esc(_animation.pick_trajectory(trajs)[0])} trajectory (its link capsules, "
+                     "from the collision model or the URDF's default capsules, and its joint "
+                     "chain where the model gives them, else the tool and its trace)"
                      "</figcaption></figure></section>")
     nav = [("summary", "Summary"), ("assumptions", "Assumes"), ("checks", "Checks"),
            ("margins", "Margins")]
