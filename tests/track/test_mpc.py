@@ -362,3 +362,126 @@ def test_bench_saturating_reference_mpc_keeps_tau_where_the_others_break_it():
     assert v.startswith("two_link tau_x1.3: mpc error rank 1/5")
     assert "pd: breaks τ +" in v and "computed_torque: breaks τ +" in v
     assert "τ +" not in v.split("mpc: ")[-1]                 # MPC's own entry: τ kept
+
+
+# -- what the warm start, the τ rows and the shift each do (each removed, the test sees it) --
+@pytest.fixture(scope="module")
+def bench():
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "mpc_bench.py"
+    spec = importlib.util.spec_from_file_location("mpc_bench_for_tests", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def saturating(bench):
+    """(problem, reference): the two-link plan retimed under 1.3 x τ_max, tracked under
+    τ_max with no model error (mpc_bench case (c))."""
+    ref = bench.saturating_reference(1.3)
+    prob = wb.load_problem(bench.ROOT / "problems" / "two_link_swingup.yaml",
+                           overrides={"track.controller": "mpc", "report": None,
+                                      "track.model_error.mass_scale": 1.0})
+    return prob, ref
+
+
+def _mpc_run(prob, ref, **mpc):
+    p = prob.model_copy(update={"track": prob.track.model_copy(
+        update={"mpc": prob.track.mpc.model_copy(update=mpc)})})
+    tr = track(p, ref)
+    T = tr.trajectory
+    return float(np.max(np.abs(T.q - T.extra["q_ref"]))), tr.stats
+
+
+def _open_tau_rows(monkeypatch):
+    """The QP without its τ rows (bounds ±∞): the command is still clipped afterwards."""
+    from workbench.track import mpc as M
+    fill = M.MPCTracker._fill
+
+    def no_tau_rows(self, i, e0, A=None, B=None, c=None):
+        fill(self, i, e0, A, B, c)
+        r0, n = self.tau_row0, self.N * self.nu
+        self.l[r0:r0 + n] = -M.INF
+        self.u[r0:r0 + n] = M.INF
+    monkeypatch.setattr(M.MPCTracker, "_fill", no_tau_rows)
+
+
+def test_tau_rows_hold_a_saturating_reference(saturating, monkeypatch):
+    """On a reference that asks 1.3 x τ_max, the τ rows in the QP keep the error at 0.05 rad
+    (the predicted torques inside the bound, the plan re-timed around them); the same QP
+    without them, its command clipped, strays 0.23 rad."""
+    prob, ref = saturating
+    err, st = _mpc_run(prob, ref)
+    assert err < 0.08 and st["mpc_not_solved_ticks"] == 0 and st["mpc_tau_bound_ticks"] >= 10
+    _open_tau_rows(monkeypatch)
+    err_open, _ = _mpc_run(prob, ref)
+    assert err_open > 3 * err, (err_open, err)
+
+
+def test_warm_start_removed_costs_iterations(saturating, monkeypatch):
+    """qrqp from the shifted previous solution and its active set: ~1 iteration a tick on the
+    saturating reference; with the warm start removed (``_warm`` gives nothing) ~18."""
+    from workbench.track import mpc as M
+    prob, ref = saturating
+    _, warm = _mpc_run(prob, ref, solver="qrqp")
+    monkeypatch.setattr(M.MPCTracker, "_warm", lambda self, i: None)
+    _, cold = _mpc_run(prob, ref, solver="qrqp")
+    # a warm start that fails is solved again cold (before: 75 ticks unsolved, 2.4 rad)
+    assert warm["mpc_not_solved_ticks"] == cold["mpc_not_solved_ticks"] == 0
+    assert warm["mpc_cold_retry_ticks"] > 0 == cold["mpc_cold_retry_ticks"]
+    assert 5 * warm["mpc_qp_iter_median"] <= cold["mpc_qp_iter_median"], (warm, cold)
+
+
+def _warm_is_shifted(ctrl, r):
+    """The warm start of tick 1 after a solve at tick 0 is that solution one tick on."""
+    x = np.concatenate([r.q[:, 0], r.dq[:, 0]]) + 0.01
+    ctrl._solve(0, x)
+    z, y, u0 = ctrl._warm(1)
+    np.testing.assert_allclose(u0, ctrl.plan_u[1])
+    np.testing.assert_allclose(z[ctrl.ix[0]:ctrl.ix[0] + ctrl.nx] + ctrl.Xr[1],
+                               ctrl.plan_x[1], atol=1e-12)
+
+
+def test_shift_removed_is_seen(saturating, monkeypatch):
+    """Without the shift (``_shift`` the identity) the warm start is the previous solution
+    at the previous tick's times: the check above fails, and on the saturating reference
+    qrqp needs more iterations a tick (3.5 against 1)."""
+    from workbench.track import mpc as M
+    prob = _two_link(mpc={"horizon": 20})
+    ctrl, r = _controller(prob, _quintic(prob))
+    _warm_is_shifted(ctrl, r)
+    sp_, ref = saturating
+    _, shifted = _mpc_run(sp_, ref, solver="qrqp")
+    monkeypatch.setattr(M.MPCTracker, "_shift", staticmethod(lambda Y, a: Y.copy()))
+    ctrl, r = _controller(prob, _quintic(prob))
+    with pytest.raises(AssertionError):
+        _warm_is_shifted(ctrl, r)
+    _, unshifted = _mpc_run(sp_, ref, solver="qrqp")
+    assert shifted["mpc_qp_iter_median"] < unshifted["mpc_qp_iter_median"], (shifted,
+                                                                               unshifted)
+
+
+def test_unsolved_ticks_fall_back_to_the_lqr_law(monkeypatch):
+    """Every QP from the 10th MPC tick on reported unsolved (warm and cold): the controller
+    applies u_ref − K δx of the same linearisation (clipped) and keeps the arm on the
+    reference under model error (the previous plan's first control, held open loop, let it
+    fall)."""
+    from workbench.track import mpc as M
+    qp = M.MPCTracker._qp
+    calls = {"n": 0}
+
+    def failing(self, ws):
+        calls["n"] += 1
+        z, st, it = qp(self, ws)
+        return (z, 0, it) if len(self.times) >= 10 else (z, st, it)
+    monkeypatch.setattr(M.MPCTracker, "_qp", failing)
+    prob = _two_link(mass_scale=1.2)
+    tr = track(prob, _quintic(prob))
+    st = tr.stats
+    assert st["mpc_fallback_ticks"] == st["mpc_ticks"] - 10
+    assert st["mpc_cold_retry_ticks"] == st["mpc_ticks"] - 10
+    T = tr.trajectory
+    assert np.max(np.abs(T.q - T.extra["q_ref"])) < 0.05
+    assert st["final_error"] < 0.01

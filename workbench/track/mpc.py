@@ -67,14 +67,19 @@ simple bounds) in about the CPU time of OSQP for the Panda's size (3.4 vs 4.5 ms
 random data, loaded machine), not enough to restructure the soft rows for it.
 
 The warm start is the previous prediction interpolated at t + Δ + j h (the last point held).
-A tick whose QP is not solved applies the shifted previous plan's first control. Not tried:
+A tick whose warm-started QP is not solved is solved again from a cold start (qrqp from the
+shifted active set lost the two-link on mpc_bench's saturating reference, 75 ticks unsolved
+and 2.4 rad, where cold starts hold it at 0.049 rad); one not solved either applies the
+time-varying LQR law of the same linearisation, u_ref − K δx clipped to ±τ_max (the QP's
+solution where no bound is active; the shifted previous plan's first control, held open
+loop through a run of unsolved ticks, lost the Panda at mass_scale 1.2). Not tried:
 Fatrop on the nonlinear multiple-shooting NLP (through ``nlpsol``) and a condensed dense QP
 (a dense Hessian of N·nu unknowns built per tick, O(N² nx² nu)). benchmarks/mpc_bench.py
 measures the two solvers above.
 
 Stats: the solve time of every MPC tick (median, p99, max, µs) beside the tick period, their
 ratio (the real-time factor: p99 / period ≤ 1 keeps up), the ticks over the period, OSQP's
-iterations and the unsolved ticks.
+iterations, the ticks solved again cold and the unsolved ticks (the LQR law applied).
 """
 from __future__ import annotations
 
@@ -297,11 +302,13 @@ class MPCTracker(Controller):
         except (np.linalg.LinAlgError, ValueError):
             Pend = Qh.copy()
         P = np.empty((G, nx, nx))
+        self.Klqr = np.empty((G, nu, nx))       # δu = −K_g δx: the fallback's feedback law
         for g in range(G - 1, -1, -1):
             Pn = Pend if g + s >= G else P[g + s]
             Ag, Bg = self.A[g], self.B[g]
             BtP = Bg.T @ Pn
             Kg = np.linalg.solve(Rh + BtP @ Bg, BtP @ Ag)
+            self.Klqr[g] = Kg
             Pg = Qh + Ag.T @ Pn @ (Ag - Bg @ Kg)
             P[g] = 0.5 * (Pg + Pg.T)
         self.P = P
@@ -353,6 +360,7 @@ class MPCTracker(Controller):
         self.qp_status = []
         self.sqp_iter = []
         self.fallback = 0
+        self.cold_retries = 0
         self.tau_active = 0
         self.state_slack = 0
 
@@ -645,14 +653,15 @@ class MPCTracker(Controller):
         self._lam_x = np.asarray(res["lam_x"], float).ravel()
         return z, 1 if st.get("success") else 0, int(st.get("iter_count", -1))
 
-    def _solve(self, i: int, x: np.ndarray):
+    def _iterate(self, i: int, e0: np.ndarray, ws):
+        """The QP (or the SQP's QPs) of tick i from the start ``ws`` (None: cold); on success
+        plan_x, plan_u and the solution z are set. (solved, z)."""
         nx, nu, N = self.nx, self.nu, self.N
         g = i + np.arange(N + 1) * self.s
-        e0 = x - self.Xr[i]
-        ws = self._warm(i) if self.warm else None
         A = B = c = None
         u_prev = None
         ok = False
+        z = None
         it = 0
         for it in range(1, self.iterations_max + 1):
             self._fill(i, e0, A, B, c)
@@ -679,13 +688,25 @@ class MPCTracker(Controller):
                      + np.einsum("jab,jb->ja", Aj, self.Xr[g[:-1]])
                      + np.einsum("jab,jb->ja", Bj, self.Ur[g[:-1]]) - self.Xr[g[1:]])
         self.sqp_iter.append(it)
+        return ok, z
+
+    def _solve(self, i: int, x: np.ndarray):
+        """u at tick i: the QP from the shifted previous solution; where that start fails,
+        once more from a cold start; where that fails too (not solved at the iteration cap),
+        the time-varying LQR law of the same linearisation u_ref,i − K_i (x − x_ref,i),
+        clipped to ±τ_max (the QP's own solution where no bound is active)."""
+        e0 = x - self.Xr[i]
+        ws = self._warm(i) if self.warm else None
+        ok, z = self._iterate(i, e0, ws)
+        if not ok and ws is not None:
+            self.cold_retries += 1
+            self._y = None
+            ok, z = self._iterate(i, e0, None)
         if not ok:
             self.qp_status.append(0)
             self.fallback += 1
-            w = self._warm(i)
-            if w is not None:
-                return np.clip(w[2], self.tau_lo, self.tau_hi)
-            return np.clip(self.Ur[i], self.tau_lo, self.tau_hi)
+            self._y = None
+            return np.clip(self.Ur[i] - self.Klqr[i] @ e0, self.tau_lo, self.tau_hi)
         u0 = self.plan_u[0]
         if np.any(np.abs(u0) >= self.tmax * (1 - 1e-6)):
             self.tau_active += 1
@@ -745,4 +766,5 @@ class MPCTracker(Controller):
                 "mpc_tau_bound_ticks": int(self.tau_active),
                 "mpc_state_slack_ticks": int(self.state_slack),
                 "mpc_fallback_ticks": int(self.fallback),
+                "mpc_cold_retry_ticks": int(self.cold_retries),
                 "mpc_linearise_s": float(self.lin_s)}
