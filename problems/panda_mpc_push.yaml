@@ -30,7 +30,7 @@ track:
   mpc:
     rate: 100                  # Hz: a QP every 10 plant ticks
     horizon: 0.5               # s, in 25 intervals of 20 ms
-    weights: {q: 1.0e+4}       # stiffer than the default 100: 3 mrad left by the heavier links, not 20
+    weights: {q: 1.0e+4}       # stiffer than the default 100: the heavier links leave 3 mrad, not 20
 checks:
   max_tracking_error: 0.05     # rad, through the push
   max_final_error: 0.01        # rad, at the end of track.settle (no integral action: the
