@@ -104,11 +104,19 @@ def _model_error(problem) -> list[str]:
         parts.append(f"every mass and inertia x{float(me.mass_scale):g}")
     if me is not None and me.payload is not None:
         parts.append(f"a payload of {float(me.payload.mass):g} kg at the tool")
+    push = getattr(tr, "disturbance", None)
+    pushed = []
+    if push is not None:
+        f = [float(x) for x in push.force]
+        pushed = [f"a push of {math.hypot(*f):.3g} N on the tool, unknown to the controller, "
+                  f"from t = {float(push.start):g} s for {float(push.duration):g} s "
+                  "(track.disturbance)"]
     if not parts:
         return ["the tracking plant is the controller's own model (no track.model_error): "
-                "the tracking checks assume a perfect model"]
+                "the tracking checks assume a perfect model"] + pushed
     return [f"the tracking plant differs from the controller's model by "
-            f"{' and '.join(parts)} (track.model_error); no other model error is simulated"]
+            f"{' and '.join(parts)} (track.model_error); no other model error is simulated"
+            ] + pushed
 
 
 def _retime(result) -> list[str]:

@@ -287,3 +287,16 @@ def test_a_force_limit_without_a_tracking_run_is_listed_as_not_checked():
     assert [a["text"] for a in got if a["kind"] == "not_checked"] == [
         "max_ee_force is not checked although the model has that limit: no tracking "
         "simulation measures the tool force"]
+
+
+def test_a_push_on_the_tool_is_an_assumption_of_the_tracking_verdict():
+    from types import SimpleNamespace
+
+    from workbench.assumptions import _model_error
+    from workbench.problem import load_problem
+    p = load_problem(PROBLEMS / "panda_mpc_push.yaml")
+    texts = _model_error(p)
+    assert any("track.disturbance" in t and "push" in t for t in texts), texts
+    assert any("x1.2" in t for t in texts)
+    q = SimpleNamespace(track=SimpleNamespace(model_error=None, disturbance=None))
+    assert not any("disturbance" in t for t in _model_error(q))
