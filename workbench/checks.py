@@ -51,10 +51,8 @@ import math
 
 import numpy as np
 
+from .choices import CHECKS  # the names of the checks (the fields of ChecksSpec)
 from .track.simulate import SV_EPS
-
-CHECKS = ("max_tracking_error", "max_final_error", "max_tau_ratio", "max_ee_force", "max_defect",
-          "min_position_margin", "max_dq_ratio", "press_force_tolerance", "min_clearance")
 
 
 #: the checks of the limits a model has: on unless the file turns them off (``off``)

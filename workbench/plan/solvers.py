@@ -16,6 +16,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from ..choices import PLAN_SOLVERS, check_registry
 from ..compute.defaults import defaults
 from ..errors import ConfigError
 
@@ -143,6 +144,7 @@ def _sqp(nlp, options, callback):
 
 
 SOLVERS: dict[str, Callable] = {"ipopt": _ipopt, "fatrop": _fatrop, "sqp": _sqp}
+check_registry("plan.solver", SOLVERS, PLAN_SOLVERS)
 
 
 class Progress(ca.Callback):

@@ -25,6 +25,8 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from ..choices import PLAN_METHODS, check_registry
+
 
 # ---------------------------------------------------------------------------------------
 # Lagrange polynomials on [0, 1]
@@ -630,6 +632,7 @@ TRANSCRIPTIONS: dict[str, type[Transcription]] = {
     "radau": Radau,
     "multiple_shooting": MultipleShooting,
 }
+check_registry("plan.method", TRANSCRIPTIONS, PLAN_METHODS)
 
 
 def make_transcription(spec) -> Transcription:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal, Mapping
 import numpy as np
 from pydantic import BeforeValidator, Field, PrivateAttr, field_validator, model_validator
 
+from .. import choices
 from ..fields import (FiniteScalarOrList, Int, Num, NumOrInf, ScalarOrList, Strict, Vector,
                       to_finite, to_vector)
 from ..models.spec import LagrangianSpec, ModelSpec
@@ -438,11 +439,11 @@ class Refine(Strict):
 
 
 class PlanSpec(Strict):
-    method: Literal["trapezoidal", "hermite_simpson", "radau", "multiple_shooting"] = "hermite_simpson"
+    method: Literal[choices.PLAN_METHODS] = "hermite_simpson"  # type: ignore[valid-type]
     intervals: Int = Field(50, ge=1)
     degree: Int = Field(3, ge=1, le=9)
     dynamics: Literal["implicit", "explicit"] = "implicit"
-    solver: Literal["ipopt", "fatrop", "sqp"] = "ipopt"
+    solver: Literal[choices.PLAN_SOLVERS] = "ipopt"  # type: ignore[valid-type]
     options: dict[str, Any] = Field(default_factory=dict)
     guess: str = "linear"
     refine: Refine | None = None
@@ -478,7 +479,7 @@ class PlanSpec(Strict):
 
 
 class RetimeSpec(Strict):
-    method: Literal["toppra", "ocp"] = "toppra"
+    method: Literal[choices.RETIME_METHODS] = "toppra"  # type: ignore[valid-type]
     path: Literal["plan", "waypoints"] = "plan"
     path_ends: Literal["natural", "clamped"] = "natural"
     gridpoints: Int = Field(400, ge=10)
@@ -650,7 +651,7 @@ class TrackSpec(Strict):
     """
 
     trajectory: Literal["plan", "retimed"] | None = None
-    controller: Literal["pd", "computed_torque", "qp", "tvlqr", "mpc"] = "computed_torque"
+    controller: Literal[choices.TRACK_CONTROLLERS] = "computed_torque"  # type: ignore[valid-type]
     rate: Num = 1000.0
     gains: Gains = Field(default_factory=Gains)
     model_error: ModelError = Field(default_factory=ModelError)
@@ -743,8 +744,7 @@ class ChecksSpec(Strict):
         return name in self.model_fields_set and getattr(self, name, None) is None
 
 
-PLOTS = ("joints", "torques", "phase", "ee_path", "velocity_profile", "tracking", "ee_force",
-         "clearance")
+PLOTS = choices.PLOTS
 
 
 class ReportSpec(Strict):

@@ -27,6 +27,7 @@ from typing import Callable
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..choices import PLOTS, check_registry
 from . import clearance_plot as _clearance_plot
 from .joint_plots import joints, optima, phase, torques, velocity_profile  # noqa: F401
 from .mpc_plot import mpc_timing  # noqa: F401  drawn when the run tracked with mpc (html.py)
@@ -49,6 +50,7 @@ PLOT_FUNCTIONS: dict[str, Callable[..., Figure | None]] = {
     "ee_force": ee_force,
     "clearance": _clearance_plot.clearance,
 }
+check_registry("report.plots", PLOT_FUNCTIONS, PLOTS)
 
 
 def compare_plot(trajs: dict, out_path, model=None, limits=None, title=None) -> "Path":

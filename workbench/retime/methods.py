@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..choices import RETIME_METHODS, check_registry
 from ..errors import InfeasiblePathError
 from .constraints import PathConstraints, build_constraints, describe_point, row_ratios
 from .feasible import FeasibleSets
@@ -174,6 +175,7 @@ def _run_line(prob: PathProblem):
 
 
 METHODS: dict[str, Callable] = {"toppra": run_toppra, "ocp": run_ocp}
+check_registry("retime.method", METHODS, RETIME_METHODS)
 
 
 def _raise_uncontrollable(prob: PathProblem, K, i):

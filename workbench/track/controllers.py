@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from .base import Controller, predict_mid
+from ..choices import TRACK_CONTROLLERS, check_registry
 from ..compute.buffered import NumFn
 
 
@@ -113,3 +114,4 @@ from .mpc import MPCTracker  # noqa: E402
 
 CONTROLLERS: dict[str, type[Controller]] = {
     c.name: c for c in (PD, ComputedTorque, QPTracker, TVLQR, MPCTracker)}
+check_registry("track.controller", CONTROLLERS, TRACK_CONTROLLERS)
