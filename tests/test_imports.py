@@ -1,4 +1,5 @@
-"""No import circles inside ``workbench/``, read from the source (nothing is imported).
+"""No import circles inside ``workbench/``, and no lower floor importing a higher one (see
+:data:`FLOORS`), read from the source (nothing is imported).
 
 The graph: one node per module (``workbench.a.b`` for ``workbench/a/b.py`` and
 ``workbench/a/b/__init__.py``). Its edges are the module's **module-level** imports: every
@@ -16,6 +17,10 @@ run later, when everything is loaded, and cannot deadlock the import).
 Only edges between modules of ``workbench`` are kept, and none from a module to a package
 that contains it (``workbench.models.chain`` -> ``workbench.models``): Python has started
 that ``__init__`` before the module, so such an import finds it already in ``sys.modules``.
+
+The floor check reads the same graph with the imports inside functions and class bodies added
+(``import_graph(functions=True)``): a function-level import hides a dependency from the
+import-time graph, not from the layering.
 """
 from __future__ import annotations
 
@@ -59,18 +64,35 @@ def _module_level_imports(body):
             yield from _module_level_imports(node.body)
 
 
+def _all_imports(body):
+    """Every import statement that may run: at module level, and inside functions and class
+    bodies at any depth (but not under ``if TYPE_CHECKING:``)."""
+    for node in body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+        elif isinstance(node, ast.If) and _is_type_checking(node.test):
+            yield from _all_imports(node.orelse)
+            continue
+        for value in ast.iter_fields(node):
+            if isinstance(value[1], list):
+                yield from _all_imports([n for n in value[1] if isinstance(n, ast.AST)])
+
+
 def _with_parents(name: str) -> list[str]:
     parts = name.split(".")
     return [".".join(parts[:i]) for i in range(1, len(parts) + 1)]
 
 
-def import_graph(package: Path = PACKAGE) -> dict[str, set[str]]:
+def import_graph(package: Path = PACKAGE, functions: bool = False) -> dict[str, set[str]]:
+    """module -> the modules it imports; ``functions=True`` adds the imports inside functions
+    and class bodies (the import-time graph leaves them out)."""
     mods = _modules(package)
+    statements = _all_imports if functions else _module_level_imports
     graph: dict[str, set[str]] = {m: set() for m in mods}
     for mod, path in mods.items():
         package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
         tree = ast.parse(path.read_text(), filename=str(path))
-        for node in _module_level_imports(tree.body):
+        for node in statements(tree.body):
             targets: list[str] = []
             if isinstance(node, ast.Import):
                 for alias in node.names:
@@ -185,3 +207,79 @@ def test_cycle_finder_reports_a_cycle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert find_cycles(graph) == [["a", "b", "c", "a"]]
     assert find_cycles({"a": {"b"}, "b": set()}) == []
+
+
+# -- floors ---------------------------------------------------------------------------------
+#: the floors of ``workbench``, lowest first: a module may import (at module level or inside a
+#: function) modules of its own floor and of the floors below, never one above.  A module's
+#: floor is that of its top-level name (``workbench.plan.ocp`` -> ``plan``).
+FLOORS: list[set[str]] = [
+    {"errors", "fields", "text", "plain", "choices", "environment", "progress", "compute",
+     "trajectory"},
+    {"limits"},
+    {"models"},
+    {"collision"},
+    {"problem"},            # the file's schema, and resolve: builds the model and collision setup
+    {"plan"},
+    {"retime"},
+    {"track"},
+    {"checks", "assumptions"},
+    {"report"},
+    {"pipeline", "results"},
+    {"bench"},
+    {"compare"},
+    {"cli"},
+    {"workbench"},          # the package's __init__: the public names
+]
+
+#: today's upward imports, each (importer, imported) with why it stays for now
+ALLOWED_UP: dict[tuple[str, str], str] = {
+    ("workbench.plan.guess", "workbench.retime"):
+        "guess='toppra' seeds the plan with a retimed straight line (function-level)",
+    ("workbench.assumptions", "workbench.pipeline"):
+        "_retime reads pipeline.dense_excess, the retime check's list (function-level)",
+}
+
+
+def _floor_of(module: str) -> int:
+    parts = module.split(".")
+    unit = parts[1] if len(parts) > 1 else parts[0]
+    for i, names in enumerate(FLOORS):
+        if unit in names:
+            return i
+    raise AssertionError(f"{module}: its top-level name {unit!r} is on no floor of FLOORS")
+
+
+def upward_imports(graph: dict[str, set[str]]) -> set[tuple[str, str]]:
+    """(importer, imported) pairs where the imported module is on a higher floor."""
+    return {(a, b) for a, targets in graph.items() for b in targets
+            if _floor_of(b) > _floor_of(a)}
+
+
+def test_every_module_is_on_a_floor():
+    for module in import_graph():
+        _floor_of(module)
+
+
+def test_no_lower_floor_imports_a_higher_one():
+    up = upward_imports(import_graph(functions=True))
+    new = sorted(up - set(ALLOWED_UP))
+    assert not new, ("imports of a higher floor (see FLOORS in tests/test_imports.py):\n"
+                     + "\n".join(f"{a} -> {b}" for a, b in new))
+    gone = sorted(set(ALLOWED_UP) - up)
+    assert not gone, f"allowed upward imports that are gone (remove them from ALLOWED_UP): {gone}"
+
+
+def test_a_function_level_import_of_a_higher_floor_is_found(tmp_path):
+    pkg = tmp_path / "workbench"
+    files = {"__init__.py": "", "errors.py": "def f():\n    from .plan import x\n",
+             "limits.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from . import plan\n",
+             "plan/__init__.py": "class A:\n    def g(self):\n        import workbench.cli\n",
+             "cli.py": "from . import errors\n"}
+    for name, text in files.items():
+        (pkg / name).parent.mkdir(parents=True, exist_ok=True)
+        (pkg / name).write_text(text)
+    assert import_graph(pkg)["workbench.errors"] == set()            # not at import time
+    graph = import_graph(pkg, functions=True)
+    assert upward_imports(graph) == {("workbench.errors", "workbench.plan"),
+                                     ("workbench.plan", "workbench.cli")}   # TYPE_CHECKING: not
