@@ -283,3 +283,50 @@ def test_a_function_level_import_of_a_higher_floor_is_found(tmp_path):
     graph = import_graph(pkg, functions=True)
     assert upward_imports(graph) == {("workbench.errors", "workbench.plan"),
                                      ("workbench.plan", "workbench.cli")}   # TYPE_CHECKING: not
+
+
+#: the circles that function-level imports close today (none of them at import time), each
+#: with the two imports that close it
+KNOWN_CIRCLES: dict[frozenset[str], str] = {
+    frozenset({"workbench.plan.clearance", "workbench.plan.dense_bounds", "workbench.plan.nlp",
+               "workbench.plan.ocp"}):
+        "ocp -> clearance.PlanCollision (its rows), and the re-solve passes "
+        "(dense_bounds.hold_bounds, clearance.hold_clearance) import nlp back",
+    frozenset({"workbench.collision.fit", "workbench.collision.geometry"}):
+        "geometry -> fit (fitted capsules), fit -> geometry.enclosing_capsule (the fallback)",
+    frozenset({"workbench.track.controllers", "workbench.track.mpc", "workbench.track.simulate"}):
+        "simulate -> controllers.CONTROLLERS (the controller a run names), "
+        "mpc -> simulate.stable_substeps",
+    frozenset({"workbench.assumptions", "workbench.pipeline"}):
+        "pipeline -> assumptions (the verdict's list), assumptions -> pipeline.dense_excess",
+}
+
+
+def _components(graph: dict[str, set[str]]) -> set[frozenset[str]]:
+    """The strongly connected components of more than one module."""
+    def reach(v: str) -> set[str]:
+        seen, todo = {v}, [v]
+        while todo:
+            for w in graph[todo.pop()]:
+                if w not in seen:
+                    seen.add(w)
+                    todo.append(w)
+        return seen
+
+    reached = {v: reach(v) for v in graph}
+    comps = {frozenset(w for w in reached[v] if v in reached[w]) for v in graph}
+    return {c for c in comps if len(c) > 1}
+
+
+def test_function_level_circles_are_the_known_ones():
+    comps = _components(import_graph(functions=True))
+    new = [sorted(c) for c in comps - set(KNOWN_CIRCLES)]
+    assert not new, "new import circles through function-level imports:\n" + "\n".join(
+        " , ".join(c) for c in new)
+    gone = [sorted(c) for c in set(KNOWN_CIRCLES) - comps]
+    assert not gone, f"known circles that changed or are gone (update KNOWN_CIRCLES): {gone}"
+
+
+def test_components_finds_a_circle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert _components(graph) == {frozenset("abc")}
