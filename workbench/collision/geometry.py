@@ -663,6 +663,18 @@ def _place(R, p, Rl, pl):
     return Rl @ R, Rl @ p + pl
 
 
+def _check_vertices(V, path, link) -> None:
+    """A mesh's vertices (scaled, (n, 3)) finite and within ``MAX_LENGTH`` m of the origin
+    (a NaN or overflowing vertex leaves the capsule fit's SVD without an answer)."""
+    from ..models.urdf import MAX_LENGTH
+    ok = np.isfinite(V).all(axis=1) & (np.abs(V) <= MAX_LENGTH).all(axis=1)
+    if not ok.all():
+        k = int(np.flatnonzero(~ok)[0])
+        raise ConfigError(f"link '{link}': collision mesh {path}: {int((~ok).sum())} of "
+                          f"{len(V)} vertices are not finite or beyond +-{MAX_LENGTH:g} m "
+                          f"(vertex {k}: {np.array2string(V[k], precision=3)})", "model.urdf")
+
+
 def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
     import pinocchio as pin
 
@@ -761,6 +773,8 @@ def _urdf_model(model, spec, urdf_path, package_dirs, problem_dir):
                             raise ValueError("no vertices")
                     except Exception as exc:  # noqa: BLE001 - any unreadable file
                         mesh, err = None, f"{found} could not be read ({exc})"
+                    if mesh is not None:
+                        _check_vertices(V, found, name)
                 if mesh is None:
                     where = err or (f"{fname} not found (searched: "
                                     f"{', '.join(tried) if tried else 'no search paths'})")

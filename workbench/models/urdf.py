@@ -66,13 +66,131 @@ def _joint_kind(pm, i: int) -> str:
                       "supported: revolute, continuous, prismatic, fixed")
 
 
+#: largest length (m) a URDF may give: origins, collision sizes (1e6 m = 1000 km)
+MAX_LENGTH = 1e6
+#: largest |angle| (rad) of an origin's rpy (16 turns; beyond it the angle is noise)
+MAX_ANGLE = 100.0
+#: largest mass (kg) and |inertia entry| (kg m^2) of a link
+MAX_MASS = 1e9
+
+
+def _xml_numbers(el, attr: str, n: int, where: str, key: str) -> np.ndarray | None:
+    text = el.get(attr)
+    if text is None:
+        return None
+    try:
+        v = np.array([float(x) for x in text.split()], float)
+    except ValueError:
+        v = np.array([])
+    if v.size != n or not np.all(np.isfinite(v)):
+        raise ConfigError(f"{where} {attr}={_short(text)}: expected {n} finite number"
+                          f"{'s' if n > 1 else ''}", key)
+    return v
+
+
+def _short(text: str, k: int = 40) -> str:
+    text = repr(text)
+    return text if len(text) <= k else text[:k] + "...'"
+
+
+def _check_origin(el, where: str, key: str) -> None:
+    o = el.find("origin")
+    if o is None:
+        return
+    xyz = _xml_numbers(o, "xyz", 3, f"{where} <origin>", key)
+    if xyz is not None and np.max(np.abs(xyz)) > MAX_LENGTH:
+        raise ConfigError(f"{where} <origin xyz={_short(o.get('xyz'))}>: each coordinate must "
+                          f"be within +-{MAX_LENGTH:g} m", key)
+    rpy = _xml_numbers(o, "rpy", 3, f"{where} <origin>", key)
+    if rpy is not None and np.max(np.abs(rpy)) > MAX_ANGLE:
+        raise ConfigError(f"{where} <origin rpy={_short(o.get('rpy'))}>: each angle must be "
+                          f"within +-{MAX_ANGLE:g} rad", key)
+
+
+def _check_geometry(g, where: str, key: str) -> None:
+    """A ``<collision>``'s shape: sizes finite, > 0 (a capsule's length >= 0) and at most
+    :data:`MAX_LENGTH`; a mesh's scale finite, non-zero and at most :data:`MAX_LENGTH`."""
+    kind = g.tag
+    attrs = {"sphere": [("radius", 1)], "box": [("size", 3)],
+             "cylinder": [("radius", 1), ("length", 1)],
+             "capsule": [("radius", 1), ("length", 1)], "mesh": [("scale", 3)]}.get(kind, [])
+    for attr, n in attrs:
+        v = _xml_numbers(g, attr, n, f"{where} <{kind}>", key)
+        if v is None:
+            continue
+        elem = f"{where} <{kind} {attr}={_short(g.get(attr))}>"
+        if kind == "mesh":
+            if np.any(v == 0) or np.max(np.abs(v)) > MAX_LENGTH:
+                raise ConfigError(f"{elem}: each scale must be non-zero and within "
+                                  f"+-{MAX_LENGTH:g}", key)
+            continue
+        low_ok = np.all(v >= 0) if (kind == "capsule" and attr == "length") else np.all(v > 0)
+        if not low_ok or np.max(v) > MAX_LENGTH:
+            rel = ">= 0" if (kind == "capsule" and attr == "length") else "> 0"
+            raise ConfigError(f"{elem}: must be {rel} and at most {MAX_LENGTH:g} m", key)
+
+
+def check_urdf_xml(path, key: str = "urdf") -> None:
+    """Read the URDF's XML (not pinocchio) and refuse what would crash or poison the model,
+    naming the link or joint and its element: more links + joints than the limit
+    ``urdf.elements``; a non-finite number or one beyond :data:`MAX_LENGTH` (origins,
+    collision sizes, mesh scales), :data:`MAX_ANGLE` (rpy) or :data:`MAX_MASS` (mass,
+    inertia); a collision shape of size <= 0."""
+    import xml.etree.ElementTree as ET
+
+    path = os.fspath(path)
+    name = os.path.basename(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise ConfigError(f"cannot read URDF {path}: {exc}", key) from None
+    links, joints = root.findall("link"), root.findall("joint")
+    limits.check("urdf.elements", len(links) + len(joints), key,
+                 f"{name}: links + joints ({len(links)} + {len(joints)})")
+    for le in links:
+        lw = f"{name}: link '{le.get('name')}'"
+        ie = le.find("inertial")
+        if ie is not None:
+            _check_origin(ie, f"{lw} <inertial>", key)
+            me = ie.find("mass")
+            if me is not None:
+                m = _xml_numbers(me, "value", 1, f"{lw} <mass>", key)
+                if m is not None and abs(m[0]) > MAX_MASS:
+                    raise ConfigError(f"{lw} <mass value={_short(me.get('value'))}>: must be "
+                                      f"at most {MAX_MASS:g} kg", key)
+            ine = ie.find("inertia")
+            if ine is not None:
+                for a in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"):
+                    v = _xml_numbers(ine, a, 1, f"{lw} <inertia>", key)
+                    if v is not None and abs(v[0]) > MAX_MASS:
+                        raise ConfigError(f"{lw} <inertia {a}={_short(ine.get(a))}>: must be "
+                                          f"within +-{MAX_MASS:g} kg m^2", key)
+        for k, ce in enumerate(le.findall("collision")):
+            cw = f"{lw} <collision> {k + 1}"
+            _check_origin(ce, cw, key)
+            ge = ce.find("geometry")
+            if ge is not None and len(ge):
+                _check_geometry(ge[0], cw, key)
+    for je in joints:
+        jw = f"{name}: joint '{je.get('name')}'"
+        _check_origin(je, jw, key)
+        ax = je.find("axis")
+        if ax is not None:
+            v = _xml_numbers(ax, "xyz", 3, f"{jw} <axis>", key)
+            if v is not None and np.max(np.abs(v)) > MAX_LENGTH:
+                raise ConfigError(f"{jw} <axis xyz={_short(ax.get('xyz'))}>: each component "
+                                  f"must be within +-{MAX_LENGTH:g}", key)
+
+
 def pin_model(path) -> "object":
-    """pinocchio's model of the URDF at ``path`` (ConfigError if missing or unreadable)."""
+    """pinocchio's model of the URDF at ``path`` (ConfigError if missing or unreadable, or
+    refused by :func:`check_urdf_xml` before pinocchio reads it)."""
     import pinocchio as pin
 
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ConfigError(f"URDF file not found: {path}")
+    check_urdf_xml(path)
     try:
         return pin.buildModelFromUrdf(path)
     except Exception as exc:  # pinocchio raises ValueError/RuntimeError on bad XML
