@@ -7,16 +7,15 @@ these names in this order (so adding a scheme, a solver, a retimer, a controller
 check means adding its name here and its entry in the registry). This module imports
 nothing, so the schema reads the names without loading CasADi schemes or matplotlib.
 
-=====================  ==========================================  ==========================
-key                    registry                                    names
-=====================  ==========================================  ==========================
-``plan.method``        :data:`workbench.plan.transcriptions.TRANSCRIPTIONS`  :data:`PLAN_METHODS`
-``plan.solver``        :data:`workbench.plan.solvers.SOLVERS`      :data:`PLAN_SOLVERS`
-``retime.method``      :data:`workbench.retime.methods.METHODS`    :data:`RETIME_METHODS`
-``track.controller``   :data:`workbench.track.controllers.CONTROLLERS`  :data:`TRACK_CONTROLLERS`
-``report.plots``       :data:`workbench.report.plots.PLOT_FUNCTIONS`  :data:`PLOTS`
-``checks``             :data:`workbench.checks.CHECKS`, the fields of ``ChecksSpec``  :data:`CHECKS`
-=====================  ==========================================  ==========================
+* ``plan.method``: :data:`PLAN_METHODS`, the schemes of
+  :data:`workbench.plan.transcriptions.TRANSCRIPTIONS`;
+* ``plan.solver``: :data:`PLAN_SOLVERS`, :data:`workbench.plan.solvers.SOLVERS`;
+* ``retime.method``: :data:`RETIME_METHODS`, :data:`workbench.retime.methods.METHODS`;
+* ``track.controller``: :data:`TRACK_CONTROLLERS`,
+  :data:`workbench.track.controllers.CONTROLLERS`;
+* ``report.plots``: :data:`PLOTS`, :data:`workbench.report.plots.PLOT_FUNCTIONS`;
+* ``checks``: :data:`CHECKS`, :data:`workbench.checks.CHECKS` and the fields of
+  :class:`~workbench.problem.schema.ChecksSpec` (besides ``press_settle``).
 """
 from __future__ import annotations
 
