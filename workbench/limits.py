@@ -79,6 +79,15 @@ LIMITS: dict[str, Limit] = {lim.key: lim for lim in [
 # never lifted: a tracking run needs a few samples over the motion to measure anything
 MIN_TRACK_SAMPLES = 10
 
+# never lifted: magnitudes beyond which a number in a file is an error, not a size (1e300
+# overflows the solver's products; an angle of 1e6 rad is noise)
+#: largest |length| (m), |coordinate| of a point or direction, |force| (N), objective weight
+MAX_MAGNITUDE = 1e6
+#: largest |angle| (rad) of an rpy or a planar angle (16 turns)
+MAX_ANGLE = 100.0
+#: largest |mass| (kg) or |inertia entry| (kg m^2) of a URDF link
+MAX_MASS = 1e9
+
 
 def allow_large() -> bool:
     return os.environ.get(ENV_ALLOW, "").strip().lower() in ("1", "true", "yes", "on")

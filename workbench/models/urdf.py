@@ -67,11 +67,11 @@ def _joint_kind(pm, i: int) -> str:
 
 
 #: largest length (m) a URDF may give: origins, collision sizes (1e6 m = 1000 km)
-MAX_LENGTH = 1e6
+MAX_LENGTH = limits.MAX_MAGNITUDE
 #: largest |angle| (rad) of an origin's rpy (16 turns; beyond it the angle is noise)
-MAX_ANGLE = 100.0
+MAX_ANGLE = limits.MAX_ANGLE
 #: largest mass (kg) and |inertia entry| (kg m^2) of a link
-MAX_MASS = 1e9
+MAX_MASS = limits.MAX_MASS
 
 
 def _xml_numbers(el, attr: str, n: int, where: str, key: str) -> np.ndarray | None:

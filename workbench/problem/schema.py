@@ -96,11 +96,29 @@ class FreeDuration(Strict):
         return self
 
 
+def _sane(cls, v, info):
+    """A field validator: every number of ``v`` (a number, a vector or a list of vectors)
+    within +-limits.MAX_MAGNITUDE (m, N or a weight), or +-limits.MAX_ANGLE (rad) for the
+    fields ``rpy`` and ``angle``."""
+    if v is None:
+        return v
+    angle = info.field_name in ("rpy", "angle")
+    bound, unit = ((limits.MAX_ANGLE, " rad") if angle else (limits.MAX_MAGNITUDE, ""))
+    x = np.abs(np.asarray(v, float))
+    if x.size and not (x.max() <= bound):
+        worst = np.ravel(v)[int(np.nanargmax(np.ravel(x)))] if np.isfinite(x).any() else "inf"
+        raise ValueError(f"each number must be within +-{bound:g}{unit}, "
+                         f"got {float(worst):g}")
+    return v
+
+
 class Objective(Strict):
     effort: Num = 0.0
     time: Num = 0.0
     energy: Num = 0.0
     smoothness: Num = 0.0
+
+    check_magnitudes = field_validator("effort", "time", "energy", "smoothness")(_sane)
 
     @model_validator(mode="after")
     def _nonneg(self):
@@ -139,6 +157,9 @@ class EELoad(Strict):
             self.force = [to_vector(f) for f in self.force]
             if any(b < a for a, b in zip(self.t, self.t[1:])):
                 raise ValueError("profile times must be increasing")
+        f = np.abs(np.asarray(self.force, float))
+        if f.size and not f.max() <= limits.MAX_MAGNITUDE:
+            raise ValueError(f"force: each number must be within +-{limits.MAX_MAGNITUDE:g} N")
         return self
 
     def force_at(self, t) -> np.ndarray:
@@ -154,6 +175,8 @@ class EELoad(Strict):
 class Ball(Strict):
     center: Vector
     radius: Num
+
+    check_magnitudes = field_validator("center", "radius")(_sane)
 
     @field_validator("radius")
     @classmethod
@@ -187,6 +210,8 @@ class BoxSpec(Strict):
     rpy: Vector | None = None       # 3-D: roll, pitch, yaw (rad) of the box's axes
     angle: Num | None = None        # planar: rotation of the rectangle (rad)
 
+    check_magnitudes = field_validator("center", "size", "rpy", "angle")(_sane)
+
     @model_validator(mode="after")
     def _check(self):
         d = _dims("box", center=self.center, size=self.size)
@@ -206,6 +231,8 @@ class CapsuleSpec(Strict):
     b: Vector
     radius: Num
 
+    check_magnitudes = field_validator("a", "b", "radius")(_sane)
+
     @model_validator(mode="after")
     def _check(self):
         _dims("capsule", a=self.a, b=self.b)
@@ -218,6 +245,8 @@ class CylinderSpec(Strict):
     axis: Vector
     radius: Num
     length: Num
+
+    check_magnitudes = field_validator("center", "axis", "radius", "length")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
@@ -234,6 +263,8 @@ class CylinderSpec(Strict):
 class HalfSpaceSpec(Strict):
     point: Vector
     normal: Vector       # towards the free side; the solid is where (x - point)·normal < 0
+
+    check_magnitudes = field_validator("point", "normal")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
