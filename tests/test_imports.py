@@ -236,8 +236,6 @@ FLOORS: list[set[str]] = [
 ALLOWED_UP: dict[tuple[str, str], str] = {
     ("workbench.plan.guess", "workbench.retime"):
         "guess='toppra' seeds the plan with a retimed straight line (function-level)",
-    ("workbench.assumptions", "workbench.pipeline"):
-        "_retime reads pipeline.dense_excess, the retime check's list (function-level)",
 }
 
 
@@ -297,8 +295,6 @@ KNOWN_CIRCLES: dict[frozenset[str], str] = {
     frozenset({"workbench.track.controllers", "workbench.track.mpc", "workbench.track.simulate"}):
         "simulate -> controllers.CONTROLLERS (the controller a run names), "
         "mpc -> simulate.stable_substeps",
-    frozenset({"workbench.assumptions", "workbench.pipeline"}):
-        "pipeline -> assumptions (the verdict's list), assumptions -> pipeline.dense_excess",
 }
 
 

@@ -27,6 +27,10 @@ from __future__ import annotations
 
 import math
 
+#: a retimed limit exceeded by more than this (relative) on the dense check fails the check
+#: ``retime_dense_check`` (the retimer's own refinement aims below it)
+RETIME_TOLERANCE = 0.01
+
 #: the order kinds are listed in
 KINDS = ("geometry", "locked_joints", "dissipation", "model_error", "retime", "starts",
          "clearance_pairs", "not_checked")
@@ -120,8 +124,6 @@ def _model_error(problem) -> list[str]:
 
 
 def _retime(result) -> list[str]:
-    from .pipeline import dense_excess
-
     out = []
     for e in dense_excess(getattr(result, "retime_result", None)):
         at = f" of {e['joint']}" if e.get("joint") else ""
@@ -184,3 +186,18 @@ def verdict_assumptions(problem, model, result) -> list[dict]:
            "retime": _retime(result), "starts": _starts(result), "clearance_pairs": _pairs(result),
            "not_checked": _not_checked(problem, model, result)}
     return [{"kind": k, "text": t} for k in KINDS for t in got[k]]
+
+
+def dense_excess(r) -> list[dict]:
+    """The limits a retimed motion exceeds on the dense check, each ``{limit, joint, t,
+    excess}`` (excess relative: 0.824 = 82.4 % over): ``r.dense_excess`` where the retimer
+    records it, else one entry per limit of ``r.max_violation`` over
+    :data:`RETIME_TOLERANCE` (joint and time then unknown: "" and NaN)."""
+    if r is None:
+        return []
+    got = getattr(r, "dense_excess", None)
+    if got is not None:
+        return [dict(e) for e in got]
+    return [{"limit": k, "joint": "", "t": float("nan"), "excess": float(v)}
+            for k, v in (getattr(r, "max_violation", None) or {}).items()
+            if v is not None and v > RETIME_TOLERANCE]

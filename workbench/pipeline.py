@@ -24,14 +24,13 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from .assumptions import RETIME_TOLERANCE, dense_excess  # noqa: F401 - part of this API
 from .environment import environment
 from .errors import ConfigError, WorkbenchError
 from .problem import Problem, load_problem
 from .trajectory import Trajectory
 
 Progress = Callable[..., None]
-#: a retimed limit exceeded by more than this (relative) on the dense check is a warning
-RETIME_TOLERANCE = 0.01
 
 
 class Terminated(KeyboardInterrupt):
@@ -407,21 +406,6 @@ def _add_assumptions(metrics: dict, problem: Problem, res: RunResult) -> None:
     except Exception as exc:  # noqa: BLE001 - a summary; note and go on
         metrics.setdefault("warnings", []).append(
             f"assumptions not listed ({type(exc).__name__}: {exc})")
-
-
-def dense_excess(r) -> list[dict]:
-    """The limits a retimed motion exceeds on the dense check, each ``{limit, joint, t,
-    excess}`` (excess relative: 0.824 = 82.4 % over): ``r.dense_excess`` where the retimer
-    records it, else one entry per limit of ``r.max_violation`` over
-    :data:`RETIME_TOLERANCE` (joint and time then unknown: "" and NaN)."""
-    if r is None:
-        return []
-    got = getattr(r, "dense_excess", None)
-    if got is not None:
-        return [dict(e) for e in got]
-    return [{"limit": k, "joint": "", "t": float("nan"), "excess": float(v)}
-            for k, v in (getattr(r, "max_violation", None) or {}).items()
-            if v is not None and v > RETIME_TOLERANCE]
 
 
 def retime_dense_check(r) -> dict | None:
