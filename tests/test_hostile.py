@@ -331,3 +331,39 @@ def test_an_index_locked_by_another_process_is_waited_on_briefly(tmp_path, monke
     took = time.monotonic() - t0
     assert not ok and warnings and "--rebuild-index" in warnings[-1]
     assert took < 6.0, took                          # was 20 tries of 30 s each
+
+
+def test_plan_workers_are_capped_at_the_cores_with_a_note():
+    from workbench.bench.runner import usable_cores
+    from workbench.plan.multistart import plan_workers
+    cores = usable_cores()
+    notes: list[str] = []
+    assert plan_workers(64, 100, notes) == cores
+    assert notes == [f"plan.workers 64 is more than the {cores} usable core(s); {cores} "
+                     "process(es) solved the starts"]
+    notes.clear()
+    assert plan_workers(64, 1, notes) == 1 and notes          # never more than the starts
+    notes.clear()
+    assert plan_workers(1, 100, notes) == 1 and not notes
+    assert plan_workers(0, 100, notes) == min(100, cores) and not notes
+
+
+def test_plan_workers_64_runs_on_the_cores_and_says_so(monkeypatch):
+    import concurrent.futures as cf
+
+    import workbench as wb
+    from workbench.bench import runner
+    from workbench.plan import plan
+    monkeypatch.setattr(runner, "usable_cores", lambda: 2)
+    sizes = []
+    real = cf.ProcessPoolExecutor
+
+    def counting(*args, **kw):
+        sizes.append(kw.get("max_workers"))
+        return real(*args, **kw)
+    monkeypatch.setattr(cf, "ProcessPoolExecutor", counting)
+    prob = wb.load_problem(MSD, overrides={"plan.starts": 4, "plan.workers": 64,
+                                           "plan.intervals": 20})
+    p = plan(prob)
+    assert sizes == [1]                        # this process and one worker: two cores
+    assert "plan.workers 64 is more than the 2 usable core(s)" in p.starts[0]["note"]

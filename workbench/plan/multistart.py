@@ -12,7 +12,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import math
 import multiprocessing as mp
-import os
 import time
 
 import numpy as np
@@ -131,6 +130,24 @@ def _portable(problem):
     return cp
 
 
+def plan_workers(requested: int, n_starts: int, notes: list[str] | None = None) -> int:
+    """Processes that solve ``n_starts`` starts at once: ``plan.workers`` (0: one below
+    :data:`LOCAL_BELOW` starts, else one per start), at most the usable cores (each solve is
+    one thread: more only queue for the same cores) and at most ``n_starts``; a line in
+    ``notes`` says when ``plan.workers`` was cut to the cores."""
+    from ..bench.runner import usable_cores
+    cores = usable_cores()
+    n = int(requested or 0)
+    if n <= 0:
+        return 1 if n_starts < LOCAL_BELOW else max(1, min(n_starts, cores))
+    if n > cores:
+        if notes is not None:
+            notes.append(f"plan.workers {n} is more than the {cores} usable core(s); "
+                         f"{min(cores, n_starts)} process(es) solved the starts")
+        n = cores
+    return max(1, min(n, n_starts))
+
+
 def _chunks(names: list[str], k: int) -> list[list[str]]:
     return [c for c in (names[i::k] for i in range(k)) if c]
 
@@ -178,9 +195,8 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
         p.best_start = names[0]
         return p
     t0 = time.perf_counter()
-    workers = int(getattr(spec, "workers", 0) or 0)
-    if workers <= 0:
-        workers = 1 if len(names) < LOCAL_BELOW else min(len(names), os.cpu_count() or 1)
+    worker_notes: list[str] = []
+    workers = plan_workers(int(getattr(spec, "workers", 0) or 0), len(names), worker_notes)
     records: list[dict] = []
     plans: dict[str, object] = {}
     if dask is None and workers <= 1:
@@ -272,6 +288,8 @@ def first_solve(problem, ocp, scheme, mesh, spec, guess, progress=None, dask=Non
     for r in records:
         r.pop("w", None)
     result.starts = [{k: v for k, v in r.items() if k not in ("q", "t")} for r in records]
+    if worker_notes and result.starts:
+        result.starts[0]["note"] = "; ".join(worker_notes)
     result.optima = optima
     result.best_start = name
     result.solve_s = time.perf_counter() - t0
