@@ -65,6 +65,8 @@ LIMITS: dict[str, Limit] = {lim.key: lim for lim in [
           "cases of a bench suite", None),
     Limit("model.joints", 30, "joints of a model built symbolically (URDF, n_link_planar, "
           "lagrangian coordinates)", None),
+    Limit("urdf.bytes", 20_000_000, "size of a URDF file, in bytes (checked before reading)",
+          None),
     Limit("urdf.elements", 1_000, "links + joints of a URDF file (counted in its XML before "
           "pinocchio parses it; pinocchio's parser crashes on a 5,000-link chain)", 3_000),
     Limit("task.obstacles", 200, "task.obstacles (obstacles of one task)", None),

@@ -55,6 +55,18 @@ def test_allow_large_lifts_the_element_limit_to_a_bound_under_the_crash(monkeypa
         check_urdf_xml(HOSTILE / "urdf_5000_chain.urdf")
 
 
+def test_a_huge_urdf_file_is_not_read(tmp_path):
+    f = tmp_path / "big.urdf"
+    with open(f, "wb") as fh:
+        fh.write(b'<?xml version="1.0"?>\n<robot name="big">')
+        fh.truncate(3_000_000_000)               # sparse: 3 GB that take no disk
+    t0 = time.monotonic()
+    with pytest.raises(ConfigError, match=r"big\.urdf: size in bytes = 3,000,000,000 is over "
+                                          r"the limit 20,000,000"):
+        load_urdf(f, tip="l1")
+    assert time.monotonic() - t0 < 2.0
+
+
 @pytest.mark.parametrize("geometry, match", [
     ('<sphere radius="-0.05"/>', "<sphere radius='-0.05'>: must be > 0"),
     ('<box size="0 0 0"/>', "<box size='0 0 0'>: must be > 0"),

@@ -132,8 +132,8 @@ def _check_geometry(g, where: str, key: str) -> None:
 
 def check_urdf_xml(path, key: str = "urdf") -> None:
     """Read the URDF's XML (not pinocchio) and refuse what would crash or poison the model,
-    naming the link or joint and its element: more links + joints than the limit
-    ``urdf.elements``; a non-finite number or one beyond :data:`MAX_LENGTH` (origins,
+    naming the link or joint and its element: a file over the limit ``urdf.bytes`` (before
+    reading it), more links + joints than the limit ``urdf.elements``; a non-finite number or one beyond :data:`MAX_LENGTH` (origins,
     collision sizes, mesh scales), :data:`MAX_ANGLE` (rpy) or :data:`MAX_MASS` (mass,
     inertia); a collision shape of size <= 0."""
     import xml.etree.ElementTree as ET
@@ -141,6 +141,7 @@ def check_urdf_xml(path, key: str = "urdf") -> None:
     path = os.fspath(path)
     name = os.path.basename(path)
     try:
+        limits.check("urdf.bytes", os.path.getsize(path), key, f"{name}: size in bytes")
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
         raise ConfigError(f"cannot read URDF {path}: {exc}", key) from None
