@@ -119,3 +119,19 @@ def test_a_mesh_with_vertices_not_finite_is_refused_naming_file_and_link(tmp_pat
     with pytest.raises(ConfigError, match=r"link 'link1': collision mesh .*m\.stl: 1 of \d+ "
                                           r"vertices are not finite"):
         collision_model(model, {}, urdf_path=str(f), problem_dir=tmp_path)
+
+
+@pytest.mark.parametrize("entry, match", [
+    ({"sphere": {"radius": 0.1, "center": [1e300, 0, 0]}}, r"links\.link1\.sphere\.center: "
+     r"expected 3 numbers within \+-1e\+06 m"),
+    ({"capsule": {"radius": 1e300, "a": [0, 0, 0], "b": [1, 0, 0]}},
+     r"links\.link1\.capsule\.radius: expected at most 1e\+06 m, got 1e\+300"),
+])
+def test_collision_overrides_of_huge_size_are_refused_by_key(tmp_path, entry, match):
+    from workbench.collision import collision_model
+    f = tmp_path / "two.urdf"
+    f.write_text(TWO.format(geometry='<sphere radius="0.05"/>'))
+    model = load_urdf(f, tip="link2")
+    with pytest.raises(ConfigError, match=match):
+        collision_model(model, {"links": {"link1": entry}}, urdf_path=str(f),
+                        problem_dir=tmp_path)

@@ -582,6 +582,10 @@ def _check_spec(spec) -> dict:
     return dict(spec)
 
 
+#: largest length or coordinate (m) of a model.collision value (limits.MAX_MAGNITUDE)
+_MAX_M = 1e6
+
+
 def _positive(x, path, allow_zero=False) -> float:
     try:
         v = float(x)
@@ -590,6 +594,8 @@ def _positive(x, path, allow_zero=False) -> float:
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         raise ConfigError(f"expected a finite number {'>=' if allow_zero else '>'} 0, got {x!r}",
                           path)
+    if v > _MAX_M:
+        raise ConfigError(f"expected at most {_MAX_M:g} m, got {v:g}", path)
     return v
 
 
@@ -600,6 +606,8 @@ def _vec3(x, path) -> np.ndarray:
         raise ConfigError(f"expected 3 numbers, got {x!r}", path) from None
     if v.size != 3 or not np.all(np.isfinite(v)):
         raise ConfigError(f"expected 3 finite numbers, got {x!r}", path)
+    if np.max(np.abs(v)) > _MAX_M:
+        raise ConfigError(f"expected 3 numbers within +-{_MAX_M:g} m, got {x!r}", path)
     return v
 
 
