@@ -352,9 +352,9 @@ def test_plan_workers_64_runs_on_the_cores_and_says_so(monkeypatch):
     import concurrent.futures as cf
 
     import workbench as wb
-    from workbench.bench import runner
+    from workbench import environment
     from workbench.plan import plan
-    monkeypatch.setattr(runner, "usable_cores", lambda: 2)
+    monkeypatch.setattr(environment, "usable_cores", lambda: 2)
     sizes = []
     real = cf.ProcessPoolExecutor
 

@@ -32,6 +32,14 @@ _RUN_PACKAGES = ("toppra", "osqp", "scipy", "pinocchio", "pydantic", "matplotlib
 _DISTRIBUTIONS = {"pinocchio": "pin"}
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS says, else all)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def new_run_id() -> str:
     """UTC time to the millisecond and a random suffix: ``20250101T120000-123-ab12``.
     Ids sort in the order they were made; two in the same millisecond still differ."""

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from ..text import compact, short_key
-from ..environment import THREAD_VARS, new_run_id
+from ..environment import THREAD_VARS, new_run_id, usable_cores
 
 TIMING_FIELDS = frozenset({
     "build_s", "build_s_cold", "solve_s", "solve_s_min", "solve_s_max", "total_s", "wall_s",
@@ -139,14 +139,6 @@ def execute_case(spec: dict) -> dict:
                     _LIVE.discard(proc)
     rec["wall_s"] = time.perf_counter() - t0
     return rec
-
-
-def usable_cores() -> int:
-    """The cores this process may run on (its CPU affinity where the OS says, else all)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
 
 
 def local_jobs(jobs: int | None, log: Callable[[str], None] | None = None) -> int:

@@ -135,8 +135,8 @@ def plan_workers(requested: int, n_starts: int, notes: list[str] | None = None) 
     :data:`LOCAL_BELOW` starts, else one per start), at most the usable cores (each solve is
     one thread: more only queue for the same cores) and at most ``n_starts``; a line in
     ``notes`` says when ``plan.workers`` was cut to the cores."""
-    from ..bench.runner import usable_cores
-    cores = usable_cores()
+    from .. import environment
+    cores = environment.usable_cores()
     n = int(requested or 0)
     if n <= 0:
         return 1 if n_starts < LOCAL_BELOW else max(1, min(n_starts, cores))
