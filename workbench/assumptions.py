@@ -141,6 +141,8 @@ def _starts(result) -> list[str]:
     for r in getattr(plan, "starts", None) or []:
         if not r.get("success"):
             out.append(f"plan start {r.get('start', '?')} failed: {r.get('status', '?')}")
+        if r.get("note"):
+            out.append(f"plan.starts: {r['note']}")
     return out
 
 

@@ -300,3 +300,16 @@ def test_a_push_on_the_tool_is_an_assumption_of_the_tracking_verdict():
     assert any("x1.2" in t for t in texts)
     q = SimpleNamespace(track=SimpleNamespace(model_error=None, disturbance=None))
     assert not any("disturbance" in t for t in _model_error(q))
+
+
+def test_a_starts_record_note_is_an_assumption():
+    from types import SimpleNamespace
+
+    from workbench.assumptions import _starts
+    res = SimpleNamespace(plan=SimpleNamespace(starts=[
+        {"start": "linear", "success": True, "note": "plan.workers 64 is more than the 2 usable "
+                                                      "core(s); 2 process(es) solved the starts"},
+        {"start": "seed", "success": False, "status": "refused: no path in 5 s"}]))
+    got = _starts(res)
+    assert any("plan.workers 64" in t for t in got)
+    assert any("seed failed: refused: no path" in t for t in got)
