@@ -192,6 +192,12 @@ def _positive(v, what="must be > 0"):
     return v
 
 
+def _nonneg(v, what="must be >= 0"):
+    if v < 0:
+        raise ValueError(f"{what}, got {v}")
+    return v
+
+
 def _dims(name: str, **vecs) -> int:
     """The common length (2 or 3) of a shape's vectors, or a message naming the odd one."""
     lens = {k: len(v) for k, v in vecs.items() if v is not None}
@@ -389,9 +395,7 @@ class Contact(Strict):
     @field_validator("damping")
     @classmethod
     def _damp(cls, v):
-        if v < 0:
-            raise ValueError(f"damping must be >= 0 N·s/m (a negative one adds energy), got {v}")
-        return v
+        return _nonneg(v, "damping must be >= 0 N·s/m (a negative one adds energy)")
 
 
 class Task(Strict):
@@ -556,9 +560,7 @@ class Payload(Strict):
     @field_validator("mass")
     @classmethod
     def _mass(cls, v):
-        if v < 0:
-            raise ValueError(f"mass must be >= 0 kg, got {v}")
-        return v
+        return _nonneg(v, "mass must be >= 0 kg")
 
 
 class ModelError(Strict):
@@ -658,9 +660,7 @@ class Disturbance(Strict):
     @field_validator("start")
     @classmethod
     def _start(cls, v):
-        if v < 0:
-            raise ValueError(f"start must be >= 0 s, got {v}")
-        return v
+        return _nonneg(v, "start must be >= 0 s")
 
     @field_validator("duration")
     @classmethod
