@@ -54,14 +54,15 @@ def _max_scaled_abs(v: np.ndarray, inv: np.ndarray) -> float:
     return float(np.max(np.abs(v) * inv[:, None]))
 
 
-def limit_ratios(model, which, margin, d) -> dict:
-    """constraint -> max |value| / (margin × limit) over the samples d (of :func:`motion_at`)."""
+def _scaled_limits(model, which, margin, d):
+    """(name, v, inv) for each limit named in ``which`` that the samples d carry and the model
+    bounds somewhere: v (n_j, n) the samples' values, inv (n_j,) 1 / (margin × limit), 0
+    where the limit is infinite."""
     lim = model.limits
     table = {"dq": (d["dq"], lim.dq_max), "ddq": (d["ddq"], lim.ddq_max),
              "tau": (d["tau"], lim.tau_max)}
     if "dddq" in d:
         table["dddq"] = (d["dddq"], lim.dddq_max)
-    out = {}
     for name in which:
         if name not in table:
             continue
@@ -70,8 +71,13 @@ def limit_ratios(model, which, margin, d) -> dict:
         fin = np.isfinite(L)
         if not np.any(fin) or v.shape[0] != L.size:
             continue
-        out[name] = _max_scaled_abs(v, np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0))
-    return out
+        yield name, v, np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0)
+
+
+def limit_ratios(model, which, margin, d) -> dict:
+    """constraint -> max |value| / (margin × limit) over the samples d (of :func:`motion_at`)."""
+    return {name: _max_scaled_abs(v, inv)
+            for name, v, inv in _scaled_limits(model, which, margin, d)}
 
 
 def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi, v=None) -> dict:
@@ -129,24 +135,11 @@ def sample_excess(model, which, margin, d) -> tuple[np.ndarray, np.ndarray, np.n
     """Per sample of d (n samples): the largest relative excess max |v| / (margin × limit) − 1
     over every limit named in ``which`` and joint, its limit's name and its joint index
     ((n,) float, (n,) object, (n,) int)."""
-    lim = model.limits
-    table = {"dq": (d["dq"], lim.dq_max), "ddq": (d["ddq"], lim.ddq_max),
-             "tau": (d["tau"], lim.tau_max)}
-    if "dddq" in d:
-        table["dddq"] = (d["dddq"], lim.dddq_max)
     n = d["q"].shape[1]
     best = np.full(n, -np.inf)
     kind = np.full(n, "", dtype=object)
     joint = np.zeros(n, int)
-    for name in which:
-        if name not in table:
-            continue
-        v, L = table[name]
-        L = margin * np.asarray(L, float)
-        fin = np.isfinite(L)
-        if not np.any(fin) or v.shape[0] != L.size:
-            continue
-        inv = np.where(fin, 1.0 / np.where(fin, L, 1.0), 0.0)
+    for name, v, inv in _scaled_limits(model, which, margin, d):
         r = np.abs(v) * inv[:, None]
         j = np.argmax(r, axis=0)
         e = r[j, np.arange(n)] - 1.0
