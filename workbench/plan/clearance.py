@@ -212,12 +212,10 @@ class PlanCollision:
                     true = self._exact_at(ocp, q) if true is None else true
                     dt = true.get((p.a, p.b))
                     if dt is not None and dt >= self.margin:
-                        if self.planned[w] > d[w] - CLEAR_TOL:
-                            self.notes.append(
-                                f"{p.a} – {p.b}: the link's capsule is {d[w]:.3g} m from it at "
-                                f"the {where}, its true geometry {dt:.3g} m: the plan keeps the "
-                                f"capsule {d[w]:.3g} m clear, the exact check the margin")
-                        self.planned[w] = min(self.planned[w], d[w] - CLEAR_TOL)
+                        self._keep_as_close(w, d[w], (
+                            f"{p.a} – {p.b}: the link's capsule is {d[w]:.3g} m from it at "
+                            f"the {where}, its true geometry {dt:.3g} m: the plan keeps the "
+                            f"capsule {d[w]:.3g} m clear, the exact check the margin"))
                         continue
                     what = (f"its capsule {d[w]:.4g} m" if dt is None else
                             f"its true geometry {dt:.4g} m (its capsule {d[w]:.4g} m)")
@@ -231,12 +229,10 @@ class PlanCollision:
                 dt = true.get(frozenset((p.a, p.b)))
                 reach = self.radii[p.i] + self.radii[p.j]
                 if dt is not None and dt >= self.margin and d[w] - CLEAR_TOL > -0.5 * reach:
-                    if self.planned[w] > d[w] - CLEAR_TOL:
-                        self.notes.append(
-                            f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m apart at "
-                            f"the {where}, their true geometry {dt:.3g} m: the plan keeps the "
-                            f"capsules {d[w]:.3g} m apart, the exact check the margin")
-                    self.planned[w] = min(self.planned[w], d[w] - CLEAR_TOL)
+                    self._keep_as_close(w, d[w], (
+                        f"links {p.a} and {p.b}: their capsules are {d[w]:.3g} m apart at "
+                        f"the {where}, their true geometry {dt:.3g} m: the plan keeps the "
+                        f"capsules {d[w]:.3g} m apart, the exact check the margin"))
                     continue
                 self.skip.add(w)
                 if dt is None:
@@ -253,6 +249,14 @@ class PlanCollision:
                     self.dropped.append({"a": p.a, "b": p.b, "why": why})
                     self.notes.append(f"links {p.a} and {p.b}: {why}, so the plan does not "
                                       "keep them apart; the exact check measures them")
+
+    def _keep_as_close(self, w: int, d: float, note: str) -> None:
+        """Pair w is d (m) apart at a fixed q where its true geometry is clear: the plan keeps
+        it no closer, planned[w] = min(planned[w], d - CLEAR_TOL); the note is added the
+        first time this lowers it."""
+        if self.planned[w] > d - CLEAR_TOL:
+            self.notes.append(note)
+        self.planned[w] = min(self.planned[w], d - CLEAR_TOL)
 
     def _exact_at(self, ocp: "OCP", q: np.ndarray) -> dict:
         """{(link, obstacle) or frozenset({link, link}): true distance} at the configuration
