@@ -117,17 +117,9 @@ def _fake_run(root: Path, problem: str, run_id: str, nq: int, tau_max: float,
 
 
 def test_compare_of_different_problems_warns_and_draws_what_it_can(tmp_path, capsys,
-                                                                   monkeypatch):
-    from matplotlib.figure import Figure
+                                                                   saved_figures):
     a = _fake_run(tmp_path, "mass_spring_damper", "20260101T000000-000-aaaa", 1, 30.0)
     b = _fake_run(tmp_path, "two_link_press", "20260101T000001-000-bbbb", 2, 80.0)
-    seen = {}
-    real = Figure.savefig
-
-    def grab(self, *args, **kw):
-        seen["fig"] = self
-        return real(self, *args, **kw)
-    monkeypatch.setattr(Figure, "savefig", grab)
     assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 0
     cap = capsys.readouterr()
     assert "IndexError" not in cap.err
@@ -139,28 +131,23 @@ def test_compare_of_different_problems_warns_and_draws_what_it_can(tmp_path, cap
     assert len(lines) > 5 and max(len(ln) for ln in lines) < 200
     assert any(ln.startswith("  model.builtin: - vs two_link_planar") for ln in lines)
     # both runs' τ limits drawn on the first torque row: ±30 and ±80
-    fig = seen["fig"]
+    fig = saved_figures[-1]
     tau_ax = fig.axes[1]
     levels = {round(abs(ln.get_ydata()[0]), 6) for ln in tau_ax.lines if ln.get_linestyle() == ":"}
     assert {30.0, 80.0} <= levels
     assert "B only" in fig.axes[2].get_ylabel()
 
 
-def test_compare_draws_both_runs_tau_limits_of_one_problem(tmp_path, capsys, monkeypatch):
-    from matplotlib.figure import Figure
+def test_compare_draws_both_runs_tau_limits_of_one_problem(tmp_path, capsys, saved_figures):
     a = _fake_run(tmp_path, "two_link_press", "20260101T000000-000-aaaa", 2, 80.0)
     b = _fake_run(tmp_path, "two_link_press", "20260101T000001-000-bbbb", 2, 50.0,
                   extra_yaml="")
     text = (b / "problem.yaml").read_text().replace("tau: {max: 80", "tau: {max: 50")
     (b / "problem.yaml").write_text(text)
-    seen = {}
-    real = Figure.savefig
-    monkeypatch.setattr(Figure, "savefig", lambda self, *a_, **k: (seen.update(fig=self),
-                                                                   real(self, *a_, **k))[1])
     assert main(["compare", str(a), str(b), "--out", str(tmp_path)]) == 0
     cap = capsys.readouterr()
     assert "different problems" not in cap.err
-    levels = {round(abs(ln.get_ydata()[0]), 6) for ln in seen["fig"].axes[1].lines
+    levels = {round(abs(ln.get_ydata()[0]), 6) for ln in saved_figures[-1].axes[1].lines
               if ln.get_linestyle() == ":"}
     assert {50.0, 80.0} <= levels, levels
     assert "limits.tau.max: 80 vs 50" in cap.out

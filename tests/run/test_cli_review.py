@@ -36,9 +36,8 @@ def test_model_prints_units_and_does_not_guess_a_type(capsys):
     assert "generalized" in out and "revolute" not in out
 
 
-def test_compare_plot_has_a_title_joint_names_units_and_limits(tmp_path, monkeypatch):
+def test_compare_plot_has_a_title_joint_names_units_and_limits(tmp_path, saved_figures):
     import numpy as np
-    from matplotlib.figure import Figure
 
     import workbench as wb
     from workbench.report import compare_plot
@@ -47,16 +46,9 @@ def test_compare_plot_has_a_title_joint_names_units_and_limits(tmp_path, monkeyp
     model = prob.build_model()
     t = np.linspace(0, 1, 11)
     tr = Trajectory(t, np.zeros((2, 11)), np.zeros((2, 11)), tau=np.ones((2, 11)))
-    seen = {}
-    real = Figure.savefig
-
-    def grab(self, *a, **k):
-        seen["fig"] = self
-        return real(self, *a, **k)
-    monkeypatch.setattr(Figure, "savefig", grab)
     compare_plot({"a": tr, "b": tr}, tmp_path / "c.png", model=model, limits=prob.bounds,
                  title="two_link: a vs b")
-    fig = seen["fig"]
+    fig = saved_figures[-1]
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert "theta1\nq [rad]" in labels and "τ [N·m]" in labels
     assert fig._suptitle.get_text() == "two_link: a vs b"
