@@ -18,6 +18,18 @@ BASE = {"model": {"builtin": "two_link_planar"},
         "task": {"start": {"q": [0.0, 0.0]}, "goal": {"q": [1.0, 1.0]}, "duration": 2.0}}
 
 
+# the planar two-link arm whose straight joint motion from q = (0, 0) to (1.6, 0) sweeps its
+# links through a box (the plan-clearance and seed tests' problem; deep-copy before editing)
+BOX_BLOCK = {"name": "block", "box": {"center": [1.0, 0.9], "size": [0.3, 0.3]}}
+BOX_ARM = {"model": {"builtin": "two_link_planar",
+                     "collision": {"radius": 0.05, "min_distance": 0.02}},
+           "limits": {"tau": {"max": 60.0}},
+           "task": {"start": {"q": [0.0, 0.0], "dq": [0, 0]},
+                    "goal": {"q": [1.6, 0.0], "dq": [0, 0]},
+                    "duration": 2.0, "obstacles": [BOX_BLOCK]},
+           "plan": {"method": "hermite_simpson", "intervals": 30}}
+
+
 def make(**sections) -> dict:
     """BASE with whole sections replaced (``task=...``) or merged (``task__goal={...}``)."""
     d = copy.deepcopy(BASE)

@@ -14,13 +14,7 @@ from workbench.plan.clearance import dense_clearance
 from workbench.plan.ocp import OCP
 from workbench.problem import problem_from_dict
 
-BOX = {"name": "block", "box": {"center": [1.0, 0.9], "size": [0.3, 0.3]}}
-RAW = {"model": {"builtin": "two_link_planar",
-                 "collision": {"radius": 0.05, "min_distance": 0.02}},
-       "limits": {"tau": {"max": 60.0}},
-       "task": {"start": {"q": [0.0, 0.0], "dq": [0, 0]}, "goal": {"q": [1.6, 0.0], "dq": [0, 0]},
-                "duration": 2.0, "obstacles": [BOX]},
-       "plan": {"method": "hermite_simpson", "intervals": 30}}
+from support import BOX_BLOCK as BOX, BOX_ARM as RAW
 
 
 def _raw(**model):
