@@ -80,6 +80,20 @@ def _not_evaluated(limit, why: str) -> dict:
             "when": math.nan, "detail": f"not evaluated: {why}", "checked": True}
 
 
+def _has_position_limits(bounds) -> bool:
+    return bool(np.isfinite(np.asarray(bounds.q_lower, float)).any()
+                or np.isfinite(np.asarray(bounds.q_upper, float)).any())
+
+
+def _has_speed_limits(bounds) -> bool:
+    dqm = np.asarray(bounds.dq_max, float)
+    return bool((np.isfinite(dqm) & (dqm > 0)).any())
+
+
+def _has_torque_limits(bounds) -> bool:
+    return bool(np.isfinite(np.asarray(bounds.tau_max, float)).any())
+
+
 def not_checked(limit, why: str) -> dict:
     """A check that does not apply: listed, never failing (``passed`` True), never measured."""
     lim = math.nan if limit is None else float(limit)
@@ -159,9 +173,9 @@ def check_final_error(limit, tracked, model) -> dict:
 def check_tau_ratio(limit, tracked, model, bounds, trajs=None) -> dict:
     """max |τ| / τ_max over the tracked run's τ_cmd, else the retimed, else the plan's τ
     (``trajs``: the trajectories by name; ``tracked`` alone: the tracked run only)."""
-    tmax = np.asarray(bounds.tau_max, float)
-    if not np.any(np.isfinite(tmax)):
+    if not _has_torque_limits(bounds):
         return not_checked(limit, "the model has no torque limits")
+    tmax = np.asarray(bounds.tau_max, float)
     name, traj = _pick(dict(trajs or {}, tracked=tracked))
     if traj is None or traj.tau is None:
         return _not_evaluated(limit, "no tracking simulation (no track: section)")
@@ -228,16 +242,12 @@ def default_limits(problem, model) -> dict:
     at when the file does not name it, or (None, why it does not apply)."""
     bounds = problem.bounds
     out = {}
-    lo, hi = np.asarray(bounds.q_lower, float), np.asarray(bounds.q_upper, float)
     out["min_position_margin"] = ((0.0, "the model has position limits")
-                                  if np.isfinite(lo).any() or np.isfinite(hi).any()
+                                  if _has_position_limits(bounds)
                                   else (None, "the model has no position limits"))
-    dqm = np.asarray(bounds.dq_max, float)
-    out["max_dq_ratio"] = ((1.0, "the model has speed limits")
-                           if (np.isfinite(dqm) & (dqm > 0)).any()
+    out["max_dq_ratio"] = ((1.0, "the model has speed limits") if _has_speed_limits(bounds)
                            else (None, "the model has no speed limits"))
-    tmax = np.asarray(bounds.tau_max, float)
-    out["max_tau_ratio"] = ((1.0, "the model has torque limits") if np.isfinite(tmax).any()
+    out["max_tau_ratio"] = ((1.0, "the model has torque limits") if _has_torque_limits(bounds)
                             else (None, "the model has no torque limits"))
     fmax = float(getattr(bounds, "ee_force_max", math.inf))
     has_tip = bool(getattr(model, "has_tip", False))
@@ -487,8 +497,7 @@ def check_position_margin(limit, trajs, model, bounds) -> dict:
     name, traj = _pick(trajs)
     if traj is None:
         return _not_evaluated(limit, "no trajectory")
-    if not (np.isfinite(np.asarray(bounds.q_lower, float)).any()
-            or np.isfinite(np.asarray(bounds.q_upper, float)).any()):
+    if not _has_position_limits(bounds):
         return not_checked(limit, "the model has no position limits")
     if not np.all(np.isfinite(traj.q)):
         return _verdict_min(-math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
@@ -511,8 +520,7 @@ def check_dq_ratio(limit, trajs, model, bounds) -> dict:
     name, traj = _pick(trajs)
     if traj is None:
         return _not_evaluated(limit, "no trajectory")
-    dqm = np.asarray(bounds.dq_max, float)
-    if not np.any(np.isfinite(dqm) & (dqm > 0)):
+    if not _has_speed_limits(bounds):
         return not_checked(limit, "the model has no speed limits")
     if not np.all(np.isfinite(traj.dq)):
         return _verdict(math.inf, limit, "", math.nan, f"{name}: the trajectory diverged")
