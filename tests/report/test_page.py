@@ -21,6 +21,8 @@ from workbench.report.html import CAPTIONS, WIDE_INCHES, clearance_caption, rend
 from workbench.report.summary import worst_margins
 from workbench.trajectory import Trajectory
 
+from report.motion import rest_to_rest   # tests/report/motion.py
+
 SEVEN = {
     "model": {"builtin": "n_link_planar",
               "params": {"n": 7, "masses": [1.0] * 7, "lengths": [0.3] * 7}},
@@ -76,15 +78,8 @@ def _trajs(model, T=1.0, rate=500.0):
     q0, q1 = np.zeros(nq), np.linspace(0.6, -0.6, nq)
 
     def make(T, K):
-        t = np.linspace(0, T, K)
-        s = 0.5 - 0.5 * np.cos(np.pi * t / T)
-        ds = 0.5 * np.pi / T * np.sin(np.pi * t / T)
-        dds = 0.5 * (np.pi / T) ** 2 * np.cos(np.pi * t / T)
-        q = q0[:, None] + (q1 - q0)[:, None] * s
-        dq = (q1 - q0)[:, None] * ds
-        ddq = (q1 - q0)[:, None] * dds
-        tau = np.array(model.inverse_dynamics.map(K)(q, dq, ddq))
-        return t, q, dq, ddq, tau
+        t, q, dq, ddq = rest_to_rest(q0, q1, T, K)
+        return t, q, dq, ddq, np.array(model.inverse_dynamics.map(K)(q, dq, ddq))
     plan = Trajectory(*make(T, 61))
     retimed = Trajectory(*make(0.7 * T, 71))
     t, q, dq, ddq, tau = make(0.7 * T, int(0.7 * T * rate) + 1)

@@ -19,6 +19,8 @@ from workbench.report import PLOT_FUNCTIONS, make_report, plots
 from workbench.report.animation import frame_times, write_gif
 from workbench.trajectory import Trajectory
 
+from report.motion import rest_to_rest   # tests/report/motion.py
+
 
 # -- fixtures: a planar press problem, a spatial arm, synthetic trajectories ---------------
 PRESS = {
@@ -88,13 +90,7 @@ def make_trajs(model, T=2.0, q0=None, q1=None, rate=1000.0, with_force=True):
     q1 = np.linspace(0.2, -1.6, nq) if q1 is None else np.asarray(q1, float)
 
     def make(T, K):
-        t = np.linspace(0, T, K)
-        s = 0.5 - 0.5 * np.cos(np.pi * t / T)
-        ds = 0.5 * np.pi / T * np.sin(np.pi * t / T)
-        dds = 0.5 * (np.pi / T) ** 2 * np.cos(np.pi * t / T)
-        q = q0[:, None] + (q1 - q0)[:, None] * s
-        dq = (q1 - q0)[:, None] * ds
-        ddq = (q1 - q0)[:, None] * dds
+        t, q, dq, ddq = rest_to_rest(q0, q1, T, K)
         h = np.array(model.inverse_dynamics.map(K)(q, dq, ddq))
         tau = np.linalg.pinv(model.B) @ h
         return t, q, dq, ddq, tau
