@@ -88,11 +88,11 @@ import time
 import casadi as ca
 import numpy as np
 import osqp
-import scipy.linalg
 import scipy.sparse as sp
 
 from ..errors import ConfigError
 from .base import Controller
+from .tvlqr import riccati
 
 #: ρ: the L1 penalty of a slack. 0: a linear cost on σ makes the multiplier of σ ≥ 0 large
 #: whether a row is active or not, and ADMM slow (Panda at mass_scale 1.2, 100 Hz, N = 25:
@@ -294,24 +294,9 @@ class MPCTracker(Controller):
         self.Q = np.diag(np.concatenate([np.full(nq, float(w.q)), np.full(nq, float(w.dq))]))
         self.R = np.diag(float(w.tau) / tscale ** 2)
         Qh, Rh = self.Q * h, self.R * h
-        # terminal weights: the time-varying LQR's cost-to-go with stride s
-        try:
-            Pend = scipy.linalg.solve_discrete_are(self.A[-1], self.B[-1], Qh, Rh)
-            if not np.all(np.isfinite(Pend)):
-                raise ValueError
-        except (np.linalg.LinAlgError, ValueError):
-            Pend = Qh.copy()
-        P = np.empty((G, nx, nx))
-        self.Klqr = np.empty((G, nu, nx))       # δu = −K_g δx: the fallback's feedback law
-        for g in range(G - 1, -1, -1):
-            Pn = Pend if g + s >= G else P[g + s]
-            Ag, Bg = self.A[g], self.B[g]
-            BtP = Bg.T @ Pn
-            Kg = np.linalg.solve(Rh + BtP @ Bg, BtP @ Ag)
-            self.Klqr[g] = Kg
-            Pg = Qh + Ag.T @ Pn @ (Ag - Bg @ Kg)
-            P[g] = 0.5 * (Pg + Pg.T)
-        self.P = P
+        # terminal weights: the time-varying LQR's cost-to-go with stride s; Klqr:
+        # δu = −K_g δx, the fallback's feedback law
+        self.Klqr, self.P = riccati(self.A, self.B, Qh, Rh, stride=s)
         self.lin_s = time.perf_counter() - t0
         self.tmax = tmax
         self.tau_lo = np.where(np.isfinite(tmax), -tmax, -INF)

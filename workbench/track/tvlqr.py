@@ -39,6 +39,31 @@ def discrete_dynamics(model, dt: float, substeps: int) -> ca.Function:
     return ca.Function("F", [x, u, f], [xk], ["x", "u", "f_env"], ["x_next"])
 
 
+def riccati(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, stride: int = 1):
+    """The backward Riccati recursion along A (G, nx, nx), B (G, nx, nu) with stride s:
+    P_end = DARE(A_{G−1}, B_{G−1}, Q, R) (Q where that has no finite solution),
+    K_g = (R + B_gᵀ P' B_g)⁻¹ B_gᵀ P' A_g,  P_g = Q + A_gᵀ P' (A_g − B_g K_g) (symmetrised),
+    P' = P_{g+s} (P_end for g + s ≥ G).  (K (G, nu, nx), P (G, nx, nx))."""
+    G, nx, nu = B.shape
+    try:
+        Pend = scipy.linalg.solve_discrete_are(A[-1], B[-1], Q, R)
+    except (np.linalg.LinAlgError, ValueError):
+        Pend = Q.copy()
+    if not np.all(np.isfinite(Pend)):
+        Pend = Q.copy()
+    P = np.empty((G, nx, nx))
+    gains = np.empty((G, nu, nx))
+    for g in range(G - 1, -1, -1):
+        Pn = Pend if g + stride >= G else P[g + stride]
+        Ag, Bg = A[g], B[g]
+        BtP = Bg.T @ Pn
+        Kg = np.linalg.solve(R + BtP @ Bg, BtP @ Ag)
+        gains[g] = Kg
+        Pg = Q + Ag.T @ Pn @ (Ag - Bg @ Kg)
+        P[g] = 0.5 * (Pg + Pg.T)
+    return gains, P
+
+
 class TVLQR(Controller):
     """u = u_ref − K_k (x − x_ref), K_k from the backward Riccati recursion along the plan."""
 
@@ -59,22 +84,7 @@ class TVLQR(Controller):
         A = np.asarray(A).reshape(nx, nx, K, order="F").transpose(2, 0, 1)         # (K, nx, nx)
         B = np.asarray(B).reshape(nx, nu, K, order="F").transpose(2, 0, 1)         # (K, nx, nu)
         Q = np.diag(np.concatenate([ctx.kp, ctx.kd]))
-        R = np.eye(nu)
-        try:
-            P = scipy.linalg.solve_discrete_are(A[-1], B[-1], Q, R)
-        except (np.linalg.LinAlgError, ValueError):
-            P = Q.copy()
-        if not np.all(np.isfinite(P)):
-            P = Q.copy()
-        gains = np.empty((K, nu, nx))
-        for k in range(K - 1, -1, -1):
-            Ak, Bk = A[k], B[k]
-            BtP = Bk.T @ P
-            Kk = np.linalg.solve(R + BtP @ Bk, BtP @ Ak)
-            gains[k] = Kk
-            P = Q + Ak.T @ P @ (Ak - Bk @ Kk)
-            P = 0.5 * (P + P.T)
-        self.gains = gains
+        self.gains, _ = riccati(A, B, Q, np.eye(nu))
         self._e = np.empty(nx)
 
     def step(self, k, x):
