@@ -317,7 +317,7 @@ def test_an_index_locked_by_another_process_is_waited_on_briefly(tmp_path, monke
     root = tmp_path / "results"
     d = _run_folder(root, "20260101T000000-000-aaaa")
     results.rebuild_index(root)
-    monkeypatch.setattr(results, "INDEX_WAIT_S", 1.0, raising=False)
+    monkeypatch.setattr(results, "INDEX_WAIT_S", 1.0)
     holder = sqlite3.connect(root / results.INDEX_NAME, timeout=0.1)
     holder.execute("BEGIN EXCLUSIVE")              # another process writing, never done
     warnings: list[str] = []
