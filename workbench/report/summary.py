@@ -25,6 +25,7 @@ from typing import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..checks import TRAJ_ORDER  # the most faithful trajectory first
 from ..text import readable
 from .markup import data_uri, esc, figure_png
 
@@ -34,8 +35,6 @@ AMBER_RATIO = 0.9
 AMBER_POSITION = 0.10
 #: a clearance less than this above its limit [m] is amber, below the limit red
 AMBER_CLEARANCE_M = 0.010
-
-TRAJ_ORDER = ("tracked", "retimed", "plan")
 
 
 def ratio_level(r) -> str:
