@@ -255,7 +255,8 @@ class ExactScene:
 
     # -- coal directly (planar) --------------------------------------------------------
     def _planar_poses(self, Q):
-        """Per sample, per piece: (geometry, R, p), from the capsules Function."""
+        """The link capsules' ends A, B (3, k, n) on the samples Q (nq, n), from the capsules
+        Function."""
         n = Q.shape[1]
         f = self.cm.capsules.map(n)
         A, B = (np.array(x, float).reshape(3, -1, n, order="F") for x in f(Q))
@@ -770,7 +771,7 @@ class ExactScene:
         import coal
         geo = []
         for gi, (li, pc) in enumerate(self.pieces):
-            k = [c for c, o in enumerate(self.cm.owner) if o == li][0]
+            k = self.cm.owner.index(li)
             cap = Shape.capsule(A[:, k], B[:, k], self.cm.radii[k])
             g, R, p = coal_shape(cap)
             geo.append((g, coal.Transform3s(R, p)))
