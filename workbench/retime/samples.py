@@ -116,15 +116,23 @@ def window_mean(prob: PathProblem, law: TimeLaw, Binv, d: dict, lo, hi, v=None) 
     return out
 
 
+def neighbours(a: np.ndarray):
+    """(lo, hi): each column's neighbouring columns along the last axis of a (n ≥ 2 columns),
+    lo = [a₀, a₀ … a_{n−3}, a_{n−2}], hi = [a₁, a₂ … a_{n−1}, a_{n−1}] (the column itself at
+    an end)."""
+    return (np.concatenate([a[..., :1], a[..., :-2], a[..., -2:-1]], axis=-1),
+            np.concatenate([a[..., 1:2], a[..., 2:], a[..., -1:]], axis=-1))
+
+
 def neighbour_windows(t, T: float, h: float | None = None):
     """(lo, hi) for :func:`window_mean`: the neighbouring samples of the sorted times t
-    (the sample itself at an end), or, with ``h``, t ± h within [0, T]."""
+    (:func:`neighbours`), or, with ``h``, t ± h within [0, T]."""
     t = np.asarray(t, float)
     if h is not None:
         return np.clip(t - h, 0.0, T), np.clip(t + h, 0.0, T)
     if t.size < 2:
         return np.clip(t - 1e-6 * max(T, 1e-300), 0.0, T), np.clip(t + 1e-6 * max(T, 1e-300), 0.0, T)
-    return np.concatenate([t[:1], t[:-2], t[-2:-1]]), np.concatenate([t[1:2], t[2:], t[-1:]])
+    return neighbours(t)
 
 
 #: the names of the limits in ``Retimed.dense_excess`` (the jerk is ``dddq`` in the problem)

@@ -23,8 +23,8 @@ from .feasible import feasible_sets, raise_if_infeasible
 from .jerk import rest_end_grid
 from .methods import METHODS, PathProblem
 from .path import GeometricPath, QuinticPath, TrajectoryPath, end_speeds, grid, task_force_fn, waypoint_path
-from .samples import (EXCESS_NAMES, limit_ratios, motion_at, neighbour_windows, sample_excess,
-                      window_mean)
+from .samples import (EXCESS_NAMES, limit_ratios, motion_at, neighbour_windows, neighbours,
+                      sample_excess, window_mean)
 from .scale import Scale
 from .timelaw import SHORT_INTERVAL, TimeLaw, check_times
 
@@ -184,10 +184,8 @@ def retime(problem, model=None, path=None, rate=None) -> Retimed:
             t_all = np.concatenate([t_out, t_dense])
             dense = motion_at(prob, law, Binv, t_all, want_jerk=want_jerk)
             d = {k: v[:, :t_out.size] for k, v in dense.items()}
-            v_out = d["dq"]                   # q̇ at the neighbours (as neighbour_windows)
-            v_nb = None if t_out.size < 2 else (
-                np.hstack([v_out[:, :1], v_out[:, :-2], v_out[:, -2:-1]]),
-                np.hstack([v_out[:, 1:2], v_out[:, 2:], v_out[:, -1:]]))
+            # q̇ at the neighbours (the samples neighbour_windows names)
+            v_nb = None if t_out.size < 2 else neighbours(d["dq"])
             d = window_mean(prob, law, Binv, d, *neighbour_windows(t_out, T), v=v_nb)
             timings["sample_s"] = timings.get("sample_s", 0.0) + time.perf_counter() - t0
 
