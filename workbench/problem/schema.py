@@ -172,11 +172,15 @@ class EELoad(Strict):
         return out[:, 0] if np.ndim(t) == 0 else out
 
 
-class Ball(Strict):
+class _Shape(Strict):
+    """An obstacle shape: every field's numbers within the bounds of :func:`_sane`."""
+
+    check_magnitudes = field_validator("*")(_sane)
+
+
+class Ball(_Shape):
     center: Vector
     radius: Num
-
-    check_magnitudes = field_validator("center", "radius")(_sane)
 
     @field_validator("radius")
     @classmethod
@@ -210,13 +214,11 @@ def _dims(name: str, **vecs) -> int:
     return next(iter(lens.values()))
 
 
-class BoxSpec(Strict):
+class BoxSpec(_Shape):
     center: Vector
     size: Vector
     rpy: Vector | None = None       # 3-D: roll, pitch, yaw (rad) of the box's axes
     angle: Num | None = None        # planar: rotation of the rectangle (rad)
-
-    check_magnitudes = field_validator("center", "size", "rpy", "angle")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
@@ -232,12 +234,10 @@ class BoxSpec(Strict):
         return self
 
 
-class CapsuleSpec(Strict):
+class CapsuleSpec(_Shape):
     a: Vector
     b: Vector
     radius: Num
-
-    check_magnitudes = field_validator("a", "b", "radius")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
@@ -246,13 +246,11 @@ class CapsuleSpec(Strict):
         return self
 
 
-class CylinderSpec(Strict):
+class CylinderSpec(_Shape):
     center: Vector
     axis: Vector
     radius: Num
     length: Num
-
-    check_magnitudes = field_validator("center", "axis", "radius", "length")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
@@ -266,11 +264,9 @@ class CylinderSpec(Strict):
         return self
 
 
-class HalfSpaceSpec(Strict):
+class HalfSpaceSpec(_Shape):
     point: Vector
     normal: Vector       # towards the free side; the solid is where (x - point)·normal < 0
-
-    check_magnitudes = field_validator("point", "normal")(_sane)
 
     @model_validator(mode="after")
     def _check(self):
