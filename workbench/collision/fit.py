@@ -459,15 +459,11 @@ def _coarse_surface(cap, n_ring=20, n_ax=12, n_sph=120):
 
 def _split_error(caps, surf):
     """The union's over-estimate on the coarse grids (approximate distances)."""
-    out = 0.0
-    for k, c in enumerate(caps):
-        X = _outside_others(_coarse_surface(c), caps, k)
-        if X.shape[0]:
-            out = max(out, float(surf.tree.query(X, eps=1.0)[0].max()))
-    return out
+    return max([0.0] + [_split_error_one(caps, k, surf) for k in range(len(caps))])
 
 
 def _split_error_one(caps, k, surf):
+    """Capsule k's part of :func:`_split_error` (its coarse grid outside the others)."""
     X = _outside_others(_coarse_surface(caps[k]), caps, k)
     return float(surf.tree.query(X, eps=1.0)[0].max()) if X.shape[0] else 0.0
 
@@ -494,14 +490,14 @@ def fit_capsules(V, F, max_pieces: int = MAX_PIECES, tol: float = FIT_TOL) -> Fi
         caps_u = _on_axis(Vg, _principal(Vg)[0], (1.0, 1.18, 1.45))
         return min(caps_u, key=lambda c: hull_gap(c, Vg))
 
-    surf = coarse = _Surface(V, F, CLOUD_H)
+    surf = _Surface(V, F, CLOUD_H)
     c0, g0 = piece(np.arange(F.shape[0]))
     state = ([np.arange(F.shape[0])], [c0], [g0])
     seen = [state]
-    while len(state[1]) < max(1, int(max_pieces)) and _split_error(state[1], coarse) > tol:
+    while len(state[1]) < max(1, int(max_pieces)) and _split_error(state[1], surf) > tol:
         groups, caps, gaps = state
-        k = int(np.argmax([_split_error([c], coarse) if len(caps) == 1 else
-                           _split_error_one(caps, j, coarse) for j, c in enumerate(caps)]))
+        k = 0 if len(caps) == 1 else int(np.argmax([_split_error_one(caps, j, surf)
+                                                    for j in range(len(caps))]))
         g = groups[k]
         if g.size < 2:
             break
@@ -515,7 +511,7 @@ def fit_capsules(V, F, max_pieces: int = MAX_PIECES, tol: float = FIT_TOL) -> Fi
                     continue
                 c_lo, c_hi = quick(lo), quick(hi)
                 trial = caps[:k] + [c_lo, c_hi] + caps[k + 1:]
-                score = (round(_split_error(trial, coarse), 4), volume(c_lo) + volume(c_hi))
+                score = (round(_split_error(trial, surf), 4), volume(c_lo) + volume(c_hi))
                 if best is None or score < best[0]:
                     best = (score, lo, hi)
         if best is None:
