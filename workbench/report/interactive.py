@@ -12,12 +12,11 @@ The static PNGs of the plots stay (``plots/``, print).
 """
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
-from .markup import esc
+from .markup import esc, script_json
 from .styling import _actuator_names, _joint_name
 
 MAX_POINTS = 600
@@ -94,8 +93,7 @@ def plots_section(data: dict | None, uplot_js: str, uplot_css: str, plots_js: st
     """``<section id="iplots">``: a trajectory selector, the charts and the scripts."""
     if not data:
         return ""
-    payload = (json.dumps(data, separators=(",", ":"), allow_nan=False)
-               .replace("</", "<\\/").replace("<!--", "<\\!--"))
+    payload = script_json(data)
     names = list(data["trajectories"])
     opts = "".join(f'<option value="{esc(n)}"{" selected" if n == names[-1] else ""}>'
                    f"{esc(n)}</option>" for n in names)

@@ -25,6 +25,13 @@ def esc(x) -> str:
     return _html.escape(safe(x, lines=True), quote=True)
 
 
+def script_json(data, default=None) -> str:
+    """``data`` as compact JSON that is safe inside a ``<script>`` element (``</`` and
+    ``<!--`` broken up); NaN refused; ``default``: as :func:`json.dumps`'s."""
+    return (json.dumps(data, separators=(",", ":"), allow_nan=False, default=default)
+            .replace("</", "<\\/").replace("<!--", "<\\!--"))
+
+
 def data_uri(data: bytes, mime: str) -> str:
     return f"data:{mime};base64," + base64.b64encode(data).decode("ascii")
 

@@ -30,7 +30,6 @@ browser by the vendored three.js (``static/three.wb.min.js``, inline in the page
 from __future__ import annotations
 
 import base64
-import json
 import logging
 import math
 from importlib import resources
@@ -40,7 +39,7 @@ from typing import Mapping
 import numpy as np
 
 from ..collision.shapes import Shape
-from .markup import esc
+from .markup import esc, script_json
 from .scene import link_capsules_at, obstacle_shapes, points_at, tool_positions
 
 log = logging.getLogger(__name__)
@@ -546,12 +545,6 @@ def _warnings(out, rows, trajs, sc, names):
 
 
 # -- the section -------------------------------------------------------------------------------
-def _script_json(data) -> str:
-    """JSON safe inside a <script> element."""
-    return (json.dumps(data, separators=(",", ":"), allow_nan=False, default=float)
-            .replace("</", "<\\/").replace("<!--", "<\\!--"))
-
-
 def _finite(obj):
     """NaN/inf replaced by None (JSON has no NaN)."""
     if isinstance(obj, float):
@@ -598,7 +591,7 @@ Drag to orbit, right-drag to pan, wheel to zoom.</p>
 <div id="s3d-labels"></div></div>
 <ul class="s3d-pairs" id="s3d-pairs"></ul>
 {f'<ul class="muted">{notes}</ul>' if notes else ''}
-<script id="s3d-data" type="application/json">{_script_json(_finite(data))}</script>
+<script id="s3d-data" type="application/json">{script_json(_finite(data), default=float)}</script>
 <script>/*! three.js 0.188.0, (c) 2010-2026 three.js authors, MIT licence (workbench/report/static/three.LICENSE) */
 {lib}</script>
 <script>{js}</script>
