@@ -16,13 +16,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..text import safe
+from .styling import _joint_name
 
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2"]
 
 
 def _name(run: dict, i: int) -> str:
-    names = getattr(run.get("model"), "joint_names", None) or []
-    return safe(names[i]) if i < len(names) else f"q{i + 1}"
+    return _joint_name(run.get("model"), i)
 
 
 def _unit(run: dict, i: int) -> str:
