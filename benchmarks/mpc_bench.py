@@ -49,8 +49,9 @@ from workbench.track import track  # noqa: E402
 CONTROLLERS = ("pd", "computed_torque", "qp", "tvlqr", "mpc")
 
 
-def two_link_reference(retime: bool = True):
-    prob = wb.load_problem(ROOT / "problems" / "two_link_swingup.yaml")
+def two_link_reference(retime: bool = True, overrides=None):
+    """The two-link's plan (retimed unless ``retime`` is False), the file with ``overrides``."""
+    prob = wb.load_problem(ROOT / "problems" / "two_link_swingup.yaml", overrides=overrides)
     model = prob.build_model()
     p = plan(prob, model=model)
     ref = p.trajectory
@@ -89,12 +90,7 @@ def figures(prob, ref, model=None) -> dict:
 def saturating_reference(scale: float):
     """The two-link's plan retimed (margin 1) under a τ limit ``scale`` x the file's 40 N·m:
     a reference whose torque is up to ``scale`` x what the tracked plant's motors give."""
-    from workbench.retime import retime as do_retime
-    prob = wb.load_problem(ROOT / "problems" / "two_link_swingup.yaml",
-                           overrides={"limits.tau.max": 40.0 * scale, "retime.margin": 1.0})
-    model = prob.build_model()
-    p = plan(prob, model=model)
-    return do_retime(prob, model=model, path=p.trajectory).trajectory
+    return two_link_reference(overrides={"limits.tau.max": 40.0 * scale, "retime.margin": 1.0})
 
 
 def broken(f: dict, tol: float = 1e-6) -> list[str]:
