@@ -429,6 +429,7 @@ def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow
 
     ocp, nq, m = nlp.ocp, nlp.nq, nlp.m
     lims = _limits(ocp)
+    q_back = q_backoff(ocp.limits, ocp.task)        # the knots' back-off from q's limits
     groups: dict[tuple[str, int], list[DenseRow]] = {}
     for r in rows:
         groups.setdefault((r.kind, r.index), []).append(r)
@@ -465,9 +466,8 @@ def dense_row_blocks(nlp: "TranscribedNLP", Xi, Fi, TAUi, h, rows: list[DenseRow
                 if np.any(coef["c"]):
                     expr = expr + mul(Xr / hrep, "c")
         lo, hi, _ = lims[kind]
-        if kind == "q":             # the knots' back-off from the position limits
-            back = q_backoff(ocp.limits, ocp.task)
-            lo, hi = lo + back, hi - back
+        if kind == "q":
+            lo, hi = lo + q_back, hi - q_back
         b = Block(f"dense_{kind}{i}", expr, np.full((1, n), lo[i]), np.full((1, n), hi[i]),
                   [f"{_LABEL[kind]}[{i}] between knots"],
                   np.array([r.interval for r in rs]), "path", per_interval=True)

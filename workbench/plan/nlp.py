@@ -597,7 +597,7 @@ def q_backoff(lim, task) -> np.ndarray:
     lo, hi = np.asarray(lim.q_lower, float), np.asarray(lim.q_upper, float)
     with np.errstate(invalid="ignore"):
         rng = hi - lo
-    back = np.where(np.isfinite(rng), Q_BACKOFF * np.where(np.isfinite(rng), rng, 0.0), 0.0)
+    back = Q_BACKOFF * np.where(np.isfinite(rng), rng, 0.0)
     ends = [task.start.q, task.goal.q] + [w.q for w in getattr(task, "waypoints", None) or []]
     for e in ends:
         if e is None:
