@@ -190,6 +190,16 @@ def verdict_assumptions(problem, model, result) -> list[dict]:
     return [{"kind": k, "text": t} for k in KINDS for t in got[k]]
 
 
+def excess_text(e: dict, with_time: bool = True) -> str:
+    """One :func:`dense_excess` record as ``"<limit>[ of <joint>] by <pct> %[ at t = <t> s]"``
+    (the time only where known and ``with_time``)."""
+    at = f" of {e['joint']}" if e.get("joint") else ""
+    t = e.get("t")
+    when = (f" at t = {t:.4g} s" if with_time and t is not None and math.isfinite(t)
+            else "")
+    return f"{e['limit']}{at} by {100 * float(e['excess']):.1f} %{when}"
+
+
 def dense_excess(r) -> list[dict]:
     """The limits a retimed motion exceeds on the dense check, each ``{limit, joint, t,
     excess}`` (excess relative: 0.824 = 82.4 % over): ``r.dense_excess`` where the retimer

@@ -24,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from .assumptions import RETIME_TOLERANCE, dense_excess  # noqa: F401 - part of this API
+from .assumptions import RETIME_TOLERANCE, dense_excess, excess_text  # noqa: F401 - API
 from .environment import environment
 from .errors import ConfigError, WorkbenchError
 from .problem import Problem, load_problem
@@ -276,8 +276,7 @@ def _run(problem: Problem | str | Path, *, out: str | Path | None = None,
                                  "stats": getattr(r, "stats", {})}
             # the same excess the check retime_dense_check fails on (and the path's own
             # excursion past a position limit, which min_position_margin judges)
-            over = [f"{e['limit']}" + (f" of {e['joint']}" if e.get("joint") else "")
-                    + f" by {100 * e['excess']:.1f} %" for e in dense_excess(r)]
+            over = [excess_text(e, with_time=False) for e in dense_excess(r)]
             q_over = (r.max_violation or {}).get("q")
             if getattr(r, "dense_excess", None) is not None and q_over and \
                     q_over > RETIME_TOLERANCE:
@@ -416,18 +415,12 @@ def retime_dense_check(r) -> dict | None:
     if not ex:
         return None
     w = max(ex, key=lambda e: e["excess"])
-
-    def one(e):
-        at = f" of {e['joint']}" if e.get("joint") else ""
-        t = e.get("t")
-        when = f" at t = {t:.4g} s" if t is not None and np.isfinite(t) else ""
-        return f"{e['limit']}{at} by {100 * e['excess']:.1f} %{when}"
     where = f"{w['limit']} {w['joint']}".strip()
     t = w.get("t")
     return {"value": float(w["excess"]), "limit": RETIME_TOLERANCE, "passed": False,
             "where": where, "when": float(t) if t is not None else float("nan"),
             "detail": ("the retimed motion exceeds its limits between grid points on the dense "
-                       "check, after the retimer's own refinement: " + "; ".join(map(one, ex))),
+                       "check, after the retimer's own refinement: " + "; ".join(map(excess_text, ex))),
             "checked": True}
 
 
