@@ -158,7 +158,7 @@ def test_state_bounds_soft_keep_speed_limit():
         return float(np.max(np.abs(T.dq)))
 
     on, off = run("soft"), run("off")
-    assert on <= off, (on, off)
+    assert on <= peak * 1.01 < off, (on, off, peak * 1.01)   # 0.986 and 1.041 × the limit
 
 
 def test_iterations_relinearise():
