@@ -432,3 +432,16 @@ def test_many_pairs_and_a_long_detail_are_folded(seven):
     assert "50 more moving pairs, farther apart" in text and "link59 – wall" in text
     row = re.search(r"<td><b>min_clearance</b>.*?</tr>", text, re.S).group(0)
     assert '<details class="more">' in row and row.count("wall: 0.07 m") == 25
+
+
+def test_worst_margin_cards_at_one_instant_draw_the_robot_once(monkeypatch):
+    from workbench.report import summary
+    calls = []
+    monkeypatch.setattr(summary, "pose_png",
+                        lambda model, traj, t, **kw: calls.append(t) or b"\x89PNG")
+    card = dict(key="tau_ratio", title="worst torque", value="50 %", level="green",
+                joint="j1", t=0.25, trajectory="plan", note="")
+    page = summary.cards_html([card, dict(card, key="dq_ratio"), dict(card, t=0.5)],
+                              model=object(), trajs={"plan": object()})
+    assert calls == [0.25, 0.5]
+    assert page.count('<img class="pose"') == 3

@@ -215,19 +215,25 @@ def pose_png(model, traj, t: float, *, problem=None, collision=None, size=(2.2, 
 
 def cards_html(cards, *, model=None, trajs=None, problem=None, collision=None) -> str:
     """The worst-margin cards (``worst_margins``), each coloured by its level, with its
-    joint and time and the robot at that instant where the model can be drawn."""
+    joint and time and the robot at that instant where the model can be drawn (once per
+    trajectory and instant: cards at the same instant share the picture)."""
     trajs = trajs or {}
     out = []
+    drawn = {}                                     # (id(traj), t) -> png bytes or None
     for c in cards:
         img = ""
         if c.get("t") is not None and model is not None:
             traj = trajs.get(c.get("trajectory")) if c.get("trajectory") else None
             if traj is None:
                 traj = next((trajs[n] for n in TRAJ_ORDER if trajs.get(n) is not None), None)
-            try:
-                png = pose_png(model, traj, float(c["t"]), problem=problem, collision=collision)
-            except Exception:  # noqa: BLE001 - the card stands without its picture
-                png = None
+            key = (id(traj), float(c["t"]))
+            if key not in drawn:
+                try:
+                    drawn[key] = pose_png(model, traj, float(c["t"]), problem=problem,
+                                          collision=collision)
+                except Exception:  # noqa: BLE001 - the card stands without its picture
+                    drawn[key] = None
+            png = drawn[key]
             if png is not None:
                 img = (f'<img class="pose" alt="the robot at t = {float(c["t"]):.4g} s" '
                        f'src="{data_uri(png, "image/png")}">')
