@@ -175,6 +175,13 @@ def cmd_model(args) -> int:
     return 0
 
 
+def _failed_sides(name: str, c: dict) -> tuple[str, str, str]:
+    """A failed check's value, the sign it broke (``<`` for a ``min_`` check, else ``>``) and
+    its limit, as text (:func:`_value_vs_limit`)."""
+    v, lim = _value_vs_limit(c.get("value"), c.get("limit"))
+    return v, "<" if name.startswith("min_") else ">", lim
+
+
 def _value_vs_limit(v, lim) -> tuple[str, str]:
     """A check's value and limit as text, with the digits it takes to tell them apart
     (1.00016 against 1, not 1 against 1)."""
@@ -284,9 +291,7 @@ def cmd_run(args) -> int:
     elif res.status == "failed":
         worst = ", ".join(
             f"{k}: {c.get('detail')}" if str(c.get("detail", "")).startswith("not evaluated")
-            else "{} = {} {} {}".format(k, _value_vs_limit(c.get("value"), c.get("limit"))[0],
-                                        "<" if k.startswith("min_") else ">",
-                                        _value_vs_limit(c.get("value"), c.get("limit"))[1])
+            else "{} = {} {} {}".format(k, *_failed_sides(k, c))
             for k, c in res.failed_checks.items())
         print(f"FAILED checks: {safe(worst)}", file=sys.stderr)
     elif res.status == "passed":
