@@ -92,7 +92,7 @@ import scipy.sparse as sp
 
 from ..errors import ConfigError
 from .base import Controller
-from .tvlqr import riccati
+from .tvlqr import riccati, state_derivative
 
 #: ρ: the L1 penalty of a slack. 0: a linear cost on σ makes the multiplier of σ ≥ 0 large
 #: whether a row is active or not, and ADMM slow (Panda at mass_scale 1.2, 100 Hz, N = 25:
@@ -126,13 +126,7 @@ def rhs_jacobian(model, surface=None) -> ca.Function:
     xs = ca.SX.sym("x", 2 * nq)
     us = ca.SX.sym("u", nu)
     fs = ca.SX.sym("f_load", dim)
-    q, dq = xs[:nq], xs[nq:]
-    if dim:
-        f = fs + (surface.force_expr(model, q, dq) if surface is not None else 0)
-        ddq = model.forward_dynamics_ext(q, dq, us, f)
-    else:
-        ddq = model.forward_dynamics(q, dq, us)
-    xd = ca.vertcat(dq, ddq)
+    xd = state_derivative(model, xs, us, fs, surface)
     return ca.Function("mpc_rhs_jac", [xs, us, fs],
                        [xd, ca.jacobian(xd, xs), ca.jacobian(xd, us)])
 

@@ -20,22 +20,27 @@ import scipy.linalg
 from .base import Controller, rk4
 
 
+def state_derivative(model, x, u, f, surface=None):
+    """ẋ = [q̇; M⁻¹(B u + Jᵀ f − bias)] (SX, x = [q; q̇]), f the force on the tool (model.tip_dim
+    entries; none: no tool) plus, with ``surface``, the contact's force k d + c ḋ."""
+    nq = model.nq
+    q, dq = x[:nq], x[nq:]
+    if model.tip_dim:
+        if surface is not None:
+            f = f + surface.force_expr(model, q, dq)
+        ddq = model.forward_dynamics_ext(q, dq, u, f)
+    else:
+        ddq = model.forward_dynamics(q, dq, u)
+    return ca.vertcat(dq, ddq)
+
+
 def discrete_dynamics(model, dt: float, substeps: int) -> ca.Function:
     """F(x, u, f_env) -> x_next: RK4, ``substeps`` steps of dt/substeps, u and f_env held."""
     nq, nu, dim = model.nq, model.nu, model.tip_dim
     x = ca.SX.sym("x", 2 * nq)
     u = ca.SX.sym("u", nu)
     f = ca.SX.sym("f_env", dim)
-
-    def rhs(xx):
-        q, dq = xx[:nq], xx[nq:]
-        if dim:
-            ddq = model.forward_dynamics_ext(q, dq, u, f)
-        else:
-            ddq = model.forward_dynamics(q, dq, u)
-        return ca.vertcat(dq, ddq)
-
-    xk = rk4(rhs, x, dt / substeps, substeps)
+    xk = rk4(lambda xx: state_derivative(model, xx, u, f), x, dt / substeps, substeps)
     return ca.Function("F", [x, u, f], [xk], ["x", "u", "f_env"], ["x_next"])
 
 
