@@ -94,6 +94,7 @@ class PlanCollision:
         self.cm = cm
         self.margin = float(col.margin)
         self.caps = cm.capsules
+        self._maps: dict = {}                 # n -> caps.map(n) (capsule_ends)
         self.radii = np.asarray(cm.radii, float)
         names = [cm.links[o].name for o in cm.owner]
         fixed_links = cm.fixed_links
@@ -136,10 +137,14 @@ class PlanCollision:
 
     # -- values ----------------------------------------------------------------------------
     def capsule_ends(self, Q: np.ndarray):
-        """(A, B) each (3, k, n) for the samples Q (nq, n)."""
+        """(A, B) each (3, k, n) for the samples Q (nq, n) (the capsule Function mapped over
+        n columns, the map kept per n: the seed's free-space checks call this often)."""
         Q = np.asarray(Q, float).reshape(self.caps.size1_in(0), -1)
         n = Q.shape[1]
-        A, B = self.caps.map(n)(Q)
+        f = self._maps.get(n)
+        if f is None:
+            f = self._maps[n] = self.caps.map(n)
+        A, B = f(Q)
         k = self.radii.size
         A = np.asarray(A, float).reshape(3, n, k).transpose(0, 2, 1)
         B = np.asarray(B, float).reshape(3, n, k).transpose(0, 2, 1)

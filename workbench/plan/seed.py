@@ -85,7 +85,6 @@ class FreeSpace:
     def __init__(self, pc, slack: float = SLACK):
         from ..collision import distance as dist
         self.pc, self.dist, self.slack = pc, dist, float(slack)
-        self._maps: dict = {}
         keep = [w for w in range(len(pc.pairs)) if w not in pc.skip]
         q0 = getattr(pc, "_fixed", [None])[0]
         A0, B0 = pc.capsule_ends(np.zeros((pc.caps.size1_in(0), 1)) if q0 is None
@@ -120,26 +119,13 @@ class FreeSpace:
             self.need[w] += np.minimum(M.min(axis=1), self.slack) - self.slack - 1e-9
             self.calls = self.samples = 0
 
-    def _ends(self, Q):
-        """(A, B) each (3, k, n): the capsule ends (the plan's capsule Function mapped over n
-        columns, the map kept per n)."""
-        n = Q.shape[1]
-        f = self._maps.get(n)
-        if f is None:
-            f = self._maps[n] = self.pc.caps.map(n)
-        A, B = f(Q)
-        k = self.pc.radii.size
-        A = np.asarray(A, float).reshape(3, n, k).transpose(0, 2, 1)
-        B = np.asarray(B, float).reshape(3, n, k).transpose(0, 2, 1)
-        return A, B
-
     def pair_margins(self, Q) -> tuple[np.ndarray, np.ndarray]:
         """(pairs w (m,), d_w(q) - planned_w (m, n)) for the samples Q (nq, n)."""
         Q = np.asarray(Q, float).reshape(self.pc.caps.size1_in(0), -1)
         n = Q.shape[1]
         self.calls += 1
         self.samples += n
-        A, B = self._ends(Q)                         # (3, k, n)
+        A, B = self.pc.capsule_ends(Q)               # (3, k, n)
         r = np.asarray(self.pc.radii, float)
         ws, out = [], []
         for (kind, pieces), w, i, P in self.groups:
@@ -303,7 +289,7 @@ def shortcut(space: FreeSpace, path: np.ndarray, tries: int = SHORTCUTS,
     for _ in range(int(tries)):
         if len(P) < 3:
             break
-        L = np.concatenate([[0.0], np.cumsum([np.max(np.abs(b - a)) for a, b in zip(P, P[1:])])])
+        L = _arc_length(np.column_stack(P))
         s1, s2 = np.sort(rng.random(2) * L[-1])
         i, j = int(np.searchsorted(L, s1, "right")) - 1, int(np.searchsorted(L, s2, "right")) - 1
         if i >= j:
@@ -326,15 +312,25 @@ def shortcut(space: FreeSpace, path: np.ndarray, tries: int = SHORTCUTS,
     return np.column_stack(out)
 
 
+def _arc_length(P: np.ndarray) -> np.ndarray:
+    """(m,) the max-norm arc length σ at each waypoint of the path P (nq, m), 0 at the first."""
+    return np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(P, axis=1)), axis=0))])
+
+
+def _quintic(L: float, tau: np.ndarray) -> np.ndarray:
+    """σ = L (10 τ³ − 15 τ⁴ + 6 τ⁵): rest to rest from 0 to L over τ in [0, 1]."""
+    return L * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+
+
 def time_path(path: np.ndarray, T: float, samples: int = SAMPLES) -> Trajectory:
     """The path (nq, m) timed to T along its max-norm arc length with the rest-to-rest
     quintic (see the module docstring): a Trajectory of ``samples`` points, q̇ and q̈ by
     differences."""
     P = np.asarray(path, float)
-    L = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(P, axis=1)), axis=0))])
+    L = _arc_length(P)
     t = np.linspace(0.0, float(T), int(samples))
     tau = t / T if T > 0 else np.zeros_like(t)
-    sig = L[-1] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    sig = _quintic(L[-1], tau)
     q = np.vstack([np.interp(sig, L, P[i]) for i in range(P.shape[0])]) if L[-1] > 0 \
         else np.repeat(P[:, :1], t.size, axis=1)
     dq = np.gradient(q, t, axis=1)
@@ -353,13 +349,13 @@ def smooth_path(space: FreeSpace, path: np.ndarray, T: float, samples: int = SAM
     if P.shape[1] < 3:
         return None
     for _ in range(int(tries)):
-        L = np.concatenate([[0.0], np.cumsum(np.max(np.abs(np.diff(P, axis=1)), axis=0))])
+        L = _arc_length(P)
         if L[-1] <= 0:
             return None
         spl = CubicSpline(L, P, axis=1, bc_type="clamped")
         t = np.linspace(0.0, float(T), int(samples))
         tau = t / T
-        sig = L[-1] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+        sig = _quintic(L[-1], tau)
         dsig = L[-1] * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
         ddsig = L[-1] * (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
         q = spl(sig)
