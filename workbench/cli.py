@@ -88,9 +88,8 @@ def _validate_folder(args, folder: Path) -> int:
             from .problem import load_problem, parse_set_args
             from .problem.yaml_io import read_yaml_file
             raw = read_yaml_file(f, "file")
-            if isinstance(raw, dict) and "problems" in raw and "task" not in raw \
-                    and "model" not in raw:
-                from .bench.suite import load_suite
+            from .bench.suite import is_suite, load_suite
+            if is_suite(raw):
                 suite = load_suite(f)
                 print(f"ok: {safe(f)}: bench suite '{safe(suite.name)}' "
                       f"({len(suite.cases())} case(s))")

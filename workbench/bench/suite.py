@@ -256,6 +256,13 @@ def _positive(v, where: str, integer=False, zero_ok=False, most: float | None = 
     return v
 
 
+def is_suite(raw) -> bool:
+    """Whether a YAML file's content is a bench suite (``problems:``, no ``model`` or
+    ``task``), not a problem file."""
+    return isinstance(raw, dict) and "problems" in raw and "task" not in raw \
+        and "model" not in raw
+
+
 def _check_problem_file(fpath: Path, suite_path: Path | None, where: str) -> None:
     """A suite's problem is a problem file: not the suite itself, not another suite, not a
     file of another kind (refused at load, exit 2, without echoing what the file holds)."""
@@ -263,7 +270,7 @@ def _check_problem_file(fpath: Path, suite_path: Path | None, where: str) -> Non
     if suite_path is not None and fpath.resolve() == suite_path.resolve():
         raise ConfigError("names the suite file itself; a suite names problem files", where)
     raw = read_yaml_file(fpath, "problem file")
-    if isinstance(raw, dict) and "problems" in raw and "task" not in raw and "model" not in raw:
+    if is_suite(raw):
         raise ConfigError(f"{fpath} is a bench suite, not a problem file (a suite does not "
                           "include suites)", where)
     if not isinstance(raw, dict) or not ("model" in raw or "task" in raw):
