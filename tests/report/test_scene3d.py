@@ -420,8 +420,9 @@ def test_planar_capsules_with_a_measured_witness_and_warning_frames():
     tr = _move(model, [0.0, 0.0], [1.6, 0.0], 1.0, 101)
     cm = prob.collision().links
     sc = exact_scene(prob.collision(), model)
-    # the closest sample of link2 – block, measured here the way the verdict would
-    d = [scene3d._pair_distance(sc, tr.q[:, k], "link2", "block")[0] for k in range(101)]
+    # link2 – block at every sample, by the verdict's own measure (coal's minimum, rel_tol 0)
+    d = list(sc.clearance(tr.t, tr.q, rel_tol=0.0)
+             .series(points=0, pairs=[("link2", "block")])[("link2", "block")][1])
     k = int(np.argmin(d))
     pair = {"a": "link2", "b": "block", "kind": "obstacle", "status": "moving", "min": d[k],
             "t": float(tr.t[k]), "trajectory": "plan", "margin": 0.05, "why": ""}
