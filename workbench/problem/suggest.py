@@ -4,8 +4,8 @@ A pydantic ``extra_forbidden`` error gives the location of the unknown key
 (``('task', 'obstacles', 0, 'circle', 'radus')``); :func:`known_keys` walks the schema
 classes along that location (through ``Optional``, unions, lists and ``dict[str, Model]``)
 to the model(s) that hold the key and returns their field names; :func:`did_you_mean` picks
-the close ones with :func:`difflib.get_close_matches` (cutoff 0.6, the way unknown tip
-frames are answered).
+the close ones with :func:`difflib.get_close_matches` (cutoff 0.6; unknown tip frames and
+collision links are answered the same way, at cutoff 0.5).
 """
 from __future__ import annotations
 
