@@ -663,9 +663,9 @@ class MPCTracker(Controller):
             if it < self.iterations_max:                  # re-linearise along the prediction
                 Fx, Aj, Bj = self.lin(Xa[:-1].T, Ua.T, self.FL[g[:-1]].T)
                 A, B = Aj, Bj
-                c = (Fx - np.einsum("jab,jb->ja", Aj, Xa[:-1]) - np.einsum("jab,jb->ja", Bj, Ua)
-                     + np.einsum("jab,jb->ja", Aj, self.Xr[g[:-1]])
-                     + np.einsum("jab,jb->ja", Bj, self.Ur[g[:-1]]) - self.Xr[g[1:]])
+                # c_j = F(x̄_j, ū_j) − A_j (x̄_j − x_ref,j) − B_j (ū_j − u_ref,j) − x_ref,j+1
+                c = (Fx - np.einsum("jab,jb->ja", Aj, dX[:-1]) - np.einsum("jab,jb->ja", Bj, dU)
+                     - self.Xr[g[1:]])
         self.sqp_iter.append(it)
         return ok, z
 
