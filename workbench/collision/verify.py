@@ -109,8 +109,7 @@ def pair_status(p, col: "Collision", skip: set, fixed: set | None = None) -> tup
 def _worst(c: "Clearance", skip: set, col: "Collision | None" = None):
     """The closest moving pair of ``c`` (neither excluded nor fixed), or None."""
     fixed = fixed_links(col) if col is not None and col.links is not None else set()
-    kept = [p for p in c.pairs if pair_status(p, col, skip, fixed)[0] == "moving"] \
-        if col is not None else [p for p in c.pairs if frozenset((p.a, p.b)) not in skip]
+    kept = [p for p in c.pairs if pair_status(p, col, skip, fixed)[0] == "moving"]
     return min(kept, key=lambda p: p.d_min) if kept else None
 
 
