@@ -83,13 +83,8 @@ def touching_at_ends(col: "Collision", model) -> set:
 
 
 def fixed_links(col: "Collision") -> set:
-    """Links whose pose does not depend on q: ``CollisionModel.fixed_links`` when the geometry
-    gives it, else the links on the base body (rigid to it)."""
-    cm = col.links
-    got = getattr(cm, "fixed_links", None)
-    if got is not None:
-        return set(got)
-    return {lk.name for lk in cm.links if lk.body < 0}
+    """Links whose pose does not depend on q (:attr:`CollisionModel.fixed_links`)."""
+    return set(col.links.fixed_links)
 
 
 def pair_status(p, col: "Collision", skip: set, fixed: set | None = None) -> tuple[str, str]:
