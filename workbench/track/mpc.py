@@ -309,9 +309,7 @@ class MPCTracker(Controller):
         self.fmax = fmax
         if self.force_rows:
             xs = ca.SX.sym("x", nx)
-            nv = ca.DM(srf.normal)
-            dpen = ca.dot(nv, ca.DM(srf.point) - model.fk(xs[:nq]))
-            dd = -ca.dot(nv, ca.mtimes(model.J(xs[:nq]), xs[nq:]))
+            dpen, dd = srf.penetration_expr(model, xs[:nq], xs[nq:])
             fc = ca.Function("mpc_contact", [xs], [dpen, dd, ca.jacobian(dpen, xs),
                                                     ca.jacobian(dd, xs)])
             dv, ddv, gd, gdd = (np.asarray(v, float) for v in fc.map(G)(X_ref))

@@ -129,8 +129,7 @@ class QPTracker(Controller):
                 Jd = ca.Function("Jdot_dq", [qs, dqs], [ca.mtimes(ca.jacobian(
                     ca.mtimes(model.J(qs), dqs), qs), dqs)])
                 Jdq_dot = Jd(q, dq)                                              # J̇ q̇
-                d = ca.dot(nv, ca.DM(srf.point) - model.fk(q_meas))
-                dd = -ca.dot(nv, ca.mtimes(model.J(q_meas), dq_meas))
+                d, dd = srf.penetration_expr(model, q_meas, dq_meas)
                 k_s, c_s = srf.stiffness, srf.damping
                 s = k_s * dt ** 2 / 8 + c_s * dt / 2
                 Fs = k_s * (d + dd * dt / 2) + c_s * dd

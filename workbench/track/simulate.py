@@ -81,15 +81,19 @@ class Surface:
         return Surface(np.asarray(c.surface.point, float), np.asarray(c.surface.normal, float),
                        float(c.stiffness), float(c.damping))
 
+    def penetration_expr(self, model: Model, q, dq):
+        """(d, ḋ) SX: the tool's depth below the surface d = n·(point − fk(q)) and its rate
+        ḋ = −n·(J(q) q̇)."""
+        n = ca.DM(self.normal)
+        d = ca.dot(n, ca.DM(self.point) - model.fk(q))
+        dd = -ca.dot(n, ca.mtimes(model.J(q), dq))
+        return d, dd
+
     def force_expr(self, model: Model, q, dq):
         """(dim,) SX contact force on the tool."""
-        n = ca.DM(self.normal)
-        p = model.fk(q)
-        v = ca.mtimes(model.J(q), dq)
-        d = ca.dot(n, ca.DM(self.point) - p)
-        dd = -ca.dot(n, v)
+        d, dd = self.penetration_expr(model, q, dq)
         mag = ca.if_else(d > 0, ca.fmax(0, self.stiffness * d + self.damping * dd), 0)
-        return mag * n
+        return mag * ca.DM(self.normal)
 
 
 def plant_model(problem, model_error=None) -> Model:
