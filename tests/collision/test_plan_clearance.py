@@ -238,8 +238,6 @@ def test_a_clearance_pass_that_fails_warm_is_solved_again_from_the_guess():
     """A pass started from a plan deep inside a pair it adds may fail there (Ipopt:
     Infeasible_Problem_Detected on a UR5 fold): hold_clearance solves the same pass once
     more from the problem's guess (warm None) and goes on from that plan."""
-    import copy as _copy
-
     from workbench.plan.clearance import hold_clearance
     raw = copy.deepcopy(RAW)
     raw["model"].pop("collision")
@@ -250,7 +248,7 @@ def test_a_clearance_pass_that_fails_warm_is_solved_again_from_the_guess():
 
     def resolve(mesh_f, rows, warm):
         calls.append("warm" if warm is not None else "guess")
-        out = _copy.copy(through)
+        out = copy.copy(through)
         out.stats = dict(through.stats)
         out.violations = []
         if warm is not None:
