@@ -53,6 +53,17 @@ def exact_scene(col: "Collision | None", model):
     return sc
 
 
+def end_q(task, where: str, nq: int) -> np.ndarray | None:
+    """The q (nq,) the task fixes at ``where`` ("start" | "goal"; one number: every joint),
+    or None when it fixes none there or it is not nq finite numbers."""
+    q = getattr(task, where).q
+    if q is None:
+        return None
+    q = np.asarray(q, float).reshape(-1)
+    q = np.full(nq, q[0]) if q.size == 1 else q
+    return q if q.size == nq and np.all(np.isfinite(q)) else None
+
+
 def touching_at_ends(col: "Collision", model) -> set:
     """Link pairs whose true geometry is already within the margin at the start or the goal
     (a fixed q: the plan cannot keep them apart; their links touch by construction, as
@@ -63,16 +74,8 @@ def touching_at_ends(col: "Collision", model) -> set:
     cached = getattr(col, "_touching", None)
     if cached is not None:
         return cached
-    nq, task = model.nq, col.task
-    ends = []
-    for w in ("start", "goal"):
-        q = getattr(task, w).q
-        if q is None:
-            continue
-        q = np.asarray(q, float).reshape(-1)
-        q = np.full(nq, q[0]) if q.size == 1 else q
-        if q.size == nq and np.all(np.isfinite(q)):
-            ends.append(q)
+    ends = [q for q in (end_q(col.task, w, model.nq) for w in ("start", "goal"))
+            if q is not None]
     out = set()
     if ends:
         c = sc.clearance(np.arange(len(ends), dtype=float), np.column_stack(ends), col.margin)

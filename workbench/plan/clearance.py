@@ -190,20 +190,14 @@ class PlanCollision:
 
     # -- which pairs -----------------------------------------------------------------------
     def _check_fixed(self, ocp: "OCP"):
-        task = ocp.task
-        fixed = [(w, getattr(task, w).q) for w in ("start", "goal")]
+        from ..collision.verify import end_q
+
         self._fixed = []
-        for where, q in fixed:
-            if q is None:
-                self._fixed.append(None)
-                continue
-            q = np.asarray(q, float).reshape(-1)
-            if q.size == 1:
-                q = np.full(ocp.nq, q[0])
-            if q.size != ocp.nq or not np.all(np.isfinite(q)):
-                self._fixed.append(None)
-                continue
+        for where in ("start", "goal"):
+            q = end_q(ocp.task, where, ocp.nq)
             self._fixed.append(q)
+            if q is None:
+                continue
             d = self.values(q.reshape(-1, 1))[:, 0]
             self.planned = np.minimum(self.planned, np.maximum(d, self.margin))
             true = None
