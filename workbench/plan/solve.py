@@ -97,8 +97,7 @@ def _passed_winner(cands, found, ocp, scheme, spec, progress, bound_passes,
     records, optima, _ = found
     by_name = {r["start"]: r for r in records}
     best, best_name = None, None
-    pass_s = pass_b = 0.0
-    build0 = {}
+    pass_s = pass_b = best_b0 = 0.0
     for k, (name, cand) in enumerate(cands):
         if best is not None and best.success and cand.objective >= best.objective:
             for nm, c in cands[k:]:
@@ -107,7 +106,6 @@ def _passed_winner(cands, found, ocp, scheme, spec, progress, bound_passes,
                     f"than {best.objective:.6g}, the best after its passes")
             break
         first_it, s0, b0 = int(cand.iterations), float(cand.solve_s), float(cand.build_s)
-        build0[name] = b0
         p = _passes(cand, ocp, scheme, spec, progress, bound_passes)
         pass_s += float(p.solve_s) - s0
         pass_b += float(p.build_s) - b0
@@ -115,14 +113,14 @@ def _passed_winner(cands, found, ocp, scheme, spec, progress, bound_passes,
             passed=True, passed_objective=float(p.objective), passed_success=bool(p.success),
             pass_iterations=int(p.iterations) - first_it)
         if best is None or (p.success and (not best.success or p.objective < best.objective)):
-            best, best_name = p, name
+            best, best_name, best_b0 = p, name, b0
     for o in optima:
         r = by_name.get(o.get("best_start"), {})
         if r.get("passed"):
             o["passed_objective"] = r["passed_objective"]
             o["passed_success"] = r["passed_success"]
     best.solve_s = float(first_s) + pass_s
-    best.build_s = build0[best_name] + pass_b
+    best.build_s = best_b0 + pass_b
     best.stats["winner"] = {"start": best_name, "chosen": "after the passes",
                             "passed": sum(1 for r in records if r.get("passed")),
                             "pass_seconds": pass_s}
