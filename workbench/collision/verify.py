@@ -185,14 +185,9 @@ def refusal(col: "Collision", model, m) -> str:
             i, j = names.index(m.a), names.index(m.b)
         except ValueError:
             i = j = None
-        task = col.task
-        for w in ("start", "goal"):
-            qw = getattr(getattr(task, w, None), "q", None)
-            if i is None or qw is None:
-                break
-            qw = np.asarray(qw, float).reshape(-1)
-            qw = np.full(model.nq, qw[0]) if qw.size == 1 else qw
-            if qw.size != model.nq:
+        for w in ("start", "goal") if i is not None and col.task is not None else ():
+            qw = end_q(col.task, w, model.nq)
+            if qw is None:             # an end the task leaves free: the other may be fixed
                 continue
             d = cm.self_distance(qw, i, j)
             if d < col.margin:
